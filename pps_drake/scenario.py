@@ -1,0 +1,262 @@
+"""Scenario: everything that defines one workcell, as typed data loaded from YAML.
+
+A scenario names the robot, table and room models, the tabletop objects and where they
+stand, the cameras (Drake ``CameraConfig`` entries), the plant settings and the arm and
+gripper control gains. Named scenarios live in ``pps_drake/scenarios/*.yaml``; any field can
+be overridden with a YAML data string (``LoadScenario("reach", overrides="...")``).
+
+Camera poses and object placements are scenario data for the renderer and the experimenter;
+the PPS agent never reads them.
+"""
+
+# No "from __future__ import annotations": yaml_load_typed reads real field types.
+
+import dataclasses
+import typing
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import yaml
+from pydrake.common.yaml import yaml_dump_typed, yaml_load_typed
+from pydrake.multibody.plant import MultibodyPlantConfig
+from pydrake.systems.sensors import CameraConfig
+from pydrake.visualization import VisualizationConfig
+
+from pps_drake.models import resolve_model_url
+
+SCENARIO_DIR = Path(__file__).parent / "scenarios"
+ARM_DOF = 7
+
+
+class ScenarioError(ValueError):
+    """A scenario that cannot be loaded or used; the message names file, key and value."""
+
+
+@dataclass
+class ObjectPlacement:
+    """A free tabletop object standing upright on the table.
+
+    ``x``, ``y`` (m) are the world position of the object's base centre; ``yaw`` (rad) its
+    rotation about the vertical. ``model`` defaults to ``package://pps_drake/objects/NAME.sdf``
+    for the object named NAME in ``Scenario.objects``.
+    """
+
+    x: float = 0.75
+    y: float = 0.5
+    yaw: float = 0.0
+    model: str = ""
+
+
+@dataclass
+class ArmControl:
+    """Joint-space PD gains of the plant's actuators (N·m/rad, N·m·s/rad; fingers N/m, N·s/m).
+
+    The arm tracks a commanded configuration through Drake's implicit PD actuators, which
+    SAP integrates stably at stiff gains; the commanded velocity is the discrete derivative
+    of the command, so a commanded linear interpolation is followed closely.
+    """
+
+    kp: list[float] = field(
+        default_factory=lambda: [800.0, 800.0, 400.0, 400.0, 100.0, 100.0, 60.0]
+    )
+    kd: list[float] = field(default_factory=lambda: [80.0, 80.0, 40.0, 40.0, 10.0, 10.0, 6.0])
+    finger_kp: float = 400.0
+    finger_kd: float = 20.0
+
+
+@dataclass
+class Scenario:
+    """One workcell: models, objects, cameras and simulation settings."""
+
+    robot_model: str = "package://pps_drake/baxter/baxter.urdf"
+    table_model: str = "package://pps_drake/table/table.sdf"
+    room_model: str = "package://pps_drake/room/room.sdf"
+    # Height of Baxter's base frame above the floor (m); the table top is at 0.75 m.
+    robot_base_height: float = 0.93
+    table_position: list[float] = field(default_factory=lambda: [0.8, 0.45])
+    table_top_height: float = 0.75
+    objects: dict[str, ObjectPlacement] = field(default_factory=dict)
+    cameras: dict[str, CameraConfig] = field(default_factory=dict)
+    # SAP: the PD actuators and contact are solved implicitly and the convex formulation
+    # stays stable for stiff pushing and grasping at a 2 ms step; hydroelastic contact gives
+    # objects area contact on the table and between the finger pads.
+    plant_config: MultibodyPlantConfig = field(
+        default_factory=lambda: MultibodyPlantConfig(
+            time_step=0.002,
+            discrete_contact_approximation="sap",
+            contact_model="hydroelastic_with_fallback",
+        )
+    )
+    arm_control: ArmControl = field(default_factory=ArmControl)
+    # Left arm configuration at the start (rad): s0, s1, e0, e1, w0, w1, w2; the gripper
+    # points down about 0.3 m above the table, clear of objects placed on it.
+    initial_arm_position: list[float] = field(
+        default_factory=lambda: [-0.1, -0.95, 0.13, 1.26, -0.03, 1.25, 0.0]
+    )
+    initial_gripper_opening: float = 1.0
+    # Break-beam sample points along the segment between the fingertip pads.
+    beam_samples: int = 12
+    visualization: VisualizationConfig = field(default_factory=VisualizationConfig)
+
+
+def builtin_scenarios() -> list[str]:
+    """Names of the scenarios shipped in ``pps_drake/scenarios``."""
+    return sorted(p.stem for p in SCENARIO_DIR.glob("*.yaml"))
+
+
+def _scenario_file(name_or_path: str) -> Path:
+    path = Path(name_or_path)
+    if path.suffix in (".yaml", ".yml"):
+        if not path.is_file():
+            raise ScenarioError(f"scenario file {path} does not exist")
+        return path
+    builtin = SCENARIO_DIR / f"{name_or_path}.yaml"
+    if not builtin.is_file():
+        raise ScenarioError(
+            f"unknown scenario {name_or_path!r}: expected one of {builtin_scenarios()} "
+            "or a path to a .yaml file"
+        )
+    return builtin
+
+
+class _TagTolerantLoader(yaml.SafeLoader):
+    """Reads Drake's tagged YAML (``!Rpy``, ``!FovDegrees``) as plain data for key checks."""
+
+
+_TagTolerantLoader.add_multi_constructor(
+    "!",
+    lambda loader, suffix, node: (
+        loader.construct_mapping(node)
+        if isinstance(node, yaml.MappingNode)
+        else loader.construct_object(node)
+    ),
+)
+
+
+def _schema_fields(schema) -> dict[str, object] | None:
+    if dataclasses.is_dataclass(schema):
+        return {f.name: f.type for f in dataclasses.fields(schema)}
+    if hasattr(schema, "__fields__"):
+        return {f.name: f.type for f in schema.__fields__}
+    return None
+
+
+def _check_node(node, schema, key: str, source: str) -> None:
+    """Checks keys and primitive types of parsed YAML against the schema, naming the key."""
+
+    def fail(expected: str):
+        raise ScenarioError(f"{source}: key {key!r} has value {node!r}; expected {expected}")
+
+    fields = _schema_fields(schema)
+    origin = typing.get_origin(schema)
+    if fields is not None:
+        if not isinstance(node, dict):
+            fail(f"a mapping with keys {sorted(fields)}")
+        for name, value in node.items():
+            child = f"{key}.{name}" if key else str(name)
+            if name not in fields:
+                raise ScenarioError(
+                    f"{source}: unknown key {child!r}; expected one of {sorted(fields)}"
+                )
+            _check_node(value, fields[name], child, source)
+    elif origin in (dict, typing.Mapping) or schema is dict:
+        if not isinstance(node, dict):
+            fail("a mapping")
+        value_schema = typing.get_args(schema)[1]
+        for name, value in node.items():
+            _check_node(value, value_schema, f"{key}.{name}", source)
+    elif origin is list:
+        if not isinstance(node, list):
+            fail("a list")
+        for i, value in enumerate(node):
+            _check_node(value, typing.get_args(schema)[0], f"{key}[{i}]", source)
+    elif schema is float and (isinstance(node, bool) or not isinstance(node, (int, float))):
+        fail("a number")
+    elif schema is int and (isinstance(node, bool) or not isinstance(node, int)):
+        fail("an integer")
+    elif schema is bool and not isinstance(node, bool):
+        fail("true or false")
+    elif schema is str and not isinstance(node, str):
+        fail("a string")
+
+
+def _load(source: str, *, data: str | None, filename: Path | None, defaults: Scenario) -> Scenario:
+    text = data if data is not None else filename.read_text()
+    try:
+        parsed = yaml.load(text, Loader=_TagTolerantLoader)
+    except yaml.YAMLError as e:
+        raise ScenarioError(f"{source}: not valid YAML: {e}") from None
+    _check_node(parsed if parsed is not None else {}, Scenario, "", source)
+    try:
+        return yaml_load_typed(
+            schema=Scenario,
+            data=data,
+            filename=str(filename) if filename else None,
+            defaults=defaults,
+            retain_map_defaults=True,
+        )
+    except (RuntimeError, TypeError, ValueError) as e:
+        raise ScenarioError(f"{source}: {e}") from None
+
+
+def LoadScenario(name_or_path: str, overrides: str | None = None) -> Scenario:
+    """Loads a built-in scenario by name (``reach``, ``grasp``) or a YAML file by path.
+
+    ``overrides`` is YAML text applied on top, e.g. ``"objects: {green_cube: {x: 0.7}}"``.
+    Raises ScenarioError naming the file, the offending key and what was expected.
+    """
+    path = _scenario_file(name_or_path)
+    scenario = _load(str(path), data=None, filename=path, defaults=Scenario())
+    if overrides:
+        scenario = _load("scenario overrides", data=overrides, filename=None, defaults=scenario)
+    ValidateScenario(scenario, source=f"{path} with overrides" if overrides else str(path))
+    return scenario
+
+
+def ValidateScenario(scenario: Scenario, source: str = "scenario") -> None:
+    """Checks values the YAML schema cannot: sizes, ranges and that model files exist."""
+
+    def fail(key: str, value, expected: str):
+        raise ScenarioError(f"{source}: key {key!r} has value {value!r}; expected {expected}")
+
+    for key in ("robot_model", "table_model", "room_model"):
+        _check_model(getattr(scenario, key), key, source)
+    for name, placement in scenario.objects.items():
+        _check_model(placement.model or default_object_model(name), f"objects.{name}.model", source)
+    if len(scenario.initial_arm_position) != ARM_DOF:
+        fail("initial_arm_position", scenario.initial_arm_position, f"{ARM_DOF} joint angles")
+    for key in ("kp", "kd"):
+        gains = getattr(scenario.arm_control, key)
+        if len(gains) != ARM_DOF or min(gains) <= 0:
+            fail(f"arm_control.{key}", gains, f"{ARM_DOF} positive gains")
+    if not 0.0 <= scenario.initial_gripper_opening <= 1.0:
+        fail("initial_gripper_opening", scenario.initial_gripper_opening, "a number in [0, 1]")
+    if len(scenario.table_position) != 2:
+        fail("table_position", scenario.table_position, "[x, y] in metres")
+    if scenario.beam_samples < 2:
+        fail("beam_samples", scenario.beam_samples, "at least 2")
+    for name, camera in scenario.cameras.items():
+        if camera.name != name:
+            fail(f"cameras.{name}.name", camera.name, f"the camera's key {name!r}")
+        if not (camera.rgb or camera.depth):
+            fail(f"cameras.{name}", "rgb: false, depth: false", "a camera with rgb or depth")
+    if scenario.plant_config.time_step <= 0:
+        fail("plant_config.time_step", scenario.plant_config.time_step, "a discrete plant (> 0)")
+
+
+def default_object_model(name: str) -> str:
+    return f"package://pps_drake/objects/{name}.sdf"
+
+
+def _check_model(url: str, key: str, source: str) -> None:
+    try:
+        path = resolve_model_url(url)
+    except ValueError as e:
+        raise ScenarioError(f"{source}: key {key!r}: {e}") from None
+    if not path.is_file():
+        raise ScenarioError(f"{source}: key {key!r} names model {url!r}, but {path} does not exist")
+
+
+def DumpScenario(scenario: Scenario) -> str:
+    """The scenario as YAML text: how a scenario travels to a file or a worker process."""
+    return yaml_dump_typed(scenario)

@@ -1,0 +1,20 @@
+# The grasp paper (Juett & Kuipers, "Learning to Grasp by Extending the Peri-Personal Space
+# Graph"): one fixed RGB-D camera (160x120) facing the robot across the table.
+objects:
+  red_block: {x: 0.78, y: 0.42, yaw: 0.3}
+cameras:
+  camera0:
+    name: camera0
+    width: 160
+    height: 120
+    focal: !FovDegrees {y: 45.0}
+    renderer_class: RenderEngineVtk
+    background: {rgba: [0.72, 0.72, 0.74, 1.0]}
+    z_near: 0.3
+    z_far: 3.5
+    rgb: true
+    depth: true
+    label: true
+    X_PB:
+      translation: [1.45, 1.05, 1.40]
+      rotation: !Rpy {deg: [-120.57, 0.0, 127.0]}

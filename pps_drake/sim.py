@@ -1,0 +1,82 @@
+"""``pps-drake sim``: the workcell driven through a short scripted arm motion.
+
+No agent here: a trajectory source sweeps the arm out and back in joint space while the
+gripper stays open, and the final camera images are written as PNG files.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import cv2
+import numpy as np
+from pydrake.geometry import Meshcat
+from pydrake.systems.analysis import Simulator
+from pydrake.systems.framework import Diagram, DiagramBuilder
+from pydrake.systems.primitives import ConstantVectorSource, TrajectorySource
+from pydrake.trajectories import PiecewisePolynomial
+
+from pps_drake.scenario import Scenario
+from pps_drake.workcell import ROBOT, MakeWorkcell
+
+# Joint-space excursion of the scripted motion from the initial configuration (rad).
+SCRIPTED_EXCURSION = np.array([0.35, 0.15, 0.0, -0.25, 0.0, 0.2, 0.3])
+
+
+def ScriptedMotion(q0, duration: float) -> PiecewisePolynomial:
+    """Out to q0 + SCRIPTED_EXCURSION in the first half of ``duration`` (s), back in the
+    second, by linear interpolation in joint space (the PPS Graph's way of moving)."""
+    q0 = np.asarray(q0, dtype=float)
+    times = [0.0, duration / 2, duration]
+    knots = np.column_stack([q0, q0 + SCRIPTED_EXCURSION, q0])
+    return PiecewisePolynomial.FirstOrderHold(times, knots)
+
+
+def MakeScriptedSimulation(
+    scenario: Scenario, duration: float, meshcat: Meshcat | None = None
+) -> tuple[Diagram, Diagram]:
+    """The workcell with a scripted arm motion and an open gripper: (diagram, workcell)."""
+    builder = DiagramBuilder()
+    workcell = builder.AddNamedSystem("workcell", MakeWorkcell(scenario, meshcat))
+    motion = builder.AddNamedSystem(
+        "scripted_motion",
+        TrajectorySource(ScriptedMotion(scenario.initial_arm_position, duration)),
+    )
+    gripper = builder.AddNamedSystem("gripper_open", ConstantVectorSource([1.0]))
+    ungrasp = builder.AddNamedSystem("no_ungrasp", ConstantVectorSource([0.0]))
+    builder.Connect(motion.get_output_port(), workcell.GetInputPort(f"{ROBOT}.position"))
+    builder.Connect(gripper.get_output_port(), workcell.GetInputPort("gripper.opening"))
+    builder.Connect(ungrasp.get_output_port(), workcell.GetInputPort("gripper.ungrasp"))
+    for i in range(workcell.num_output_ports()):
+        builder.ExportOutput(workcell.get_output_port(i), workcell.get_output_port(i).get_name())
+    return builder.Build(), workcell
+
+
+def WriteCameraImages(diagram: Diagram, context, scenario: Scenario, out: Path) -> list[Path]:
+    """Writes each camera's colour image (and depth, as 16-bit millimetres) as PNG."""
+    out.mkdir(parents=True, exist_ok=True)
+    written = []
+    for name, config in scenario.cameras.items():
+        if config.rgb:
+            rgba = diagram.GetOutputPort(f"{name}.rgb_image").Eval(context).data
+            path = out / f"{name}_color.png"
+            cv2.imwrite(str(path), cv2.cvtColor(np.asarray(rgba)[:, :, :3], cv2.COLOR_RGB2BGR))
+            written.append(path)
+        if config.depth:
+            depth = np.asarray(diagram.GetOutputPort(f"{name}.depth_image").Eval(context).data)
+            depth_mm = np.where(np.isfinite(depth), depth * 1000.0, 0.0)
+            path = out / f"{name}_depth.png"
+            cv2.imwrite(str(path), np.clip(depth_mm, 0, 65535).astype(np.uint16)[:, :, 0])
+            written.append(path)
+    return written
+
+
+def RunScriptedSimulation(
+    scenario: Scenario, duration: float, out: Path, meshcat: Meshcat | None = None
+) -> list[Path]:
+    """Simulates ``duration`` seconds of scripted motion and writes the final images."""
+    diagram, _ = MakeScriptedSimulation(scenario, duration, meshcat)
+    simulator = Simulator(diagram)
+    simulator.Initialize()
+    simulator.AdvanceTo(duration)
+    return WriteCameraImages(diagram, simulator.get_context(), scenario, out)

@@ -1,0 +1,54 @@
+"""`pps-drake sim` end to end, as a user runs it."""
+
+import subprocess
+import sys
+
+import cv2
+import numpy as np
+import pytest
+
+
+def _sim(*args):
+    return subprocess.run(
+        [sys.executable, "-m", "pps_drake.cli", "sim", *args],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+
+
+def test_sim_reach_writes_three_color_pngs(tmp_path):
+    result = _sim("--scenario", "reach", "--duration", "2", "--out", str(tmp_path))
+    assert result.returncode == 0, result.stderr
+    pngs = sorted(tmp_path.glob("*.png"))
+    assert [p.name for p in pngs] == [f"camera{i}_color.png" for i in range(3)]
+    for path in pngs:
+        image = cv2.imread(str(path))
+        assert image.shape == (120, 160, 3)
+        assert image.std() > 10  # a scene, not a blank frame
+
+
+def test_sim_grasp_writes_color_and_depth(tmp_path):
+    result = _sim("--scenario", "grasp", "--duration", "2", "--out", str(tmp_path))
+    assert result.returncode == 0, result.stderr
+    color = cv2.imread(str(tmp_path / "camera0_color.png"))
+    depth = cv2.imread(str(tmp_path / "camera0_depth.png"), cv2.IMREAD_UNCHANGED)
+    assert color.shape == (120, 160, 3)
+    assert depth.shape == (120, 160) and depth.dtype == np.uint16
+    valid = depth[depth > 0]
+    assert 500 < np.median(valid) < 3500  # millimetres: the table and arm are 0.5-3.5 m away
+
+
+@pytest.mark.parametrize(
+    "args, words",
+    [
+        (["--scenario", "kitchen"], ["unknown scenario 'kitchen'"]),
+        (["--set", "objects: {teapot: {}}"], ["objects.teapot.model"]),
+    ],
+)
+def test_sim_reports_bad_scenarios(tmp_path, args, words):
+    result = _sim(*args, "--out", str(tmp_path))
+    assert result.returncode == 2
+    for word in words:
+        assert word in result.stderr
+    assert "Traceback" not in result.stderr
