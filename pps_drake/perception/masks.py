@@ -1,0 +1,136 @@
+"""Binary image segments and the overlap features built on them (reach paper §I.C–D, §II.C).
+
+Masks are ``bool`` arrays of shape (height, width). Images are ``uint8`` RGB arrays of shape
+(height, width, 3); depth images are ``float32`` metres with non-finite or zero values where
+the camera returned nothing.
+"""
+
+from __future__ import annotations
+
+import cv2
+import numpy as np
+from scipy.optimize import linear_sum_assignment
+
+Mask = np.ndarray
+
+
+def iou(a: Mask, b: Mask) -> float | None:
+    """Intersection over union |A ∩ B| / |A ∪ B| (eq. 2); None when both are empty (eq. 8's
+    special case: the IOU is undefined and no change is signalled)."""
+    union = np.count_nonzero(a | b)
+    if union == 0:
+        return None
+    return np.count_nonzero(a & b) / union
+
+
+def significant_change(
+    image: np.ndarray, reference: np.ndarray, threshold: float, open_radius: int = 1
+) -> Mask:
+    """Pixels whose colour differs from ``reference`` by more than ``threshold`` (Euclidean
+    distance in RGB, 0–441), with specks smaller than the opening kernel removed, so that
+    pixel noise alone does not count as change (§II.C, Fig. 7a)."""
+    difference = np.linalg.norm(image[..., :3].astype(np.float32) - reference[..., :3], axis=-1)
+    changed = (difference > threshold).astype(np.uint8)
+    if open_radius > 0:
+        size = 2 * open_radius + 1
+        kernel = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (size, size))
+        changed = cv2.morphologyEx(changed, cv2.MORPH_OPEN, kernel)
+    return changed.astype(bool)
+
+
+def connected_components(mask: Mask, min_area: int = 1) -> list[Mask]:
+    """The 8-connected components of ``mask`` with at least ``min_area`` pixels, largest first."""
+    count, labels, stats, _ = cv2.connectedComponentsWithStats(
+        mask.astype(np.uint8), connectivity=8
+    )
+    areas = stats[1:, cv2.CC_STAT_AREA]
+    order = [i + 1 for i in np.argsort(-areas, kind="stable") if areas[i] >= min_area]
+    return [labels == i for i in order]
+
+
+def foreground_objects(
+    image: np.ndarray,
+    reference: np.ndarray,
+    threshold: float,
+    min_area: int,
+    max_objects: int | None = None,
+) -> list[Mask]:
+    """Foreground objects O_k: connected components of significantly changed pixels between
+    the current image and the image stored at the same node (§II.C), largest first."""
+    components = connected_components(significant_change(image, reference, threshold), min_area)
+    return components[:max_objects] if max_objects is not None else components
+
+
+def match_objects(previous: list[Mask], current: list[Mask]) -> dict[int, int]:
+    """Individuates objects over time: index in ``previous`` -> index in ``current``, by the
+    assignment that maximises total IOU; pairs that do not overlap at all stay unmatched."""
+    if not previous or not current:
+        return {}
+    score = np.array([[iou(p, c) or 0.0 for c in current] for p in previous])
+    rows, cols = linear_sum_assignment(-score)
+    return {int(r): int(c) for r, c in zip(rows, cols, strict=True) if score[r, c] > 0.0}
+
+
+def convex_hull(mask: Mask) -> Mask:
+    """The filled convex hull of a mask's pixels (empty for an empty mask)."""
+    points = cv2.findNonZero(mask.astype(np.uint8))
+    hull = np.zeros(mask.shape, np.uint8)
+    if points is not None:
+        cv2.fillConvexPoly(hull, cv2.convexHull(points), 1)
+    return hull.astype(bool) | mask
+
+
+def swept_hull(g_i: Mask, g_j: Mask) -> Mask:
+    """Convex-hull approximation of the swept gripper region G(e_ij, c) from the endpoint
+    gripper masks G(n_i, c) and G(n_j, c) (§I.C, after eq. 1)."""
+    return convex_hull(g_i | g_j)
+
+
+def swept_union(frames: list[Mask]) -> Mask:
+    """G(e_ij, c) from a video: every pixel that showed the gripper in some frame (eq. 1)."""
+    return np.logical_or.reduce(frames)
+
+
+def colour_mask(image: np.ndarray, lower_hsv, upper_hsv) -> Mask:
+    """Pixels whose OpenCV HSV colour (H 0–179, S and V 0–255) lies in [lower, upper]."""
+    hsv = cv2.cvtColor(np.ascontiguousarray(image[..., :3]), cv2.COLOR_RGB2HSV)
+    return cv2.inRange(hsv, np.asarray(lower_hsv), np.asarray(upper_hsv)).astype(bool)
+
+
+def valid_depth(depth: np.ndarray) -> Mask:
+    """Pixels where the depth camera returned a range."""
+    d = depth[..., 0] if depth.ndim == 3 else depth
+    return np.isfinite(d) & (d > 0)
+
+
+def depth_range(depth: np.ndarray, mask: Mask) -> tuple[float, float] | None:
+    """D(I, M): the range [min, max] of valid depths (m) within ``mask`` (grasp paper §II.A);
+    None when the mask holds no valid depth."""
+    d = depth[..., 0] if depth.ndim == 3 else depth
+    values = d[mask & valid_depth(d)]
+    if values.size == 0:
+        return None
+    return float(values.min()), float(values.max())
+
+
+def hand_centre(gripper: Mask, depth: np.ndarray) -> tuple[float, float, float] | None:
+    """c = (u, v, d): the gripper segment's centre of mass in pixels and its mean valid depth
+    in metres (grasp paper §II.A); None for an empty segment or one with no valid depth."""
+    d = depth[..., 0] if depth.ndim == 3 else depth
+    vs, us = np.nonzero(gripper)
+    values = d[gripper & valid_depth(d)]
+    if us.size == 0 or values.size == 0:
+        return None
+    return float(us.mean()), float(vs.mean()), float(values.mean())
+
+
+# The gripper's marker colour (magenta, models/baxter: MARKER_RGBA) in OpenCV HSV.
+MARKER_HSV_LOW = (140, 120, 60)
+MARKER_HSV_HIGH = (165, 255, 255)
+
+
+def gripper_segment(image: np.ndarray) -> Mask:
+    """G(I): the gripper segment, found by its marker colour (the reach paper's "simple image
+    processing techniques", §I.C). ``benchmarks/bench_gripper_segmentation.py`` measures its
+    agreement with the renderer's label image."""
+    return colour_mask(image, MARKER_HSV_LOW, MARKER_HSV_HIGH)

@@ -1,0 +1,100 @@
+"""Perception primitives on synthetic images (reach paper eqs. 1, 2, 8; grasp paper §II.A)."""
+
+import numpy as np
+import pytest
+
+from pps_drake.perception.masks import (
+    colour_mask,
+    connected_components,
+    depth_range,
+    foreground_objects,
+    hand_centre,
+    iou,
+    match_objects,
+    swept_hull,
+    swept_union,
+)
+
+H, W = 120, 160
+
+
+def box(r0, r1, c0, c1):
+    mask = np.zeros((H, W), bool)
+    mask[r0:r1, c0:c1] = True
+    return mask
+
+
+def test_iou_values_and_empty_rule():
+    a = box(0, 10, 0, 10)
+    assert iou(a, a) == 1.0
+    assert iou(a, box(0, 10, 5, 15)) == pytest.approx(50 / 150)
+    assert iou(a, box(50, 60, 50, 60)) == 0.0
+    assert iou(a, np.zeros_like(a)) == 0.0  # one empty: total change
+    assert iou(np.zeros_like(a), np.zeros_like(a)) is None  # both empty: undefined (eq. 8)
+
+
+def _scene(rng, objects, noise=6.0):
+    """A grey background with coloured rectangles, plus Gaussian pixel noise."""
+    image = np.full((H, W, 3), 120.0)
+    for (r0, r1, c0, c1), colour in objects:
+        image[r0:r1, c0:c1] = colour
+    image += rng.normal(0, noise, image.shape)
+    return np.clip(image, 0, 255).astype(np.uint8)
+
+
+def test_foreground_objects_found_despite_noise_largest_first():
+    rng = np.random.default_rng(1)
+    reference = _scene(rng, [])
+    image = _scene(rng, [((20, 50, 30, 60), (230, 200, 20)), ((70, 80, 100, 112), (20, 160, 40))])
+    found = foreground_objects(image, reference, threshold=40.0, min_area=20)
+    assert len(found) == 2
+    assert iou(found[0], box(20, 50, 30, 60)) > 0.9
+    assert iou(found[1], box(70, 80, 100, 112)) > 0.85
+    # Noise alone is no foreground object.
+    assert foreground_objects(_scene(rng, []), reference, threshold=40.0, min_area=20) == []
+
+
+def test_connected_components_drop_small_ones():
+    mask = box(0, 10, 0, 10) | box(50, 52, 50, 52)
+    assert len(connected_components(mask, min_area=1)) == 2
+    assert len(connected_components(mask, min_area=5)) == 1
+
+
+def test_match_objects_follows_objects_that_moved_a_little():
+    before = [box(10, 30, 10, 30), box(60, 80, 100, 120)]
+    after = [box(62, 82, 102, 122), box(12, 32, 10, 30), box(100, 110, 0, 10)]
+    assert match_objects(before, after) == {0: 1, 1: 0}
+    assert match_objects(before, []) == {}
+
+
+def test_swept_hull_contains_both_endpoints_and_the_gap_between():
+    g_i, g_j = box(10, 20, 10, 20), box(10, 20, 80, 90)
+    hull = swept_hull(g_i, g_j)
+    assert np.all(hull[g_i]) and np.all(hull[g_j])
+    assert hull[15, 50]  # between the two endpoint masks
+    assert not hull[60, 50]
+    assert np.array_equal(swept_union([g_i, g_j]), g_i | g_j)
+
+
+def test_colour_mask_picks_the_magenta_marker():
+    image = np.full((H, W, 3), 120, np.uint8)
+    image[5:15, 5:25] = (255, 0, 255)
+    image[40:50, 40:50] = (220, 30, 30)  # red is not magenta
+    mask = colour_mask(image, (140, 120, 80), (165, 255, 255))
+    assert np.array_equal(mask, box(5, 15, 5, 25))
+
+
+def test_depth_range_and_hand_centre_ignore_invalid_depth():
+    depth = np.full((H, W, 1), 2.0, np.float32)
+    depth[10:20, 30:50, 0] = np.linspace(0.9, 1.1, 20)
+    depth[10, 30, 0] = np.inf
+    depth[11, 30, 0] = 0.0
+    gripper = box(10, 20, 30, 50)
+    low, high = depth_range(depth, gripper)
+    assert low == pytest.approx(0.9)  # the 0.0 (no return) was not counted
+    assert high == pytest.approx(1.1)  # nor the inf
+    u, v, d = hand_centre(gripper, depth)
+    assert (u, v) == pytest.approx((39.5, 14.5))
+    assert 0.95 < d < 1.05
+    assert depth_range(depth, np.zeros((H, W), bool)) is None
+    assert hand_centre(np.zeros((H, W), bool), depth) is None
