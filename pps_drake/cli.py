@@ -26,6 +26,8 @@ def _sim(args: argparse.Namespace) -> int:
     for path in written:
         print(path)
     print(f"simulated {args.duration:g} s in {elapsed:.1f} s wall time", file=sys.stderr)
+    if meshcat is not None and sys.stdin.isatty():
+        input("Meshcat stays up until you press Enter. ")
     return 0
 
 

@@ -65,6 +65,26 @@ class ArmControl:
 
 
 @dataclass
+class ImageNoiseConfig:
+    """Noise added to every rendered image.
+
+    ``rgb_sigma``: per-pixel, per-channel Gaussian noise (intensity units, 0–255).
+    ``brightness_jitter``: standard deviation of a per-frame gain on all channels (fraction).
+    ``depth_sigma``: per-pixel Gaussian depth noise (m). ``depth_dropout``: fraction of
+    pixels per frame that return no depth (0, as a structured-light camera reports it).
+    The noise of a frame is a pure function of (``seed``, camera, simulation time), so the
+    same run gives the same images however often a port is evaluated.
+    """
+
+    enabled: bool = True
+    rgb_sigma: float = 3.0
+    brightness_jitter: float = 0.015
+    depth_sigma: float = 0.002
+    depth_dropout: float = 0.01
+    seed: int = 0
+
+
+@dataclass
 class Scenario:
     """One workcell: models, objects, cameras and simulation settings."""
 
@@ -96,6 +116,7 @@ class Scenario:
     initial_gripper_opening: float = 1.0
     # Break-beam sample points along the segment between the fingertip pads.
     beam_samples: int = 12
+    image_noise: ImageNoiseConfig = field(default_factory=ImageNoiseConfig)
     visualization: VisualizationConfig = field(default_factory=VisualizationConfig)
 
 

@@ -77,6 +77,8 @@ def RunScriptedSimulation(
     """Simulates ``duration`` seconds of scripted motion and writes the final images."""
     diagram, _ = MakeScriptedSimulation(scenario, duration, meshcat)
     simulator = Simulator(diagram)
+    if meshcat is not None:
+        simulator.set_target_realtime_rate(1.0)  # so that a person can watch it
     simulator.Initialize()
     simulator.AdvanceTo(duration)
     return WriteCameraImages(diagram, simulator.get_context(), scenario, out)

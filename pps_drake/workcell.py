@@ -20,7 +20,8 @@ port                       size   meaning
 ``query_object``                  SceneGraph's query object (collision checks, experimenter)
 ========================== ====== ==========================================================
 
-Cameras render only when one of their image ports is evaluated.
+Cameras render only when one of their image ports is evaluated. Colour and depth images
+carry the scenario's ``image_noise``; label images are exact (they are for the experimenter).
 """
 
 from __future__ import annotations
@@ -54,6 +55,7 @@ from pydrake.visualization import ApplyVisualizationConfig
 from pps_drake import models
 from pps_drake.scenario import ARM_DOF, Scenario, default_object_model
 from pps_drake.systems.break_beam import BreakBeam
+from pps_drake.systems.image_noise import ImageNoise
 from pps_drake.systems.palmar_reflex import PalmarReflex
 
 ROBOT = "baxter"
@@ -151,10 +153,21 @@ def _add_cameras(builder: DiagramBuilder, plant: MultibodyPlant, scene_graph, sc
             f"{name}", RgbdSensor(parent, X_PB, color_camera, depth_camera)
         )
         builder.Connect(scene_graph.get_query_output_port(), sensor.query_object_input_port())
+        rgb, depth = sensor.color_image_output_port(), sensor.depth_image_32F_output_port()
+        if scenario.image_noise.enabled:
+            noise = builder.AddNamedSystem(
+                f"{name}_noise",
+                ImageNoise(scenario.image_noise, name, config.width, config.height, config.depth),
+            )
+            builder.Connect(rgb, noise.GetInputPort("rgb_image"))
+            rgb = noise.GetOutputPort("rgb_image")
+            if config.depth:
+                builder.Connect(depth, noise.GetInputPort("depth_image"))
+                depth = noise.GetOutputPort("depth_image")
         if config.rgb:
-            builder.ExportOutput(sensor.color_image_output_port(), f"{name}.rgb_image")
+            builder.ExportOutput(rgb, f"{name}.rgb_image")
         if config.depth:
-            builder.ExportOutput(sensor.depth_image_32F_output_port(), f"{name}.depth_image")
+            builder.ExportOutput(depth, f"{name}.depth_image")
         if config.label:
             builder.ExportOutput(sensor.label_image_output_port(), f"{name}.label_image")
 
