@@ -31,6 +31,72 @@ def _sim(args: argparse.Namespace) -> int:
     return 0
 
 
+def _build_graph(args: argparse.Namespace) -> int:
+    from pps_drake.graph.build import BuildSettings, build_graph
+
+    scenario = LoadScenario(args.scenario, overrides=args.set)
+    settings = BuildSettings(
+        kind=args.kind,
+        nodes=args.nodes,
+        k=args.k,
+        radius=args.radius,
+        swept=args.swept,
+        seed=args.seed,
+    )
+    report = build_graph(scenario, settings, args.out, resume=args.resume, jobs=args.jobs)
+    print(f"wrote {report.path}: {report.nodes} nodes, {report.edges} directed edges")
+    if report.dropped_edges:
+        print(f"dropped {report.dropped_edges} directed edges the collision checker rejected")
+    print(f"digest {report.digest}")
+    print(f"{'stage':<26} {'seconds':>9} {'items/s':>9}")
+    for stage, seconds in report.seconds.items():
+        rate = report.items_per_second.get(stage)
+        print(f"{stage:<26} {seconds:9.2f} {rate:9.1f}" if rate else f"{stage:<26} {seconds:9.2f}")
+    return 0
+
+
+def _graph_info(args: argparse.Namespace) -> int:
+    import json
+
+    from pps_drake.graph.store import load_graph
+
+    graph = load_graph(args.file)
+    info = {
+        "file": str(args.file),
+        "kind": graph.info.kind,
+        "nodes": graph.num_nodes,
+        "edges": graph.num_edges,
+        "dropped_edges": graph.info.dropped_edges,
+        "degree": graph.degree_stats(),
+        "cameras": sorted(graph.cameras),
+        "seed": graph.info.seed,
+        "settings": graph.info.settings,
+        "versions": graph.info.versions,
+        "digest": graph.digest(),
+    }
+    if args.plot:
+        from pps_drake.report.graph_figure import plot_graph
+
+        info["plot"] = str(plot_graph(graph, args.plot))
+    if args.json:
+        print(json.dumps(info, indent=2))
+    else:
+        degree = info["degree"]
+        print(f"{args.file}: {info['kind']} PPS Graph")
+        print(f"  nodes          {info['nodes']}")
+        print(f"  directed edges {info['edges']} ({info['dropped_edges']} dropped in collision)")
+        print(
+            f"  out-degree     min {degree['min']}, mean {degree['mean']:.2f}, max {degree['max']}"
+        )
+        print(f"  cameras        {', '.join(info['cameras'])}")
+        print(f"  seed           {info['seed']}")
+        print(f"  settings       {json.dumps(info['settings'], sort_keys=True)}")
+        print(f"  digest         {info['digest']}")
+        if args.plot:
+            print(f"  plot           {info['plot']}")
+    return 0
+
+
 def _positive_float(text: str) -> float:
     value = float(text)
     if value <= 0:
@@ -57,16 +123,46 @@ def build_parser() -> argparse.ArgumentParser:
     sim.add_argument("--out", required=True, help="folder for the PNG images")
     sim.add_argument("--meshcat", action="store_true", help="serve Meshcat and print its URL")
     sim.set_defaults(run=_sim)
+
+    build = commands.add_parser("build-graph", help="build a PPS Graph (reach paper §II.A-B)")
+    build.add_argument("--scenario", default="reach", help="built-in name or YAML file")
+    build.add_argument("--set", metavar="YAML", help="YAML scenario overrides")
+    build.add_argument("--kind", choices=["sampled", "learning"], default="sampled")
+    build.add_argument("--nodes", type=int, default=1001, help="nodes of a sampled graph")
+    build.add_argument("--k", type=int, default=5, help="nearest neighbours per node")
+    build.add_argument(
+        "--radius", type=float, help="join nodes closer than this (rad) instead of k-NN"
+    )
+    build.add_argument("--swept", choices=["exact", "hull"], default="exact")
+    build.add_argument("--seed", type=int, default=0)
+    build.add_argument("--jobs", type=int, help="worker processes (default: one per core)")
+    build.add_argument("--out", required=True, help="graph file (.h5) to write")
+    build.add_argument("--resume", action="store_true", help="finish an interrupted build")
+    build.set_defaults(run=_build_graph)
+
+    info = commands.add_parser("graph-info", help="describe a graph file")
+    info.add_argument("file")
+    info.add_argument("--json", action="store_true", help="one JSON object")
+    info.add_argument("--plot", metavar="PNG", help="draw the nodes like the reach paper's Fig. 2")
+    info.set_defaults(run=_graph_info)
     return parser
 
 
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
+    from pps_drake.graph.build import BuildError
+    from pps_drake.graph.store import GraphFileError
+
     try:
         return args.run(args)
-    except ScenarioError as e:
+    except (ScenarioError, BuildError, GraphFileError) as e:
         print(f"pps-drake: error: {e}", file=sys.stderr)
         return 2
+    except KeyboardInterrupt:
+        print(
+            "pps-drake: interrupted; finished work is kept (resume with --resume)", file=sys.stderr
+        )
+        return 130
 
 
 if __name__ == "__main__":

@@ -234,6 +234,13 @@ def LoadScenario(name_or_path: str, overrides: str | None = None) -> Scenario:
     return scenario
 
 
+def LoadScenarioText(text: str, source: str = "scenario text") -> Scenario:
+    """A scenario from YAML text (as ``DumpScenario`` writes it), e.g. in a worker process."""
+    scenario = _load(source, data=text, filename=None, defaults=Scenario())
+    ValidateScenario(scenario, source=source)
+    return scenario
+
+
 def ValidateScenario(scenario: Scenario, source: str = "scenario") -> None:
     """Checks values the YAML schema cannot: sizes, ranges and that model files exist."""
 

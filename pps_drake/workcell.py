@@ -79,7 +79,10 @@ P_PAD_BEAM = {
 REFLEX_PERIOD = 0.005  # s
 
 
-def _directives(scenario: Scenario) -> ModelDirectives:
+def WorkcellDirectives(scenario: Scenario, include_objects: bool = True) -> ModelDirectives:
+    """Model directives for the robot (base welded at its height), table, room and, unless
+    ``include_objects`` is false, the scenario's objects at their placements."""
+
     def weld(child: str, xyz) -> ModelDirective:
         return ModelDirective(
             add_weld=AddWeld(parent="world", child=child, X_PC=Transform(translation=xyz))
@@ -94,7 +97,7 @@ def _directives(scenario: Scenario) -> ModelDirectives:
         ModelDirective(add_model=AddModel(name="room", file=scenario.room_model)),
         weld("room::room", [0.0, 0.0, 0.0]),
     ]
-    for name, placement in scenario.objects.items():
+    for name, placement in scenario.objects.items() if include_objects else ():
         parser_model = placement.model or default_object_model(name)
         X_WO = Transform(
             base_frame="world",
@@ -178,7 +181,7 @@ def MakeWorkcell(scenario: Scenario, meshcat: Meshcat | None = None) -> Diagram:
     plant, scene_graph = AddMultibodyPlant(scenario.plant_config, builder)
     parser = Parser(plant)
     models.add_package(parser.package_map())
-    ProcessModelDirectives(_directives(scenario), plant, parser)
+    ProcessModelDirectives(WorkcellDirectives(scenario), plant, parser)
     robot = plant.GetModelInstanceByName(ROBOT)
     _configure_robot(plant, robot, scenario)
     plant.Finalize()

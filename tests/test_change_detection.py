@@ -30,7 +30,7 @@ def test_added_object_is_found_in_every_camera(scenario_name, name):
         c: empty.GetOutputPort(f"{c}.rgb_image").Eval(empty_context).data for c in scenario.cameras
     }
 
-    scenario.objects = {name: ObjectPlacement(x=0.8, y=0.45, yaw=0.4)}
+    scenario.objects = {name: ObjectPlacement(x=0.68, y=0.32, yaw=0.4)}
     workcell, context = _workcell(scenario, 1.0)
     label = int(GetPlant(workcell).GetBodyByName(name).index())
     for camera in scenario.cameras:

@@ -24,11 +24,12 @@ def iou(a: Mask, b: Mask) -> float | None:
 
 
 def significant_change(
-    image: np.ndarray, reference: np.ndarray, threshold: float, open_radius: int = 1
+    image: np.ndarray, reference: np.ndarray, threshold: float, open_radius: int = 0
 ) -> Mask:
     """Pixels whose colour differs from ``reference`` by more than ``threshold`` (Euclidean
-    distance in RGB, 0–441), with specks smaller than the opening kernel removed, so that
-    pixel noise alone does not count as change (§II.C, Fig. 7a)."""
+    distance in RGB, 0–441), optionally opened with a disc of ``open_radius`` pixels to
+    remove specks (§II.C, Fig. 7a). At 160x120 a small object is only a few pixels across,
+    so the default leaves shapes alone and callers drop specks by component area instead."""
     difference = np.linalg.norm(image[..., :3].astype(np.float32) - reference[..., :3], axis=-1)
     changed = (difference > threshold).astype(np.uint8)
     if open_radius > 0:
@@ -134,3 +135,16 @@ def gripper_segment(image: np.ndarray) -> Mask:
     processing techniques", §I.C). ``benchmarks/bench_gripper_segmentation.py`` measures its
     agreement with the renderer's label image."""
     return colour_mask(image, MARKER_HSV_LOW, MARKER_HSV_HIGH)
+
+
+def background_image(images: np.ndarray) -> np.ndarray:
+    """The static background: per-pixel median over images taken at many arm poses (the
+    arm moves, the neutral background does not)."""
+    return np.median(images[..., :3], axis=0).astype(np.uint8)
+
+
+def robot_segments(images: np.ndarray, threshold: float = 40.0) -> np.ndarray:
+    """R(I) for a stack of images (N, H, W, 3) of one camera with no foreground objects:
+    pixels that differ significantly from the median background."""
+    background = background_image(images)
+    return np.stack([significant_change(image, background, threshold) for image in images])

@@ -1,7 +1,7 @@
 # The grasp paper (Juett & Kuipers, "Learning to Grasp by Extending the Peri-Personal Space
 # Graph"): one fixed RGB-D camera (160x120) facing the robot across the table.
 objects:
-  red_block: {x: 0.78, y: 0.42, yaw: 0.3}
+  red_block: {x: 0.66, y: 0.30, yaw: 0.3}
 cameras:
   camera0:
     name: camera0
@@ -16,5 +16,5 @@ cameras:
     depth: true
     label: true
     X_PB:
-      translation: [1.45, 1.05, 1.40]
-      rotation: !Rpy {deg: [-120.57, 0.0, 127.0]}
+      translation: [1.40, 0.95, 1.40]
+      rotation: !Rpy {deg: [-121.17, -0.0, 129.5]}

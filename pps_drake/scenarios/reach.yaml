@@ -2,7 +2,7 @@
 # Peri-Personal Space"): three fixed RGB cameras (160x120) looking at the workspace from
 # different sides. The agent is not given their poses (§I.D).
 objects:
-  yellow_cylinder: {x: 0.78, y: 0.42, yaw: 0.0}
+  yellow_cylinder: {x: 0.66, y: 0.30, yaw: 0.0}
 cameras:
   camera0:
     name: camera0
@@ -15,8 +15,8 @@ cameras:
     depth: false
     label: true
     X_PB:
-      translation: [1.65, 0.40, 1.30]
-      rotation: !Rpy {deg: [-115.19, 0.0, 83.86]}
+      translation: [1.60, 0.30, 1.30]
+      rotation: !Rpy {deg: [-117.03, 0.0, 87.56]}
   camera1:
     name: camera1
     width: 160
@@ -28,8 +28,8 @@ cameras:
     depth: false
     label: true
     X_PB:
-      translation: [0.70, 1.45, 1.25]
-      rotation: !Rpy {deg: [-112.31, 0.0, -178.79]}
+      translation: [0.60, 1.30, 1.25]
+      rotation: !Rpy {deg: [-114.09, -0.0, -176.42]}
   camera2:
     name: camera2
     width: 160
@@ -41,5 +41,5 @@ cameras:
     depth: false
     label: true
     X_PB:
-      translation: [1.30, -0.30, 1.45]
-      rotation: !Rpy {deg: [-120.84, 0.0, 35.94]}
+      translation: [1.25, -0.45, 1.40]
+      rotation: !Rpy {deg: [-120.47, 0.0, 36.75]}

@@ -1,0 +1,83 @@
+"""The experimenter's geometry: forward and inverse kinematics of the robot model.
+
+For people and for judging trials (figures such as the reach paper's Fig. 2, test set-ups,
+recording the Learning Graph's poses). The PPS agent never uses any of this.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from pydrake.math import RigidTransform
+from pydrake.multibody.inverse_kinematics import InverseKinematics
+from pydrake.multibody.parsing import Parser
+from pydrake.multibody.plant import MultibodyPlant
+from pydrake.solvers import Solve
+
+from pps_drake import models
+from pps_drake.scenario import ARM_DOF, Scenario
+from pps_drake.workcell import finger_positions
+
+FINGERTIP_FRAME = "left_gripper"  # at the fingertips, on the gripper's axis
+
+
+def robot_plant(scenario: Scenario) -> MultibodyPlant:
+    """The robot alone, base welded where the scenario puts it."""
+    plant = MultibodyPlant(0.0)
+    parser = Parser(plant)
+    models.add_package(parser.package_map())
+    parser.AddModels(url=scenario.robot_model)
+    plant.WeldFrames(
+        plant.world_frame(),
+        plant.GetFrameByName("base"),
+        RigidTransform([0.0, 0.0, scenario.robot_base_height]),
+    )
+    plant.Finalize()
+    return plant
+
+
+def fingertip_positions(plant: MultibodyPlant, qs: np.ndarray) -> np.ndarray:
+    """World positions (m) of the fingertips for arm configurations qs (N, 7)."""
+    context = plant.CreateDefaultContext()
+    frame = plant.GetFrameByName(FINGERTIP_FRAME)
+    points = []
+    for q in np.atleast_2d(qs):
+        plant.SetPositions(context, np.r_[q[:ARM_DOF], finger_positions(1.0)])
+        points.append(frame.CalcPoseInWorld(context).translation())
+    return np.array(points)
+
+
+def gripper_down_at(
+    plant: MultibodyPlant,
+    p_WT,
+    q_guess,
+    fingers_along=None,
+    down_tolerance: float = 0.05,
+    along_tolerance: float = 0.6,
+    restarts: int = 50,
+    seed: int = 0,
+) -> np.ndarray:
+    """Arm configuration (7) with the fingertips at p_WT (m) and the gripper pointing down
+    (within ``down_tolerance`` rad), nearest to ``q_guess``; optionally with the fingers'
+    opening direction along ``fingers_along``. Restarts from perturbed guesses where the
+    solver stalls; raises RuntimeError when none succeeds."""
+    ik = InverseKinematics(plant)
+    frame = plant.GetFrameByName(FINGERTIP_FRAME)
+    world = plant.world_frame()
+    p_WT = np.asarray(p_WT, dtype=float)
+    ik.AddPositionConstraint(frame, [0, 0, 0], world, p_WT - 0.002, p_WT + 0.002)
+    ik.AddAngleBetweenVectorsConstraint(frame, [0, 0, 1], world, [0, 0, -1], 0, down_tolerance)
+    if fingers_along is not None:
+        ik.AddAngleBetweenVectorsConstraint(
+            frame, [0, 1, 0], world, fingers_along, 0, along_tolerance
+        )
+    guess = np.r_[np.asarray(q_guess)[:ARM_DOF], finger_positions(1.0)]
+    prog = ik.get_mutable_prog()
+    prog.AddQuadraticErrorCost(np.eye(len(guess)), guess, ik.q())
+    rng = np.random.default_rng(seed)
+    for attempt in range(restarts):
+        start = guess if attempt == 0 else guess + rng.normal(0, 0.5, len(guess))
+        prog.SetInitialGuess(ik.q(), start)
+        result = Solve(prog)
+        if result.is_success():
+            return result.GetSolution(ik.q())[:ARM_DOF]
+    raise RuntimeError(f"no arm configuration puts the fingertips at {p_WT} pointing down")

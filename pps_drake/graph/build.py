@@ -1,0 +1,323 @@
+"""Building a PPS Graph, resumably (reach paper §II.A–B; grasp paper §II.A).
+
+Stages: nodes (sampled with the collision checker, or the Learning Graph's recorded poses),
+edges (k nearest neighbours made symmetric, colliding ones dropped; or a distance
+threshold; or the Learning Graph's recorded edges), node percepts, swept regions, and the
+robot segments. Every finished node or edge is committed to a SQLite checkpoint beside the
+output file, so a build stopped by Ctrl-C or kill loses at most the item in progress and
+``resume=True`` finishes it. The graph file is written once, at the end.
+"""
+
+from __future__ import annotations
+
+import io
+import json
+import os
+import sqlite3
+import sys
+import time
+from dataclasses import asdict, dataclass, field
+from importlib import metadata
+from pathlib import Path
+
+import numpy as np
+from tqdm import tqdm
+
+from pps_drake.graph import learning_graph, workers
+from pps_drake.graph.pps_graph import KINDS, SWEPT_METHODS, CameraPercepts, GraphInfo, PpsGraph
+from pps_drake.graph.sampling import (
+    FeasibilityChecker,
+    drop_colliding_edges,
+    knn_edges,
+    radius_edges,
+    sample_nodes,
+)
+from pps_drake.graph.store import save_graph
+from pps_drake.perception.masks import robot_segments, swept_hull
+from pps_drake.scenario import DumpScenario, Scenario
+
+# Time stamps (s) at which items are rendered: they fix each item's image noise.
+NODE_TIME = 1.0
+EDGE_TIME_BASE = 1.0e5
+EDGE_TIME = 10.0
+
+
+class BuildError(RuntimeError):
+    """A build that cannot start or resume; the message says what to do."""
+
+
+@dataclass
+class BuildSettings:
+    """What the graph is made of. ``nodes`` applies to sampled graphs; ``radius`` (rad), when
+    set, replaces the k-nearest-neighbour rule (the grasp paper's variant)."""
+
+    kind: str = "sampled"
+    nodes: int = 1001
+    k: int = 5
+    radius: float | None = None
+    swept: str = "exact"
+    seed: int = 0
+
+    def check(self) -> None:
+        if self.kind not in KINDS:
+            raise BuildError(f"kind {self.kind!r}: expected one of {KINDS}")
+        if self.swept not in SWEPT_METHODS:
+            raise BuildError(f"swept {self.swept!r}: expected one of {SWEPT_METHODS}")
+        if self.kind == "sampled" and self.nodes < 2:
+            raise BuildError(f"nodes {self.nodes}: a sampled graph needs at least 2")
+        if self.k < 1:
+            raise BuildError(f"k {self.k}: expected at least 1")
+
+
+@dataclass
+class BuildReport:
+    path: Path
+    digest: str
+    nodes: int
+    edges: int
+    dropped_edges: int
+    seconds: dict[str, float] = field(default_factory=dict)
+    items_per_second: dict[str, float] = field(default_factory=dict)
+
+
+def _pack(**arrays) -> bytes:
+    buffer = io.BytesIO()
+    np.savez_compressed(buffer, **{k: v for k, v in arrays.items() if v is not None})
+    return buffer.getvalue()
+
+
+def _unpack(blob: bytes) -> dict[str, np.ndarray]:
+    with np.load(io.BytesIO(blob)) as data:
+        return {k: data[k] for k in data.files}
+
+
+class Checkpoint:
+    """Finished items of a build, one committed row each."""
+
+    def __init__(self, path: Path):
+        self.path = path
+        self._db = sqlite3.connect(path)
+        self._db.execute("PRAGMA synchronous=NORMAL")
+        self._db.execute("CREATE TABLE IF NOT EXISTS meta (key TEXT PRIMARY KEY, value TEXT)")
+        self._db.execute(
+            "CREATE TABLE IF NOT EXISTS items (stage TEXT, idx INTEGER, blob BLOB, "
+            "PRIMARY KEY (stage, idx))"
+        )
+        self._db.commit()
+
+    def meta(self, key: str) -> str | None:
+        row = self._db.execute("SELECT value FROM meta WHERE key=?", (key,)).fetchone()
+        return row[0] if row else None
+
+    def set_meta(self, key: str, value: str) -> None:
+        self._db.execute("INSERT OR REPLACE INTO meta VALUES (?, ?)", (key, value))
+        self._db.commit()
+
+    def done(self, stage: str) -> set[int]:
+        return {r[0] for r in self._db.execute("SELECT idx FROM items WHERE stage=?", (stage,))}
+
+    def get(self, stage: str, idx: int) -> dict[str, np.ndarray]:
+        row = self._db.execute(
+            "SELECT blob FROM items WHERE stage=? AND idx=?", (stage, idx)
+        ).fetchone()
+        return _unpack(row[0])
+
+    def put(self, stage: str, idx: int, **arrays) -> None:
+        self._db.execute(
+            "INSERT OR REPLACE INTO items VALUES (?, ?, ?)", (stage, idx, _pack(**arrays))
+        )
+        self._db.commit()
+
+    def close(self) -> None:
+        self._db.close()
+
+
+def _versions() -> dict[str, str]:
+    names = ("pps_drake", "drake", "numpy", "opencv-python-headless", "h5py")
+    versions = {}
+    for name in names:
+        try:
+            versions[name] = metadata.version(name)
+        except metadata.PackageNotFoundError:
+            versions[name] = "unknown"
+    return versions
+
+
+def _open_checkpoint(out: Path, resume: bool, identity: dict) -> Checkpoint:
+    partial = out.with_name(out.name + ".partial")
+    if partial.exists() and not resume:
+        raise BuildError(
+            f"{partial} holds an interrupted build of {out}: "
+            "pass --resume to finish it, or delete it"
+        )
+    if out.exists() and not partial.exists():
+        raise BuildError(f"{out} already exists; remove it or choose another --out")
+    checkpoint = Checkpoint(partial)
+    stored = checkpoint.meta("identity")
+    if stored is None:
+        checkpoint.set_meta("identity", json.dumps(identity, sort_keys=True))
+    else:
+        previous = json.loads(stored)
+        for key in identity:
+            if previous.get(key) != identity[key]:
+                checkpoint.close()
+                raise BuildError(
+                    f"{partial} was started with a different {key} "
+                    f"({previous.get(key)!r} != {identity[key]!r}); resume with the same settings"
+                )
+    return checkpoint
+
+
+def _nodes_and_edges(scenario: Scenario, settings: BuildSettings, checkpoint: Checkpoint):
+    done = checkpoint.done("graph")
+    if done:
+        stored = checkpoint.get("graph", 0)
+        return stored["q"], stored["edges"], int(stored["dropped"])
+    dropped = 0
+    if settings.kind == "learning":
+        q, edges = learning_graph.load()
+    else:
+        checker = FeasibilityChecker(scenario)
+        q = sample_nodes(checker, settings.nodes, np.random.default_rng(settings.seed))
+        edges = radius_edges(q, settings.radius) if settings.radius else knn_edges(q, settings.k)
+        edges, dropped = drop_colliding_edges(checker, q, edges)
+    checkpoint.put("graph", 0, q=q, edges=edges, dropped=np.array(dropped))
+    return q, edges, dropped
+
+
+def _bar(total: int, done: int, desc: str, progress: bool):
+    return tqdm(
+        total=total, initial=done, desc=desc, unit="item", disable=not progress, file=sys.stderr
+    )
+
+
+def build_graph(
+    scenario: Scenario,
+    settings: BuildSettings,
+    out: str | Path,
+    resume: bool = False,
+    progress: bool = True,
+    jobs: int | None = None,
+) -> BuildReport:
+    """Builds the graph ``settings`` describe in ``scenario`` and writes it to ``out``,
+    rendering in ``jobs`` worker processes (default: one per core)."""
+    jobs = jobs or os.cpu_count() or 1
+    settings.check()
+    out = Path(out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    scenario_yaml = DumpScenario(scenario)
+    identity = {"settings": asdict(settings), "scenario": scenario_yaml}
+    checkpoint = _open_checkpoint(out, resume, identity)
+    seconds: dict[str, float] = {}
+    counts: dict[str, int] = {}
+
+    start = time.perf_counter()
+    q, edges, dropped = _nodes_and_edges(scenario, settings, checkpoint)
+    seconds["nodes and edges"] = time.perf_counter() - start
+    counts["nodes and edges"] = len(q) + len(edges)
+
+    start = time.perf_counter()
+    done = checkpoint.done("node")
+    with _bar(len(q), len(done), "node percepts", progress) as bar:
+
+        def store_node(i, arrays):
+            checkpoint.put("node", i, **arrays)
+            bar.update()
+
+        tasks = [(i, q[i], NODE_TIME * (i + 1)) for i in range(len(q)) if i not in done]
+        workers.run(workers.node_task, tasks, store_node, scenario_yaml, jobs)
+    seconds["node percepts"] = time.perf_counter() - start
+    counts["node percepts"] = len(q) - len(done)
+    nodes = [checkpoint.get("node", i) for i in range(len(q))]
+    cameras = list(scenario.cameras)
+    gripper = {c: np.stack([n[f"{c}/gripper"] for n in nodes]) for c in cameras}
+
+    start = time.perf_counter()
+    swept, rendered = _swept_regions(
+        scenario_yaml, settings, q, edges, gripper, checkpoint, cameras, jobs, progress
+    )
+    seconds["swept regions"] = time.perf_counter() - start
+    counts["swept regions"] = rendered
+
+    start = time.perf_counter()
+    percepts = {}
+    for c in cameras:
+        rgb = np.stack([n[f"{c}/rgb"] for n in nodes])
+        depth = hand = None
+        if scenario.cameras[c].depth:
+            depth = np.stack([n[f"{c}/depth"] for n in nodes]).astype(np.float32)
+            hand = np.stack([n[f"{c}/hand_centre"] for n in nodes])
+        percepts[c] = CameraPercepts(
+            rgb=rgb,
+            gripper=gripper[c],
+            robot=robot_segments(rgb) | gripper[c],
+            swept=swept[c],
+            depth=depth,
+            hand_centre=hand,
+        )
+    info = GraphInfo(
+        kind=settings.kind,
+        seed=settings.seed,
+        scenario_yaml=scenario_yaml,
+        settings=asdict(settings),
+        versions=_versions(),
+        dropped_edges=dropped,
+    )
+    graph = PpsGraph(q=q, edges=edges, cameras=percepts, info=info)
+    digest = save_graph(graph, out)
+    seconds["robot segments and file"] = time.perf_counter() - start
+    counts["robot segments and file"] = len(q)
+    checkpoint.close()
+    checkpoint.path.unlink()
+    rates = {k: counts[k] / seconds[k] for k in seconds if seconds[k] > 0 and counts[k]}
+    return BuildReport(out, digest, len(q), len(edges), dropped, seconds, rates)
+
+
+def _swept_regions(scenario_yaml, settings, q, edges, gripper, checkpoint, cameras, jobs, progress):
+    """G(e_ij, c) for every edge; returns (per-camera arrays, items computed now)."""
+    if settings.swept == "hull":
+        swept = {
+            c: np.stack([swept_hull(gripper[c][i], gripper[c][j]) for i, j in edges])
+            if len(edges)
+            else np.zeros((0, *gripper[c].shape[1:]), bool)
+            for c in cameras
+        }
+        return swept, len(edges)
+    video = settings.kind == "learning"
+    if video:
+        # Videos of the simulated motion, one per directed edge (§II.B).
+        items = {e: (int(i), int(j)) for e, (i, j) in enumerate(edges)}
+    else:
+        # Kinematic frames along the interpolation, once per pair: e_ij and e_ji sweep the
+        # same frames when nothing but the commanded interpolation moves the arm.
+        items = dict(enumerate(sorted({(int(min(i, j)), int(max(i, j))) for i, j in edges})))
+    done = checkpoint.done("swept")
+
+    def task(e, i, j):
+        t = EDGE_TIME_BASE + EDGE_TIME * e
+        if video:
+            return (e, q[i], q[j], t)
+        g_i = {c: gripper[c][i] for c in cameras}
+        g_j = {c: gripper[c][j] for c in cameras}
+        return (e, q[i], q[j], g_i, g_j, t)
+
+    with _bar(len(items), len(done), "swept regions", progress) as bar:
+
+        def store(e, masks):
+            i, j = items[e]
+            checkpoint.put(
+                "swept", e, **{c: masks[c] | gripper[c][i] | gripper[c][j] for c in cameras}
+            )
+            bar.update()
+
+        tasks = [task(e, i, j) for e, (i, j) in items.items() if e not in done]
+        function = workers.video_task if video else workers.pair_task
+        workers.run(function, tasks, store, scenario_yaml, jobs, video=video)
+    results = {e: checkpoint.get("swept", e) for e in items}
+    if video:
+        rows = list(range(len(edges)))
+    else:
+        index = {pair: e for e, pair in items.items()}
+        rows = [index[(int(min(i, j)), int(max(i, j)))] for i, j in edges]
+    swept = {c: np.stack([results[r][c] for r in rows]) for c in cameras}
+    return swept, len(items) - len(done)

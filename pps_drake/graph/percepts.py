@@ -1,0 +1,172 @@
+"""What the agent sees while it builds the graph: node percepts P(n_i, c) and the frames of
+the videos V(e_ij, c) from which swept regions G(e_ij, c) come (reach paper §I.C, eq. 1).
+
+Everything is rendered in the scenario's workcell with no foreground objects, through the
+same noisy cameras the agent uses later, and segmented with the agent's own perception
+(``perception.masks``). Camera poses never leave the renderer.
+"""
+
+from __future__ import annotations
+
+import copy
+from dataclasses import dataclass
+
+import numpy as np
+from pydrake.systems.analysis import Simulator
+
+from pps_drake.perception.masks import gripper_segment, hand_centre, swept_hull
+from pps_drake.scenario import ARM_DOF, Scenario
+from pps_drake.workcell import ROBOT, FixDefaultCommands, GetPlant, MakeWorkcell, finger_positions
+
+# Frames of the kinematic "video" are at most this far apart in joint space (rad); the
+# region between consecutive frames is filled by their convex hull.
+FRAME_STEP = 0.2
+# Simulated videos (Learning Graph): joint-space speed of the commanded motion (rad/s),
+# frame rate (1/s) and settling time at the end of the move (s).
+VIDEO_SPEED = 0.5
+VIDEO_FPS = 15.0
+VIDEO_SETTLE = 0.3
+VIDEO_CONTROL_PERIOD = 0.01  # s between updates of the commanded interpolation
+
+
+@dataclass
+class NodeView:
+    """One camera's percept at a node."""
+
+    rgb: np.ndarray
+    gripper: np.ndarray
+    depth: np.ndarray | None = None
+    hand_centre: tuple[float, float, float] | None = None
+
+
+class PerceptRenderer:
+    """Renders the object-free workcell at given arm configurations and times.
+
+    The image noise of a frame depends on the simulation time it is rendered at, so every
+    item of a build gets its own, fixed time stamp and the build is reproducible.
+    """
+
+    def __init__(self, scenario: Scenario):
+        empty = copy.deepcopy(scenario)
+        empty.objects = {}
+        self.scenario = empty
+        self.workcell = MakeWorkcell(empty)
+        self.context = self.workcell.CreateDefaultContext()
+        FixDefaultCommands(self.workcell, self.context, empty)
+        self._plant = GetPlant(self.workcell)
+        self._plant_context = self._plant.GetMyMutableContextFromRoot(self.context)
+        self._robot = self._plant.GetModelInstanceByName(ROBOT)
+        self._fingers = finger_positions(1.0)
+        self.cameras = list(empty.cameras)
+
+    def _pose(self, q: np.ndarray, time: float) -> None:
+        self.context.SetTime(time)
+        self._plant.SetPositions(
+            self._plant_context, self._robot, np.r_[q[:ARM_DOF], self._fingers]
+        )
+
+    def _rgb(self, camera: str) -> np.ndarray:
+        return np.array(
+            self.workcell.GetOutputPort(f"{camera}.rgb_image").Eval(self.context).data[..., :3]
+        )
+
+    def observe(self, q: np.ndarray, time: float) -> dict[str, NodeView]:
+        """P(n, c) for every camera with the arm at q: colour, G(I), and depth and the hand
+        centre c = (u, v, d) for depth cameras."""
+        self._pose(q, time)
+        views = {}
+        for camera in self.cameras:
+            rgb = self._rgb(camera)
+            view = NodeView(rgb=rgb, gripper=gripper_segment(rgb))
+            if self.scenario.cameras[camera].depth:
+                port = self.workcell.GetOutputPort(f"{camera}.depth_image")
+                view.depth = np.array(port.Eval(self.context).data[..., 0])
+                view.hand_centre = hand_centre(view.gripper, view.depth)
+            views[camera] = view
+        return views
+
+    def gripper_masks(self, q: np.ndarray, time: float) -> dict[str, np.ndarray]:
+        """G(I) in every camera with the arm at q."""
+        self._pose(q, time)
+        return {camera: gripper_segment(self._rgb(camera)) for camera in self.cameras}
+
+
+def interpolation_frames(
+    q_i: np.ndarray, q_j: np.ndarray, frame_step: float = FRAME_STEP
+) -> np.ndarray:
+    """Interior configurations of the linear interpolation q_i -> q_j, at most
+    ``frame_step`` apart (rad); endpoints excluded."""
+    segments = max(1, int(np.ceil(np.linalg.norm(q_j - q_i) / frame_step)))
+    s = np.arange(1, segments) / segments
+    return q_i + s[:, None] * (q_j - q_i)
+
+
+def kinematic_swept(
+    renderer: PerceptRenderer,
+    q_i: np.ndarray,
+    q_j: np.ndarray,
+    g_i: dict[str, np.ndarray],
+    g_j: dict[str, np.ndarray],
+    time: float,
+    frame_step: float = FRAME_STEP,
+) -> dict[str, np.ndarray]:
+    """G(e_ij, c) from frames rendered along the interpolation (eq. 1): the union over
+    consecutive frames (the stored node masks at the ends) of their convex hull."""
+    frames = [g_i]
+    for f, q in enumerate(interpolation_frames(q_i, q_j, frame_step)):
+        frames.append(renderer.gripper_masks(q, time + 1e-3 * f))
+    frames.append(g_j)
+    return {
+        camera: np.logical_or.reduce(
+            [swept_hull(a[camera], b[camera]) for a, b in zip(frames[:-1], frames[1:], strict=True)]
+        )
+        for camera in renderer.cameras
+    }
+
+
+class VideoRecorder:
+    """Simulated videos V(e_ij, c): the arm driven along an edge by the workcell's own
+    controller while every camera records at ``VIDEO_FPS`` (Learning Graph, §II.B)."""
+
+    def __init__(self, scenario: Scenario):
+        self.renderer = PerceptRenderer(scenario)
+        self.workcell = self.renderer.workcell
+        self.simulator = Simulator(self.workcell, self.renderer.context)
+        self.context = self.simulator.get_mutable_context()
+        self._command = self.workcell.GetInputPort(f"{ROBOT}.position")
+        self._interpolator = self.workcell.GetSubsystemByName("desired_state")
+        self._pristine = self.context.Clone()
+
+    def _start_at(self, q: np.ndarray, start_time: float) -> None:
+        """Every video starts from the same pristine state, so no video depends on the one
+        before it (a resumed build records the same videos)."""
+        self.context.SetTimeStateAndParametersFrom(self._pristine)
+        self.context.SetTime(start_time)
+        plant, robot = self.renderer._plant, self.renderer._robot
+        plant_context = plant.GetMyMutableContextFromRoot(self.context)
+        full = np.r_[q, self.renderer._fingers]
+        plant.SetPositions(plant_context, robot, full)
+        self._interpolator.set_initial_position(
+            self._interpolator.GetMyMutableContextFromRoot(self.context), full
+        )
+        self._command.FixValue(self.context, q)
+        self.simulator.Initialize()
+
+    def swept(self, q_i: np.ndarray, q_j: np.ndarray, start_time: float) -> dict[str, np.ndarray]:
+        """Records the move q_i -> q_j; returns the union of the frames' gripper masks."""
+        self._start_at(q_i, start_time)
+        duration = max(np.abs(q_j - q_i).max() / VIDEO_SPEED, 0.2)
+        total = duration + VIDEO_SETTLE
+        union = {camera: None for camera in self.renderer.cameras}
+        steps = int(np.ceil(total / VIDEO_CONTROL_PERIOD))
+        next_frame = 0.0
+        for k in range(steps + 1):
+            t = k * VIDEO_CONTROL_PERIOD
+            self._command.FixValue(self.context, q_i + min(t / duration, 1.0) * (q_j - q_i))
+            self.simulator.AdvanceTo(start_time + t)
+            if t + 1e-9 >= next_frame:
+                next_frame += 1.0 / VIDEO_FPS
+                for camera in self.renderer.cameras:
+                    mask = gripper_segment(self.renderer._rgb(camera))
+                    union[camera] = mask if union[camera] is None else union[camera] | mask
+        return union

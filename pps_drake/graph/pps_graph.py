@@ -1,0 +1,120 @@
+"""The PPS Graph (reach paper §I.C, Figs. 2–3; grasp paper §II.A).
+
+Nodes n_i hold the proprioceptive vector q_i = Q(n_i) and the visual percepts P(n_i, c) of
+every camera c, observed with no foreground objects present. Directed edges e_ij are
+feasible moves by linear interpolation in joint space, each with the image region the
+gripper sweeps, G(e_ij, c) (eq. 1). Plain numpy; no Drake here.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+from dataclasses import dataclass, field
+
+import networkx as nx
+import numpy as np
+
+KINDS = ("sampled", "learning")
+SWEPT_METHODS = ("exact", "hull")
+
+
+@dataclass
+class CameraPercepts:
+    """One camera's view of every node and edge.
+
+    rgb (N, H, W, 3) uint8: P(n_i, c). gripper, robot (N, H, W) bool: G(n_i, c), R(n_i, c).
+    swept (E, H, W) bool: G(e_ij, c), row e for edge ``edges[e]``. depth (N, H, W) float32
+    metres (0 or inf: no return) and hand_centre (N, 3): c_i = (u, v, d), NaN where the
+    gripper is not seen, for depth cameras only.
+    """
+
+    rgb: np.ndarray
+    gripper: np.ndarray
+    robot: np.ndarray
+    swept: np.ndarray
+    depth: np.ndarray | None = None
+    hand_centre: np.ndarray | None = None
+
+
+@dataclass
+class GraphInfo:
+    """How a graph was made: enough to make it again."""
+
+    kind: str
+    seed: int
+    scenario_yaml: str
+    settings: dict = field(default_factory=dict)
+    versions: dict = field(default_factory=dict)
+    # Edges that the k-nearest-neighbour rule proposed but the collision checker rejected.
+    dropped_edges: int = 0
+
+
+@dataclass
+class PpsGraph:
+    """Nodes q (N, 7), directed edges (E, 2) as node-index pairs, and per-camera percepts."""
+
+    q: np.ndarray
+    edges: np.ndarray
+    cameras: dict[str, CameraPercepts]
+    info: GraphInfo
+
+    @property
+    def num_nodes(self) -> int:
+        return len(self.q)
+
+    @property
+    def num_edges(self) -> int:
+        return len(self.edges)
+
+    def edge_index(self, i: int, j: int) -> int:
+        """Row of directed edge e_ij; KeyError when there is none."""
+        return self._edge_rows()[(i, j)]
+
+    def _edge_rows(self) -> dict[tuple[int, int], int]:
+        if getattr(self, "_rows", None) is None:
+            self._rows = {(int(i), int(j)): e for e, (i, j) in enumerate(self.edges)}
+        return self._rows
+
+    def out_edges(self, i: int) -> np.ndarray:
+        """Rows of the edges leaving node i."""
+        return np.flatnonzero(self.edges[:, 0] == i)
+
+    def node_distance(self, i: int, j: int) -> float:
+        """Euclidean distance between q_i and q_j (§I.C)."""
+        return float(np.linalg.norm(self.q[i] - self.q[j]))
+
+    def to_networkx(self) -> nx.DiGraph:
+        """The topology the agent plans on: nodes 0..N-1, edges with their row ``e``."""
+        graph = nx.DiGraph()
+        graph.add_nodes_from(range(self.num_nodes))
+        graph.add_edges_from((int(i), int(j), {"e": e}) for e, (i, j) in enumerate(self.edges))
+        return graph
+
+    def digest(self) -> str:
+        """SHA-256 of the graph's data (joint vectors, edges, every percept array, kind and
+        seed): equal for equal graphs, whatever file they were read from."""
+        h = hashlib.sha256()
+        h.update(json.dumps({"kind": self.info.kind, "seed": self.info.seed}).encode())
+        for array in self._arrays():
+            h.update(str(array.dtype).encode() + str(array.shape).encode())
+            h.update(np.ascontiguousarray(array).tobytes())
+        return h.hexdigest()
+
+    def _arrays(self):
+        yield self.q
+        yield self.edges
+        for name in sorted(self.cameras):
+            percepts = self.cameras[name]
+            yield from (percepts.rgb, percepts.gripper, percepts.robot, percepts.swept)
+            if percepts.depth is not None:
+                yield percepts.depth
+                yield percepts.hand_centre
+
+    def degree_stats(self) -> dict[str, float]:
+        out_degree = np.bincount(self.edges[:, 0], minlength=self.num_nodes)
+        return {
+            "min": int(out_degree.min()),
+            "max": int(out_degree.max()),
+            "mean": float(out_degree.mean()),
+        }

@@ -1,0 +1,100 @@
+"""Sampling the PPS Graph's nodes and edges (reach paper §II.A, Experiment 1).
+
+The physical robot tested random joint vectors for feasibility with MoveIt; here Drake's
+``SceneGraphCollisionChecker`` does it, on a model of the robot, table and room with no
+foreground objects. The checker is used only while the graph is built; the agent never
+sees it.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from pydrake.multibody.parsing import ProcessModelDirectives
+from pydrake.planning import RobotDiagramBuilder, SceneGraphCollisionChecker
+from scipy.spatial import cKDTree
+
+from pps_drake import models
+from pps_drake.scenario import ARM_DOF, Scenario
+from pps_drake.workcell import ROBOT, WorkcellDirectives, finger_positions
+
+EDGE_STEP = 0.05  # rad between configurations checked along an edge
+
+
+class FeasibilityChecker:
+    """Collision checks of arm configurations (7 joint angles, gripper open)."""
+
+    def __init__(self, scenario: Scenario, edge_step: float = EDGE_STEP):
+        builder = RobotDiagramBuilder(time_step=0.0)
+        models.add_package(builder.parser().package_map())
+        ProcessModelDirectives(
+            WorkcellDirectives(scenario, include_objects=False), builder.plant(), builder.parser()
+        )
+        plant = builder.plant()
+        robot = plant.GetModelInstanceByName(ROBOT)
+        plant.Finalize()
+        self._checker = SceneGraphCollisionChecker(
+            model=builder.Build(),
+            robot_model_instances=[robot],
+            edge_step_size=edge_step,
+            env_collision_padding=0.0,
+            self_collision_padding=0.0,
+        )
+        self.lower = plant.GetPositionLowerLimits()[:ARM_DOF]
+        self.upper = plant.GetPositionUpperLimits()[:ARM_DOF]
+        self._fingers = finger_positions(1.0)
+
+    def _full(self, q: np.ndarray) -> np.ndarray:
+        return np.concatenate([q, self._fingers])
+
+    def config_free(self, q: np.ndarray) -> bool:
+        return bool(self._checker.CheckConfigCollisionFree(self._full(q)))
+
+    def configs_free(self, qs: np.ndarray) -> np.ndarray:
+        full = [self._full(q) for q in qs]
+        return np.array(self._checker.CheckConfigsCollisionFree(full, parallelize=True), bool)
+
+    def edges_free(self, q: np.ndarray, edges: np.ndarray) -> np.ndarray:
+        """Whether each edge's linear interpolation is collision free at ``edge_step``."""
+        pairs = [(self._full(q[i]), self._full(q[j])) for i, j in edges]
+        return np.array(self._checker.CheckEdgesCollisionFree(pairs, parallelize=True), bool)
+
+
+def sample_nodes(checker: FeasibilityChecker, count: int, rng: np.random.Generator) -> np.ndarray:
+    """``count`` random joint vectors, uniform within the joint limits, kept when collision
+    free (Experiment 1). Draws in batches; the result depends only on the generator."""
+    kept: list[np.ndarray] = []
+    while len(kept) < count:
+        batch = rng.uniform(checker.lower, checker.upper, size=(max(64, 2 * count), ARM_DOF))
+        free = checker.configs_free(batch)
+        kept.extend(batch[free])
+    return np.array(kept[:count])
+
+
+def knn_edges(q: np.ndarray, k: int) -> np.ndarray:
+    """Each node joined to its k nearest neighbours in joint space, made symmetric (§II.A):
+    directed edges (i, j), sorted."""
+    _, neighbours = cKDTree(q).query(q, k=k + 1)
+    pairs = {(int(i), int(j)) for i, row in enumerate(neighbours) for j in row[1:]}
+    pairs |= {(j, i) for i, j in pairs}
+    return np.array(sorted(pairs), dtype=np.int64).reshape(-1, 2)
+
+
+def radius_edges(q: np.ndarray, radius: float) -> np.ndarray:
+    """Edges between nodes closer than ``radius`` (rad) in joint space (grasp paper §II.A)."""
+    pairs = cKDTree(q).query_pairs(radius, output_type="ndarray")
+    both = np.concatenate([pairs, pairs[:, ::-1]]) if len(pairs) else np.zeros((0, 2), int)
+    return np.unique(both.astype(np.int64), axis=0).reshape(-1, 2)
+
+
+def drop_colliding_edges(
+    checker: FeasibilityChecker, q: np.ndarray, edges: np.ndarray
+) -> tuple[np.ndarray, int]:
+    """Keeps the edges whose interpolation is collision free; a pair is kept or dropped in
+    both directions together. Returns (edges, number of directed edges dropped)."""
+    if len(edges) == 0:
+        return edges, 0
+    undirected = np.unique(np.sort(edges, axis=1), axis=0)
+    free = checker.edges_free(q, undirected)
+    allowed = {tuple(e) for e in undirected[free]}
+    keep = np.array([tuple(sorted(e)) in allowed for e in edges.tolist()], bool)
+    return edges[keep], int((~keep).sum())

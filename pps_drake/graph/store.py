@@ -1,0 +1,186 @@
+"""The graph file: one HDF5 file per PPS Graph, readable without this package.
+
+Layout (``h5ls -r FILE`` shows it)::
+
+    /                     attrs: format="pps_drake.graph", format_version, kind, seed,
+                          scenario_yaml, settings (JSON), versions (JSON), dropped_edges,
+                          digest, complete
+    /q                    (N, 7) float64   joint vectors q_i (rad)
+    /edges                (E, 2) int64     directed edges (i, j)
+    /cameras/NAME/rgb     (N, H, W, 3) uint8
+    /cameras/NAME/gripper (N, H, W) bool   G(n_i, c)
+    /cameras/NAME/robot   (N, H, W) bool   R(n_i, c)
+    /cameras/NAME/swept   (E, H, W) bool   G(e_ij, c)
+    /cameras/NAME/depth, hand_centre       depth cameras only
+
+Files are written to a temporary name and renamed, so a file at the final path is whole; the
+digest stored in it is checked on load.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from pathlib import Path
+
+import h5py
+import numpy as np
+
+from pps_drake.graph.pps_graph import KINDS, CameraPercepts, GraphInfo, PpsGraph
+
+FORMAT = "pps_drake.graph"
+FORMAT_VERSION = 1
+_ARRAYS = ("rgb", "gripper", "robot", "swept")
+_DEPTH_ARRAYS = ("depth", "hand_centre")
+
+
+class GraphFileError(ValueError):
+    """A graph file that is truncated, foreign, mismatched or otherwise unusable."""
+
+
+def _dataset(group: h5py.Group, name: str, data: np.ndarray) -> None:
+    chunks = (1, *data.shape[1:]) if data.ndim >= 3 and len(data) else None
+    group.create_dataset(
+        name,
+        data=data,
+        chunks=chunks,
+        compression="gzip" if data.ndim >= 3 else None,
+        compression_opts=4 if data.ndim >= 3 else None,
+        track_times=False,
+    )
+
+
+def save_graph(graph: PpsGraph, path: str | Path) -> str:
+    """Writes ``graph`` to ``path`` atomically; returns its digest."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    digest = graph.digest()
+    tmp = path.with_name(path.name + ".tmp")
+    with h5py.File(tmp, "w", track_order=True) as f:
+        info = graph.info
+        f.attrs.update(
+            {
+                "format": FORMAT,
+                "format_version": FORMAT_VERSION,
+                "kind": info.kind,
+                "seed": info.seed,
+                "scenario_yaml": info.scenario_yaml,
+                "settings": json.dumps(info.settings, sort_keys=True),
+                "versions": json.dumps(info.versions, sort_keys=True),
+                "dropped_edges": info.dropped_edges,
+                "digest": digest,
+            }
+        )
+        _dataset(f, "q", graph.q)
+        _dataset(f, "edges", graph.edges)
+        cameras = f.create_group("cameras", track_order=True)
+        for name in sorted(graph.cameras):
+            percepts = graph.cameras[name]
+            group = cameras.create_group(name)
+            for key in _ARRAYS:
+                _dataset(group, key, getattr(percepts, key))
+            if percepts.depth is not None:
+                for key in _DEPTH_ARRAYS:
+                    _dataset(group, key, getattr(percepts, key))
+        f.attrs["complete"] = True
+    os.replace(tmp, path)
+    return digest
+
+
+def _require(f: h5py.File, key: str, path: Path):
+    if key not in f.attrs:
+        raise GraphFileError(f"{path}: attribute {key!r} is missing; not a whole pps_drake graph")
+    return f.attrs[key]
+
+
+def load_graph(path: str | Path, verify: bool = True) -> PpsGraph:
+    """Reads a graph file; raises GraphFileError naming the file and what is wrong."""
+    path = Path(path)
+    if not path.is_file():
+        raise GraphFileError(f"{path}: no such graph file")
+    try:
+        f = h5py.File(path, "r")
+    except OSError as e:
+        raise GraphFileError(
+            f"{path}: not a readable HDF5 file ({e}); truncated or foreign"
+        ) from None
+    with f:
+        if f.attrs.get("format") != FORMAT:
+            raise GraphFileError(
+                f"{path}: attribute 'format' is {f.attrs.get('format')!r}, expected {FORMAT!r}"
+            )
+        version = int(_require(f, "format_version", path))
+        if version != FORMAT_VERSION:
+            raise GraphFileError(
+                f"{path}: format_version {version}, this pps_drake reads {FORMAT_VERSION}"
+            )
+        if not f.attrs.get("complete", False):
+            raise GraphFileError(f"{path}: the file was not finished")
+        kind = str(_require(f, "kind", path))
+        if kind not in KINDS:
+            raise GraphFileError(f"{path}: attribute 'kind' is {kind!r}, expected one of {KINDS}")
+        try:
+            q = f["q"][()]
+            edges = f["edges"][()]
+            cameras = {}
+            for name, group in f["cameras"].items():
+                arrays = {key: group[key][()] for key in _ARRAYS}
+                if "depth" in group:
+                    arrays.update({key: group[key][()] for key in _DEPTH_ARRAYS})
+                cameras[name] = CameraPercepts(**arrays)
+        except (KeyError, OSError, ValueError) as e:
+            raise GraphFileError(f"{path}: damaged or incomplete data ({e})") from None
+        info = GraphInfo(
+            kind=kind,
+            seed=int(_require(f, "seed", path)),
+            scenario_yaml=str(_require(f, "scenario_yaml", path)),
+            settings=json.loads(_require(f, "settings", path)),
+            versions=json.loads(_require(f, "versions", path)),
+            dropped_edges=int(f.attrs.get("dropped_edges", 0)),
+        )
+        stored_digest = str(_require(f, "digest", path))
+    graph = PpsGraph(q=q, edges=edges, cameras=cameras, info=info)
+    _check_shapes(graph, path)
+    if verify and graph.digest() != stored_digest:
+        raise GraphFileError(
+            f"{path}: contents do not match the stored digest; the file is damaged"
+        )
+    return graph
+
+
+def _check_shapes(graph: PpsGraph, path: Path) -> None:
+    n, e = graph.num_nodes, graph.num_edges
+    if graph.q.ndim != 2 or graph.edges.shape != (e, 2):
+        raise GraphFileError(f"{path}: 'q' or 'edges' has the wrong shape")
+    if e and (graph.edges.min() < 0 or graph.edges.max() >= n):
+        raise GraphFileError(f"{path}: 'edges' names nodes outside 0..{n - 1}")
+    for name, percepts in graph.cameras.items():
+        for key in ("rgb", "gripper", "robot"):
+            rows = len(getattr(percepts, key))
+            if rows != n:
+                raise GraphFileError(
+                    f"{path}: cameras/{name}/{key} has {rows} rows, expected {n} nodes"
+                )
+        if len(percepts.swept) != e:
+            raise GraphFileError(
+                f"{path}: cameras/{name}/swept has {len(percepts.swept)} rows, expected {e} edges"
+            )
+
+
+def read_header(path: str | Path) -> dict:
+    """The file's attributes and sizes without loading the percepts (for graph-info)."""
+    path = Path(path)
+    try:
+        with h5py.File(path, "r") as f:
+            if f.attrs.get("format") != FORMAT:
+                raise GraphFileError(f"{path}: not a pps_drake graph file")
+            return {
+                "kind": str(f.attrs["kind"]),
+                "seed": int(f.attrs["seed"]),
+                "nodes": int(f["q"].shape[0]),
+                "edges": int(f["edges"].shape[0]),
+                "cameras": sorted(f["cameras"]),
+                "digest": str(f.attrs["digest"]),
+            }
+    except OSError as e:
+        raise GraphFileError(f"{path}: not a readable HDF5 file ({e})") from None

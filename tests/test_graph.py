@@ -1,0 +1,203 @@
+"""The PPS Graph: sampling with Drake's collision checker, percepts, swept regions, the
+graph file, and builds that resume (reach paper §II.A-B)."""
+
+import json
+import os
+import signal
+import sqlite3
+import subprocess
+import sys
+import time
+
+import h5py
+import numpy as np
+import pytest
+
+from pps_drake.experimenter import gripper_down_at, robot_plant
+from pps_drake.graph.build import BuildError, BuildSettings, build_graph
+from pps_drake.graph.sampling import FeasibilityChecker
+from pps_drake.graph.store import GraphFileError, load_graph
+from pps_drake.perception.masks import swept_hull
+from pps_drake.scenario import LoadScenario
+
+
+def _cli(*args, **kwargs):
+    return subprocess.Popen(
+        [sys.executable, "-m", "pps_drake.cli", *args],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        **kwargs,
+    )
+
+
+def _run(*args):
+    process = _cli(*args)
+    out, err = process.communicate(timeout=600)
+    assert process.returncode == 0, err
+    return out
+
+
+@pytest.fixture(scope="module")
+def sampled_200(tmp_path_factory):
+    path = tmp_path_factory.mktemp("graphs") / "sampled.h5"
+    _run(
+        "build-graph",
+        "--scenario",
+        "reach",
+        "--kind",
+        "sampled",
+        "--nodes",
+        "200",
+        "--seed",
+        "7",
+        "--swept",
+        "hull",
+        "--out",
+        str(path),
+    )
+    return path
+
+
+def test_sampled_graph_of_200_nodes(sampled_200):
+    info = json.loads(_run("graph-info", str(sampled_200), "--json"))
+    assert {"nodes", "edges", "kind", "seed", "cameras", "digest"} <= set(info)
+    assert info["nodes"] == 200 and info["edges"] >= 900
+    assert info["kind"] == "sampled" and info["seed"] == 7
+    assert info["cameras"] == ["camera0", "camera1", "camera2"]
+    graph = load_graph(sampled_200)
+    assert info["digest"] == graph.digest()
+    # Symmetric, k = 5 nearest neighbours at least before collision checks.
+    pairs = {tuple(e) for e in graph.edges.tolist()}
+    assert all((j, i) in pairs for i, j in pairs)
+    checker = FeasibilityChecker(LoadScenario("reach"))
+    assert checker.configs_free(graph.q).all()
+    assert np.all(graph.q >= checker.lower) and np.all(graph.q <= checker.upper)
+
+
+def test_collision_checker_rejects_a_colliding_configuration():
+    scenario = LoadScenario("reach")
+    checker = FeasibilityChecker(scenario)
+    plant = robot_plant(scenario)
+    # Fingertips 5 cm down into the table top.
+    q_in_table = gripper_down_at(
+        plant, [0.65, 0.3, scenario.table_top_height - 0.05], scenario.initial_arm_position
+    )
+    q_above = gripper_down_at(plant, [0.65, 0.3, scenario.table_top_height + 0.10], q_in_table)
+    assert not checker.config_free(q_in_table)
+    assert checker.config_free(q_above)
+    edge = np.array([[0, 1]])
+    assert not checker.edges_free(np.array([q_above, q_in_table]), edge)[0]
+
+
+def test_swept_masks_contain_both_endpoint_gripper_masks(sampled_200):
+    graph = load_graph(sampled_200)
+    for camera, percepts in graph.cameras.items():
+        i, j = graph.edges[:, 0], graph.edges[:, 1]
+        assert not np.any(percepts.gripper[i] & ~percepts.swept), camera
+        assert not np.any(percepts.gripper[j] & ~percepts.swept), camera
+        assert percepts.swept.any(axis=(1, 2)).sum() > 50  # and they are not all empty
+
+
+def _partial_items(path):
+    try:
+        with sqlite3.connect(f"file:{path}?mode=ro", uri=True, timeout=1) as db:
+            return db.execute("SELECT COUNT(*) FROM items WHERE stage='swept'").fetchone()[0]
+    except sqlite3.Error:
+        return 0
+
+
+def test_killed_build_resumes_to_the_same_graph(tmp_path):
+    args = [
+        "build-graph",
+        "--scenario",
+        "reach",
+        "--kind",
+        "sampled",
+        "--nodes",
+        "24",
+        "--seed",
+        "3",
+        "--swept",
+        "exact",
+        "--jobs",
+        "2",
+    ]
+    whole = tmp_path / "whole.h5"
+    _run(*args, "--out", str(whole))
+    resumed = tmp_path / "resumed.h5"
+    partial = tmp_path / "resumed.h5.partial"
+    process = _cli(*args, "--out", str(resumed), start_new_session=True)
+    deadline = time.time() + 300
+    while _partial_items(partial) < 5 and process.poll() is None and time.time() < deadline:
+        time.sleep(0.2)
+    assert process.poll() is None, "the build finished before it could be killed"
+    os.killpg(process.pid, signal.SIGKILL)
+    process.wait()
+    assert partial.exists() and not resumed.exists()
+    # Without --resume the interrupted work is not overwritten.
+    process = _cli(*args, "--out", str(resumed))
+    _, err = process.communicate(timeout=60)
+    assert process.returncode == 2 and "--resume" in err
+    _run(*args, "--out", str(resumed), "--resume")
+    assert not partial.exists()
+    assert load_graph(resumed).digest() == load_graph(whole).digest()
+    assert resumed.read_bytes() == whole.read_bytes()
+
+
+def test_resume_with_other_settings_is_refused(tmp_path):
+    scenario = LoadScenario("reach")
+    out = tmp_path / "g.h5"
+    partial = tmp_path / "g.h5.partial"
+    from pps_drake.graph.build import Checkpoint
+
+    checkpoint = Checkpoint(partial)
+    checkpoint.set_meta("identity", json.dumps({"settings": {"seed": 1}, "scenario": ""}))
+    checkpoint.close()
+    with pytest.raises(BuildError, match="different settings"):
+        build_graph(scenario, BuildSettings(nodes=10, seed=2, swept="hull"), out, resume=True)
+
+
+@pytest.fixture(scope="module")
+def learning(tmp_path_factory):
+    path = tmp_path_factory.mktemp("graphs") / "learning.h5"
+    report = build_graph(
+        LoadScenario("reach"), BuildSettings(kind="learning"), path, progress=False
+    )
+    return report, load_graph(path)
+
+
+def test_learning_graph_has_9_nodes_40_edges_and_video_swept_masks(learning):
+    report, graph = learning
+    assert (graph.num_nodes, graph.num_edges) == (9, 40)
+    assert graph.info.kind == "learning" and graph.info.settings["swept"] == "exact"
+    differs = 0
+    for percepts in graph.cameras.values():
+        for e, (i, j) in enumerate(graph.edges):
+            swept = percepts.swept[e]
+            assert not np.any((percepts.gripper[i] | percepts.gripper[j]) & ~swept)
+            # Frames of the simulated motion, not the endpoint hull: they differ.
+            hull = swept_hull(percepts.gripper[i], percepts.gripper[j])
+            differs += not np.array_equal(swept, hull)
+    assert differs > 0.9 * 3 * graph.num_edges
+
+
+def test_truncated_foreign_and_damaged_files_fail_clearly(sampled_200, tmp_path):
+    data = sampled_200.read_bytes()
+    truncated = tmp_path / "truncated.h5"
+    truncated.write_bytes(data[: len(data) // 2])
+    with pytest.raises(GraphFileError, match="truncated.h5"):
+        load_graph(truncated)
+    foreign = tmp_path / "foreign.h5"
+    with h5py.File(foreign, "w") as f:
+        f["q"] = np.zeros((3, 7))
+    with pytest.raises(GraphFileError, match="attribute 'format'"):
+        load_graph(foreign)
+    damaged = tmp_path / "damaged.h5"
+    damaged.write_bytes(data)
+    with h5py.File(damaged, "r+") as f:
+        f["q"][0, 0] += 0.1
+    with pytest.raises(GraphFileError, match="digest"):
+        load_graph(damaged)
+    with pytest.raises(GraphFileError, match="no such graph file"):
+        load_graph(tmp_path / "missing.h5")
