@@ -98,3 +98,18 @@ def test_depth_range_and_hand_centre_ignore_invalid_depth():
     assert 0.95 < d < 1.05
     assert depth_range(depth, np.zeros((H, W), bool)) is None
     assert hand_centre(np.zeros((H, W), bool), depth) is None
+
+
+def test_finger_direction_points_from_wrist_to_tips():
+    from pps_drake.perception.masks import finger_direction
+
+    gripper = box(50, 60, 60, 100)  # a horizontal bar, 40 px long
+    arm = box(45, 65, 30, 60)  # the arm attached on its left
+    direction = finger_direction(gripper, arm | gripper)
+    assert direction == pytest.approx([1.0, 0.0], abs=1e-6)
+    arm_right = box(45, 65, 100, 130)
+    assert finger_direction(gripper, arm_right | gripper) == pytest.approx([-1.0, 0.0], abs=1e-6)
+    vertical = box(20, 60, 70, 76)
+    above = box(5, 20, 65, 81)
+    assert finger_direction(vertical, above | vertical) == pytest.approx([0.0, 1.0], abs=1e-6)
+    assert finger_direction(gripper, gripper) is None  # nothing to tell the wrist by

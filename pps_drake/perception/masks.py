@@ -148,3 +148,28 @@ def robot_segments(images: np.ndarray, threshold: float = 40.0) -> np.ndarray:
     pixels that differ significantly from the median background."""
     background = background_image(images)
     return np.stack([significant_change(image, background, threshold) for image in images])
+
+
+def finger_direction(gripper: Mask, robot: Mask) -> np.ndarray | None:
+    """Image-space direction (unit (du, dv)) parallel to the gripper fingers, pointing from
+    the wrist towards the fingertips (grasp paper §II.B, v_p and v_f).
+
+    The axis is the principal axis of the gripper segment G; its sense is away from where G
+    meets the rest of the robot segment R (the wrist). None when G has fewer than 3 pixels
+    or does not touch the rest of R.
+    """
+    vs, us = np.nonzero(gripper)
+    if us.size < 3:
+        return None
+    points = np.column_stack([us, vs]).astype(float)
+    centre = points.mean(axis=0)
+    _, _, axes = np.linalg.svd(points - centre, full_matrices=False)
+    axis = axes[0]
+    ring = cv2.dilate(gripper.astype(np.uint8), np.ones((3, 3), np.uint8)).astype(bool)
+    wv, wu = np.nonzero(ring & robot & ~gripper)
+    if wu.size == 0:
+        return None
+    wrist = np.array([wu.mean(), wv.mean()])
+    if np.dot(centre - wrist, axis) < 0:
+        axis = -axis
+    return axis / np.linalg.norm(axis)

@@ -1,0 +1,51 @@
+"""P(Bump | B): how often moves with each set B of positive intersection features caused a
+Bump (reach paper §II.E, Fig. 6: P_0 after babbling, P_1 after reach practice)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+
+def key(cameras) -> str:
+    """A stable name for a feature set B, e.g. ``"camera0+camera2"``, ``"{}"`` when empty."""
+    return "+".join(sorted(cameras)) or "{}"
+
+
+@dataclass
+class BumpTable:
+    """Counts of moves and of Bumps per feature set B, keyed by ``key(B)``."""
+
+    moves: dict[str, int] = field(default_factory=dict)
+    bumps: dict[str, int] = field(default_factory=dict)
+
+    def record(self, features, bumped: bool) -> None:
+        k = key(features)
+        self.moves[k] = self.moves.get(k, 0) + 1
+        self.bumps[k] = self.bumps.get(k, 0) + int(bumped)
+
+    def p_bump_given_b(self, features) -> float | None:
+        """P(Bump | B); None for a B never seen."""
+        k = key(features)
+        n = self.moves.get(k, 0)
+        return self.bumps.get(k, 0) / n if n else None
+
+    def p_bump(self) -> float | None:
+        """The prior P(Bump) over all recorded moves."""
+        n = sum(self.moves.values())
+        return sum(self.bumps.values()) / n if n else None
+
+    def ranked(self) -> list[tuple[str, float]]:
+        """Feature sets seen so far, most reliable first (ties: more moves, then name)."""
+        rows = [(k, self.bumps.get(k, 0) / n, n) for k, n in self.moves.items() if n]
+        rows.sort(key=lambda r: (-r[1], -r[2], r[0]))
+        return [(k, p) for k, p, _ in rows]
+
+    def to_dict(self) -> dict:
+        return {
+            "moves": dict(sorted(self.moves.items())),
+            "bumps": dict(sorted(self.bumps.items())),
+        }
+
+    @classmethod
+    def from_dict(cls, data: dict) -> BumpTable:
+        return cls(moves=dict(data.get("moves", {})), bumps=dict(data.get("bumps", {})))

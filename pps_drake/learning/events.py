@@ -1,0 +1,64 @@
+"""Unusual events: thresholds on persistent change and the Bump criterion (reach paper
+§II.C–D, eqs. 3–8, Fig. 5)."""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass
+
+import numpy as np
+
+SIGMA_FLOOR = 1e-3  # a cluster of identical values still has a usable normal fit
+
+
+@dataclass(frozen=True)
+class NormalFit:
+    mean: float
+    std: float
+    count: int
+
+
+def two_clusters(values: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Splits 1D values into a low and a high cluster by 2-means (Lloyd's iterations from
+    the extremes; deterministic). Either may be empty when all values are equal."""
+    values = np.asarray(values, dtype=float)
+    if values.size == 0 or values.min() == values.max():
+        return values[:0], values
+    low, high = values.min(), values.max()
+    for _ in range(100):
+        split = (low + high) / 2
+        is_low = values <= split
+        new_low, new_high = values[is_low].mean(), values[~is_low].mean()
+        if new_low == low and new_high == high:
+            break
+        low, high = new_low, new_high
+    return values[values <= (low + high) / 2], values[values > (low + high) / 2]
+
+
+def fit_normal(values: np.ndarray) -> NormalFit:
+    values = np.asarray(values, dtype=float)
+    return NormalFit(float(values.mean()), max(float(values.std()), SIGMA_FLOOR), int(values.size))
+
+
+def equal_z_threshold(values: np.ndarray) -> tuple[float, NormalFit, NormalFit]:
+    """The threshold a_c of Fig. 5: the IOU value with the same absolute z-score for the
+    normal fit of the rare low cluster and of the common high cluster,
+    a = (μ_low σ_high + μ_high σ_low) / (σ_low + σ_high). Returns (a, low fit, high fit);
+    raises ValueError when the values do not form two clusters."""
+    low, high = two_clusters(values)
+    if low.size == 0 or high.size == 0:
+        raise ValueError("the IOU values form a single cluster; no threshold can be learned yet")
+    lo, hi = fit_normal(low), fit_normal(high)
+    a = (lo.mean * hi.std + hi.mean * lo.std) / (lo.std + hi.std)
+    return float(a), lo, hi
+
+
+def persistent_change(iou_value: float | None, threshold: float) -> bool:
+    """A_c ≡ [IOU(O_k(n_i, c), O''_k(n_i, c)) < a_c] (eq. 8); false when the IOU is undefined
+    (the object is seen in neither observation)."""
+    return iou_value is not None and iou_value < threshold
+
+
+def is_bump(ious: Mapping[str, float | None], thresholds: Mapping[str, float]) -> bool:
+    """Bump ≡ A_1 ∨ A_2 ∨ A_3 (eq. 8), over the cameras that have a threshold."""
+    return any(persistent_change(ious.get(c), a) for c, a in thresholds.items())

@@ -1,0 +1,76 @@
+"""Features of an edge and an object, computable before the move (reach paper eqs. 9–10).
+
+O = O_k(n(k), c), the object's silhouette where it was last seen; G = G(e_ij, c), the
+region the gripper sweeps along the edge.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+
+import cv2
+import numpy as np
+
+from pps_drake.perception.masks import iou
+
+D_FEATURES = 7  # per camera (eq. 10)
+
+
+def intersection_features(
+    swept: Mapping[str, np.ndarray], objects: Mapping[str, np.ndarray]
+) -> frozenset[str]:
+    """B, the set of cameras c with B_c ≡ [G(e_ij, c) ∩ O_k(n(k), c) ≠ ∅] (eq. 9)."""
+    return frozenset(c for c in objects if c in swept and np.any(swept[c] & objects[c]))
+
+
+def _erode(mask: np.ndarray, size: int) -> np.ndarray:
+    if size <= 1:
+        return mask
+    kernel = np.ones((size, size), np.uint8)
+    eroded = cv2.erode(mask.astype(np.uint8), kernel, borderType=cv2.BORDER_CONSTANT, borderValue=0)
+    return eroded.astype(bool)
+
+
+def _smallest_separating_square(a: np.ndarray, b: np.ndarray, erode_a: bool, erode_b: bool) -> int:
+    """argmin_s [erode(a, square(s)) ∩ erode(b, square(s)) = ∅], eroding only the chosen
+    masks; s = 1 leaves a mask as it is (eq. 10, D_5–D_7)."""
+    size = 1
+    while True:
+        ea = _erode(a, size) if erode_a else a
+        eb = _erode(b, size) if erode_b else b
+        if not np.any(ea & eb):
+            return size
+        size += 1
+
+
+def d_features(obj: np.ndarray, swept: np.ndarray) -> np.ndarray:
+    """D_1..D_7 for one camera (eq. 10): |O∩G|, |O∩G|/|O|, |O∩G|/|G|, IOU(O, G), and the
+    smallest erosion squares that separate O from G eroding O, G, or both."""
+    both = np.count_nonzero(obj & swept)
+    n_obj, n_swept = np.count_nonzero(obj), np.count_nonzero(swept)
+    return np.array(
+        [
+            both,
+            both / n_obj if n_obj else 0.0,
+            both / n_swept if n_swept else 0.0,
+            iou(obj, swept) or 0.0,
+            _smallest_separating_square(obj, swept, True, False),
+            _smallest_separating_square(obj, swept, False, True),
+            _smallest_separating_square(obj, swept, True, True),
+        ],
+        dtype=float,
+    )
+
+
+def d_vector(
+    swept: Mapping[str, np.ndarray], objects: Mapping[str, np.ndarray], cameras: list[str]
+) -> np.ndarray:
+    """D, the 7 features of every camera in ``cameras`` order (21 for three cameras). A
+    camera that does not see the object contributes D = 0 but D_5..D_7 = 1 (no overlap)."""
+    parts = []
+    for c in cameras:
+        obj = objects.get(c)
+        if obj is None:
+            obj = np.zeros_like(swept[c])
+        parts.append(d_features(obj, swept[c]))
+    return np.concatenate(parts)

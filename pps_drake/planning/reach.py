@@ -1,0 +1,105 @@
+"""Planning reaches on the PPS Graph (reach paper §II.F–I, eqs. 12–15, Fig. 7).
+
+Plain Python over networkx: a graph's topology, per-edge feature sets or probabilities in,
+a trajectory (a list of edge rows) out.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Mapping, Sequence
+
+import networkx as nx
+import numpy as np
+
+from pps_drake.learning.bump_table import BumpTable, key
+
+
+def candidate_final_edges(features: Sequence[frozenset], table: BumpTable) -> list[int]:
+    """E*: the edges whose feature set B has the highest P(Bump | B); while that set is
+    empty, edges with B of progressively lower P(Bump | B) are included (§II.F). Feature
+    sets never seen yet count as P = 0, after every seen one."""
+    by_key: dict[str, list[int]] = {}
+    for e, b in enumerate(features):
+        by_key.setdefault(key(b), []).append(e)
+    order = [k for k, _ in table.ranked() if k in by_key]
+    order += sorted(k for k in by_key if k not in table.moves)
+    return sorted(by_key[order[0]]) if order else []
+
+
+def shortest_reach(
+    graph: nx.DiGraph, start: int, final_edges: Sequence[int], edges: np.ndarray
+) -> list[int]:
+    """The lowest-cost trajectory from ``start`` whose last edge is in ``final_edges``, each
+    edge costing 1 (Dijkstra, §II.F). Returns edge rows; ties go to the lower edge row."""
+    if not final_edges:
+        return []
+    lengths, paths = nx.single_source_dijkstra(graph, start)
+    best = None
+    for e in sorted(final_edges):
+        i = int(edges[e, 0])
+        if i in lengths and (best is None or lengths[i] < lengths[best[1]]):
+            best = (e, i)
+    if best is None:
+        return []
+    e, i = best
+    nodes = paths[i]
+    return [graph.edges[a, b]["e"] for a, b in zip(nodes[:-1], nodes[1:], strict=True)] + [e]
+
+
+def p_full(trajectory: Sequence[int], p_target: Callable[[int], float]) -> float:
+    """P(Full | T) = P(Bump | D_{e_L,1}) Π_{l<L} (1 − P(Bump | D_{e_l,1})) (eq. 12)."""
+    *before, last = trajectory
+    return p_target(last) * math.prod(1.0 - p_target(e) for e in before)
+
+
+def p_avoid(trajectory: Sequence[int], p_obstacles: Sequence[Callable[[int], float]]) -> float:
+    """P(Avoid | T) = Π_{k≥2} Π_l (1 − P(Bump | D_{e_l,k})) (eq. 13)."""
+    return math.prod(1.0 - p(e) for p in p_obstacles for e in trajectory)
+
+
+def p_both(trajectory, p_target, p_obstacles) -> float:
+    """P(Both Goals | T) = P(Full | T) · P(Avoid | T) (eq. 14)."""
+    return p_full(trajectory, p_target) * p_avoid(trajectory, p_obstacles)
+
+
+def best_trajectory(
+    graph: nx.DiGraph,
+    start: int,
+    final_edges: Sequence[int],
+    edges: np.ndarray,
+    p_target: Mapping[int, float] | np.ndarray,
+    p_obstacles: Sequence[Mapping[int, float] | np.ndarray] = (),
+) -> tuple[list[int], float]:
+    """T* = argmax_T P(Both Goals | T) over all trajectories from ``start`` ending with an
+    edge of E* (eq. 15), and its probability.
+
+    Since eq. 14 is a product over edges, −log P(Both | T) is a sum of edge weights: each
+    edge before the last costs −log(1 − p_target) − Σ_k log(1 − p_k), and the last one
+    −log p_target − Σ_k log(1 − p_k). Dijkstra over these weights finds the exact maximum.
+    """
+    tiny = 1e-300
+
+    def avoid_cost(e: int) -> float:
+        return -sum(math.log(max(1.0 - p[e], tiny)) for p in p_obstacles)
+
+    weights = {
+        (int(i), int(j)): -math.log(max(1.0 - p_target[e], tiny)) + avoid_cost(e)
+        for e, (i, j) in enumerate(edges)
+    }
+    nx.set_edge_attributes(graph, weights, "cost")
+    lengths, paths = nx.single_source_dijkstra(graph, start, weight="cost")
+    best, best_cost = None, math.inf
+    for e in sorted(final_edges):
+        i = int(edges[e, 0])
+        if i not in lengths:
+            continue
+        cost = lengths[i] - math.log(max(p_target[e], tiny)) + avoid_cost(e)
+        if cost < best_cost - 1e-12:
+            best, best_cost = (e, i), cost
+    if best is None:
+        return [], 0.0
+    e, i = best
+    nodes = paths[i]
+    trajectory = [graph.edges[a, b]["e"] for a, b in zip(nodes[:-1], nodes[1:], strict=True)] + [e]
+    return trajectory, math.exp(-best_cost)

@@ -1,0 +1,168 @@
+"""Learning and planning on synthetic data (reach paper eqs. 8–15)."""
+
+import math
+
+import networkx as nx
+import numpy as np
+import pytest
+
+from pps_drake.learning.bump_table import BumpTable
+from pps_drake.learning.events import equal_z_threshold, is_bump, persistent_change, two_clusters
+from pps_drake.learning.features import d_features, d_vector, intersection_features
+from pps_drake.learning.naive_bayes import GaussianNaiveBayes, cross_validated_accuracy
+from pps_drake.planning.reach import (
+    best_trajectory,
+    candidate_final_edges,
+    p_avoid,
+    p_both,
+    p_full,
+    shortest_reach,
+)
+
+
+def test_equal_z_threshold_on_bimodal_data():
+    rng = np.random.default_rng(0)
+    rare = rng.normal(0.3, 0.1, 15)
+    common = rng.normal(0.95, 0.02, 200)
+    a, low, high = equal_z_threshold(np.concatenate([common, rare]))
+    assert low.count == 15 and high.count == 200
+    # Equal |z| on both sides, by construction of the rule.
+    assert (a - low.mean) / low.std == pytest.approx((high.mean - a) / high.std)
+    assert low.mean < a < high.mean
+    # Closer to the tight common cluster than the midpoint would be.
+    assert a > (low.mean + high.mean) / 2
+    # Hand computation on a tiny set: low {0.2, 0.4} (σ 0.1), high {0.9, 1.0} (σ 0.05).
+    a, _, _ = equal_z_threshold(np.array([0.2, 0.4, 0.9, 1.0]))
+    assert a == pytest.approx((0.3 * 0.05 + 0.95 * 0.1) / 0.15)
+
+
+def test_threshold_needs_two_clusters():
+    with pytest.raises(ValueError, match="single cluster"):
+        equal_z_threshold(np.full(10, 0.97))
+    low, high = two_clusters(np.array([0.1, 0.12, 0.9, 0.95, 0.97]))
+    assert list(low) == [0.1, 0.12] and len(high) == 3
+
+
+def test_bump_rule_with_undefined_iou():
+    thresholds = {"c1": 0.8, "c2": 0.7, "c3": 0.75}
+    assert not persistent_change(None, 0.8)
+    assert not is_bump({"c1": None, "c2": None, "c3": None}, thresholds)
+    assert not is_bump({"c1": 0.95, "c2": 0.9, "c3": None}, thresholds)
+    assert is_bump({"c1": 0.95, "c2": 0.5, "c3": None}, thresholds)
+
+
+def _box(shape, r0, r1, c0, c1):
+    m = np.zeros(shape, bool)
+    m[r0:r1, c0:c1] = True
+    return m
+
+
+def test_intersection_and_d_features_on_hand_made_masks():
+    shape = (40, 40)
+    obj = _box(shape, 10, 20, 10, 20)  # 10 x 10
+    swept = _box(shape, 10, 20, 15, 35)  # 10 x 20, overlapping a 10 x 5 strip
+    d = d_features(obj, swept)
+    assert d[0] == 50
+    assert d[1] == pytest.approx(0.5) and d[2] == pytest.approx(0.25)
+    assert d[3] == pytest.approx(50 / 250)
+    # D5-D7 against a brute-force scan of square sizes.
+    import cv2
+
+    def first_empty(erode_o, erode_g):
+        s = 1
+        while True:
+            k = np.ones((s, s), np.uint8)
+            o = (
+                cv2.erode(obj.astype(np.uint8), k, borderType=cv2.BORDER_CONSTANT, borderValue=0)
+                if erode_o and s > 1
+                else obj
+            )
+            g = (
+                cv2.erode(swept.astype(np.uint8), k, borderType=cv2.BORDER_CONSTANT, borderValue=0)
+                if erode_g and s > 1
+                else swept
+            )
+            if not np.any(o.astype(bool) & g.astype(bool)):
+                return s
+            s += 1
+
+    assert d[4] == first_empty(True, False)
+    assert d[5] == first_empty(False, True)
+    assert d[6] == first_empty(True, True)
+    # A 5-pixel-wide overlap needs a bigger square than a 1-pixel one.
+    thin = _box(shape, 10, 20, 19, 35)
+    assert d_features(obj, thin)[4] < d[4]
+    # Disjoint masks: no overlap, and s = 1 already separates them.
+    far = _box(shape, 30, 35, 30, 35)
+    assert list(d_features(obj, far)) == [0, 0, 0, 0, 1, 1, 1]
+    assert intersection_features({"a": swept, "b": far}, {"a": obj, "b": obj}) == frozenset({"a"})
+    assert d_vector({"a": swept, "b": far}, {"a": obj}, ["a", "b"]).shape == (14,)
+
+
+def test_naive_bayes_matches_hand_computation():
+    X = np.array([[0.0], [2.0], [4.0], [6.0]])
+    y = np.array([False, False, True, True])
+    model = GaussianNaiveBayes.fit(X, y, prior=0.25)
+    # Class means 1 and 5, variances 1 and 1. At x = 3 the likelihoods are equal, so the
+    # posterior is the prior.
+    assert model.p_bump([[3.0]])[0] == pytest.approx(0.25)
+    # At x = 5: likelihood ratio exp(-(16 - 0)/2) in favour of bump.
+    ratio = math.exp(-0.5 * 16) / 1.0
+    expected = 0.25 / (0.25 + 0.75 * ratio)
+    assert model.p_bump([[5.0]])[0] == pytest.approx(expected)
+
+
+def test_cross_validated_accuracy_of_separable_data():
+    rng = np.random.default_rng(1)
+    X = np.concatenate([rng.normal(0, 1, (50, 3)), rng.normal(4, 1, (50, 3))])
+    y = np.r_[np.zeros(50, bool), np.ones(50, bool)]
+    assert cross_validated_accuracy(X, y, 5, np.random.default_rng(0)) > 0.95
+    noise = rng.normal(0, 1, (100, 3))
+    assert cross_validated_accuracy(noise, y, 5, np.random.default_rng(0)) < 0.75
+
+
+def test_bump_table_and_candidate_edges_fall_back():
+    table = BumpTable()
+    for _ in range(4):
+        table.record({"c1", "c2", "c3"}, True)
+    table.record({"c1"}, True)
+    table.record({"c1"}, False)
+    table.record(set(), False)
+    assert table.p_bump_given_b({"c3", "c2", "c1"}) == 1.0
+    assert table.p_bump_given_b({"c1"}) == 0.5
+    assert table.p_bump_given_b({"c2"}) is None
+    features = [frozenset(), frozenset({"c1"}), frozenset({"c1"}), frozenset({"c2"})]
+    # No edge has all three: fall back to the next most reliable set.
+    assert candidate_final_edges(features, table) == [1, 2]
+    features[3] = frozenset({"c1", "c2", "c3"})
+    assert candidate_final_edges(features, table) == [3]
+    assert BumpTable.from_dict(table.to_dict()) == table
+
+
+def _toy():
+    # 0 -> 1 -> 2 and 0 -> 3 -> 2, plus 2 -> 4 (a candidate) and 3 -> 4.
+    edges = np.array([[0, 1], [1, 2], [0, 3], [3, 2], [2, 4], [3, 4]])
+    graph = nx.DiGraph()
+    graph.add_edges_from((int(i), int(j), {"e": e}) for e, (i, j) in enumerate(edges))
+    return graph, edges
+
+
+def test_shortest_reach_and_eqs_12_to_15_on_a_toy_graph():
+    graph, edges = _toy()
+    assert shortest_reach(graph, 0, [4], edges) == [0, 1, 4] or shortest_reach(
+        graph, 0, [4], edges
+    ) == [2, 3, 4]
+    assert shortest_reach(graph, 0, [4, 5], edges) == [2, 5]
+    p_target = np.array([0.1, 0.0, 0.0, 0.0, 0.9, 0.6])
+    p_obstacle = np.array([0.0, 0.0, 0.5, 0.0, 0.0, 0.0])
+    t = [0, 1, 4]
+    assert p_full(t, p_target.__getitem__) == pytest.approx(0.9 * 0.9 * 1.0)
+    assert p_avoid(t, [p_obstacle.__getitem__]) == pytest.approx(1.0)
+    assert p_both([2, 5], p_target.__getitem__, [p_obstacle.__getitem__]) == pytest.approx(
+        0.6 * 0.5
+    )
+    best, p = best_trajectory(graph, 0, [4, 5], edges, p_target, [p_obstacle])
+    # Candidates: [0,1,4] 0.81, [2,3,4] 0.9*0.5 = 0.45, [2,5] 0.6*0.5 = 0.3.
+    assert best == [0, 1, 4] and p == pytest.approx(0.81)
+    best, p = best_trajectory(graph, 0, [4, 5], edges, p_target, [])
+    assert best == [2, 3, 4] and p == pytest.approx(0.9)
