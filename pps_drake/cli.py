@@ -97,6 +97,20 @@ def _graph_info(args: argparse.Namespace) -> int:
     return 0
 
 
+def _experiment(args: argparse.Namespace) -> int:
+    from pps_drake.experiments.run import run_experiment
+
+    start = time.perf_counter()
+    summary = run_experiment(
+        args.name, args.scenario, args.graph, args.agent, args.trials, args.seed, Path(args.out)
+    )
+    minutes = (time.perf_counter() - start) / 60
+    for line in summary:
+        print(line)
+    print(f"{minutes:.1f} min wall time", file=sys.stderr)
+    return 0
+
+
 def _positive_float(text: str) -> float:
     value = float(text)
     if value <= 0:
@@ -140,6 +154,16 @@ def build_parser() -> argparse.ArgumentParser:
     build.add_argument("--resume", action="store_true", help="finish an interrupted build")
     build.set_defaults(run=_build_graph)
 
+    experiment = commands.add_parser("experiment", help="run one of the reach paper's experiments")
+    experiment.add_argument("name", choices=["babble", "reach", "reach-avoid"])
+    experiment.add_argument("--scenario", default="reach", help="built-in name or YAML file")
+    experiment.add_argument("--graph", required=True, help="graph file from build-graph")
+    experiment.add_argument("--agent", required=True, help="agent file (JSON), read and extended")
+    experiment.add_argument("--trials", type=int, help="trials (default: the paper's number)")
+    experiment.add_argument("--seed", type=int, default=0)
+    experiment.add_argument("--out", required=True, help="folder for results.json, figures, log")
+    experiment.set_defaults(run=_experiment)
+
     info = commands.add_parser("graph-info", help="describe a graph file")
     info.add_argument("file")
     info.add_argument("--json", action="store_true", help="one JSON object")
@@ -150,12 +174,13 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
+    from pps_drake.agent.knowledge import AgentFileError
     from pps_drake.graph.build import BuildError
     from pps_drake.graph.store import GraphFileError
 
     try:
         return args.run(args)
-    except (ScenarioError, BuildError, GraphFileError) as e:
+    except (ScenarioError, BuildError, GraphFileError, AgentFileError) as e:
         print(f"pps-drake: error: {e}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:

@@ -166,3 +166,9 @@ def test_shortest_reach_and_eqs_12_to_15_on_a_toy_graph():
     assert best == [0, 1, 4] and p == pytest.approx(0.81)
     best, p = best_trajectory(graph, 0, [4, 5], edges, p_target, [])
     assert best == [2, 3, 4] and p == pytest.approx(0.9)
+
+
+def test_noise_alone_gives_no_threshold():
+    rng = np.random.default_rng(2)
+    with pytest.raises(ValueError, match="not bimodal"):
+        equal_z_threshold(np.clip(rng.normal(0.97, 0.03, 100), 0, 1))

@@ -9,6 +9,10 @@ from dataclasses import dataclass
 import numpy as np
 
 SIGMA_FLOOR = 1e-3  # a cluster of identical values still has a usable normal fit
+# Two clusters count as separate modes when Ashman's D = √2 |μ1 − μ2| / √(σ1² + σ2²) > 4
+# (2-means splits a single normal sample into halves with D ≈ 2.7);
+# below that the "rare cluster" is only the tail of noise around IOU ≈ 1.
+MIN_SEPARATION = 4.0
 
 
 @dataclass(frozen=True)
@@ -44,11 +48,17 @@ def equal_z_threshold(values: np.ndarray) -> tuple[float, NormalFit, NormalFit]:
     """The threshold a_c of Fig. 5: the IOU value with the same absolute z-score for the
     normal fit of the rare low cluster and of the common high cluster,
     a = (μ_low σ_high + μ_high σ_low) / (σ_low + σ_high). Returns (a, low fit, high fit);
-    raises ValueError when the values do not form two clusters."""
+    raises ValueError when the values do not form two separate clusters."""
     low, high = two_clusters(values)
     if low.size == 0 or high.size == 0:
         raise ValueError("the IOU values form a single cluster; no threshold can be learned yet")
     lo, hi = fit_normal(low), fit_normal(high)
+    separation = np.sqrt(2) * abs(hi.mean - lo.mean) / np.hypot(lo.std, hi.std)
+    if separation <= MIN_SEPARATION:
+        raise ValueError(
+            f"the IOU values are not bimodal (Ashman's D = {separation:.2f} <= {MIN_SEPARATION}); "
+            "no threshold can be learned yet"
+        )
     a = (lo.mean * hi.std + hi.mean * lo.std) / (lo.std + hi.std)
     return float(a), lo, hi
 

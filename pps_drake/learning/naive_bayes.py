@@ -37,9 +37,17 @@ class GaussianNaiveBayes:
         diff = X[:, None, :] - self.mean[None]
         return -0.5 * np.sum(diff**2 / self.var[None] + np.log(2 * np.pi * self.var[None]), axis=2)
 
-    def p_bump(self, X: np.ndarray) -> np.ndarray:
-        """P(Bump | D) for each row of X (eq. 11, α normalising over the two outcomes)."""
-        log = self.log_likelihoods(X) + np.log([1.0 - self.prior, self.prior])
+    def p_bump(self, X: np.ndarray, prior=None) -> np.ndarray:
+        """P(Bump | D) for each row of X (eq. 11, α normalising over the two outcomes).
+
+        ``prior`` is P(Bump), one value or one per row (the paper takes it from the
+        P(Bump | B) table, Fig. 6); by default the model's own."""
+        p1 = np.clip(
+            np.broadcast_to(self.prior if prior is None else prior, (len(np.atleast_2d(X)),)),
+            1e-6,
+            1 - 1e-6,
+        )
+        log = self.log_likelihoods(X) + np.column_stack([np.log(1.0 - p1), np.log(p1)])
         log -= log.max(axis=1, keepdims=True)
         p = np.exp(log)
         return p[:, 1] / p.sum(axis=1)

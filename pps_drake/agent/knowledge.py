@@ -1,0 +1,106 @@
+"""What the agent has learned, kept in the agent file (``--agent FILE``, JSON).
+
+Experiments read it and extend it: Experiment 2 (babble) adds the change thresholds a_c and
+P_0(Bump | B); Experiment 4 (reach) updates P(Bump | B) to P_1 and adds the Naive Bayes
+model trained on its outcomes; Experiments 5 and 6 (reach-avoid) use both. Each
+contribution is recorded with the experiment, seed and graph that produced it.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from pps_drake.learning.bump_table import BumpTable
+from pps_drake.learning.naive_bayes import GaussianNaiveBayes
+
+FORMAT = "pps_drake.agent"
+FORMAT_VERSION = 1
+
+
+class AgentFileError(ValueError):
+    """An agent file that is unreadable, foreign, or lacks what an experiment needs."""
+
+
+@dataclass
+class Knowledge:
+    thresholds: dict[str, float] = field(default_factory=dict)  # a_c per camera (Fig. 5)
+    bump_table: BumpTable = field(default_factory=BumpTable)  # P(Bump | B), current
+    p0: BumpTable | None = None  # P_0(Bump | B) as babbling left it (Fig. 6)
+    naive_bayes: GaussianNaiveBayes | None = None  # eq. 11
+    cameras: list[str] = field(default_factory=list)  # D feature order
+    history: list[dict] = field(default_factory=list)  # experiments that contributed
+
+    def require(self, what: str, experiment: str, path: str | Path) -> None:
+        """Raises AgentFileError naming the experiment to run first."""
+        have = {
+            "thresholds": bool(self.thresholds),
+            "naive_bayes": self.naive_bayes is not None,
+        }[what]
+        if not have:
+            first = {"thresholds": "babble", "naive_bayes": "reach"}[what]
+            raise AgentFileError(
+                f"{path}: the agent has no {what.replace('_', ' ')} yet; "
+                f"run `pps-drake experiment {first}` with this --agent file before {experiment}"
+            )
+
+    def to_dict(self) -> dict:
+        return {
+            "format": FORMAT,
+            "format_version": FORMAT_VERSION,
+            "thresholds": self.thresholds,
+            "bump_table": self.bump_table.to_dict(),
+            "p0": self.p0.to_dict() if self.p0 else None,
+            "naive_bayes": self.naive_bayes.to_dict() if self.naive_bayes else None,
+            "cameras": self.cameras,
+            "history": self.history,
+        }
+
+    @classmethod
+    def from_dict(cls, data: dict, path: str | Path = "agent file") -> Knowledge:
+        if data.get("format") != FORMAT:
+            raise AgentFileError(
+                f"{path}: key 'format' is {data.get('format')!r}, expected {FORMAT!r}"
+            )
+        if data.get("format_version") != FORMAT_VERSION:
+            raise AgentFileError(f"{path}: key 'format_version' is {data.get('format_version')!r}")
+        try:
+            return cls(
+                thresholds={str(k): float(v) for k, v in data["thresholds"].items()},
+                bump_table=BumpTable.from_dict(data["bump_table"]),
+                p0=BumpTable.from_dict(data["p0"]) if data.get("p0") else None,
+                naive_bayes=GaussianNaiveBayes.from_dict(data["naive_bayes"])
+                if data.get("naive_bayes")
+                else None,
+                cameras=list(data.get("cameras", [])),
+                history=list(data.get("history", [])),
+            )
+        except (KeyError, TypeError, ValueError) as e:
+            raise AgentFileError(
+                f"{path}: malformed agent file ({type(e).__name__}: {e})"
+            ) from None
+
+
+def load_knowledge(path: str | Path, missing_ok: bool = False) -> Knowledge:
+    """Reads an agent file; a missing one is a new agent when ``missing_ok``."""
+    path = Path(path)
+    if not path.exists():
+        if missing_ok:
+            return Knowledge()
+        raise AgentFileError(f"{path}: no such agent file")
+    try:
+        data = json.loads(path.read_text())
+    except json.JSONDecodeError as e:
+        raise AgentFileError(f"{path}: not JSON ({e})") from None
+    return Knowledge.from_dict(data, path)
+
+
+def save_knowledge(knowledge: Knowledge, path: str | Path) -> None:
+    """Writes the agent file atomically."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(path.name + ".tmp")
+    tmp.write_text(json.dumps(knowledge.to_dict(), indent=1, sort_keys=True))
+    os.replace(tmp, path)

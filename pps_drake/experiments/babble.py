@@ -1,0 +1,151 @@
+"""Experiments 2 and 3 (reach paper §II.D–E, Figs. 5–6): random edges with one object.
+
+The agent follows random edges of its graph forward-back-forward with one object in the
+scene, recording IOU(O_k(n_i, c), O''_k(n_i, c)) per camera. Afterwards it learns a
+threshold a_c per camera by the equal-z-score rule, takes a second pass through its records
+to find the Bumps (eq. 8), and tabulates P_0(Bump | B) over the intersection features B of
+the edges it followed (eq. 9).
+
+Each edge is one trial of the log: it starts from the arm node and object pose where the
+previous one ended (the experimenter stands a knocked object up again somewhere new), so a
+resumed run continues exactly where it stopped.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+from tqdm import tqdm
+
+from pps_drake.agent.knowledge import Knowledge
+from pps_drake.experiments.common import (
+    OBJECTS,
+    fingertips_xy,
+    random_placement,
+    run_edges,
+    setting_for,
+)
+from pps_drake.experiments.figures import figure_5, figure_6
+from pps_drake.experiments.results import TrialLog, metric, pose_from_list, write_results
+from pps_drake.experiments.world import TrialWorld
+from pps_drake.graph.pps_graph import PpsGraph
+from pps_drake.learning.bump_table import BumpTable
+from pps_drake.learning.events import equal_z_threshold, is_bump
+from pps_drake.systems.pps_agent import Task
+
+PAPER_EDGES = 72
+
+
+def run(
+    graph: PpsGraph,
+    knowledge: Knowledge,
+    trials: int,
+    seed: int,
+    out: Path,
+    scenario_name: str,
+    progress: bool = True,
+) -> tuple[Knowledge, dict]:
+    setting = setting_for(graph)
+    rng = np.random.default_rng(seed)
+    name = OBJECTS[int(rng.integers(len(OBJECTS)))]
+    header = {"experiment": "babble", "graph": graph.digest(), "seed": seed, "object": name}
+    log = TrialLog(out / "trials.jsonl", header)
+    start = len(log.records)
+    with tqdm(total=trials, initial=start, desc="babble edges", disable=not progress) as bar:
+        for t in range(start, trials):
+            trial_rng = np.random.default_rng([seed, t])
+            previous = log.records[-1] if log.records else None
+            node = previous["end_node"] if previous else setting.home
+            world = TrialWorld(
+                setting.scenario,
+                graph,
+                Knowledge(cameras=list(knowledge.cameras)),
+                Task("babble", 1, seed=int(trial_rng.integers(2**31))),
+                {name: None},
+                node,
+            )
+            if previous and not previous["moved"][0]:
+                world.set_pose(name, pose_from_list(previous["poses_after"][name]))
+                placement = None
+            else:
+                placement = random_placement(setting, trial_rng, [fingertips_xy(setting, node)])
+                world.place(name, placement)
+            world.simulator.Initialize()
+            (edge,) = run_edges(world, 1)
+            edge.update(
+                trial=t,
+                start_node=node,
+                end_node=edge["j"],
+                object=name,
+                placed=None if placement is None else [placement.x, placement.y, placement.yaw],
+            )
+            log.append(edge)
+            bar.update()
+    return learn(knowledge, log.records, graph, seed, out, scenario_name)
+
+
+def learn(
+    knowledge: Knowledge,
+    records: list[dict],
+    graph: PpsGraph,
+    seed: int,
+    out: Path,
+    scenario_name: str,
+) -> tuple[Knowledge, dict]:
+    """Thresholds (Fig. 5), the second pass for Bumps (eq. 8), P_0(Bump | B) (Fig. 6)."""
+    cameras = sorted(graph.cameras)
+    values = {
+        c: np.array([r["ious"][0][c] for r in records if r["ious"][0][c] is not None])
+        for c in cameras
+    }
+    thresholds, fits, unlearned = {}, {}, {}
+    for c in cameras:
+        try:
+            a, low, high = equal_z_threshold(values[c])
+            thresholds[c] = a
+            fits[c] = {"a": a, "low": vars(low), "high": vars(high)}
+        except ValueError as e:
+            unlearned[c] = str(e)
+    perceived = [is_bump(r["ious"][0], thresholds) for r in records]
+    table = BumpTable()
+    for r, bumped in zip(records, perceived, strict=True):
+        table.record(r["features"][0], bumped)
+    knowledge.thresholds = thresholds
+    knowledge.bump_table = table
+    knowledge.p0 = BumpTable.from_dict(table.to_dict())
+    knowledge.cameras = cameras
+    knowledge.history.append(
+        {"experiment": "babble", "seed": seed, "graph": graph.digest(), "edges": len(records)}
+    )
+    moved = [r["moved"][0] for r in records]
+    agree = sum(p == m for p, m in zip(perceived, moved, strict=True))
+    figures = [
+        figure_5(values, fits, out / "fig5_thresholds.png"),
+        figure_6(knowledge.p0, None, out / "fig6_p_bump_given_b.png"),
+    ]
+    results = write_results(
+        out,
+        experiment="babble",
+        scenario=scenario_name,
+        graph=graph.digest(),
+        seed=seed,
+        trials=len(records),
+        metrics={
+            "bump": metric(sum(moved), len(records), sum(perceived), paper=None),
+            "perception_agrees_with_ground_truth": metric(agree, len(records), paper=None),
+        },
+        thresholds=thresholds,
+        threshold_fits=fits,
+        thresholds_not_learned=unlearned,
+        p0_bump_given_b={
+            k: {
+                "p": table.p_bump_given_b(k.split("+") if k != "{}" else ()),
+                "moves": table.moves[k],
+            }
+            for k in sorted(table.moves)
+        },
+        paper={"edges": PAPER_EDGES},
+        figures=[p.name for p in figures],
+    )
+    return knowledge, {"results": str(results)}

@@ -1,0 +1,97 @@
+"""What the experiments share: object placement on the table region under the Learning
+Graph, running one edge traversal at a time with ground truth, and the agent file."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from pps_drake.experimenter import fingertip_positions, robot_plant
+from pps_drake.experiments.results import pose_to_list
+from pps_drake.experiments.world import TrialWorld, moved
+from pps_drake.graph import learning_graph
+from pps_drake.graph.pps_graph import PpsGraph
+from pps_drake.scenario import LoadScenarioText, ObjectPlacement, Scenario
+
+OBJECTS = ("yellow_cylinder", "red_block", "blue_tall_block", "green_cube")
+KEEP_CLEAR = 0.08  # m: a new placement keeps this far (horizontally) from the fingertips
+EDGE_TIMEOUT = 30.0  # s of simulated time for one edge traversal
+
+
+@dataclass
+class Setting:
+    """The scenario and graph of a run, and the table region objects are placed in."""
+
+    scenario: Scenario
+    graph: PpsGraph
+    lower: np.ndarray  # (x, y) m
+    upper: np.ndarray
+    home: int  # start node n_1
+
+
+def setting_for(graph: PpsGraph) -> Setting:
+    """The grid "enclosed by the projection of the Learning Graph onto the table's surface"
+    (§II.F) is where objects go, whichever graph the agent uses."""
+    scenario = LoadScenarioText(graph.info.scenario_yaml, source="graph file scenario")
+    plant = robot_plant(scenario)
+    q_learning, _ = learning_graph.load()
+    tips = fingertip_positions(plant, q_learning)[:, :2]
+    if graph.info.kind == "learning":
+        home = 0
+    else:
+        # n_1 of a sampled graph: the node nearest the Learning Graph's n_1 in joint space.
+        home = int(np.argmin(np.linalg.norm(graph.q - q_learning[0], axis=1)))
+    return Setting(scenario, graph, tips.min(axis=0), tips.max(axis=0), home)
+
+
+def random_placement(setting: Setting, rng: np.random.Generator, avoid=()) -> ObjectPlacement:
+    """Uniform (x, y) in the region and θ in [0, 2π), clear of the points in ``avoid``."""
+    for _ in range(1000):
+        x, y = rng.uniform(setting.lower, setting.upper)
+        if all(np.hypot(x - p[0], y - p[1]) > KEEP_CLEAR for p in avoid):
+            return ObjectPlacement(x=float(x), y=float(y), yaw=float(rng.uniform(0, 2 * np.pi)))
+    raise RuntimeError("no clear placement found")
+
+
+def fingertips_xy(setting: Setting, node: int) -> np.ndarray:
+    return fingertip_positions(robot_plant(setting.scenario), setting.graph.q[node])[0, :2]
+
+
+def run_edges(world: TrialWorld, count: int | None = None) -> list[dict]:
+    """Runs until the agent has completed ``count`` edges or finished its task, recording
+    each edge's ground truth: whether each object moved along it (§II.F, Fig. 8)."""
+    edges: list[dict] = []
+    before = world.poses()
+    while True:
+        previous = world.status().copy()
+        status = world.run_until_status_changes(EDGE_TIMEOUT)
+        log = world.memory().log
+        while len(log) > len(edges):
+            after = world.poses()
+            record = log[len(edges)]
+            edges.append(
+                {
+                    "edge": record.edge,
+                    "i": record.i,
+                    "j": record.j,
+                    "features": record.features,
+                    "d": record.d,
+                    "ious": record.ious,
+                    "perceived_bump": record.bumped,
+                    "moved": [bool(moved(before[n], after[n])) for n in world.names],
+                    "poses_after": {n: pose_to_list(after[n]) for n in world.names},
+                }
+            )
+            before = after
+        if status[2] or (count is not None and len(edges) >= count):
+            return edges
+        if np.array_equal(status, previous):
+            raise RuntimeError(f"the agent made no progress in {EDGE_TIMEOUT} s of simulated time")
+
+
+def ensure_parent(path: str | Path) -> Path:
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    return path

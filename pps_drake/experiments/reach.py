@@ -1,0 +1,205 @@
+"""Experiment 4 (reach paper §II.F–G, Figs. 6–8) and the Naive Bayes model of eq. 11.
+
+100 single-object trials, the four objects 25 times each in a seeded order, each at a random
+(x, y, θ) on the table region under the Learning Graph. The agent starts at n_1, plans the
+whole reach before leaving it (E* from P(Bump | B), Dijkstra with uniform edge cost), and
+traverses it forward-back-forward, updating P(Bump | B) from every edge (P_1 of Fig. 6).
+Then it fits Gaussian Naive Bayes over the D features of the final edges against its own
+judgement of full success, and reports its cross-validated accuracy (paper: 81%).
+
+A trial's records make the knowledge updates, so a resumed batch replays them and goes on.
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from pathlib import Path
+
+import numpy as np
+from tqdm import tqdm
+
+from pps_drake.agent.knowledge import Knowledge
+from pps_drake.experiments.common import (
+    OBJECTS,
+    fingertips_xy,
+    random_placement,
+    run_edges,
+    setting_for,
+)
+from pps_drake.experiments.figures import figure_6, rate_bars
+from pps_drake.experiments.results import TrialLog, metric, write_results
+from pps_drake.experiments.world import TrialWorld
+from pps_drake.graph.pps_graph import PpsGraph
+from pps_drake.learning.bump_table import BumpTable
+from pps_drake.learning.naive_bayes import GaussianNaiveBayes, cross_validated_accuracy
+from pps_drake.systems.pps_agent import Task
+
+PAPER = {"full": 0.65, "partial": 0.08, "either": 0.73, "nb_accuracy": 0.81}
+PAPER_PERCEIVED = {"full": 0.67, "partial": 0.16, "either": 0.83}
+NB_FOLDS = 10
+
+
+def outcome(bumps: list[bool]) -> str:
+    """'full' (Bump on the final edge only), 'partial' (a Bump on an earlier edge), 'none'."""
+    if not bumps:
+        return "none"
+    if bumps[-1] and not any(bumps[:-1]):
+        return "full"
+    return "partial" if any(bumps) else "none"
+
+
+def _learn_from_trial(knowledge: Knowledge, record: dict, k: int = 0) -> None:
+    for edge in record["edges"]:
+        knowledge.bump_table.record(edge["features"][k], edge["perceived_bump"][k])
+
+
+def run(
+    graph: PpsGraph,
+    knowledge: Knowledge,
+    trials: int,
+    seed: int,
+    out: Path,
+    scenario_name: str,
+    progress: bool = True,
+) -> tuple[Knowledge, dict]:
+    setting = setting_for(graph)
+    header = {"experiment": "reach", "graph": graph.digest(), "seed": seed, "trials": trials}
+    before_path = out / "agent_before.json"
+    if before_path.exists():
+        knowledge = Knowledge.from_dict(json.loads(before_path.read_text()), before_path)
+    else:
+        out.mkdir(parents=True, exist_ok=True)
+        before_path.write_text(json.dumps(knowledge.to_dict(), indent=1, sort_keys=True))
+    log = TrialLog(out / "trials.jsonl", header)
+    for record in log.records:
+        _learn_from_trial(knowledge, record)
+    order = np.random.default_rng(seed).permutation(np.arange(trials) % len(OBJECTS))
+    home_tips = fingertips_xy(setting, setting.home)
+    start = time.perf_counter()
+    done_before = len(log.records)
+    with tqdm(total=trials, initial=done_before, desc="reach trials", disable=not progress) as bar:
+        for t in range(done_before, trials):
+            rng = np.random.default_rng([seed, t])
+            name = OBJECTS[order[t]]
+            placement = random_placement(setting, rng, [home_tips])
+            world = TrialWorld(
+                setting.scenario,
+                graph,
+                knowledge,
+                Task("reach", 1),
+                {name: placement},
+                setting.home,
+            )
+            edges = run_edges(world, None)
+            memory = world.memory()
+            perceived = outcome([e["perceived_bump"][0] for e in edges])
+            truth = outcome([e["moved"][0] for e in edges])
+            record = {
+                "trial": t,
+                "object": name,
+                "placement": [placement.x, placement.y, placement.yaw],
+                "start_node": setting.home,
+                "plan": memory.plan,
+                "plan_info": memory.plan_info,
+                "final_d": edges[-1]["d"][0] if edges else None,
+                "final_features": edges[-1]["features"][0] if edges else None,
+                "edges": edges,
+                "perceived": perceived,
+                "ground_truth": truth,
+            }
+            log.append(record)
+            _learn_from_trial(knowledge, log.records[-1])
+            bar.update()
+    minutes = (time.perf_counter() - start) / 60
+    return finish(
+        knowledge,
+        log.records,
+        graph,
+        seed,
+        out,
+        scenario_name,
+        (len(log.records) - done_before) / minutes if minutes > 0 else None,
+    )
+
+
+def finish(
+    knowledge: Knowledge,
+    records: list[dict],
+    graph: PpsGraph,
+    seed: int,
+    out: Path,
+    scenario_name: str,
+    trials_per_minute: float | None,
+) -> tuple[Knowledge, dict]:
+    n = len(records)
+    count = {
+        side: {kind: sum(r[side] == kind for r in records) for kind in ("full", "partial", "none")}
+        for side in ("perceived", "ground_truth")
+    }
+    usable = [r for r in records if r["final_d"] is not None]
+    X = np.array([r["final_d"] for r in usable])
+    y = np.array([r["perceived"] == "full" for r in usable])
+    nb_info = {}
+    nb_metric = metric(0, 0, paper=PAPER["nb_accuracy"])
+    if len(usable) >= NB_FOLDS and 0 < y.sum() < len(y):
+        priors = np.array([_prior(knowledge.bump_table, r["final_features"]) for r in usable])
+        model = GaussianNaiveBayes.fit(X, y)
+        train_accuracy = float(np.mean((model.p_bump(X, priors) > 0.5) == y))
+        cv = cross_validated_accuracy(X, y, NB_FOLDS, np.random.default_rng(seed))
+        knowledge.naive_bayes = model
+        truth_full = np.array([r["ground_truth"] == "full" for r in usable])
+        nb_metric = metric(round(cv * len(y)), len(y), paper=PAPER["nb_accuracy"])
+        nb_info = {
+            "cross_validated_accuracy": cv,
+            "folds": NB_FOLDS,
+            "training_accuracy_with_table_priors": train_accuracy,
+            "accuracy_against_ground_truth_full": float(
+                np.mean((model.p_bump(X, priors) > 0.5) == truth_full)
+            ),
+            "examples": int(len(y)),
+            "positives": int(y.sum()),
+        }
+    knowledge.history.append(
+        {"experiment": "reach", "seed": seed, "graph": graph.digest(), "trials": n}
+    )
+    metrics = {
+        kind: metric(
+            count["ground_truth"][kind] if kind != "either" else n - count["ground_truth"]["none"],
+            n,
+            count["perceived"][kind] if kind != "either" else n - count["perceived"]["none"],
+            paper=PAPER[kind],
+        )
+        for kind in ("full", "partial", "either")
+    }
+    metrics["nb_accuracy"] = nb_metric
+    p0 = knowledge.p0 or BumpTable()
+    figures = [
+        rate_bars(
+            {k: {**metrics[k], "paper": PAPER[k]} for k in ("full", "partial", "either")},
+            "Experiment 4: reaches (Fig. 8)",
+            out / "fig8_reach.png",
+        ),
+        figure_6(p0, knowledge.bump_table, out / "fig6_p_bump_given_b.png"),
+    ]
+    results = write_results(
+        out,
+        experiment="reach",
+        scenario=scenario_name,
+        graph=graph.digest(),
+        seed=seed,
+        trials=n,
+        metrics=metrics,
+        paper_perceived=PAPER_PERCEIVED,
+        naive_bayes=nb_info,
+        moves_in_practice=sum(len(r["edges"]) for r in records),
+        p1_bump_given_b=knowledge.bump_table.to_dict(),
+        trials_per_minute=trials_per_minute,
+        figures=[p.name for p in figures],
+    )
+    return knowledge, {"results": str(results)}
+
+
+def _prior(table: BumpTable, features) -> float:
+    p = table.p_bump_given_b(features or ())
+    return table.p_bump() if p is None else p

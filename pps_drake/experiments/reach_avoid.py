@@ -1,0 +1,161 @@
+"""Experiments 5 and 6 (reach paper §II.H–I, Fig. 9): reach a target, avoid an obstacle.
+
+25 random two-object environments, two trials each (each object once the target, once the
+obstacle). The target is shown to the agent alone at n_1, then the obstacle is put in place
+(reach paper §II.C: objects are "observed separately before being observed in the
+environment concurrently"). The agent plans T* = argmax P(Both Goals | T) (eq. 15) with its
+Naive Bayes model and traverses it. With the Learning Graph this is Experiment 5; with a
+Sampled PPS Graph, Experiment 6. The environments depend on the seed alone, so the two
+experiments with one seed use identical placements.
+"""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
+import numpy as np
+from tqdm import tqdm
+
+from pps_drake.agent.knowledge import Knowledge
+from pps_drake.experiments.common import (
+    OBJECTS,
+    fingertips_xy,
+    random_placement,
+    run_edges,
+    setting_for,
+)
+from pps_drake.experiments.figures import rate_bars
+from pps_drake.experiments.reach import outcome
+from pps_drake.experiments.results import TrialLog, metric, write_results
+from pps_drake.experiments.world import TrialWorld
+from pps_drake.graph.pps_graph import PpsGraph
+from pps_drake.systems.pps_agent import Task
+
+PAPER = {
+    "learning": {"reach": 0.90, "avoid": 0.86, "both": 0.76},
+    "sampled": {"reach": 0.90, "avoid": 0.74, "both": 0.68},
+}
+MIN_APART = 0.10  # m between the two objects' centres
+
+
+def environments(setting, count: int, seed: int) -> list[dict]:
+    """The seeded environments: two different objects and their placements."""
+    home_tips = fingertips_xy(setting, setting.home)
+    result = []
+    for e in range(count):
+        rng = np.random.default_rng([seed, 5, e])
+        a, b = rng.choice(len(OBJECTS), 2, replace=False)
+        pa = random_placement(setting, rng, [home_tips])
+        pb = random_placement(setting, rng, [home_tips, (pa.x, pa.y)])
+        while np.hypot(pa.x - pb.x, pa.y - pb.y) < MIN_APART:
+            pb = random_placement(setting, rng, [home_tips, (pa.x, pa.y)])
+        result.append({"objects": [OBJECTS[a], OBJECTS[b]], "placements": [pa, pb]})
+    return result
+
+
+def run(
+    graph: PpsGraph,
+    knowledge: Knowledge,
+    trials: int,
+    seed: int,
+    out: Path,
+    scenario_name: str,
+    progress: bool = True,
+) -> tuple[Knowledge, dict]:
+    """``trials`` is the number of environments (two trials each)."""
+    setting = setting_for(graph)
+    header = {
+        "experiment": "reach-avoid",
+        "graph": graph.digest(),
+        "seed": seed,
+        "environments": trials,
+    }
+    log = TrialLog(out / "trials.jsonl", header)
+    envs = environments(setting, trials, seed)
+    jobs = [(e, role) for e in range(trials) for role in (0, 1)]
+    start, done_before = time.perf_counter(), len(log.records)
+    with tqdm(
+        total=len(jobs), initial=done_before, desc="reach-avoid trials", disable=not progress
+    ) as bar:
+        for e, role in jobs[done_before:]:
+            env = envs[e]
+            target, obstacle = env["objects"][role], env["objects"][1 - role]
+            p_target, p_obstacle = env["placements"][role], env["placements"][1 - role]
+            world = TrialWorld(
+                setting.scenario,
+                graph,
+                knowledge,
+                Task("reach-avoid", 2),
+                {target: p_target, obstacle: None},
+                setting.home,
+            )
+            status = world.run_until_status_changes(10.0)  # the agent looks at the target alone
+            if status[1] < 1:
+                raise RuntimeError("the agent did not reach its sync point")
+            world.place(obstacle, p_obstacle)
+            edges = run_edges(world, None)
+            memory = world.memory()
+            record = {
+                "environment": e,
+                "role": role,
+                "target": target,
+                "obstacle": obstacle,
+                "placements": {
+                    target: [p_target.x, p_target.y, p_target.yaw],
+                    obstacle: [p_obstacle.x, p_obstacle.y, p_obstacle.yaw],
+                },
+                "plan": memory.plan,
+                "plan_info": memory.plan_info,
+                "edges": edges,
+                "perceived": _judge([x["perceived_bump"] for x in edges]),
+                "ground_truth": _judge([x["moved"] for x in edges]),
+            }
+            log.append(record)
+            bar.update()
+    minutes = (time.perf_counter() - start) / 60
+    rate = (len(log.records) - done_before) / minutes if minutes > 0 else None
+    return finish(knowledge, log.records, graph, seed, out, scenario_name, rate)
+
+
+def _judge(bumps: list[list[bool]]) -> dict[str, bool]:
+    """Per trial: reach (target Bumped on the final edge only), avoid (obstacle never
+    Bumped), both. Object 0 is the target, 1 the obstacle."""
+    reach = outcome([b[0] for b in bumps]) == "full"
+    avoid = not any(b[1] for b in bumps)
+    return {"reach": reach, "avoid": avoid, "both": reach and avoid}
+
+
+def finish(knowledge, records, graph, seed, out, scenario_name, trials_per_minute):
+    n = len(records)
+    paper = PAPER[graph.info.kind]
+    metrics = {
+        k: metric(
+            sum(r["ground_truth"][k] for r in records),
+            n,
+            sum(r["perceived"][k] for r in records),
+            paper=paper[k],
+        )
+        for k in ("reach", "avoid", "both")
+    }
+    number = 5 if graph.info.kind == "learning" else 6
+    figure = rate_bars(
+        metrics, f"Experiment {number}: reach and avoid (Fig. 9)", out / "fig9_reach_avoid.png"
+    )
+    knowledge.history.append(
+        {"experiment": "reach-avoid", "seed": seed, "graph": graph.digest(), "trials": n}
+    )
+    results = write_results(
+        out,
+        experiment="reach-avoid",
+        scenario=scenario_name,
+        graph=graph.digest(),
+        seed=seed,
+        trials=n,
+        graph_kind=graph.info.kind,
+        paper_experiment=number,
+        metrics=metrics,
+        trials_per_minute=trials_per_minute,
+        figures=[figure.name],
+    )
+    return knowledge, {"results": str(results)}

@@ -1,0 +1,86 @@
+"""Experiment results: ``DIR/results.json`` beside the paper's numbers, and the per-trial
+log ``DIR/trials.jsonl`` that is both the record and the checkpoint of a batch."""
+
+from __future__ import annotations
+
+import json
+import os
+from pathlib import Path
+
+import numpy as np
+from pydrake.math import RigidTransform, RollPitchYaw
+
+
+def metric(
+    gt: int,
+    n: int,
+    perceived: int | None = None,
+    perceived_n: int | None = None,
+    paper: float | None = None,
+) -> dict:
+    """One metric as the schema has it: ground truth, as perceived (or null), the paper."""
+
+    def rate(count, total):
+        return {"count": int(count), "n": int(total), "rate": count / total if total else None}
+
+    return {
+        "ground_truth": rate(gt, n),
+        "perceived": rate(perceived, n if perceived_n is None else perceived_n)
+        if perceived is not None
+        else None,
+        "paper": paper,
+    }
+
+
+def write_results(out: Path, **fields) -> Path:
+    out.mkdir(parents=True, exist_ok=True)
+    path = out / "results.json"
+    tmp = path.with_name("results.json.tmp")
+    tmp.write_text(json.dumps(fields, indent=2, sort_keys=False, default=_plain))
+    os.replace(tmp, path)
+    return path
+
+
+def _plain(value):
+    if isinstance(value, np.generic):
+        return value.item()
+    if isinstance(value, np.ndarray):
+        return value.tolist()
+    if isinstance(value, (set, frozenset)):
+        return sorted(value)
+    raise TypeError(f"cannot write {type(value).__name__} to JSON")
+
+
+class TrialLog:
+    """Append-only JSON lines, one finished trial each; re-reading it resumes a batch."""
+
+    def __init__(self, path: Path, header: dict):
+        self.path = path
+        self.records: list[dict] = []
+        if path.exists():
+            lines = [json.loads(line) for line in path.read_text().splitlines() if line.strip()]
+            if lines and lines[0].get("header") != header:
+                raise ValueError(
+                    f"{path} belongs to a different run ({lines[0].get('header')}); "
+                    "use another --out or delete it"
+                )
+            self.records = lines[1:]
+        else:
+            path.parent.mkdir(parents=True, exist_ok=True)
+            path.write_text(json.dumps({"header": header}, default=_plain) + "\n")
+
+    def append(self, record: dict) -> None:
+        with self.path.open("a") as f:
+            f.write(json.dumps(record, default=_plain) + "\n")
+            f.flush()
+            os.fsync(f.fileno())
+        self.records.append(json.loads(json.dumps(record, default=_plain)))
+
+
+def pose_to_list(X: RigidTransform) -> list[float]:
+    """[x, y, z, roll, pitch, yaw] (m, rad)."""
+    return [*X.translation().tolist(), *RollPitchYaw(X.rotation()).vector().tolist()]
+
+
+def pose_from_list(values) -> RigidTransform:
+    return RigidTransform(RollPitchYaw(values[3:6]), values[:3])

@@ -1,0 +1,60 @@
+"""Runs an experiment by name against a graph file and an agent file."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+from pps_drake.agent.knowledge import AgentFileError, load_knowledge, save_knowledge
+from pps_drake.graph.store import load_graph
+from pps_drake.scenario import DumpScenario, LoadScenario, LoadScenarioText
+
+DEFAULT_TRIALS = {"babble": 72, "reach": 100, "reach-avoid": 25}
+
+
+def _check_scenario(name: str, graph, graph_path) -> None:
+    wanted = LoadScenario(name)
+    built = LoadScenarioText(graph.info.scenario_yaml, source=f"{graph_path} scenario")
+    wanted.objects, built.objects = {}, {}
+    if DumpScenario(wanted) != DumpScenario(built):
+        raise AgentFileError(
+            f"{graph_path} was built for another scenario than {name!r}; "
+            "build the graph with this scenario or pass the graph's own"
+        )
+
+
+def run_experiment(name, scenario, graph_path, agent_path, trials, seed, out: Path) -> list[str]:
+    graph = load_graph(graph_path)
+    _check_scenario(scenario, graph, graph_path)
+    trials = trials or DEFAULT_TRIALS[name]
+    if name == "babble":
+        from pps_drake.experiments import babble
+
+        knowledge = load_knowledge(agent_path, missing_ok=True)
+        knowledge, info = babble.run(graph, knowledge, trials, seed, out, scenario)
+    elif name == "reach":
+        from pps_drake.experiments import reach
+
+        knowledge = load_knowledge(agent_path)
+        knowledge.require("thresholds", name, agent_path)
+        knowledge, info = reach.run(graph, knowledge, trials, seed, out, scenario)
+    else:
+        from pps_drake.experiments import reach_avoid
+
+        knowledge = load_knowledge(agent_path)
+        knowledge.require("thresholds", name, agent_path)
+        knowledge.require("naive_bayes", name, agent_path)
+        knowledge, info = reach_avoid.run(graph, knowledge, trials, seed, out, scenario)
+    save_knowledge(knowledge, agent_path)
+    results = json.loads(Path(info["results"]).read_text())
+    lines = [f"{name}: {results['trials']} trials, results in {info['results']}"]
+    for metric, entry in results["metrics"].items():
+        gt = entry["ground_truth"]
+        perceived = entry["perceived"]
+        text = f"  {metric:<36} ground truth {gt['count']}/{gt['n']}"
+        if perceived:
+            text += f", perceived {perceived['count']}/{perceived['n']}"
+        if entry["paper"] is not None:
+            text += f", paper {entry['paper']}"
+        lines.append(text)
+    return lines

@@ -1,0 +1,135 @@
+"""One trial's world: the workcell with the PPS agent in the loop, and the experimenter's
+hands and eyes on it (placing objects, putting the arm at its start, judging by ground
+truth). The agent itself only receives images and joint angles."""
+
+from __future__ import annotations
+
+import copy
+
+import numpy as np
+from pydrake.math import RigidTransform, RollPitchYaw
+from pydrake.systems.analysis import Simulator
+from pydrake.systems.framework import DiagramBuilder, EventStatus
+
+from pps_drake.agent.knowledge import Knowledge
+from pps_drake.graph.pps_graph import PpsGraph
+from pps_drake.ground_truth import ObjectPoses, PoseChange
+from pps_drake.scenario import ObjectPlacement, Scenario
+from pps_drake.systems.pps_agent import PpsAgent, Task
+from pps_drake.workcell import ROBOT, GetPlant, MakeWorkcell, finger_positions
+
+# The experimenter's judgement of a Bump: the object moved or turned by more than this.
+MOVED_DISTANCE = 0.01  # m
+MOVED_ANGLE = np.radians(8.0)
+OFF_STAGE = (2.5, -1.2)  # (x, y) on the floor, out of every camera's view
+
+
+def moved(X_before: RigidTransform, X_after: RigidTransform) -> bool:
+    distance, angle = PoseChange(X_before, X_after)
+    return distance > MOVED_DISTANCE or angle > MOVED_ANGLE
+
+
+class TrialWorld:
+    """The workcell with ``objects`` (name -> placement; ``None`` = off stage) and the agent."""
+
+    def __init__(
+        self,
+        scenario: Scenario,
+        graph: PpsGraph,
+        knowledge: Knowledge,
+        task: Task,
+        objects: dict[str, ObjectPlacement | None],
+        start_node: int,
+    ):
+        scenario = copy.deepcopy(scenario)
+        scenario.objects = {
+            name: placement or ObjectPlacement(x=OFF_STAGE[0], y=OFF_STAGE[1] + 0.3 * k)
+            for k, (name, placement) in enumerate(objects.items())
+        }
+        self.scenario = scenario
+        builder = DiagramBuilder()
+        self.workcell = builder.AddNamedSystem("workcell", MakeWorkcell(scenario))
+        self.agent = builder.AddNamedSystem("agent", PpsAgent(graph, knowledge, task))
+        for camera in scenario.cameras:
+            builder.Connect(
+                self.workcell.GetOutputPort(f"{camera}.rgb_image"),
+                self.agent.GetInputPort(f"{camera}.rgb_image"),
+            )
+        builder.Connect(
+            self.workcell.GetOutputPort(f"{ROBOT}.position_measured"),
+            self.agent.GetInputPort("position_measured"),
+        )
+        builder.Connect(
+            self.agent.GetOutputPort("arm_position"),
+            self.workcell.GetInputPort(f"{ROBOT}.position"),
+        )
+        builder.Connect(
+            self.agent.GetOutputPort("gripper_opening"),
+            self.workcell.GetInputPort("gripper.opening"),
+        )
+        builder.Connect(
+            self.agent.GetOutputPort("ungrasp"), self.workcell.GetInputPort("gripper.ungrasp")
+        )
+        self.diagram = builder.Build()
+        self.simulator = Simulator(self.diagram)
+        self.context = self.simulator.get_mutable_context()
+        self.plant = GetPlant(self.workcell)
+        self.plant_context = self.plant.GetMyMutableContextFromRoot(self.context)
+        self.names = list(objects)
+        self._put_arm(graph.q[start_node])
+        self.simulator.Initialize()
+
+    def _put_arm(self, q: np.ndarray) -> None:
+        robot = self.plant.GetModelInstanceByName(ROBOT)
+        full = np.r_[q, finger_positions(1.0)]
+        self.plant.SetPositions(self.plant_context, robot, full)
+        interpolator = self.workcell.GetSubsystemByName("desired_state")
+        interpolator.set_initial_position(
+            interpolator.GetMyMutableContextFromRoot(self.context), full
+        )
+
+    def set_pose(self, name: str, X_WO: RigidTransform) -> None:
+        """Puts an object at pose X_WO, at rest."""
+        self.plant.SetFreeBodyPose(self.plant_context, self.plant.GetBodyByName(name), X_WO)
+        instance = self.plant.GetModelInstanceByName(name)
+        self.plant.SetVelocities(self.plant_context, instance, np.zeros(6))
+
+    def place(self, name: str, placement: ObjectPlacement | None) -> None:
+        """Puts an object on the table at rest (``None``: off stage)."""
+        placement = placement or ObjectPlacement(x=OFF_STAGE[0], y=OFF_STAGE[1])
+        z = self.scenario.table_top_height if placement.x < 2.0 else 0.0
+        body = self.plant.GetBodyByName(name)
+        X = RigidTransform(RollPitchYaw(0, 0, placement.yaw), [placement.x, placement.y, z])
+        self.plant.SetFreeBodyPose(self.plant_context, body, X)
+        instance = self.plant.GetModelInstanceByName(name)
+        self.plant.SetVelocities(self.plant_context, instance, np.zeros(6))
+
+    def poses(self) -> dict[str, RigidTransform]:
+        return ObjectPoses(self.workcell, self.context, self.names)
+
+    def status(self) -> np.ndarray:
+        return self.agent.GetOutputPort("status").Eval(
+            self.agent.GetMyContextFromRoot(self.context)
+        )
+
+    def run_until_status_changes(self, timeout: float) -> np.ndarray:
+        """Simulates until the agent completes an edge, passes a sync point or finishes."""
+        before = self.status().copy()
+
+        port = self.agent.GetOutputPort("status")
+
+        def monitor(context):
+            now = port.Eval(self.agent.GetMyContextFromRoot(context))
+            if np.array_equal(now, before):
+                return EventStatus.DidNothing()
+            return EventStatus.ReachedTermination(self.agent, "status changed")
+
+        self.simulator.set_monitor(monitor)
+        try:
+            self.simulator.AdvanceTo(self.context.get_time() + timeout)
+        finally:
+            self.simulator.clear_monitor()
+        return self.status().copy()
+
+    def memory(self):
+        return self.agent.memory(self.agent.GetMyContextFromRoot(self.context))

@@ -1,0 +1,54 @@
+"""The PPS agent in the loop: a real simulated collision is noticed as a Bump."""
+
+import numpy as np
+import pytest
+
+from pps_drake.agent.knowledge import Knowledge
+from pps_drake.experimenter import fingertip_positions, robot_plant
+from pps_drake.experiments.common import run_edges, setting_for
+from pps_drake.experiments.world import TrialWorld
+from pps_drake.graph.store import load_graph
+from pps_drake.scenario import ObjectPlacement
+from pps_drake.systems.pps_agent import Task
+
+
+@pytest.fixture(scope="module")
+def graph(learning_graph_file):
+    return load_graph(learning_graph_file)
+
+
+def _edge(graph, i, j):
+    return graph.edge_index(i, j)
+
+
+def test_agent_notices_the_bump_of_a_real_collision(graph):
+    setting = setting_for(graph)
+    tips = fingertip_positions(robot_plant(setting.scenario), graph.q)
+    # The block stands on the midpoint of the swept path n_5 -> n_6; n_1 -> n_2 passes far
+    # from it.
+    middle = (tips[4] + tips[5]) / 2
+    block = ObjectPlacement(x=float(middle[0]), y=float(middle[1]), yaw=0.3)
+    thresholds = {c: 0.8 for c in graph.cameras}
+    knowledge = Knowledge(thresholds=thresholds, cameras=sorted(graph.cameras))
+    task = Task("babble", 1, edges=(_edge(graph, 0, 1), _edge(graph, 1, 4), _edge(graph, 4, 5)))
+    world = TrialWorld(setting.scenario, graph, knowledge, task, {"blue_tall_block": block}, 0)
+    edges = run_edges(world, 3)
+    far, _, hit = edges
+    assert (hit["i"], hit["j"]) == (4, 5)
+    assert hit["moved"] == [True]  # ground truth: the plant moved the block
+    assert hit["perceived_bump"] == [True]
+    assert min(v for v in hit["ious"][0].values() if v is not None) < 0.5
+    assert len(hit["features"][0]) >= 2  # the swept region met the block in several views
+    assert far["moved"] == [False] and far["perceived_bump"] == [False]
+    assert all(v is None or v > 0.8 for v in far["ious"][0].values())
+    # The agent saw only images and joint angles; its records hold no poses.
+    assert "poses_after" not in vars(world.memory().log[0])
+
+
+def test_agent_inputs_are_images_and_joint_angles_only(graph):
+    from pps_drake.systems.pps_agent import PpsAgent
+
+    agent = PpsAgent(graph, Knowledge(), Task())
+    inputs = sorted(agent.get_input_port(i).get_name() for i in range(agent.num_input_ports()))
+    assert inputs == sorted([f"{c}.rgb_image" for c in graph.cameras] + ["position_measured"])
+    assert np.all(np.isfinite(graph.q))
