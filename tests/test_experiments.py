@@ -1,0 +1,176 @@
+"""The experiments end to end from the command line, on a few trials each."""
+
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from pps_drake.agent.knowledge import Knowledge, load_knowledge, save_knowledge
+from pps_drake.learning.bump_table import BumpTable
+from pps_drake.learning.naive_bayes import GaussianNaiveBayes
+
+
+def _experiment(*args):
+    result = subprocess.run(
+        [sys.executable, "-m", "pps_drake.cli", "experiment", *args],
+        capture_output=True,
+        text=True,
+        timeout=900,
+    )
+    return result
+
+
+def _check_schema(results, experiment, names):
+    assert results["experiment"] == experiment
+    assert {"scenario", "graph", "seed", "trials", "metrics"} <= set(results)
+    for name in names:
+        entry = results["metrics"][name]
+        assert set(entry) == {"ground_truth", "perceived", "paper"}
+        assert set(entry["ground_truth"]) == {"count", "n", "rate"}
+
+
+def test_babble_from_the_command_line(learning_graph_file, tmp_path):
+    agent = tmp_path / "agent.json"
+    out = tmp_path / "babble"
+    result = _experiment(
+        "babble",
+        "--scenario",
+        "reach",
+        "--graph",
+        str(learning_graph_file),
+        "--agent",
+        str(agent),
+        "--trials",
+        "3",
+        "--seed",
+        "5",
+        "--out",
+        str(out),
+    )
+    assert result.returncode == 0, result.stderr
+    results = json.loads((out / "results.json").read_text())
+    _check_schema(results, "babble", ["bump"])
+    assert results["trials"] == 3 and "thresholds" in results
+    assert (out / "fig5_thresholds.png").stat().st_size > 0
+    assert (out / "fig6_p_bump_given_b.png").stat().st_size > 0
+    lines = (out / "trials.jsonl").read_text().splitlines()
+    assert len(lines) == 4  # header and three edges
+    assert load_knowledge(agent).history[-1]["experiment"] == "babble"
+    # Run again: the log is complete, nothing is redone, the results are the same.
+    again = _experiment(
+        "babble",
+        "--scenario",
+        "reach",
+        "--graph",
+        str(learning_graph_file),
+        "--agent",
+        str(tmp_path / "agent2.json"),
+        "--trials",
+        "3",
+        "--seed",
+        "5",
+        "--out",
+        str(out),
+    )
+    assert again.returncode == 0, again.stderr
+    assert (out / "trials.jsonl").read_text().splitlines() == lines
+
+
+def test_reach_needs_babble_first(learning_graph_file, tmp_path):
+    agent = tmp_path / "agent.json"
+    save_knowledge(Knowledge(), agent)
+    result = _experiment(
+        "reach",
+        "--scenario",
+        "reach",
+        "--graph",
+        str(learning_graph_file),
+        "--agent",
+        str(agent),
+        "--trials",
+        "1",
+        "--out",
+        str(tmp_path / "r"),
+    )
+    assert result.returncode == 2
+    assert "run `pps-drake experiment babble`" in result.stderr
+
+
+@pytest.fixture
+def practised_agent(tmp_path):
+    """An agent file as babbling and reaching would leave it: thresholds, a P(Bump | B)
+    table and a Naive Bayes model (made by hand here: these tests check the pipeline)."""
+    cameras = ["camera0", "camera1", "camera2"]
+    table = BumpTable()
+    for _ in range(5):
+        table.record(cameras, True)
+    table.record(cameras, False)
+    table.record([], False)
+    rng = np.random.default_rng(0)
+    X = np.vstack([rng.normal(0, 1, (20, 21)), rng.normal(3, 1, (20, 21))])
+    y = np.r_[np.zeros(20, bool), np.ones(20, bool)]
+    knowledge = Knowledge(
+        thresholds={c: 0.8 for c in cameras},
+        bump_table=table,
+        p0=table,
+        naive_bayes=GaussianNaiveBayes.fit(X, y),
+        cameras=cameras,
+    )
+    path = tmp_path / "agent.json"
+    save_knowledge(knowledge, path)
+    return path
+
+
+def test_reach_and_reach_avoid_from_the_command_line(
+    learning_graph_file, practised_agent, tmp_path
+):
+    out = tmp_path / "reach"
+    result = _experiment(
+        "reach",
+        "--scenario",
+        "reach",
+        "--graph",
+        str(learning_graph_file),
+        "--agent",
+        str(practised_agent),
+        "--trials",
+        "2",
+        "--seed",
+        "9",
+        "--out",
+        str(out),
+    )
+    assert result.returncode == 0, result.stderr
+    results = json.loads((out / "results.json").read_text())
+    _check_schema(results, "reach", ["full", "partial", "either", "nb_accuracy"])
+    assert results["metrics"]["full"]["paper"] == 0.65
+    assert (out / "fig8_reach.png").exists()
+    record = json.loads((out / "trials.jsonl").read_text().splitlines()[1])
+    assert {"object", "placement", "plan", "final_d", "edges", "perceived", "ground_truth"} <= set(
+        record
+    )
+    assert len(record["final_d"]) == 21
+
+    out = tmp_path / "avoid"
+    result = _experiment(
+        "reach-avoid",
+        "--scenario",
+        "reach",
+        "--graph",
+        str(learning_graph_file),
+        "--agent",
+        str(practised_agent),
+        "--trials",
+        "1",
+        "--seed",
+        "9",
+        "--out",
+        str(out),
+    )
+    assert result.returncode == 0, result.stderr
+    results = json.loads((out / "results.json").read_text())
+    _check_schema(results, "reach-avoid", ["reach", "avoid", "both"])
+    assert results["trials"] == 2 and results["metrics"]["avoid"]["paper"] == 0.86
+    assert (out / "fig9_reach_avoid.png").exists()
