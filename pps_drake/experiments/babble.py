@@ -13,6 +13,7 @@ resumed run continues exactly where it stopped.
 
 from __future__ import annotations
 
+import time
 from pathlib import Path
 
 import numpy as np
@@ -52,6 +53,7 @@ def run(
     header = {"experiment": "babble", "graph": graph.digest(), "seed": seed, "object": name}
     log = TrialLog(out / "trials.jsonl", header)
     start = len(log.records)
+    clock = time.perf_counter()
     with tqdm(total=trials, initial=start, desc="babble edges", disable=not progress) as bar:
         for t in range(start, trials):
             trial_rng = np.random.default_rng([seed, t])
@@ -82,7 +84,9 @@ def run(
             )
             log.append(edge)
             bar.update()
-    return learn(knowledge, log.records, graph, seed, out, scenario_name)
+    minutes = (time.perf_counter() - clock) / 60
+    rate = (trials - start) / minutes if trials > start and minutes > 0 else None
+    return learn(knowledge, log.records, graph, seed, out, scenario_name, rate)
 
 
 def learn(
@@ -92,6 +96,7 @@ def learn(
     seed: int,
     out: Path,
     scenario_name: str,
+    trials_per_minute: float | None = None,
 ) -> tuple[Knowledge, dict]:
     """Thresholds (Fig. 5), the second pass for Bumps (eq. 8), P_0(Bump | B) (Fig. 6)."""
     cameras = sorted(graph.cameras)
@@ -146,6 +151,7 @@ def learn(
             for k in sorted(table.moves)
         },
         paper={"edges": PAPER_EDGES},
+        trials_per_minute=trials_per_minute,
         figures=[p.name for p in figures],
     )
     return knowledge, {"results": str(results)}

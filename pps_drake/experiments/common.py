@@ -4,7 +4,6 @@ Graph, running one edge traversal at a time with ground truth, and the agent fil
 from __future__ import annotations
 
 from dataclasses import dataclass
-from pathlib import Path
 
 import numpy as np
 
@@ -89,9 +88,3 @@ def run_edges(world: TrialWorld, count: int | None = None) -> list[dict]:
             return edges
         if np.array_equal(status, previous):
             raise RuntimeError(f"the agent made no progress in {EDGE_TIMEOUT} s of simulated time")
-
-
-def ensure_parent(path: str | Path) -> Path:
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    return path

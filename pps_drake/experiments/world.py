@@ -21,7 +21,7 @@ from pps_drake.workcell import ROBOT, GetPlant, MakeWorkcell, finger_positions
 # The experimenter's judgement of a Bump: the object moved or turned by more than this.
 MOVED_DISTANCE = 0.01  # m
 MOVED_ANGLE = np.radians(8.0)
-OFF_STAGE = (2.5, -1.2)  # (x, y) on the floor, out of every camera's view
+OFF_STAGE = (3.2, -1.3)  # (x, y) on the floor, behind or beside every camera's view
 
 
 def moved(X_before: RigidTransform, X_after: RigidTransform) -> bool:
@@ -95,14 +95,12 @@ class TrialWorld:
         self.plant.SetVelocities(self.plant_context, instance, np.zeros(6))
 
     def place(self, name: str, placement: ObjectPlacement | None) -> None:
-        """Puts an object on the table at rest (``None``: off stage)."""
+        """Stands an object upright on the table at ``placement`` (``None``: off stage)."""
         placement = placement or ObjectPlacement(x=OFF_STAGE[0], y=OFF_STAGE[1])
-        z = self.scenario.table_top_height if placement.x < 2.0 else 0.0
-        body = self.plant.GetBodyByName(name)
-        X = RigidTransform(RollPitchYaw(0, 0, placement.yaw), [placement.x, placement.y, z])
-        self.plant.SetFreeBodyPose(self.plant_context, body, X)
-        instance = self.plant.GetModelInstanceByName(name)
-        self.plant.SetVelocities(self.plant_context, instance, np.zeros(6))
+        z = self.scenario.table_top_height if placement.x < OFF_STAGE[0] else 0.0
+        self.set_pose(
+            name, RigidTransform(RollPitchYaw(0, 0, placement.yaw), [placement.x, placement.y, z])
+        )
 
     def poses(self) -> dict[str, RigidTransform]:
         return ObjectPoses(self.workcell, self.context, self.names)
