@@ -158,17 +158,8 @@ def test_resume_with_other_settings_is_refused(tmp_path):
         build_graph(scenario, BuildSettings(nodes=10, seed=2, swept="hull"), out, resume=True)
 
 
-@pytest.fixture(scope="module")
-def learning(tmp_path_factory):
-    path = tmp_path_factory.mktemp("graphs") / "learning.h5"
-    report = build_graph(
-        LoadScenario("reach"), BuildSettings(kind="learning"), path, progress=False
-    )
-    return report, load_graph(path)
-
-
-def test_learning_graph_has_9_nodes_40_edges_and_video_swept_masks(learning):
-    report, graph = learning
+def test_learning_graph_has_9_nodes_40_edges_and_video_swept_masks(learning_graph_file):
+    graph = load_graph(learning_graph_file)
     assert (graph.num_nodes, graph.num_edges) == (9, 40)
     assert graph.info.kind == "learning" and graph.info.settings["swept"] == "exact"
     differs = 0
