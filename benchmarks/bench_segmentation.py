@@ -2,10 +2,11 @@
 
 G(I), the gripper segment, is found by its marker colour (``gripper_segment``); R(I), the
 robot segment, by change against the median background of all the frames of one camera
-(``robot_segments``), as a graph build does over its nodes. For random arm configurations
-around the initial one (seed 0, noise on), each is compared with the pixels the label image
-gives to the gripper's bodies, or to all of the robot's. Prints IOU percentiles per camera;
-frames where neither segment nor label shows the part are left out.
+(``robot_segments``), as a graph build does over its nodes. For the nodes of a sampled graph
+(collision-free configurations, seed 0, noise on), each is compared with the pixels the
+label image gives to the gripper's bodies, or to the bodies that move with the left arm.
+Prints IOU percentiles per camera; frames where neither segment nor label shows the part are
+left out.
 
 Run by hand: ``python benchmarks/bench_segmentation.py [--samples N]``.
 """
@@ -16,6 +17,7 @@ import argparse
 
 import numpy as np
 
+from pps_drake.graph.sampling import FeasibilityChecker, sample_nodes
 from pps_drake.perception.masks import gripper_segment, iou, robot_segments
 from pps_drake.scenario import LoadScenario
 from pps_drake.workcell import GRIPPER_BODIES, ROBOT, FixDefaultCommands, GetPlant, MakeWorkcell
@@ -32,12 +34,11 @@ def measure(name: str, samples: int, seed: int = 0) -> dict[tuple[str, str], lis
     robot = plant.GetModelInstanceByName(ROBOT)
     gripper_labels = [int(plant.GetBodyByName(b, robot).index()) for b in GRIPPER_BODIES]
     arm_labels = [int(i) for i in plant.GetBodyIndices(robot)]
-    rng = np.random.default_rng(seed)
-    q0 = plant.GetPositions(plant_context, robot)
+    nodes = sample_nodes(FeasibilityChecker(scenario), samples, np.random.default_rng(seed))
+    q = plant.GetPositions(plant_context, robot)
     frames = {camera: [] for camera in scenario.cameras}
-    for k in range(samples):
-        q = q0.copy()
-        q[:7] += rng.uniform(-0.4, 0.4, 7)
+    for k, node in enumerate(nodes):
+        q[:7] = node
         plant.SetPositions(plant_context, robot, q)
         context.SetTime(1.0 + k)
         for camera in scenario.cameras:
@@ -86,7 +87,7 @@ def _static(label: np.ndarray, plant, robot) -> np.ndarray:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--samples", type=int, default=50)
+    parser.add_argument("--samples", type=int, default=200)
     args = parser.parse_args()
     columns = ("frames", "min", "p10", "median", "mean")
     print(f"{'scenario':<8} {'camera':<8} {'segment':<7} " + " ".join(f"{c:>6}" for c in columns))
