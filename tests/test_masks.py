@@ -113,3 +113,20 @@ def test_finger_direction_points_from_wrist_to_tips():
     above = box(5, 20, 65, 81)
     assert finger_direction(vertical, above | vertical) == pytest.approx([0.0, 1.0], abs=1e-6)
     assert finger_direction(gripper, gripper) is None  # nothing to tell the wrist by
+
+
+def test_tracking_follows_a_small_object_past_larger_specks():
+    from pps_drake.agent.perception import track
+
+    cube = box(50, 56, 50, 56)  # 36 px
+    speck = box(10, 12, 0, 40)  # 80 px of arm-edge flicker, larger than the cube
+    moved_cube = box(80, 86, 100, 106)
+    (views,) = track([{"c": cube}], {"c": [speck, cube]}, (H, W))
+    assert np.array_equal(views["c"], cube)  # matched by overlap, not by size
+    # An object that overlaps nothing any more takes the largest leftover component.
+    (views,) = track([{"c": cube}], {"c": [moved_cube]}, (H, W))
+    assert np.array_equal(views["c"], moved_cube)
+    # Two objects keep their identities when one of them moves.
+    other = box(20, 30, 120, 130)
+    target, obstacle = track([{"c": cube}, {"c": other}], {"c": [other, moved_cube]}, (H, W))
+    assert np.array_equal(obstacle["c"], other) and np.array_equal(target["c"], moved_cube)

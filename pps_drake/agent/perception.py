@@ -19,8 +19,9 @@ MIN_OBJECT_AREA = 10  # pixels; smaller components are noise or arm-edge flicker
 ObjectViews = dict[str, np.ndarray]  # camera -> silhouette O_k(n, c) (empty if unseen)
 
 
-def segment(image: np.ndarray, stored: np.ndarray, max_objects: int) -> list[np.ndarray]:
-    """The ``max_objects`` largest foreground components of one camera's image."""
+def segment(image: np.ndarray, stored: np.ndarray, max_objects: int | None) -> list[np.ndarray]:
+    """The foreground components of one camera's image, largest first (at most
+    ``max_objects`` of them, all when None)."""
     return foreground_objects(image, stored, CHANGE_THRESHOLD, MIN_OBJECT_AREA, max_objects)
 
 

@@ -221,10 +221,14 @@ class PpsAgent(LeafSystem):
     def _look(self, tag: str, memory: Memory, context: Context) -> None:
         """Segments the foreground objects at the current node and follows their identity."""
         count = 1 if tag == "first" and self.task.mode == "reach-avoid" else self.task.objects
+        # At the first look the objects are the largest components; afterwards every
+        # component is a candidate, so that a small object is still followed when the arm's
+        # own edges flicker into larger specks of change.
+        limit = count if not memory.objects else None
         found = {}
         for c in self.cameras:
             image = self._images[c].Eval(context).data[..., :3]
-            found[c] = segment(image, self.graph.cameras[c].rgb[memory.node], count)
+            found[c] = segment(image, self.graph.cameras[c].rgb[memory.node], limit)
         if not memory.objects:
             memory.objects = first_views(found, count, self._shape)
         else:
