@@ -102,7 +102,14 @@ def _experiment(args: argparse.Namespace) -> int:
 
     start = time.perf_counter()
     summary = run_experiment(
-        args.name, args.scenario, args.graph, args.agent, args.trials, args.seed, Path(args.out)
+        args.name,
+        args.scenario,
+        args.graph,
+        args.agent,
+        args.trials,
+        args.seed,
+        Path(args.out),
+        args.rerun,
     )
     minutes = (time.perf_counter() - start) / 60
     for line in summary:
@@ -162,6 +169,9 @@ def build_parser() -> argparse.ArgumentParser:
     experiment.add_argument("--trials", type=int, help="trials (default: the paper's number)")
     experiment.add_argument("--seed", type=int, default=0)
     experiment.add_argument("--out", required=True, help="folder for results.json, figures, log")
+    experiment.add_argument(
+        "--rerun", type=int, metavar="N", help="run trial N of the log in --out again"
+    )
     experiment.set_defaults(run=_experiment)
 
     info = commands.add_parser("graph-info", help="describe a graph file")

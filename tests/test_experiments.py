@@ -152,6 +152,23 @@ def test_reach_and_reach_avoid_from_the_command_line(
         record
     )
     assert len(record["final_d"]) == 21
+    # Any single trial can be run again from the log, with the same outcome.
+    rerun = _experiment(
+        "reach",
+        "--scenario",
+        "reach",
+        "--graph",
+        str(learning_graph_file),
+        "--agent",
+        str(practised_agent),
+        "--out",
+        str(out),
+        "--rerun",
+        "1",
+    )
+    assert rerun.returncode == 0, rerun.stderr
+    assert "agrees with the logged trial" in rerun.stdout
+    assert json.loads((out / "rerun_1.json").read_text())["agrees"]
 
     out = tmp_path / "avoid"
     result = _experiment(

@@ -38,6 +38,45 @@ from pps_drake.systems.pps_agent import Task
 PAPER_EDGES = 72
 
 
+def trial(
+    setting,
+    graph: PpsGraph,
+    knowledge: Knowledge,
+    seed: int,
+    t: int,
+    name: str,
+    previous: dict | None,
+) -> dict:
+    """Edge t: from where edge t-1 (``previous``) left the arm and the object; a moved
+    object is stood up again at a new random place."""
+    rng = np.random.default_rng([seed, t])
+    node = previous["end_node"] if previous else setting.home
+    world = TrialWorld(
+        setting.scenario,
+        graph,
+        Knowledge(cameras=list(knowledge.cameras)),
+        Task("babble", 1, seed=int(rng.integers(2**31))),
+        {name: None},
+        node,
+    )
+    if previous and not previous["moved"][0]:
+        world.set_pose(name, pose_from_list(previous["poses_after"][name]))
+        placement = None
+    else:
+        placement = random_placement(setting, rng, [fingertips_xy(setting, node)])
+        world.place(name, placement)
+    world.simulator.Initialize()
+    (edge,) = run_edges(world, 1)
+    edge.update(
+        trial=t,
+        start_node=node,
+        end_node=edge["j"],
+        object=name,
+        placed=None if placement is None else [placement.x, placement.y, placement.yaw],
+    )
+    return edge
+
+
 def run(
     graph: PpsGraph,
     knowledge: Knowledge,
@@ -56,33 +95,8 @@ def run(
     clock = time.perf_counter()
     with tqdm(total=trials, initial=start, desc="babble edges", disable=not progress) as bar:
         for t in range(start, trials):
-            trial_rng = np.random.default_rng([seed, t])
             previous = log.records[-1] if log.records else None
-            node = previous["end_node"] if previous else setting.home
-            world = TrialWorld(
-                setting.scenario,
-                graph,
-                Knowledge(cameras=list(knowledge.cameras)),
-                Task("babble", 1, seed=int(trial_rng.integers(2**31))),
-                {name: None},
-                node,
-            )
-            if previous and not previous["moved"][0]:
-                world.set_pose(name, pose_from_list(previous["poses_after"][name]))
-                placement = None
-            else:
-                placement = random_placement(setting, trial_rng, [fingertips_xy(setting, node)])
-                world.place(name, placement)
-            world.simulator.Initialize()
-            (edge,) = run_edges(world, 1)
-            edge.update(
-                trial=t,
-                start_node=node,
-                end_node=edge["j"],
-                object=name,
-                placed=None if placement is None else [placement.x, placement.y, placement.yaw],
-            )
-            log.append(edge)
+            log.append(trial(setting, graph, knowledge, seed, t, name, previous))
             bar.update()
     minutes = (time.perf_counter() - clock) / 60
     rate = (trials - start) / minutes if trials > start and minutes > 0 else None

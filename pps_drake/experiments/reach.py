@@ -54,6 +54,43 @@ def _learn_from_trial(knowledge: Knowledge, record: dict, k: int = 0) -> None:
         knowledge.bump_table.record(edge["features"][k], edge["perceived_bump"][k])
 
 
+def trial(setting, graph: PpsGraph, knowledge: Knowledge, seed: int, trials: int, t: int) -> dict:
+    """Trial t of a batch: its object (a seeded order, 25 of each in 100) and placement come
+    from the seed alone; the agent plans from n_1 with ``knowledge`` and reaches."""
+    order = np.random.default_rng(seed).permutation(np.arange(trials) % len(OBJECTS))
+    rng = np.random.default_rng([seed, t])
+    name = OBJECTS[order[t]]
+    placement = random_placement(setting, rng, [fingertips_xy(setting, setting.home)])
+    world = TrialWorld(
+        setting.scenario, graph, knowledge, Task("reach", 1), {name: placement}, setting.home
+    )
+    edges = run_edges(world, None)
+    memory = world.memory()
+    return {
+        "trial": t,
+        "object": name,
+        "placement": [placement.x, placement.y, placement.yaw],
+        "start_node": setting.home,
+        "plan": memory.plan,
+        "plan_info": memory.plan_info,
+        "final_d": edges[-1]["d"][0] if edges else None,
+        "final_features": edges[-1]["features"][0] if edges else None,
+        "edges": edges,
+        "perceived": outcome([e["perceived_bump"][0] for e in edges]),
+        "ground_truth": outcome([e["moved"][0] for e in edges]),
+    }
+
+
+def knowledge_before(out: Path, records: list[dict], t: int) -> Knowledge:
+    """The agent as it was when trial t began: the batch's starting agent file with the
+    P(Bump | B) updates of trials 0..t-1 replayed."""
+    path = out / "agent_before.json"
+    knowledge = Knowledge.from_dict(json.loads(path.read_text()), path)
+    for record in records[:t]:
+        _learn_from_trial(knowledge, record)
+    return knowledge
+
+
 def run(
     graph: PpsGraph,
     knowledge: Knowledge,
@@ -74,41 +111,11 @@ def run(
     log = TrialLog(out / "trials.jsonl", header)
     for record in log.records:
         _learn_from_trial(knowledge, record)
-    order = np.random.default_rng(seed).permutation(np.arange(trials) % len(OBJECTS))
-    home_tips = fingertips_xy(setting, setting.home)
     start = time.perf_counter()
     done_before = len(log.records)
     with tqdm(total=trials, initial=done_before, desc="reach trials", disable=not progress) as bar:
         for t in range(done_before, trials):
-            rng = np.random.default_rng([seed, t])
-            name = OBJECTS[order[t]]
-            placement = random_placement(setting, rng, [home_tips])
-            world = TrialWorld(
-                setting.scenario,
-                graph,
-                knowledge,
-                Task("reach", 1),
-                {name: placement},
-                setting.home,
-            )
-            edges = run_edges(world, None)
-            memory = world.memory()
-            perceived = outcome([e["perceived_bump"][0] for e in edges])
-            truth = outcome([e["moved"][0] for e in edges])
-            record = {
-                "trial": t,
-                "object": name,
-                "placement": [placement.x, placement.y, placement.yaw],
-                "start_node": setting.home,
-                "plan": memory.plan,
-                "plan_info": memory.plan_info,
-                "final_d": edges[-1]["d"][0] if edges else None,
-                "final_features": edges[-1]["features"][0] if edges else None,
-                "edges": edges,
-                "perceived": perceived,
-                "ground_truth": truth,
-            }
-            log.append(record)
+            log.append(trial(setting, graph, knowledge, seed, trials, t))
             _learn_from_trial(knowledge, log.records[-1])
             bar.update()
     minutes = (time.perf_counter() - start) / 60

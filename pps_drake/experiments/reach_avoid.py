@@ -11,6 +11,7 @@ experiments with one seed use identical placements.
 
 from __future__ import annotations
 
+import json
 import time
 from pathlib import Path
 
@@ -54,6 +55,41 @@ def environments(setting, count: int, seed: int) -> list[dict]:
     return result
 
 
+def trial(setting, graph: PpsGraph, knowledge: Knowledge, env: dict, e: int, role: int) -> dict:
+    """One trial: object ``role`` of environment e is the target, the other the obstacle."""
+    target, obstacle = env["objects"][role], env["objects"][1 - role]
+    p_target, p_obstacle = env["placements"][role], env["placements"][1 - role]
+    world = TrialWorld(
+        setting.scenario,
+        graph,
+        knowledge,
+        Task("reach-avoid", 2),
+        {target: p_target, obstacle: None},
+        setting.home,
+    )
+    status = world.run_until_status_changes(10.0)  # the agent looks at the target alone
+    if status[1] < 1:
+        raise RuntimeError("the agent did not reach its sync point")
+    world.place(obstacle, p_obstacle)
+    edges = run_edges(world, None)
+    memory = world.memory()
+    return {
+        "environment": e,
+        "role": role,
+        "target": target,
+        "obstacle": obstacle,
+        "placements": {
+            target: [p_target.x, p_target.y, p_target.yaw],
+            obstacle: [p_obstacle.x, p_obstacle.y, p_obstacle.yaw],
+        },
+        "plan": memory.plan,
+        "plan_info": memory.plan_info,
+        "edges": edges,
+        "perceived": _judge([x["perceived_bump"] for x in edges]),
+        "ground_truth": _judge([x["moved"] for x in edges]),
+    }
+
+
 def run(
     graph: PpsGraph,
     knowledge: Knowledge,
@@ -73,45 +109,17 @@ def run(
     }
     log = TrialLog(out / "trials.jsonl", header)
     envs = environments(setting, trials, seed)
+    before_path = out / "agent_before.json"
+    if not before_path.exists():
+        out.mkdir(parents=True, exist_ok=True)
+        before_path.write_text(json.dumps(knowledge.to_dict(), indent=1, sort_keys=True))
     jobs = [(e, role) for e in range(trials) for role in (0, 1)]
     start, done_before = time.perf_counter(), len(log.records)
     with tqdm(
         total=len(jobs), initial=done_before, desc="reach-avoid trials", disable=not progress
     ) as bar:
         for e, role in jobs[done_before:]:
-            env = envs[e]
-            target, obstacle = env["objects"][role], env["objects"][1 - role]
-            p_target, p_obstacle = env["placements"][role], env["placements"][1 - role]
-            world = TrialWorld(
-                setting.scenario,
-                graph,
-                knowledge,
-                Task("reach-avoid", 2),
-                {target: p_target, obstacle: None},
-                setting.home,
-            )
-            status = world.run_until_status_changes(10.0)  # the agent looks at the target alone
-            if status[1] < 1:
-                raise RuntimeError("the agent did not reach its sync point")
-            world.place(obstacle, p_obstacle)
-            edges = run_edges(world, None)
-            memory = world.memory()
-            record = {
-                "environment": e,
-                "role": role,
-                "target": target,
-                "obstacle": obstacle,
-                "placements": {
-                    target: [p_target.x, p_target.y, p_target.yaw],
-                    obstacle: [p_obstacle.x, p_obstacle.y, p_obstacle.yaw],
-                },
-                "plan": memory.plan,
-                "plan_info": memory.plan_info,
-                "edges": edges,
-                "perceived": _judge([x["perceived_bump"] for x in edges]),
-                "ground_truth": _judge([x["moved"] for x in edges]),
-            }
-            log.append(record)
+            log.append(trial(setting, graph, knowledge, envs[e], e, role))
             bar.update()
     minutes = (time.perf_counter() - start) / 60
     rate = (len(log.records) - done_before) / minutes if minutes > 0 else None

@@ -32,13 +32,17 @@ def metric(
     }
 
 
-def write_results(out: Path, **fields) -> Path:
-    out.mkdir(parents=True, exist_ok=True)
-    path = out / "results.json"
-    tmp = path.with_name("results.json.tmp")
-    tmp.write_text(json.dumps(fields, indent=2, sort_keys=False, default=_plain))
+def write_json(path: Path, data: dict) -> Path:
+    """Writes JSON atomically (numpy values and sets made plain)."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(path.name + ".tmp")
+    tmp.write_text(json.dumps(data, indent=2, default=_plain))
     os.replace(tmp, path)
     return path
+
+
+def write_results(out: Path, **fields) -> Path:
+    return write_json(out / "results.json", fields)
 
 
 def _plain(value):

@@ -23,9 +23,17 @@ def _check_scenario(name: str, graph, graph_path) -> None:
         )
 
 
-def run_experiment(name, scenario, graph_path, agent_path, trials, seed, out: Path) -> list[str]:
+def run_experiment(
+    name, scenario, graph_path, agent_path, trials, seed, out: Path, rerun: int | None = None
+) -> list[str]:
     graph = load_graph(graph_path)
     _check_scenario(scenario, graph, graph_path)
+    if rerun is not None:
+        from pps_drake.experiments.rerun import rerun as rerun_trial
+
+        path, agree = rerun_trial(name, graph, out, rerun)
+        verdict = "agrees with" if agree else "differs from"
+        return [f"{name}: trial {rerun} re-run into {path}; it {verdict} the logged trial"]
     trials = trials or DEFAULT_TRIALS[name]
     if name == "babble":
         from pps_drake.experiments import babble

@@ -1,0 +1,75 @@
+"""Running one trial of a batch again from its log (``pps-drake experiment ... --rerun N``).
+
+The log holds everything a trial depends on: the seed and the trial's index fix its objects
+and placements; the agent file the batch started from (``agent_before.json``) and the
+records of the trials before it fix what the agent knew. The re-run's record is written to
+``DIR/rerun_N.json`` beside the logged one, with whether the outcomes agree.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+from pps_drake.agent.knowledge import AgentFileError, Knowledge
+from pps_drake.experiments.common import setting_for
+from pps_drake.experiments.results import write_json
+from pps_drake.graph.pps_graph import PpsGraph
+
+
+def _log(out: Path) -> tuple[dict, list[dict]]:
+    path = out / "trials.jsonl"
+    if not path.exists():
+        raise AgentFileError(f"{path}: no trial log to re-run from")
+    lines = [json.loads(line) for line in path.read_text().splitlines() if line.strip()]
+    return lines[0]["header"], lines[1:]
+
+
+def rerun(name: str, graph: PpsGraph, out: Path, index: int) -> tuple[Path, bool]:
+    """Re-runs trial ``index``; returns (path of the new record, outcomes agree)."""
+    header, records = _log(out)
+    if header.get("graph") != graph.digest():
+        raise AgentFileError(
+            f"{out}/trials.jsonl was run with another graph ({header.get('graph')})"
+        )
+    if not 0 <= index < len(records):
+        raise AgentFileError(f"{out}/trials.jsonl has trials 0..{len(records) - 1}, not {index}")
+    setting = setting_for(graph)
+    seed = header["seed"]
+    if name == "babble":
+        from pps_drake.experiments import babble
+
+        previous = records[index - 1] if index else None
+        record = babble.trial(
+            setting,
+            graph,
+            Knowledge(cameras=sorted(graph.cameras)),
+            seed,
+            index,
+            header["object"],
+            previous,
+        )
+        keys = ("edge", "moved", "ious")
+    elif name == "reach":
+        from pps_drake.experiments import reach
+
+        knowledge = reach.knowledge_before(out, records, index)
+        record = reach.trial(setting, graph, knowledge, seed, header["trials"], index)
+        keys = ("plan", "perceived", "ground_truth")
+    else:
+        from pps_drake.experiments import reach_avoid
+
+        path = out / "agent_before.json"
+        knowledge = Knowledge.from_dict(json.loads(path.read_text()), path)
+        env = reach_avoid.environments(setting, header["environments"], seed)
+        e, role = divmod(index, 2)
+        record = reach_avoid.trial(setting, graph, knowledge, env[e], e, role)
+        keys = ("plan", "perceived", "ground_truth")
+    logged = json.loads(json.dumps(records[index]))
+    fresh = json.loads(json.dumps(record, default=str))
+    agree = all(logged.get(k) == fresh.get(k) for k in keys)
+    path = write_json(
+        out / f"rerun_{index}.json",
+        {"trial": index, "agrees_on": list(keys), "agrees": agree, "record": record},
+    )
+    return path, agree
