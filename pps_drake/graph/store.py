@@ -165,22 +165,3 @@ def _check_shapes(graph: PpsGraph, path: Path) -> None:
             raise GraphFileError(
                 f"{path}: cameras/{name}/swept has {len(percepts.swept)} rows, expected {e} edges"
             )
-
-
-def read_header(path: str | Path) -> dict:
-    """The file's attributes and sizes without loading the percepts (for graph-info)."""
-    path = Path(path)
-    try:
-        with h5py.File(path, "r") as f:
-            if f.attrs.get("format") != FORMAT:
-                raise GraphFileError(f"{path}: not a pps_drake graph file")
-            return {
-                "kind": str(f.attrs["kind"]),
-                "seed": int(f.attrs["seed"]),
-                "nodes": int(f["q"].shape[0]),
-                "edges": int(f["edges"].shape[0]),
-                "cameras": sorted(f["cameras"]),
-                "digest": str(f.attrs["digest"]),
-            }
-    except OSError as e:
-        raise GraphFileError(f"{path}: not a readable HDF5 file ({e})") from None
