@@ -150,7 +150,8 @@ def finish(
     nb_info = {}
     nb_metric = metric(0, 0, paper=PAPER["nb_accuracy"])
     if len(usable) >= NB_FOLDS and 0 < y.sum() < len(y):
-        priors = np.array([_prior(knowledge.bump_table, r["final_features"]) for r in usable])
+        table = knowledge.bump_table
+        priors = np.array([table.prior(r["final_features"] or ()) for r in usable])
         model = GaussianNaiveBayes.fit(X, y)
         train_accuracy = float(np.mean((model.p_bump(X, priors) > 0.5) == y))
         cv = cross_validated_accuracy(X, y, NB_FOLDS, np.random.default_rng(seed))
@@ -205,8 +206,3 @@ def finish(
         figures=[p.name for p in figures],
     )
     return knowledge, {"results": str(results)}
-
-
-def _prior(table: BumpTable, features) -> float:
-    p = table.p_bump_given_b(features or ())
-    return table.p_bump() if p is None else p

@@ -54,18 +54,24 @@ class PerceptRenderer:
         self.context = self.workcell.CreateDefaultContext()
         FixDefaultCommands(self.workcell, self.context, empty)
         self._plant = GetPlant(self.workcell)
-        self._plant_context = self._plant.GetMyMutableContextFromRoot(self.context)
         self._robot = self._plant.GetModelInstanceByName(ROBOT)
         self._fingers = finger_positions(1.0)
         self.cameras = list(empty.cameras)
 
+    def set_arm(self, context, q: np.ndarray) -> np.ndarray:
+        """Puts the arm at q (gripper open) in ``context``; returns the robot's positions."""
+        full = np.r_[q[:ARM_DOF], self._fingers]
+        self._plant.SetPositions(
+            self._plant.GetMyMutableContextFromRoot(context), self._robot, full
+        )
+        return full
+
     def _pose(self, q: np.ndarray, time: float) -> None:
         self.context.SetTime(time)
-        self._plant.SetPositions(
-            self._plant_context, self._robot, np.r_[q[:ARM_DOF], self._fingers]
-        )
+        self.set_arm(self.context, q)
 
-    def _rgb(self, camera: str) -> np.ndarray:
+    def rgb(self, camera: str) -> np.ndarray:
+        """The current colour image of ``camera``."""
         return np.array(
             self.workcell.GetOutputPort(f"{camera}.rgb_image").Eval(self.context).data[..., :3]
         )
@@ -76,7 +82,7 @@ class PerceptRenderer:
         self._pose(q, time)
         views = {}
         for camera in self.cameras:
-            rgb = self._rgb(camera)
+            rgb = self.rgb(camera)
             view = NodeView(rgb=rgb, gripper=gripper_segment(rgb))
             if self.scenario.cameras[camera].depth:
                 port = self.workcell.GetOutputPort(f"{camera}.depth_image")
@@ -88,7 +94,7 @@ class PerceptRenderer:
     def gripper_masks(self, q: np.ndarray, time: float) -> dict[str, np.ndarray]:
         """G(I) in every camera with the arm at q."""
         self._pose(q, time)
-        return {camera: gripper_segment(self._rgb(camera)) for camera in self.cameras}
+        return {camera: gripper_segment(self.rgb(camera)) for camera in self.cameras}
 
 
 def interpolation_frames(
@@ -142,10 +148,7 @@ class VideoRecorder:
         before it (a resumed build records the same videos)."""
         self.context.SetTimeStateAndParametersFrom(self._pristine)
         self.context.SetTime(start_time)
-        plant, robot = self.renderer._plant, self.renderer._robot
-        plant_context = plant.GetMyMutableContextFromRoot(self.context)
-        full = np.r_[q, self.renderer._fingers]
-        plant.SetPositions(plant_context, robot, full)
+        full = self.renderer.set_arm(self.context, q)
         self._interpolator.set_initial_position(
             self._interpolator.GetMyMutableContextFromRoot(self.context), full
         )
@@ -167,6 +170,6 @@ class VideoRecorder:
             if t + 1e-9 >= next_frame:
                 next_frame += 1.0 / VIDEO_FPS
                 for camera in self.renderer.cameras:
-                    mask = gripper_segment(self.renderer._rgb(camera))
+                    mask = gripper_segment(self.renderer.rgb(camera))
                     union[camera] = mask if union[camera] is None else union[camera] | mask
         return union

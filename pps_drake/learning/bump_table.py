@@ -29,6 +29,12 @@ class BumpTable:
         n = self.moves.get(k, 0)
         return self.bumps.get(k, 0) / n if n else None
 
+    def prior(self, features) -> float | None:
+        """The prior P(Bump) of an edge for Naive Bayes (§II.G): P(Bump | B) for its feature
+        set, or the overall P(Bump) for a B never seen."""
+        p = self.p_bump_given_b(features)
+        return self.p_bump() if p is None else p
+
     def p_bump(self) -> float | None:
         """The prior P(Bump) over all recorded moves."""
         n = sum(self.moves.values())

@@ -298,6 +298,5 @@ class PpsAgent(LeafSystem):
         for e in range(self.graph.num_edges):
             swept = {c: self.graph.cameras[c].swept[e] for c in cameras}
             rows.append(d_vector(swept, views, cameras))
-            p = table.p_bump_given_b(intersection_features(swept, views))
-            priors.append(table.p_bump() if p is None else p)
+            priors.append(table.prior(intersection_features(swept, views)))
         return model.p_bump(np.array(rows), np.array(priors, dtype=float))
