@@ -42,6 +42,7 @@ def _build_graph(args: argparse.Namespace) -> int:
         radius=args.radius,
         swept=args.swept,
         seed=args.seed,
+        sampling=args.sampling,
     )
     report = build_graph(scenario, settings, args.out, resume=args.resume, jobs=args.jobs)
     print(f"wrote {report.path}: {report.nodes} nodes, {report.edges} directed edges")
@@ -155,6 +156,12 @@ def build_parser() -> argparse.ArgumentParser:
         "--radius", type=float, help="join nodes closer than this (rad) instead of k-NN"
     )
     build.add_argument("--swept", choices=["exact", "hull"], default="exact")
+    build.add_argument(
+        "--sampling",
+        choices=["uniform", "hand-in-view"],
+        default="uniform",
+        help="uniform within the joint limits, or only where a camera sees the gripper",
+    )
     build.add_argument("--seed", type=int, default=0)
     build.add_argument("--jobs", type=int, help="worker processes (default: one per core)")
     build.add_argument("--out", required=True, help="graph file (.h5) to write")

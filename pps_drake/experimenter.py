@@ -6,6 +6,8 @@ recording the Learning Graph's poses). The PPS agent never uses any of this.
 
 from __future__ import annotations
 
+import copy
+
 import numpy as np
 from pydrake.math import RigidTransform
 from pydrake.multibody.inverse_kinematics import InverseKinematics
@@ -14,6 +16,7 @@ from pydrake.multibody.plant import MultibodyPlant
 from pydrake.solvers import Solve
 
 from pps_drake import models
+from pps_drake.graph.sampling import FeasibilityChecker
 from pps_drake.scenario import ARM_DOF, Scenario
 from pps_drake.workcell import finger_positions
 
@@ -81,3 +84,23 @@ def gripper_down_at(
         if result.is_success():
             return result.GetSolution(ik.q())[:ARM_DOF]
     raise RuntimeError(f"no arm configuration puts the fingertips at {p_WT} pointing down")
+
+
+def edges_touching(
+    scenario: Scenario,
+    q: np.ndarray,
+    edges: np.ndarray,
+    name: str,
+    placement,
+    edge_step: float = 0.05,
+) -> np.ndarray:
+    """Whether the arm, moving along each edge (i, j) by linear interpolation, meets object
+    ``name`` standing at ``placement`` (checked every ``edge_step`` rad; the object held
+    still). The experimenter's geometric answer to "could this edge Bump it?", for judging
+    how well a graph covers a region; the agent never sees it."""
+    one = copy.deepcopy(scenario)
+    one.objects = {name: placement}
+    checker = FeasibilityChecker(one, edge_step, objects_welded=True)
+    undirected, inverse = np.unique(np.sort(edges, axis=1), axis=0, return_inverse=True)
+    free = checker.edges_free(q, undirected)
+    return ~free[inverse.reshape(-1)]

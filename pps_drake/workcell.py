@@ -79,9 +79,12 @@ P_PAD_BEAM = {
 REFLEX_PERIOD = 0.005  # s
 
 
-def WorkcellDirectives(scenario: Scenario, include_objects: bool = True) -> ModelDirectives:
+def WorkcellDirectives(
+    scenario: Scenario, include_objects: bool = True, weld_objects: bool = False
+) -> ModelDirectives:
     """Model directives for the robot (base welded at its height), table, room and, unless
-    ``include_objects`` is false, the scenario's objects at their placements."""
+    ``include_objects`` is false, the scenario's objects at their placements (free bodies, or
+    welded there with ``weld_objects``)."""
 
     def weld(child: str, xyz) -> ModelDirective:
         return ModelDirective(
@@ -104,12 +107,18 @@ def WorkcellDirectives(scenario: Scenario, include_objects: bool = True) -> Mode
             translation=[placement.x, placement.y, scenario.table_top_height],
             rotation=Rotation(RollPitchYaw(0.0, 0.0, placement.yaw)),
         )
+        body = _single_body_name(parser_model)
+        if weld_objects:
+            directives.append(ModelDirective(add_model=AddModel(name=name, file=parser_model)))
+            X_WO.base_frame = None
+            directives.append(
+                ModelDirective(add_weld=AddWeld(parent="world", child=f"{name}::{body}", X_PC=X_WO))
+            )
+            continue
         directives.append(
             ModelDirective(
                 add_model=AddModel(
-                    name=name,
-                    file=parser_model,
-                    default_free_body_pose={_single_body_name(parser_model): X_WO},
+                    name=name, file=parser_model, default_free_body_pose={body: X_WO}
                 )
             )
         )

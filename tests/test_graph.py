@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 
 from pps_drake.experimenter import gripper_down_at, robot_plant
-from pps_drake.graph.build import BuildError, BuildSettings, build_graph
+from pps_drake.graph.build import HAND_IN_VIEW_PIXELS, BuildError, BuildSettings, build_graph
 from pps_drake.graph.sampling import FeasibilityChecker
 from pps_drake.graph.store import GraphFileError, load_graph
 from pps_drake.perception.masks import swept_hull
@@ -170,7 +170,29 @@ def test_learning_graph_has_9_nodes_40_edges_and_video_swept_masks(learning_grap
             # Frames of the simulated motion, not the endpoint hull: they differ.
             hull = swept_hull(percepts.gripper[i], percepts.gripper[j])
             differs += not np.array_equal(swept, hull)
+        # The video's parts, in order: their union is the swept region, and the move's
+        # start is in an earlier part than its end.
+        assert np.array_equal(percepts.moments != 0, percepts.swept)
+        for e, (i, j) in enumerate(graph.edges):
+            codes = percepts.moments[e]
+            last = 1 << (int(codes.max()).bit_length() - 1)
+            assert np.all(codes[percepts.gripper[i]] & 1)
+            assert np.all(codes[percepts.gripper[j]] & last)
     assert differs > 0.9 * 3 * graph.num_edges
+
+
+def test_hand_in_view_sampling_keeps_nodes_where_a_camera_sees_the_gripper(tmp_path):
+    scenario = LoadScenario("reach")
+    out = tmp_path / "in_view.h5"
+    settings = BuildSettings(nodes=24, seed=5, swept="exact", sampling="hand-in-view")
+    build_graph(scenario, settings, out, progress=False, jobs=1)
+    graph = load_graph(out)
+    pixels = np.stack([p.gripper.sum(axis=(1, 2)) for p in graph.cameras.values()])
+    assert np.all(pixels.max(axis=0) >= HAND_IN_VIEW_PIXELS)
+    for percepts in graph.cameras.values():
+        assert np.array_equal(percepts.moments != 0, percepts.swept)
+    with pytest.raises(BuildError, match="sampling 'anywhere'"):
+        BuildSettings(sampling="anywhere").check()
 
 
 def test_truncated_foreign_and_damaged_files_fail_clearly(sampled_200, tmp_path):

@@ -6,9 +6,15 @@ import networkx as nx
 import numpy as np
 import pytest
 
+from pps_drake.graph.percepts import MOMENTS, moment_codes
 from pps_drake.learning.bump_table import BumpTable
 from pps_drake.learning.events import equal_z_threshold, is_bump, persistent_change, two_clusters
-from pps_drake.learning.features import d_features, d_vector, intersection_features
+from pps_drake.learning.features import (
+    d_features,
+    d_vector,
+    intersection_features,
+    synchronous_contact,
+)
 from pps_drake.learning.naive_bayes import GaussianNaiveBayes, cross_validated_accuracy
 from pps_drake.planning.reach import (
     best_trajectory,
@@ -137,6 +143,48 @@ def test_bump_table_and_candidate_edges_fall_back():
     features[3] = frozenset({"c1", "c2", "c3"})
     assert candidate_final_edges(features, table) == [3]
     assert BumpTable.from_dict(table.to_dict()) == table
+
+
+def _bar(shape, rows, cols):
+    mask = np.zeros(shape, bool)
+    mask[rows, cols] = True
+    return mask
+
+
+def test_moment_codes_keep_the_order_of_a_move():
+    shape = (6, 20)
+    # A gripper moving left to right in 20 frames: grouped into MOMENTS parts, in order.
+    frames = [_bar(shape, slice(2, 4), slice(k, k + 1)) for k in range(20)]
+    codes = moment_codes(frames)
+    assert codes.dtype == np.uint16
+    assert np.array_equal(codes != 0, np.logical_or.reduce(frames))
+    first, last = codes[2, 0], codes[2, 19]
+    assert first == 1 and last == 1 << (MOMENTS - 1)
+    assert all(codes[2, k] <= codes[2, k + 1] for k in range(19))
+    assert moment_codes(frames[:3])[2, 2] == 1 << 2  # fewer frames than parts: one each
+
+
+def test_synchronous_contact_needs_one_moment_in_every_camera():
+    shape = (6, 20)
+    obj = {"a": _bar(shape, slice(2, 4), slice(8, 10)), "b": _bar(shape, slice(2, 4), slice(8, 10))}
+    # Camera a sees the gripper on the object early in the move, camera b late.
+    early = moment_codes([_bar(shape, slice(2, 4), slice(8, 10)), _bar(shape, 0, 0)])
+    late = moment_codes([_bar(shape, 0, 0), _bar(shape, slice(2, 4), slice(8, 10))])
+    assert intersection_features({"a": early != 0, "b": late != 0}, obj) == {"a", "b"}
+    assert not synchronous_contact({"a": early, "b": late}, obj)
+    assert synchronous_contact({"a": early, "b": early}, obj)
+    # A camera that does not see the object does not count; none seeing it is no contact.
+    assert synchronous_contact({"a": early, "b": late}, {"a": obj["a"], "b": np.zeros(shape, bool)})
+    assert not synchronous_contact({"a": early}, {"a": np.zeros(shape, bool)})
+
+
+def test_candidate_edges_prefer_synchronous_contact():
+    table = BumpTable()
+    table.record({"c1", "c2"}, True)
+    features = [frozenset({"c1", "c2"})] * 3 + [frozenset({"c1"})]
+    assert candidate_final_edges(features, table, [False, True, False, True]) == [1]
+    # Where no edge of E* has it, E* stays as it is.
+    assert candidate_final_edges(features, table, [False, False, False, True]) == [0, 1, 2]
 
 
 def _toy():

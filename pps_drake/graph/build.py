@@ -38,6 +38,11 @@ from pps_drake.scenario import DumpScenario, Scenario
 
 # Time stamps (s) at which items are rendered: they fix each item's image noise.
 NODE_TIME = 1.0
+SAMPLING = ("uniform", "hand-in-view")
+SWEPT_FORMAT = "moments"  # what a checkpoint's swept items hold (CameraPercepts.moments)
+HAND_IN_VIEW_PIXELS = 20
+CANDIDATE_TIME_BASE = 1.0e8  # time stamps of candidate views, after every other item's
+CANDIDATE_TIME = 0.5
 EDGE_TIME_BASE = 1.0e5
 EDGE_TIME = 10.0
 
@@ -57,6 +62,9 @@ class BuildSettings:
     radius: float | None = None
     swept: str = "exact"
     seed: int = 0
+    # "uniform" (Experiment 1) or "hand-in-view": a sample is kept only where the agent
+    # sees its own gripper in at least one camera (G(I) of HAND_IN_VIEW_PIXELS or more).
+    sampling: str = "uniform"
 
     def check(self) -> None:
         if self.kind not in KINDS:
@@ -65,6 +73,8 @@ class BuildSettings:
             raise BuildError(f"swept {self.swept!r}: expected one of {SWEPT_METHODS}")
         if self.kind == "sampled" and self.nodes < 2:
             raise BuildError(f"nodes {self.nodes}: a sampled graph needs at least 2")
+        if self.sampling not in SAMPLING:
+            raise BuildError(f"sampling {self.sampling!r}: expected one of {SAMPLING}")
         if self.k < 1:
             raise BuildError(f"k {self.k}: expected at least 1")
 
@@ -168,7 +178,31 @@ def _open_checkpoint(out: Path, resume: bool, identity: dict) -> Checkpoint:
     return checkpoint
 
 
-def _nodes_and_edges(scenario: Scenario, settings: BuildSettings, checkpoint: Checkpoint):
+def _hand_in_view(scenario_yaml: str, jobs: int, progress: bool):
+    """``keep`` for sample_nodes: whether the gripper is seen in some camera at each
+    candidate (the agent's own segmentation of its cameras' images)."""
+
+    def keep(candidates: np.ndarray, first: int) -> np.ndarray:
+        seen = np.zeros(len(candidates), bool)
+
+        def store(i, masks):
+            seen[i] = max(int(m.sum()) for m in masks.values()) >= HAND_IN_VIEW_PIXELS
+            bar.update()
+
+        tasks = [
+            (i, q, CANDIDATE_TIME_BASE + CANDIDATE_TIME * (first + i))
+            for i, q in enumerate(candidates)
+        ]
+        with _bar(len(tasks), 0, "hand in view?", progress) as bar:
+            workers.run(workers.gripper_task, tasks, store, scenario_yaml, jobs)
+        return seen
+
+    return keep
+
+
+def _nodes_and_edges(
+    scenario: Scenario, settings: BuildSettings, checkpoint: Checkpoint, jobs: int, progress: bool
+):
     done = checkpoint.done("graph")
     if done:
         stored = checkpoint.get("graph", 0)
@@ -178,7 +212,10 @@ def _nodes_and_edges(scenario: Scenario, settings: BuildSettings, checkpoint: Ch
         q, edges = learning_graph.load()
     else:
         checker = FeasibilityChecker(scenario)
-        q = sample_nodes(checker, settings.nodes, np.random.default_rng(settings.seed))
+        keep = None
+        if settings.sampling == "hand-in-view":
+            keep = _hand_in_view(DumpScenario(scenario), jobs, progress)
+        q = sample_nodes(checker, settings.nodes, np.random.default_rng(settings.seed), keep)
         edges = radius_edges(q, settings.radius) if settings.radius else knn_edges(q, settings.k)
         edges, dropped = drop_colliding_edges(checker, q, edges)
     checkpoint.put("graph", 0, q=q, edges=edges, dropped=np.array(dropped))
@@ -206,13 +243,17 @@ def build_graph(
     out = Path(out)
     out.parent.mkdir(parents=True, exist_ok=True)
     scenario_yaml = DumpScenario(scenario)
-    identity = {"settings": asdict(settings), "scenario": scenario_yaml}
+    identity = {
+        "settings": asdict(settings),
+        "scenario": scenario_yaml,
+        "swept_format": SWEPT_FORMAT,
+    }
     checkpoint = _open_checkpoint(out, resume, identity)
     seconds: dict[str, float] = {}
     counts: dict[str, int] = {}
 
     start = time.perf_counter()
-    q, edges, dropped = _nodes_and_edges(scenario, settings, checkpoint)
+    q, edges, dropped = _nodes_and_edges(scenario, settings, checkpoint, jobs, progress)
     seconds["nodes and edges"] = time.perf_counter() - start
     counts["nodes and edges"] = len(q) + len(edges)
 
@@ -233,7 +274,7 @@ def build_graph(
     gripper = {c: np.stack([n[f"{c}/gripper"] for n in nodes]) for c in cameras}
 
     start = time.perf_counter()
-    swept, rendered = _swept_regions(
+    moments, rendered = _swept_regions(
         scenario_yaml, settings, q, edges, gripper, checkpoint, cameras, jobs, progress
     )
     seconds["swept regions"] = time.perf_counter() - start
@@ -251,7 +292,8 @@ def build_graph(
             rgb=rgb,
             gripper=gripper[c],
             robot=robot_segments(rgb) | gripper[c],
-            swept=swept[c],
+            swept=moments[c] != 0,
+            moments=moments[c],
             depth=depth,
             hand_centre=hand,
         )
@@ -273,16 +315,25 @@ def build_graph(
     return BuildReport(out, digest, len(q), len(edges), dropped, seconds, rates)
 
 
+def _with_ends(codes: np.ndarray, g_i: np.ndarray, g_j: np.ndarray) -> np.ndarray:
+    """Marks the start mask in the first part and the end mask in the last one used."""
+    last = max(int(codes.max()).bit_length() - 1, 0)
+    return codes | g_i.astype(np.uint16) | (g_j.astype(np.uint16) << last)
+
+
 def _swept_regions(scenario_yaml, settings, q, edges, gripper, checkpoint, cameras, jobs, progress):
-    """G(e_ij, c) for every edge; returns (per-camera arrays, items computed now)."""
+    """Moment codes (CameraPercepts.moments) for every edge, the stored node masks marked in
+    the first and last part; returns (per-camera arrays, items computed now)."""
     if settings.swept == "hull":
-        swept = {
-            c: np.stack([swept_hull(gripper[c][i], gripper[c][j]) for i, j in edges])
+        codes = {
+            c: np.stack([swept_hull(gripper[c][i], gripper[c][j]) for i, j in edges]).astype(
+                np.uint16
+            )
             if len(edges)
-            else np.zeros((0, *gripper[c].shape[1:]), bool)
+            else np.zeros((0, *gripper[c].shape[1:]), np.uint16)
             for c in cameras
         }
-        return swept, len(edges)
+        return codes, len(edges)
     video = settings.kind == "learning"
     if video:
         # Videos of the simulated motion, one per directed edge (§II.B).
@@ -306,7 +357,9 @@ def _swept_regions(scenario_yaml, settings, q, edges, gripper, checkpoint, camer
         def store(e, masks):
             i, j = items[e]
             checkpoint.put(
-                "swept", e, **{c: masks[c] | gripper[c][i] | gripper[c][j] for c in cameras}
+                "swept",
+                e,
+                **{c: _with_ends(masks[c], gripper[c][i], gripper[c][j]) for c in cameras},
             )
             bar.update()
 
@@ -319,5 +372,5 @@ def _swept_regions(scenario_yaml, settings, q, edges, gripper, checkpoint, camer
     else:
         index = {pair: e for e, pair in items.items()}
         rows = [index[(int(min(i, j)), int(max(i, j)))] for i, j in edges]
-    swept = {c: np.stack([results[r][c] for r in rows]) for c in cameras}
-    return swept, len(items) - len(done)
+    codes = {c: np.stack([results[r][c] for r in rows]) for c in cameras}
+    return codes, len(items) - len(done)

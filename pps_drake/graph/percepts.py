@@ -21,6 +21,7 @@ from pps_drake.workcell import ROBOT, FixDefaultCommands, GetPlant, MakeWorkcell
 # Frames of the kinematic "video" are at most this far apart in joint space (rad); the
 # region between consecutive frames is filled by their convex hull.
 FRAME_STEP = 0.2
+MOMENTS = 16  # parts of a move told apart in CameraPercepts.moments (bits of a uint16)
 # Simulated videos (Learning Graph): joint-space speed of the commanded motion (rad/s),
 # frame rate (1/s) and settling time at the end of the move (s).
 VIDEO_SPEED = 0.5
@@ -107,6 +108,15 @@ def interpolation_frames(
     return q_i + s[:, None] * (q_j - q_i)
 
 
+def moment_codes(parts: list[np.ndarray]) -> np.ndarray:
+    """Successive masks of one move, in order, as one uint16 image: the masks are split into
+    at most MOMENTS consecutive groups and bit k marks the pixels of group k."""
+    codes = np.zeros(parts[0].shape, np.uint16)
+    for k, group in enumerate(np.array_split(np.arange(len(parts)), min(MOMENTS, len(parts)))):
+        codes |= np.logical_or.reduce([parts[p] for p in group]).astype(np.uint16) << k
+    return codes
+
+
 def kinematic_swept(
     renderer: PerceptRenderer,
     q_i: np.ndarray,
@@ -116,14 +126,15 @@ def kinematic_swept(
     time: float,
     frame_step: float = FRAME_STEP,
 ) -> dict[str, np.ndarray]:
-    """G(e_ij, c) from frames rendered along the interpolation (eq. 1): the union over
-    consecutive frames (the stored node masks at the ends) of their convex hull."""
+    """Moment codes of e_ij (see ``moment_codes``) from frames rendered along the
+    interpolation: each part is the convex hull of two consecutive frames (the stored node
+    masks at the ends), so ``codes != 0`` is G(e_ij, c), their union (eq. 1)."""
     frames = [g_i]
     for f, q in enumerate(interpolation_frames(q_i, q_j, frame_step)):
         frames.append(renderer.gripper_masks(q, time + 1e-3 * f))
     frames.append(g_j)
     return {
-        camera: np.logical_or.reduce(
+        camera: moment_codes(
             [swept_hull(a[camera], b[camera]) for a, b in zip(frames[:-1], frames[1:], strict=True)]
         )
         for camera in renderer.cameras
@@ -156,11 +167,12 @@ class VideoRecorder:
         self.simulator.Initialize()
 
     def swept(self, q_i: np.ndarray, q_j: np.ndarray, start_time: float) -> dict[str, np.ndarray]:
-        """Records the move q_i -> q_j; returns the union of the frames' gripper masks."""
+        """Records the move q_i -> q_j; returns the moment codes of the frames' gripper masks
+        (``moment_codes``; ``codes != 0`` is their union)."""
         self._start_at(q_i, start_time)
         duration = max(np.abs(q_j - q_i).max() / VIDEO_SPEED, 0.2)
         total = duration + VIDEO_SETTLE
-        union = {camera: None for camera in self.renderer.cameras}
+        frames = {camera: [] for camera in self.renderer.cameras}
         steps = int(np.ceil(total / VIDEO_CONTROL_PERIOD))
         next_frame = 0.0
         for k in range(steps + 1):
@@ -170,6 +182,5 @@ class VideoRecorder:
             if t + 1e-9 >= next_frame:
                 next_frame += 1.0 / VIDEO_FPS
                 for camera in self.renderer.cameras:
-                    mask = gripper_segment(self.renderer.rgb(camera))
-                    union[camera] = mask if union[camera] is None else union[camera] | mask
-        return union
+                    frames[camera].append(gripper_segment(self.renderer.rgb(camera)))
+        return {camera: moment_codes(masks) for camera, masks in frames.items()}

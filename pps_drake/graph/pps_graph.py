@@ -27,6 +27,13 @@ class CameraPercepts:
     swept (E, H, W) bool: G(e_ij, c), row e for edge ``edges[e]``. depth (N, H, W) float32
     metres (0 or inf: no return) and hand_centre (N, 3): c_i = (u, v, d), NaN where the
     gripper is not seen, for depth cameras only.
+
+    moments (E, H, W) uint16, where the graph has them: the move along e_ij split into up to
+    16 successive parts, bit k of a pixel set where the gripper covered it during part k;
+    ``swept == (moments != 0)``. They tell whether the gripper met a region in several
+    cameras at one moment, which the union G(e_ij, c) alone cannot (see
+    ``learning.features.synchronous_contact``). For a sampled graph e_ij and e_ji share
+    one recording, so the parts' order is that of the lower-numbered node's move.
     """
 
     rgb: np.ndarray
@@ -35,6 +42,7 @@ class CameraPercepts:
     swept: np.ndarray
     depth: np.ndarray | None = None
     hand_centre: np.ndarray | None = None
+    moments: np.ndarray | None = None
 
 
 @dataclass
@@ -110,6 +118,8 @@ class PpsGraph:
             if percepts.depth is not None:
                 yield percepts.depth
                 yield percepts.hand_centre
+            if percepts.moments is not None:
+                yield percepts.moments
 
     def degree_stats(self) -> dict[str, float]:
         out_degree = np.bincount(self.edges[:, 0], minlength=self.num_nodes)

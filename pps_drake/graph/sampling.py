@@ -8,6 +8,8 @@ sees it.
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 import numpy as np
 from pydrake.multibody.parsing import ProcessModelDirectives
 from pydrake.planning import RobotDiagramBuilder, SceneGraphCollisionChecker
@@ -23,11 +25,17 @@ EDGE_STEP = 0.05  # rad between configurations checked along an edge
 class FeasibilityChecker:
     """Collision checks of arm configurations (7 joint angles, gripper open)."""
 
-    def __init__(self, scenario: Scenario, edge_step: float = EDGE_STEP):
+    def __init__(
+        self, scenario: Scenario, edge_step: float = EDGE_STEP, objects_welded: bool = False
+    ):
+        """Robot, table and room; with ``objects_welded`` also the scenario's objects, welded
+        at their placements (for the experimenter's checks, never for building a graph)."""
         builder = RobotDiagramBuilder(time_step=0.0)
         models.add_package(builder.parser().package_map())
         ProcessModelDirectives(
-            WorkcellDirectives(scenario, include_objects=False), builder.plant(), builder.parser()
+            WorkcellDirectives(scenario, include_objects=objects_welded, weld_objects=True),
+            builder.plant(),
+            builder.parser(),
         )
         plant = builder.plant()
         robot = plant.GetModelInstanceByName(ROBOT)
@@ -59,14 +67,25 @@ class FeasibilityChecker:
         return np.array(self._checker.CheckEdgesCollisionFree(pairs, parallelize=True), bool)
 
 
-def sample_nodes(checker: FeasibilityChecker, count: int, rng: np.random.Generator) -> np.ndarray:
+def sample_nodes(
+    checker: FeasibilityChecker,
+    count: int,
+    rng: np.random.Generator,
+    keep: Callable[[np.ndarray, int], np.ndarray] | None = None,
+) -> np.ndarray:
     """``count`` random joint vectors, uniform within the joint limits, kept when collision
-    free (Experiment 1). Draws in batches; the result depends only on the generator."""
+    free (Experiment 1) and, if given, when ``keep(candidates, first_index)`` says so (one
+    bool per candidate; ``first_index`` numbers the candidates across batches). Draws in
+    batches; the result depends only on the generator and ``keep``."""
     kept: list[np.ndarray] = []
+    drawn = 0
     while len(kept) < count:
         batch = rng.uniform(checker.lower, checker.upper, size=(max(64, 2 * count), ARM_DOF))
-        free = checker.configs_free(batch)
-        kept.extend(batch[free])
+        free = batch[checker.configs_free(batch)]
+        if keep is not None and len(free):
+            free = free[keep(free, drawn)]
+        drawn += len(batch)
+        kept.extend(free)
     return np.array(kept[:count])
 
 

@@ -11,6 +11,8 @@ Layout (``h5ls -r FILE`` shows it)::
     /cameras/NAME/gripper (N, H, W) bool   G(n_i, c)
     /cameras/NAME/robot   (N, H, W) bool   R(n_i, c)
     /cameras/NAME/swept   (E, H, W) bool   G(e_ij, c)
+    /cameras/NAME/moments (E, H, W) uint16 the parts of each move that covered each pixel
+                                           (optional; graphs built before it lack it)
     /cameras/NAME/depth, hand_centre       depth cameras only
 
 Files are written to a temporary name and renamed, so a file at the final path is whole; the
@@ -82,6 +84,8 @@ def save_graph(graph: PpsGraph, path: str | Path) -> str:
             if percepts.depth is not None:
                 for key in _DEPTH_ARRAYS:
                     _dataset(group, key, getattr(percepts, key))
+            if percepts.moments is not None:
+                _dataset(group, "moments", percepts.moments)
         f.attrs["complete"] = True
     os.replace(tmp, path)
     return digest
@@ -127,6 +131,8 @@ def load_graph(path: str | Path, verify: bool = True) -> PpsGraph:
                 arrays = {key: group[key][()] for key in _ARRAYS}
                 if "depth" in group:
                     arrays.update({key: group[key][()] for key in _DEPTH_ARRAYS})
+                if "moments" in group:
+                    arrays["moments"] = group["moments"][()]
                 cameras[name] = CameraPercepts(**arrays)
         except (KeyError, OSError, ValueError) as e:
             raise GraphFileError(f"{path}: damaged or incomplete data ({e})") from None
@@ -164,4 +170,9 @@ def _check_shapes(graph: PpsGraph, path: Path) -> None:
         if len(percepts.swept) != e:
             raise GraphFileError(
                 f"{path}: cameras/{name}/swept has {len(percepts.swept)} rows, expected {e} edges"
+            )
+        if percepts.moments is not None and percepts.moments.shape != percepts.swept.shape:
+            raise GraphFileError(
+                f"{path}: cameras/{name}/moments has shape {percepts.moments.shape}, expected "
+                f"{percepts.swept.shape} like swept"
             )

@@ -40,6 +40,11 @@ def node_task(i: int, q: np.ndarray, time: float) -> tuple[int, dict[str, np.nda
     return i, arrays
 
 
+def gripper_task(i: int, q: np.ndarray, time: float) -> tuple[int, dict[str, np.ndarray]]:
+    """G(I) in every camera at q."""
+    return i, _STATE["renderer"].gripper_masks(q, time)
+
+
 def pair_task(e, q_i, q_j, g_i, g_j, time) -> tuple[int, dict[str, np.ndarray]]:
     """Kinematic frames along q_i -> q_j (sampled graphs)."""
     return e, kinematic_swept(_STATE["renderer"], q_i, q_j, g_i, g_j, time)

@@ -23,6 +23,26 @@ def intersection_features(
     return frozenset(c for c in objects if c in swept and np.any(swept[c] & objects[c]))
 
 
+def synchronous_contact(
+    moments: Mapping[str, np.ndarray], objects: Mapping[str, np.ndarray]
+) -> bool:
+    """Whether, at one moment of the move, the gripper covers part of the object in every
+    camera of ``moments`` that sees it: some bit k is set in ``moments[c]``
+    (CameraPercepts.moments) on O_k(n(k), c) for all those c. A refinement of B (eq. 9): G(e_ij, c) is the union over
+    the whole move, so a long move can meet the object in each camera at a different
+    moment, passing above or behind it. False when no camera sees the object."""
+    common = np.uint16(0xFFFF)
+    seen = False
+    for c, obj in objects.items():
+        if c not in moments or not obj.any():
+            continue
+        seen = True
+        common &= np.bitwise_or.reduce(moments[c][obj], initial=np.uint16(0))
+        if not common:
+            return False
+    return seen
+
+
 def _erode(mask: np.ndarray, size: int) -> np.ndarray:
     if size <= 1:
         return mask

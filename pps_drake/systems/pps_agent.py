@@ -27,7 +27,7 @@ from pps_drake.agent.knowledge import Knowledge
 from pps_drake.agent.perception import ObjectViews, first_views, persistence_ious, segment, track
 from pps_drake.graph.pps_graph import PpsGraph
 from pps_drake.learning.events import is_bump
-from pps_drake.learning.features import d_vector, intersection_features
+from pps_drake.learning.features import d_vector, intersection_features, synchronous_contact
 from pps_drake.planning.reach import best_trajectory, candidate_final_edges, shortest_reach
 
 DECISION_PERIOD = 0.02  # s
@@ -265,7 +265,14 @@ class PpsAgent(LeafSystem):
             intersection_features({c: self.graph.cameras[c].swept[e] for c in self.cameras}, target)
             for e in range(self.graph.num_edges)
         ]
-        final = candidate_final_edges(features, self.knowledge.bump_table)
+        synchronous = None
+        if all(self.graph.cameras[c].moments is not None for c in self.cameras):
+            synchronous = [
+                bool(b)
+                and synchronous_contact({c: self.graph.cameras[c].moments[e] for c in b}, target)
+                for e, b in enumerate(features)
+            ]
+        final = candidate_final_edges(features, self.knowledge.bump_table, synchronous)
         model = self.knowledge.naive_bayes
         if self.task.mode == "reach-avoid" and model is not None:
             p_target = self._p_bump(target, model)
@@ -281,6 +288,11 @@ class PpsAgent(LeafSystem):
         memory.plan_info = {
             **memory.plan_info,
             "candidates": len(final),
+            "synchronous": None
+            if synchronous is None
+            else bool(synchronous[last])
+            if last is not None
+            else None,
             "final_features": sorted(features[last]) if last is not None else None,
             "p_bump_given_b": self.knowledge.bump_table.p_bump_given_b(features[last])
             if last is not None

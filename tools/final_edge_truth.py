@@ -1,0 +1,109 @@
+"""How well the agent's candidate final edges E* match the geometry, trial by trial.
+
+For the reach-avoid environments of a seed (Experiments 5-6) the agent looks at the target
+and plans as in a trial, without moving; the experimenter then checks with the robot's and
+the target's collision geometry which edges would actually meet the target. Per trial it
+prints how many edges meet it, the size of E* and how many of E* meet it, the same for the
+edges of E* with synchronous contact (learning.features.synchronous_contact), and whether
+the planned final edge meets it. An analysis for people: it reads ground truth.
+
+    python tools/final_edge_truth.py --graph sampled.h5 --agent agent.json --seed 1
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+
+import numpy as np
+
+from pps_drake.agent.knowledge import load_knowledge
+from pps_drake.experimenter import edges_touching
+from pps_drake.experiments.common import setting_for
+from pps_drake.experiments.reach_avoid import environments
+from pps_drake.experiments.world import TrialWorld
+from pps_drake.graph.store import load_graph
+from pps_drake.learning.features import intersection_features, synchronous_contact
+from pps_drake.planning.reach import candidate_final_edges
+from pps_drake.systems.pps_agent import Task
+
+
+def trial_row(setting, graph, knowledge, env: dict, e: int, role: int) -> dict:
+    target, obstacle = env["objects"][role], env["objects"][1 - role]
+    p_target, p_obstacle = env["placements"][role], env["placements"][1 - role]
+    world = TrialWorld(
+        setting.scenario,
+        graph,
+        knowledge,
+        Task("reach-avoid", 2),
+        {target: p_target, obstacle: None},
+        setting.home,
+    )
+    world.run_until_status_changes(10.0)  # the look at the target alone
+    world.place(obstacle, p_obstacle)
+    world.simulator.AdvanceTo(world.context.get_time() + 0.05)  # the second look and plan
+    memory = world.memory()
+    views, cameras = memory.objects[0], world.agent.cameras
+    b = [
+        intersection_features({c: graph.cameras[c].swept[k] for c in cameras}, views)
+        for k in range(graph.num_edges)
+    ]
+    e_star = candidate_final_edges(b, knowledge.bump_table)
+    touching = edges_touching(setting.scenario, graph.q, graph.edges, target, p_target)
+    synchronous = [
+        k
+        for k in e_star
+        if graph.cameras[cameras[0]].moments is not None
+        and synchronous_contact({c: graph.cameras[c].moments[k] for c in b[k]}, views)
+    ]
+    last = memory.plan[-1] if memory.plan else None
+    return {
+        "environment": e,
+        "role": role,
+        "target": target,
+        "touching": int(touching.sum()),
+        "e_star": len(e_star),
+        "e_star_touching": int(touching[e_star].sum()),
+        "synchronous": len(synchronous),
+        "synchronous_touching": int(touching[synchronous].sum()),
+        "final_edge": last,
+        "final_touches": None if last is None else bool(touching[last]),
+        "path": len(memory.plan),
+    }
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--graph", required=True)
+    parser.add_argument("--agent", required=True)
+    parser.add_argument("--seed", type=int, default=1)
+    parser.add_argument("--environments", type=int, default=10)
+    parser.add_argument("--out", help="JSON lines, one per trial")
+    args = parser.parse_args()
+    graph = load_graph(args.graph)
+    knowledge = load_knowledge(args.agent)
+    setting = setting_for(graph)
+    rows = []
+    for e, env in enumerate(environments(setting, args.environments, args.seed)):
+        for role in (0, 1):
+            rows.append(trial_row(setting, graph, knowledge, env, e, role))
+            print(json.dumps(rows[-1]), flush=True)
+    if args.out:
+        with open(args.out, "w") as f:
+            f.writelines(json.dumps(r) + "\n" for r in rows)
+
+    def total(key: str) -> int:
+        return sum(r[key] for r in rows)
+
+    hit = [r["final_touches"] for r in rows if r["final_touches"] is not None]
+    print(f"planned final edge meets the target: {sum(hit)}/{len(hit)} trials")
+    print(f"edges of E* that meet it: {total('e_star_touching')}/{total('e_star')}")
+    print(
+        f"of those with synchronous contact: {total('synchronous_touching')}/{total('synchronous')}"
+    )
+    print(f"trials where no edge meets it: {sum(r['touching'] == 0 for r in rows)}")
+    print(f"mean path length: {np.mean([r['path'] for r in rows]):.1f} edges")
+
+
+if __name__ == "__main__":
+    main()
