@@ -5,6 +5,7 @@ rendering and swept regions, then builds the whole graph with ``build_graph`` an
 per-stage timings. Run by hand:
 
     python benchmarks/bench_graph.py [--nodes 1001] [--swept exact] [--jobs 2] [--seed 0]
+        [--sampling uniform|hand-in-view]
 """
 
 from __future__ import annotations
@@ -35,6 +36,7 @@ def main() -> None:
     parser.add_argument("--swept", choices=["exact", "hull"], default="exact")
     parser.add_argument("--jobs", type=int, default=None)
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--sampling", choices=["uniform", "hand-in-view"], default="uniform")
     args = parser.parse_args()
     scenario = LoadScenario(args.scenario)
 
@@ -69,7 +71,13 @@ def main() -> None:
     rows.append(("nodes with the gripper in some camera", 100 * seen, "%"))
 
     with tempfile.TemporaryDirectory() as folder:
-        settings = BuildSettings(kind="sampled", nodes=args.nodes, swept=args.swept, seed=args.seed)
+        settings = BuildSettings(
+            kind="sampled",
+            nodes=args.nodes,
+            swept=args.swept,
+            seed=args.seed,
+            sampling=args.sampling,
+        )
         out = Path(folder) / "graph.h5"
         report, seconds = _timed(build_graph, scenario, settings, out, False, False, args.jobs)
         size = out.stat().st_size / 1e6
@@ -81,7 +89,8 @@ def main() -> None:
     print()
     print(
         f"build_graph: {report.nodes} nodes, {report.edges} directed edges "
-        f"({report.dropped_edges} dropped), swept={args.swept}, jobs={args.jobs or 'all cores'}, "
+        f"({report.dropped_edges} dropped), swept={args.swept}, sampling={args.sampling}, "
+        f"jobs={args.jobs or 'all cores'}, "
         f"{seconds:.0f} s in all, file {size:.0f} MB"
     )
     for stage, stage_seconds in report.seconds.items():

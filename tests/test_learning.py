@@ -10,8 +10,10 @@ from pps_drake.graph.percepts import MOMENTS, moment_codes
 from pps_drake.learning.bump_table import BumpTable
 from pps_drake.learning.events import equal_z_threshold, is_bump, persistent_change, two_clusters
 from pps_drake.learning.features import (
+    SYNCHRONOUS,
     d_features,
     d_vector,
+    edge_features,
     intersection_features,
     synchronous_contact,
 )
@@ -178,13 +180,24 @@ def test_synchronous_contact_needs_one_moment_in_every_camera():
     assert not synchronous_contact({"a": early}, {"a": np.zeros(shape, bool)})
 
 
-def test_candidate_edges_prefer_synchronous_contact():
+def test_edge_features_add_synchronous_contact_to_b():
+    shape = (6, 20)
+    obj = {"a": _bar(shape, slice(2, 4), slice(8, 10)), "b": _bar(shape, slice(2, 4), slice(8, 10))}
+    early = moment_codes([_bar(shape, slice(2, 4), slice(8, 10)), _bar(shape, 0, 0)])
+    late = moment_codes([_bar(shape, 0, 0), _bar(shape, slice(2, 4), slice(8, 10))])
+    swept = {"a": early != 0, "b": late != 0}
+    assert edge_features(swept, None, obj) == {"a", "b"}
+    assert edge_features(swept, {"a": early, "b": late}, obj) == {"a", "b"}
+    assert edge_features(swept, {"a": early, "b": early}, obj) == {"a", "b", SYNCHRONOUS}
+    # With one camera in B there is nothing to synchronise.
+    assert edge_features({"a": swept["a"]}, {"a": early}, {"a": obj["a"]}) == {"a"}
+    # E* follows what the table has learned of the sets, synchronous contact included.
     table = BumpTable()
-    table.record({"c1", "c2"}, True)
-    features = [frozenset({"c1", "c2"})] * 3 + [frozenset({"c1"})]
-    assert candidate_final_edges(features, table, [False, True, False, True]) == [1]
-    # Where no edge of E* has it, E* stays as it is.
-    assert candidate_final_edges(features, table, [False, False, False, True]) == [0, 1, 2]
+    table.record({"a", "b", SYNCHRONOUS}, True)
+    table.record({"a", "b"}, False)
+    features = [frozenset({"a", "b"}), frozenset({"a", "b", SYNCHRONOUS}), frozenset({"a"})]
+    assert candidate_final_edges(features, table) == [1]
+    assert candidate_final_edges(features[::2], table) == [0]
 
 
 def _toy():

@@ -4,7 +4,7 @@ For the reach-avoid environments of a seed (Experiments 5-6) the agent looks at 
 and plans as in a trial, without moving; the experimenter then checks with the robot's and
 the target's collision geometry which edges would actually meet the target. Per trial it
 prints how many edges meet it, the size of E* and how many of E* meet it, the same for the
-edges of E* with synchronous contact (learning.features.synchronous_contact), and whether
+edges of E* with synchronous contact (learning.features.edge_features), and whether
 the planned final edge meets it. An analysis for people: it reads ground truth.
 
     python tools/final_edge_truth.py --graph sampled.h5 --agent agent.json --seed 1
@@ -23,7 +23,7 @@ from pps_drake.experiments.common import setting_for
 from pps_drake.experiments.reach_avoid import environments
 from pps_drake.experiments.world import TrialWorld
 from pps_drake.graph.store import load_graph
-from pps_drake.learning.features import intersection_features, synchronous_contact
+from pps_drake.learning.features import SYNCHRONOUS
 from pps_drake.planning.reach import candidate_final_edges
 from pps_drake.systems.pps_agent import Task
 
@@ -43,19 +43,11 @@ def trial_row(setting, graph, knowledge, env: dict, e: int, role: int) -> dict:
     world.place(obstacle, p_obstacle)
     world.simulator.AdvanceTo(world.context.get_time() + 0.05)  # the second look and plan
     memory = world.memory()
-    views, cameras = memory.objects[0], world.agent.cameras
-    b = [
-        intersection_features({c: graph.cameras[c].swept[k] for c in cameras}, views)
-        for k in range(graph.num_edges)
-    ]
+    views = memory.objects[0]
+    b = [world.agent._features(k, views) for k in range(graph.num_edges)]
     e_star = candidate_final_edges(b, knowledge.bump_table)
     touching = edges_touching(setting.scenario, graph.q, graph.edges, target, p_target)
-    synchronous = [
-        k
-        for k in e_star
-        if graph.cameras[cameras[0]].moments is not None
-        and synchronous_contact({c: graph.cameras[c].moments[k] for c in b[k]}, views)
-    ]
+    synchronous = [k for k in e_star if SYNCHRONOUS in b[k]]
     last = memory.plan[-1] if memory.plan else None
     return {
         "environment": e,

@@ -14,6 +14,7 @@ import numpy as np
 from pps_drake.perception.masks import iou
 
 D_FEATURES = 7  # per camera (eq. 10)
+SYNCHRONOUS = "synchronous"  # the feature of synchronous contact, beside the cameras in B
 
 
 def intersection_features(
@@ -28,9 +29,10 @@ def synchronous_contact(
 ) -> bool:
     """Whether, at one moment of the move, the gripper covers part of the object in every
     camera of ``moments`` that sees it: some bit k is set in ``moments[c]``
-    (CameraPercepts.moments) on O_k(n(k), c) for all those c. A refinement of B (eq. 9): G(e_ij, c) is the union over
-    the whole move, so a long move can meet the object in each camera at a different
-    moment, passing above or behind it. False when no camera sees the object."""
+    (CameraPercepts.moments) on O_k(n(k), c) for all those c. A refinement of B (eq. 9):
+    G(e_ij, c) is the union over the whole move, so a long move can meet the object in
+    each camera at a different moment, passing above or behind it. False when no camera
+    sees the object."""
     common = np.uint16(0xFFFF)
     seen = False
     for c, obj in objects.items():
@@ -41,6 +43,25 @@ def synchronous_contact(
         if not common:
             return False
     return seen
+
+
+def edge_features(
+    swept: Mapping[str, np.ndarray],
+    moments: Mapping[str, np.ndarray] | None,
+    objects: Mapping[str, np.ndarray],
+) -> frozenset[str]:
+    """B (eq. 9), with SYNCHRONOUS added where the graph has moments, B holds two cameras or
+    more, and the gripper meets the object in all of them at one moment
+    (``synchronous_contact``). P(Bump | B) is learned over these sets as over the paper's,
+    so experience decides how much synchronous contact counts."""
+    b = intersection_features(swept, objects)
+    if (
+        len(b) >= 2
+        and moments is not None
+        and synchronous_contact({c: moments[c] for c in b}, objects)
+    ):
+        return b | {SYNCHRONOUS}
+    return b
 
 
 def _erode(mask: np.ndarray, size: int) -> np.ndarray:

@@ -15,29 +15,16 @@ import numpy as np
 from pps_drake.learning.bump_table import BumpTable, key
 
 
-def candidate_final_edges(
-    features: Sequence[frozenset],
-    table: BumpTable,
-    synchronous: Sequence[bool] | None = None,
-) -> list[int]:
+def candidate_final_edges(features: Sequence[frozenset], table: BumpTable) -> list[int]:
     """E*: the edges whose feature set B has the highest P(Bump | B); while that set is
     empty, edges with B of progressively lower P(Bump | B) are included (§II.F). Feature
-    sets never seen yet count as P = 0, after every seen one.
-
-    With ``synchronous`` (per edge, ``learning.features.synchronous_contact``), E* keeps
-    only those of its edges whose gripper meets the object in all those cameras at one
-    moment, where there are any."""
+    sets never seen yet count as P = 0, after every seen one."""
     by_key: dict[str, list[int]] = {}
     for e, b in enumerate(features):
         by_key.setdefault(key(b), []).append(e)
     order = [k for k, _ in table.ranked() if k in by_key]
     order += sorted(k for k in by_key if k not in table.moves)
-    if not order:
-        return []
-    final = sorted(by_key[order[0]])
-    if synchronous is not None:
-        final = [e for e in final if synchronous[e]] or final
-    return final
+    return sorted(by_key[order[0]]) if order else []
 
 
 def shortest_reach(

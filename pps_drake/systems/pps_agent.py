@@ -27,7 +27,7 @@ from pps_drake.agent.knowledge import Knowledge
 from pps_drake.agent.perception import ObjectViews, first_views, persistence_ious, segment, track
 from pps_drake.graph.pps_graph import PpsGraph
 from pps_drake.learning.events import is_bump
-from pps_drake.learning.features import d_vector, intersection_features, synchronous_contact
+from pps_drake.learning.features import d_vector, edge_features
 from pps_drake.planning.reach import best_trajectory, candidate_final_edges, shortest_reach
 
 DECISION_PERIOD = 0.02  # s
@@ -91,6 +91,7 @@ class PpsAgent(LeafSystem):
         self.cameras = sorted(graph.cameras)
         self._topology = graph.to_networkx()
         self._shape = graph.cameras[self.cameras[0]].rgb.shape[1:3]
+        self._moments = all(graph.cameras[c].moments is not None for c in self.cameras)
         h, w = self._shape
         self._images = {
             c: self.DeclareAbstractInputPort(
@@ -235,6 +236,15 @@ class PpsAgent(LeafSystem):
             previous = memory.objects + [{} for _ in range(count - len(memory.objects))]
             memory.objects = track(previous, found, self._shape)
 
+    def _features(self, e: int, views: ObjectViews, cameras=None) -> frozenset[str]:
+        """The feature set of edge e and an object: B (eq. 9) and synchronous contact."""
+        cameras = cameras or self.cameras
+        swept = {c: self.graph.cameras[c].swept[e] for c in cameras}
+        moments = None
+        if self._moments:
+            moments = {c: self.graph.cameras[c].moments[e] for c in cameras}
+        return edge_features(swept, moments, views)
+
     def _edge_start(self, e: int, memory: Memory, t: float) -> None:
         i, j = (int(v) for v in self.graph.edges[e])
         swept = {c: self.graph.cameras[c].swept[e] for c in self.cameras}
@@ -243,7 +253,7 @@ class PpsAgent(LeafSystem):
             edge=e,
             i=i,
             j=j,
-            features=[sorted(intersection_features(swept, views)) for views in memory.objects],
+            features=[sorted(self._features(e, views)) for views in memory.objects],
             d=[d_vector(swept, views, self.cameras).tolist() for views in memory.objects],
             ious=[],
             bumped=[],
@@ -261,18 +271,8 @@ class PpsAgent(LeafSystem):
     def _plan(self, memory: Memory) -> None:
         """Chooses the reach trajectory from the current node (§II.F, eqs. 12–15)."""
         target, obstacles = memory.objects[0], memory.objects[1:]
-        features = [
-            intersection_features({c: self.graph.cameras[c].swept[e] for c in self.cameras}, target)
-            for e in range(self.graph.num_edges)
-        ]
-        synchronous = None
-        if all(self.graph.cameras[c].moments is not None for c in self.cameras):
-            synchronous = [
-                bool(b)
-                and synchronous_contact({c: self.graph.cameras[c].moments[e] for c in b}, target)
-                for e, b in enumerate(features)
-            ]
-        final = candidate_final_edges(features, self.knowledge.bump_table, synchronous)
+        features = [self._features(e, target) for e in range(self.graph.num_edges)]
+        final = candidate_final_edges(features, self.knowledge.bump_table)
         model = self.knowledge.naive_bayes
         if self.task.mode == "reach-avoid" and model is not None:
             p_target = self._p_bump(target, model)
@@ -288,11 +288,6 @@ class PpsAgent(LeafSystem):
         memory.plan_info = {
             **memory.plan_info,
             "candidates": len(final),
-            "synchronous": None
-            if synchronous is None
-            else bool(synchronous[last])
-            if last is not None
-            else None,
             "final_features": sorted(features[last]) if last is not None else None,
             "p_bump_given_b": self.knowledge.bump_table.p_bump_given_b(features[last])
             if last is not None
@@ -310,5 +305,5 @@ class PpsAgent(LeafSystem):
         for e in range(self.graph.num_edges):
             swept = {c: self.graph.cameras[c].swept[e] for c in cameras}
             rows.append(d_vector(swept, views, cameras))
-            priors.append(table.prior(intersection_features(swept, views)))
+            priors.append(table.prior(self._features(e, views, cameras)))
         return model.p_bump(np.array(rows), np.array(priors, dtype=float))
