@@ -13,12 +13,18 @@ import h5py
 import numpy as np
 import pytest
 
-from pps_drake.experimenter import gripper_down_at, robot_plant
+from pps_drake.experimenter import (
+    edges_touching,
+    fingertip_positions,
+    gripper_down_at,
+    robot_plant,
+)
+from pps_drake.graph import learning_graph
 from pps_drake.graph.build import HAND_IN_VIEW_PIXELS, BuildError, BuildSettings, build_graph
 from pps_drake.graph.sampling import FeasibilityChecker
 from pps_drake.graph.store import GraphFileError, load_graph
 from pps_drake.perception.masks import swept_hull
-from pps_drake.scenario import LoadScenario
+from pps_drake.scenario import LoadScenario, ObjectPlacement
 
 
 def _cli(*args, **kwargs):
@@ -214,3 +220,25 @@ def test_truncated_foreign_and_damaged_files_fail_clearly(sampled_200, tmp_path)
         load_graph(damaged)
     with pytest.raises(GraphFileError, match="no such graph file"):
         load_graph(tmp_path / "missing.h5")
+
+
+def test_experimenter_finds_the_edges_that_meet_an_object():
+    scenario = LoadScenario("reach")
+    q, edges = learning_graph.load()
+    tips = fingertip_positions(robot_plant(scenario), q)
+    # The tall block halfway between the fingertips of the first edge's two nodes.
+    i, j = edges[0]
+    x, y = (tips[i, :2] + tips[j, :2]) / 2
+    touching = edges_touching(scenario, q, edges, "blue_tall_block", ObjectPlacement(x=x, y=y))
+    assert touching[0] and touching[graph_edge(edges, j, i)]
+    # Edges whose fingertips stay 15 cm or more from it do not meet it.
+    far = [
+        e
+        for e, (a, b) in enumerate(edges)
+        if min(np.hypot(*(tips[n, :2] - (x, y))) for n in (a, b)) > 0.15
+    ]
+    assert far and not touching[far].any()
+
+
+def graph_edge(edges, i, j) -> int:
+    return int(np.flatnonzero((edges[:, 0] == i) & (edges[:, 1] == j))[0])
