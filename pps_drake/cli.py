@@ -70,6 +70,8 @@ def _graph_info(args: argparse.Namespace) -> int:
         "dropped_edges": graph.info.dropped_edges,
         "degree": graph.degree_stats(),
         "cameras": sorted(graph.cameras),
+        # Whether edges carry when in the move each pixel was covered (synchronous contact).
+        "moments": all(p.moments is not None for p in graph.cameras.values()),
         "seed": graph.info.seed,
         "settings": graph.info.settings,
         "versions": graph.info.versions,
@@ -90,6 +92,7 @@ def _graph_info(args: argparse.Namespace) -> int:
             f"  out-degree     min {degree['min']}, mean {degree['mean']:.2f}, max {degree['max']}"
         )
         print(f"  cameras        {', '.join(info['cameras'])}")
+        print(f"  moments        {'yes' if info['moments'] else 'no (built before them)'}")
         print(f"  seed           {info['seed']}")
         print(f"  settings       {json.dumps(info['settings'], sort_keys=True)}")
         print(f"  digest         {info['digest']}")

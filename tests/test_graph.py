@@ -67,7 +67,8 @@ def sampled_200(tmp_path_factory):
 
 def test_sampled_graph_of_200_nodes(sampled_200):
     info = json.loads(_run("graph-info", str(sampled_200), "--json"))
-    assert {"nodes", "edges", "kind", "seed", "cameras", "digest"} <= set(info)
+    assert {"nodes", "edges", "kind", "seed", "cameras", "digest", "moments"} <= set(info)
+    assert info["moments"] is False  # a hull graph has no parts of moves
     assert info["nodes"] == 200 and info["edges"] >= 900
     assert info["kind"] == "sampled" and info["seed"] == 7
     assert info["cameras"] == ["camera0", "camera1", "camera2"]

@@ -293,7 +293,8 @@ def build_graph(
             gripper=gripper[c],
             robot=robot_segments(rgb) | gripper[c],
             swept=moments[c] != 0,
-            moments=moments[c],
+            # A hull has no parts of the move to tell apart.
+            moments=moments[c] if settings.swept == "exact" else None,
             depth=depth,
             hand_centre=hand,
         )
