@@ -20,27 +20,14 @@ import numpy as np
 from pps_drake.agent.knowledge import load_knowledge
 from pps_drake.experimenter import edges_touching
 from pps_drake.experiments.common import setting_for
-from pps_drake.experiments.reach_avoid import environments
-from pps_drake.experiments.world import TrialWorld
+from pps_drake.experiments.reach_avoid import environments, set_up
 from pps_drake.graph.store import load_graph
 from pps_drake.learning.features import SYNCHRONOUS
 from pps_drake.planning.reach import candidate_final_edges
-from pps_drake.systems.pps_agent import Task
 
 
 def trial_row(setting, graph, knowledge, env: dict, e: int, role: int) -> dict:
-    target, obstacle = env["objects"][role], env["objects"][1 - role]
-    p_target, p_obstacle = env["placements"][role], env["placements"][1 - role]
-    world = TrialWorld(
-        setting.scenario,
-        graph,
-        knowledge,
-        Task("reach-avoid", 2),
-        {target: p_target, obstacle: None},
-        setting.home,
-    )
-    world.run_until_status_changes(10.0)  # the look at the target alone
-    world.place(obstacle, p_obstacle)
+    world, (target, _, p_target, _) = set_up(setting, graph, knowledge, env, role)
     world.simulator.AdvanceTo(world.context.get_time() + 0.05)  # the second look and plan
     memory = world.memory()
     views = memory.objects[0]

@@ -55,8 +55,10 @@ def environments(setting, count: int, seed: int) -> list[dict]:
     return result
 
 
-def trial(setting, graph: PpsGraph, knowledge: Knowledge, env: dict, e: int, role: int) -> dict:
-    """One trial: object ``role`` of environment e is the target, the other the obstacle."""
+def set_up(setting, graph: PpsGraph, knowledge: Knowledge, env: dict, role: int):
+    """The trial's world up to the obstacle's placement: the agent has looked at the target
+    alone at its sync point, and the obstacle now stands in place. Returns the world and
+    (target, obstacle, target placement, obstacle placement)."""
     target, obstacle = env["objects"][role], env["objects"][1 - role]
     p_target, p_obstacle = env["placements"][role], env["placements"][1 - role]
     world = TrialWorld(
@@ -71,6 +73,12 @@ def trial(setting, graph: PpsGraph, knowledge: Knowledge, env: dict, e: int, rol
     if status[1] < 1:
         raise RuntimeError("the agent did not reach its sync point")
     world.place(obstacle, p_obstacle)
+    return world, (target, obstacle, p_target, p_obstacle)
+
+
+def trial(setting, graph: PpsGraph, knowledge: Knowledge, env: dict, e: int, role: int) -> dict:
+    """One trial: object ``role`` of environment e is the target, the other the obstacle."""
+    world, (target, obstacle, p_target, p_obstacle) = set_up(setting, graph, knowledge, env, role)
     edges = run_edges(world, None)
     memory = world.memory()
     return {
