@@ -11,11 +11,12 @@ from pps_drake.learning.bump_table import BumpTable
 from pps_drake.learning.events import equal_z_threshold, is_bump, persistent_change, two_clusters
 from pps_drake.learning.features import (
     SYNCHRONOUS,
+    SYNCHRONOUS_COVER,
     d_features,
     d_vector,
     edge_features,
     intersection_features,
-    synchronous_contact,
+    synchronous_cover,
 )
 from pps_drake.learning.naive_bayes import GaussianNaiveBayes, cross_validated_accuracy
 from pps_drake.planning.reach import (
@@ -144,6 +145,14 @@ def test_bump_table_and_candidate_edges_fall_back():
     assert candidate_final_edges(features, table) == [1, 2]
     features[3] = frozenset({"c1", "c2", "c3"})
     assert candidate_final_edges(features, table) == [3]
+    # A set seen once, with a Bump, does not outrank 9 Bumps in 10 moves.
+    for bumped in [True] * 5 + [False]:
+        table.record({"c1", "c2", "c3"}, bumped)
+    table.record({"c2"}, True)
+    assert table.p_bump_given_b({"c2"}) == 1.0
+    assert [k for k, _ in table.ranked()][:2] == ["c1+c2+c3", "c2"]
+    features[0] = frozenset({"c2"})
+    assert candidate_final_edges(features, table) == [3]
     assert BumpTable.from_dict(table.to_dict()) == table
 
 
@@ -166,18 +175,22 @@ def test_moment_codes_keep_the_order_of_a_move():
     assert moment_codes(frames[:3])[2, 2] == 1 << 2  # fewer frames than parts: one each
 
 
-def test_synchronous_contact_needs_one_moment_in_every_camera():
+def test_synchronous_cover_needs_one_moment_in_every_camera():
     shape = (6, 20)
     obj = {"a": _bar(shape, slice(2, 4), slice(8, 10)), "b": _bar(shape, slice(2, 4), slice(8, 10))}
     # Camera a sees the gripper on the object early in the move, camera b late.
     early = moment_codes([_bar(shape, slice(2, 4), slice(8, 10)), _bar(shape, 0, 0)])
     late = moment_codes([_bar(shape, 0, 0), _bar(shape, slice(2, 4), slice(8, 10))])
     assert intersection_features({"a": early != 0, "b": late != 0}, obj) == {"a", "b"}
-    assert not synchronous_contact({"a": early, "b": late}, obj)
-    assert synchronous_contact({"a": early, "b": early}, obj)
+    assert synchronous_cover({"a": early, "b": late}, obj) == 0.0
+    assert synchronous_cover({"a": early, "b": early}, obj) == 1.0
+    # The least covered camera counts: in b the gripper covers one column of two early on.
+    half = moment_codes([_bar(shape, slice(2, 4), 8), _bar(shape, slice(2, 4), 9)])
+    assert synchronous_cover({"a": early, "b": half}, obj) == 0.5
     # A camera that does not see the object does not count; none seeing it is no contact.
-    assert synchronous_contact({"a": early, "b": late}, {"a": obj["a"], "b": np.zeros(shape, bool)})
-    assert not synchronous_contact({"a": early}, {"a": np.zeros(shape, bool)})
+    unseen_b = {"a": obj["a"], "b": np.zeros(shape, bool)}
+    assert synchronous_cover({"a": early, "b": late}, unseen_b) == 1.0
+    assert synchronous_cover({"a": early}, {"a": np.zeros(shape, bool)}) == 0.0
 
 
 def test_edge_features_add_synchronous_contact_to_b():
@@ -188,7 +201,11 @@ def test_edge_features_add_synchronous_contact_to_b():
     swept = {"a": early != 0, "b": late != 0}
     assert edge_features(swept, None, obj) == {"a", "b"}
     assert edge_features(swept, {"a": early, "b": late}, obj) == {"a", "b"}
-    assert edge_features(swept, {"a": early, "b": early}, obj) == {"a", "b", SYNCHRONOUS}
+    strong = {"a", "b", SYNCHRONOUS, SYNCHRONOUS_COVER}
+    assert edge_features(swept, {"a": early, "b": early}, obj) == strong
+    # Contact at one moment, but over less than COVER of the object in camera b.
+    wide = {"a": obj["a"], "b": _bar(shape, slice(0, 6), slice(6, 14))}  # 48 px, 4 met
+    assert edge_features(swept, {"a": early, "b": early}, wide) == {"a", "b", SYNCHRONOUS}
     # With one camera in B there is nothing to synchronise.
     assert edge_features({"a": swept["a"]}, {"a": early}, {"a": obj["a"]}) == {"a"}
     # E* follows what the table has learned of the sets, synchronous contact included.

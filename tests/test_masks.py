@@ -130,3 +130,50 @@ def test_tracking_follows_a_small_object_past_larger_specks():
     other = box(20, 30, 120, 130)
     target, obstacle = track([{"c": cube}, {"c": other}], {"c": [other, moved_cube]}, (H, W))
     assert np.array_equal(obstacle["c"], other) and np.array_equal(target["c"], moved_cube)
+
+
+def test_tracking_splits_a_component_that_merges_two_objects():
+    from pps_drake.agent.perception import track
+
+    obstacle = box(40, 70, 60, 80)
+    target = box(50, 60, 100, 110)
+    fallen = box(55, 65, 80, 100)  # the target knocked against the obstacle: one component
+    target_view, obstacle_view = track(
+        [{"c": target}, {"c": obstacle}], {"c": [obstacle | fallen]}, (H, W)
+    )
+    # Each pixel goes to the nearer last silhouette: the obstacle, which stayed put, keeps
+    # its own and the near half of the fallen target (columns 80-89).
+    assert np.array_equal(obstacle_view["c"], obstacle | box(55, 65, 80, 90))
+    assert np.array_equal(target_view["c"], box(55, 65, 90, 100))
+    # A component over two silhouettes is split between them as well.
+    target_view, obstacle_view = track(
+        [{"c": target}, {"c": obstacle}], {"c": [obstacle | box(50, 60, 80, 110)]}, (H, W)
+    )
+    assert np.array_equal(obstacle_view["c"], obstacle | box(50, 60, 80, 90))
+    assert np.array_equal(target_view["c"], box(50, 60, 90, 110))
+
+
+def test_tracking_tells_a_new_object_from_the_one_it_stands_against():
+    from pps_drake.agent.perception import track
+
+    target = box(50, 56, 50, 56)  # seen alone first
+    obstacle = box(40, 60, 57, 70)  # placed against it: one component in this camera
+    target_view, obstacle_view = track([{"c": target}, {}], {"c": [target | obstacle]}, (H, W))
+    # The obstacle's column next to the target stays with the target (a pixel's margin).
+    assert np.array_equal(target_view["c"], target | box(49, 57, 56, 57) & obstacle)
+    assert np.array_equal(obstacle_view["c"], obstacle & ~box(49, 57, 56, 57))
+
+
+def test_tracking_leaves_an_object_unseen_unless_it_may_appear():
+    from pps_drake.agent.perception import track
+
+    cube = box(50, 56, 50, 56)
+    speck = box(10, 12, 0, 20)  # arm-edge flicker
+    unseen = {"c": np.zeros((H, W), bool)}
+    (views,) = track([unseen], {"c": [speck]}, (H, W), appear=False)
+    assert not views["c"].any()
+    (views,) = track([unseen], {"c": [cube]}, (H, W))  # e.g. no longer hidden by the arm
+    assert np.array_equal(views["c"], cube)
+    # A lost object (it moved) still takes what is left over.
+    (views,) = track([{"c": cube}], {"c": [speck]}, (H, W), appear=False)
+    assert np.array_equal(views["c"], speck)

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 
+import cv2
 import numpy as np
 
 from pps_drake.perception.masks import foreground_objects, iou, match_objects
@@ -26,22 +27,72 @@ def segment(image: np.ndarray, stored: np.ndarray, max_objects: int | None) -> l
 
 
 def track(
-    previous: list[ObjectViews], found: Mapping[str, list[np.ndarray]], shape: tuple[int, int]
+    previous: list[ObjectViews],
+    found: Mapping[str, list[np.ndarray]],
+    shape: tuple[int, int],
+    appear: bool = True,
 ) -> list[ObjectViews]:
     """Assigns this look's components to the objects seen before, camera by camera: by the
-    IOU-maximising matching with their last silhouettes, then, for an object that overlaps
-    no component (it moved), the largest component left over. An object with no component
-    in a camera is unseen there (an empty silhouette)."""
+    IOU-maximising matching with their last silhouettes, then the components left over,
+    largest first, to the objects that overlap none: those new to this camera (no entry in
+    ``previous``), those lost (they moved), and, when ``appear``, those unseen there so
+    far. An object with no component in a camera is unseen there (an empty silhouette).
+
+    A component is first split (``split_merged``) where it lies over the silhouettes of
+    several objects, or of one while another is lost (one fell against the other), and
+    cut where it reaches beyond the silhouettes it overlaps while a new object is looked
+    for (``beyond_known``): the reach-avoid trials show the target alone first, so an
+    obstacle placed against it must not be taken for part of it (§II.I)."""
     result: list[ObjectViews] = [dict() for _ in previous]
     for camera, components in found.items():
+        new = [k for k, views in enumerate(previous) if camera not in views]
         before = [views.get(camera, np.zeros(shape, bool)) for views in previous]
+        overlapped = [any(np.any(m & c) for c in components) for m in before]
+        lost = [k for k, m in enumerate(before) if m.any() and not overlapped[k]]
+        if new:
+            components = [part for c in components for part in beyond_known(c, before)]
+        components = [part for c in components for part in split_merged(c, before, lost)]
         matched = match_objects(before, components)
         leftovers = [c for c in range(len(components)) if c not in matched.values()]
         for k in range(len(previous)):
-            if k not in matched and leftovers:
+            may_take = k in new or k in lost or (appear and not before[k].any())
+            if k not in matched and leftovers and may_take:
                 matched[k] = leftovers.pop(0)  # components come largest first
             result[k][camera] = components[matched[k]] if k in matched else np.zeros(shape, bool)
     return result
+
+
+def beyond_known(component: np.ndarray, before: list[np.ndarray]) -> list[np.ndarray]:
+    """A component cut in two where it reaches more than a pixel beyond the last
+    silhouettes it overlaps, the part beyond kept when it is large enough to be an object
+    (MIN_OBJECT_AREA); itself when it overlaps none or does not reach beyond them."""
+    known = np.logical_or.reduce([m for m in before if np.any(m & component)] or [component])
+    near = component & cv2.dilate(known.astype(np.uint8), np.ones((3, 3), np.uint8)).astype(bool)
+    rest = component & ~near
+    if np.count_nonzero(rest) < MIN_OBJECT_AREA:
+        return [component]
+    return sorted([near, rest], key=np.count_nonzero, reverse=True)
+
+
+def split_merged(
+    component: np.ndarray, before: list[np.ndarray], lost: list[int]
+) -> list[np.ndarray]:
+    """One component as it lies over the objects' last silhouettes ``before``: itself
+    when it overlaps the silhouettes of fewer than two objects counting the ``lost`` ones
+    (seen before, overlapping no component now), else one part per such object, each pixel
+    going to the object whose last silhouette is nearest (ties to the earlier one). An
+    object that stayed put keeps its own silhouette, and one that moved against it gets
+    the rest, instead of one of the two losing its identity in this camera."""
+    owners = [k for k, m in enumerate(before) if np.any(m & component)]
+    owners = sorted(set(owners) | set(lost)) if owners else []
+    if len(owners) < 2:
+        return [component]
+    distances = np.stack(
+        [cv2.distanceTransform((~before[k]).astype(np.uint8), cv2.DIST_L2, 5) for k in owners]
+    )
+    nearest = np.argmin(distances, axis=0)
+    parts = [component & (nearest == k) for k in range(len(owners))]
+    return sorted((p for p in parts if p.any()), key=np.count_nonzero, reverse=True)
 
 
 def first_views(found: Mapping[str, list[np.ndarray]], count: int, shape) -> list[ObjectViews]:

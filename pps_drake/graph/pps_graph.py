@@ -32,7 +32,7 @@ class CameraPercepts:
     16 successive parts, bit k of a pixel set where the gripper covered it during part k;
     ``swept == (moments != 0)``. They tell whether the gripper met a region in several
     cameras at one moment, which the union G(e_ij, c) alone cannot (see
-    ``learning.features.synchronous_contact``). For a sampled graph e_ij and e_ji share
+    ``learning.features.synchronous_cover``). For a sampled graph e_ij and e_ji share
     one recording, so the parts' order is that of the lower-numbered node's move.
     """
 

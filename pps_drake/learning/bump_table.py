@@ -41,10 +41,13 @@ class BumpTable:
         return sum(self.bumps.values()) / n if n else None
 
     def ranked(self) -> list[tuple[str, float]]:
-        """Feature sets seen so far, most reliable first (ties: more moves, then name)."""
-        rows = [(k, self.bumps.get(k, 0) / n, n) for k, n in self.moves.items() if n]
-        rows.sort(key=lambda r: (-r[1], -r[2], r[0]))
-        return [(k, p) for k, p, _ in rows]
+        """Feature sets seen so far with their P(Bump | B), most reliable first. Reliability
+        is the rule-of-succession estimate (bumps + 1) / (moves + 2), so a set seen once
+        with a Bump (1/1) does not outrank one with 90 Bumps in 100 moves; ties go to more
+        moves, then to the name."""
+        rows = [(k, self.bumps.get(k, 0), n) for k, n in self.moves.items() if n]
+        rows.sort(key=lambda r: (-(r[1] + 1) / (r[2] + 2), -r[2], r[0]))
+        return [(k, b / n) for k, b, n in rows]
 
     def to_dict(self) -> dict:
         return {

@@ -15,6 +15,8 @@ from pps_drake.perception.masks import iou
 
 D_FEATURES = 7  # per camera (eq. 10)
 SYNCHRONOUS = "synchronous"  # the feature of synchronous contact, beside the cameras in B
+SYNCHRONOUS_COVER = "synchronous_cover"  # ... covering at least COVER of the object
+COVER = 0.25  # fraction of the object's silhouette, in every camera at one moment
 
 
 def intersection_features(
@@ -24,25 +26,24 @@ def intersection_features(
     return frozenset(c for c in objects if c in swept and np.any(swept[c] & objects[c]))
 
 
-def synchronous_contact(
+def synchronous_cover(
     moments: Mapping[str, np.ndarray], objects: Mapping[str, np.ndarray]
-) -> bool:
-    """Whether, at one moment of the move, the gripper covers part of the object in every
-    camera of ``moments`` that sees it: some bit k is set in ``moments[c]``
-    (CameraPercepts.moments) on O_k(n(k), c) for all those c. A refinement of B (eq. 9):
-    G(e_ij, c) is the union over the whole move, so a long move can meet the object in
-    each camera at a different moment, passing above or behind it. False when no camera
-    sees the object."""
-    common = np.uint16(0xFFFF)
-    seen = False
+) -> float:
+    """How much of the object the gripper covers at one moment of the move, in every camera
+    of ``moments`` that sees it: max over parts k of min over those cameras c of the
+    fraction of O_k(n(k), c) with bit k set in ``moments[c]`` (CameraPercepts.moments).
+    A refinement of B (eq. 9): G(e_ij, c) is the union over the whole move, so a long move
+    can meet the object in each camera at a different moment, passing above or behind it;
+    then the cover is 0. Also 0 when no camera sees the object."""
+    cover = None
     for c, obj in objects.items():
         if c not in moments or not obj.any():
             continue
-        seen = True
-        common &= np.bitwise_or.reduce(moments[c][obj], initial=np.uint16(0))
-        if not common:
-            return False
-    return seen
+        codes = moments[c][obj]
+        bits = (codes[:, None] >> np.arange(8 * codes.itemsize, dtype=codes.dtype)) & 1
+        fraction = bits.mean(axis=0)
+        cover = fraction if cover is None else np.minimum(cover, fraction)
+    return 0.0 if cover is None else float(cover.max())
 
 
 def edge_features(
@@ -50,18 +51,18 @@ def edge_features(
     moments: Mapping[str, np.ndarray] | None,
     objects: Mapping[str, np.ndarray],
 ) -> frozenset[str]:
-    """B (eq. 9), with SYNCHRONOUS added where the graph has moments, B holds two cameras or
-    more, and the gripper meets the object in all of them at one moment
-    (``synchronous_contact``). P(Bump | B) is learned over these sets as over the paper's,
-    so experience decides how much synchronous contact counts."""
+    """B (eq. 9), refined where the graph has moments and B holds two cameras or more: with
+    SYNCHRONOUS when the gripper meets the object in all of them at one moment
+    (``synchronous_cover`` > 0), and SYNCHRONOUS_COVER too when at that moment it covers at
+    least COVER of the object in each. P(Bump | B) is learned over these sets as over the
+    paper's, so experience decides how much either counts."""
     b = intersection_features(swept, objects)
-    if (
-        len(b) >= 2
-        and moments is not None
-        and synchronous_contact({c: moments[c] for c in b}, objects)
-    ):
-        return b | {SYNCHRONOUS}
-    return b
+    if len(b) < 2 or moments is None:
+        return b
+    cover = synchronous_cover({c: moments[c] for c in b}, objects)
+    if cover >= COVER:
+        return b | {SYNCHRONOUS, SYNCHRONOUS_COVER}
+    return b | {SYNCHRONOUS} if cover > 0 else b
 
 
 def _erode(mask: np.ndarray, size: int) -> np.ndarray:

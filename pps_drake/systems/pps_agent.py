@@ -234,7 +234,9 @@ class PpsAgent(LeafSystem):
             memory.objects = first_views(found, count, self._shape)
         else:
             previous = memory.objects + [{} for _ in range(count - len(memory.objects))]
-            memory.objects = track(previous, found, self._shape)
+            # Back at n_i for O'' the arm stands as it did for O, so an object unseen in a
+            # camera then cannot have come into view by the arm's moving away.
+            memory.objects = track(previous, found, self._shape, appear=tag != "O''")
 
     def _features(self, e: int, views: ObjectViews, cameras=None) -> frozenset[str]:
         """The feature set of edge e and an object: B (eq. 9) and synchronous contact."""
