@@ -191,3 +191,37 @@ def test_reach_and_reach_avoid_from_the_command_line(
     _check_schema(results, "reach-avoid", ["reach", "avoid", "both"])
     assert results["trials"] == 2 and results["metrics"]["avoid"]["paper"] == 0.86
     assert (out / "fig9_reach_avoid.png").exists()
+
+
+def test_planning_model_learns_from_every_move_of_the_practice():
+    from pps_drake.experiments.reach import _naive_bayes
+
+    # 20 reaches: a far first edge that never Bumps, a grazing second one that Bumps in
+    # three of four (the reach is then partial) and a final edge that Bumps.
+    rng = np.random.default_rng(3)
+    far, graze, hit = np.zeros(21), np.full(21, 2.0), np.full(21, 6.0)
+    records = []
+    for t in range(20):
+        grazed = t % 4 != 0
+        edges = [
+            {"d": [list(far + rng.normal(0, 0.1, 21))], "perceived_bump": [False]},
+            {"d": [list(graze + rng.normal(0, 0.1, 21))], "perceived_bump": [grazed]},
+            {"d": [list(hit + rng.normal(0, 0.1, 21))], "perceived_bump": [True]},
+        ]
+        outcome = "partial" if grazed else "full"
+        records.append(
+            {
+                "edges": edges,
+                "final_d": edges[-1]["d"][0],
+                "final_features": ["camera0"],
+                "perceived": outcome,
+                "ground_truth": outcome,
+            }
+        )
+    knowledge = Knowledge(cameras=["camera0", "camera1", "camera2"])
+    knowledge.bump_table.record(["camera0"], True)
+    metric, info = _naive_bayes(knowledge, records, seed=0)
+    assert metric["ground_truth"]["n"] == 20  # the paper's figure: final edges, full or not
+    assert info["planning_model"]["examples"] == 60
+    p = knowledge.naive_bayes.p_bump(np.stack([far, graze, hit]))
+    assert p[0] < 0.01 and p[1] > 0.5 and p[2] > 0.99

@@ -130,6 +130,51 @@ def run(
     )
 
 
+def _naive_bayes(knowledge: Knowledge, records: list[dict], seed: int) -> tuple[dict, dict]:
+    """Fits P(Bump | D) (eq. 11) for planning and measures the paper's accuracy.
+
+    The paper's figure (81%) is the 10-fold cross-validated accuracy of a Naive Bayes that
+    tells full reaches from the other outcomes by the final edge's D; it is measured the
+    same way here. The model the agent plans with is fitted to every move of the practice,
+    each edge's D for the target against whether that move Bumped it: eqs. 12–13 ask
+    P(Bump | D) of every edge of a trajectory, not only of its last, and a model that has
+    seen only final edges takes an earlier edge grazing the target for a safe one."""
+    usable = [r for r in records if r["final_d"] is not None]
+    X = np.array([r["final_d"] for r in usable])
+    y = np.array([r["perceived"] == "full" for r in usable])
+    X_moves = np.array([edge["d"][0] for r in records for edge in r["edges"]])
+    y_moves = np.array([edge["perceived_bump"][0] for r in records for edge in r["edges"]])
+    if len(usable) < NB_FOLDS or not 0 < y.sum() < len(y) or not 0 < y_moves.sum() < len(y_moves):
+        return metric(0, 0, paper=PAPER["nb_accuracy"]), {}
+    table = knowledge.bump_table
+    priors = np.array([table.prior(r["final_features"] or ()) for r in usable])
+    final_model = GaussianNaiveBayes.fit(X, y)
+    cv = cross_validated_accuracy(X, y, NB_FOLDS, np.random.default_rng(seed))
+    knowledge.naive_bayes = GaussianNaiveBayes.fit(X_moves, y_moves)
+    moves_cv = cross_validated_accuracy(X_moves, y_moves, NB_FOLDS, np.random.default_rng(seed))
+    truth_full = np.array([r["ground_truth"] == "full" for r in usable])
+    info = {
+        "cross_validated_accuracy": cv,
+        "folds": NB_FOLDS,
+        "training_accuracy_with_table_priors": float(
+            np.mean((final_model.p_bump(X, priors) > 0.5) == y)
+        ),
+        "accuracy_against_ground_truth_full": float(
+            np.mean((final_model.p_bump(X, priors) > 0.5) == truth_full)
+        ),
+        "examples": int(len(y)),
+        "positives": int(y.sum()),
+        "planning_model": {
+            "trained_on": "every move of the practice: D of the target, perceived Bump",
+            "cross_validated_accuracy": moves_cv,
+            "base_rate_no_bump": float(1.0 - y_moves.mean()),
+            "examples": int(len(y_moves)),
+            "positives": int(y_moves.sum()),
+        },
+    }
+    return metric(round(cv * len(y)), len(y), paper=PAPER["nb_accuracy"]), info
+
+
 def finish(
     knowledge: Knowledge,
     records: list[dict],
@@ -144,30 +189,7 @@ def finish(
         side: {kind: sum(r[side] == kind for r in records) for kind in ("full", "partial", "none")}
         for side in ("perceived", "ground_truth")
     }
-    usable = [r for r in records if r["final_d"] is not None]
-    X = np.array([r["final_d"] for r in usable])
-    y = np.array([r["perceived"] == "full" for r in usable])
-    nb_info = {}
-    nb_metric = metric(0, 0, paper=PAPER["nb_accuracy"])
-    if len(usable) >= NB_FOLDS and 0 < y.sum() < len(y):
-        table = knowledge.bump_table
-        priors = np.array([table.prior(r["final_features"] or ()) for r in usable])
-        model = GaussianNaiveBayes.fit(X, y)
-        train_accuracy = float(np.mean((model.p_bump(X, priors) > 0.5) == y))
-        cv = cross_validated_accuracy(X, y, NB_FOLDS, np.random.default_rng(seed))
-        knowledge.naive_bayes = model
-        truth_full = np.array([r["ground_truth"] == "full" for r in usable])
-        nb_metric = metric(round(cv * len(y)), len(y), paper=PAPER["nb_accuracy"])
-        nb_info = {
-            "cross_validated_accuracy": cv,
-            "folds": NB_FOLDS,
-            "training_accuracy_with_table_priors": train_accuracy,
-            "accuracy_against_ground_truth_full": float(
-                np.mean((model.p_bump(X, priors) > 0.5) == truth_full)
-            ),
-            "examples": int(len(y)),
-            "positives": int(y.sum()),
-        }
+    nb_metric, nb_info = _naive_bayes(knowledge, records, seed)
     knowledge.history.append(
         {"experiment": "reach", "seed": seed, "graph": graph.digest(), "trials": n}
     )
