@@ -28,7 +28,13 @@ from pps_drake.experiments.common import (
     setting_for,
 )
 from pps_drake.experiments.figures import figure_5, figure_6
-from pps_drake.experiments.results import TrialLog, metric, pose_from_list, write_results
+from pps_drake.experiments.results import (
+    TrialLog,
+    metric,
+    pose_from_list,
+    rate_per_minute,
+    write_results,
+)
 from pps_drake.experiments.world import TrialWorld
 from pps_drake.graph.pps_graph import PpsGraph
 from pps_drake.learning.bump_table import BumpTable
@@ -99,7 +105,7 @@ def run(
             log.append(trial(setting, graph, knowledge, seed, t, name, previous))
             bar.update()
     minutes = (time.perf_counter() - clock) / 60
-    rate = (trials - start) / minutes if trials > start and minutes > 0 else None
+    rate = rate_per_minute(trials - start, minutes)
     return learn(knowledge, log.records, graph, seed, out, scenario_name, rate)
 
 

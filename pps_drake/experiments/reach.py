@@ -28,7 +28,7 @@ from pps_drake.experiments.common import (
     setting_for,
 )
 from pps_drake.experiments.figures import figure_6, rate_bars
-from pps_drake.experiments.results import TrialLog, metric, write_results
+from pps_drake.experiments.results import TrialLog, metric, rate_per_minute, write_results
 from pps_drake.experiments.world import TrialWorld
 from pps_drake.graph.pps_graph import PpsGraph
 from pps_drake.learning.bump_table import BumpTable
@@ -126,7 +126,7 @@ def run(
         seed,
         out,
         scenario_name,
-        (len(log.records) - done_before) / minutes if minutes > 0 else None,
+        rate_per_minute(len(log.records) - done_before, minutes),
     )
 
 

@@ -28,7 +28,7 @@ from pps_drake.experiments.common import (
 )
 from pps_drake.experiments.figures import rate_bars
 from pps_drake.experiments.reach import outcome
-from pps_drake.experiments.results import TrialLog, metric, write_results
+from pps_drake.experiments.results import TrialLog, metric, rate_per_minute, write_results
 from pps_drake.experiments.world import TrialWorld
 from pps_drake.graph.pps_graph import PpsGraph
 from pps_drake.systems.pps_agent import Task
@@ -130,7 +130,7 @@ def run(
             log.append(trial(setting, graph, knowledge, envs[e], e, role))
             bar.update()
     minutes = (time.perf_counter() - start) / 60
-    rate = (len(log.records) - done_before) / minutes if minutes > 0 else None
+    rate = rate_per_minute(len(log.records) - done_before, minutes)
     return finish(knowledge, log.records, graph, seed, out, scenario_name, rate)
 
 

@@ -32,6 +32,12 @@ def metric(
     }
 
 
+def rate_per_minute(done: int, minutes: float) -> float | None:
+    """Trials (or edges) per minute of a run; None when it ran none (a resumed batch that
+    was already complete only recomputes its results)."""
+    return done / minutes if done > 0 and minutes > 0 else None
+
+
 def write_json(path: Path, data: dict) -> Path:
     """Writes JSON atomically (numpy values and sets made plain)."""
     path.parent.mkdir(parents=True, exist_ok=True)
