@@ -149,6 +149,7 @@ def _naive_bayes(knowledge: Knowledge, records: list[dict], seed: int) -> tuple[
     table = knowledge.bump_table
     priors = np.array([table.prior(r["final_features"] or ()) for r in usable])
     final_model = GaussianNaiveBayes.fit(X, y)
+    predicted_full = final_model.p_bump(X, priors) > 0.5
     cv = cross_validated_accuracy(X, y, NB_FOLDS, np.random.default_rng(seed))
     knowledge.naive_bayes = GaussianNaiveBayes.fit(X_moves, y_moves)
     moves_cv = cross_validated_accuracy(X_moves, y_moves, NB_FOLDS, np.random.default_rng(seed))
@@ -156,12 +157,8 @@ def _naive_bayes(knowledge: Knowledge, records: list[dict], seed: int) -> tuple[
     info = {
         "cross_validated_accuracy": cv,
         "folds": NB_FOLDS,
-        "training_accuracy_with_table_priors": float(
-            np.mean((final_model.p_bump(X, priors) > 0.5) == y)
-        ),
-        "accuracy_against_ground_truth_full": float(
-            np.mean((final_model.p_bump(X, priors) > 0.5) == truth_full)
-        ),
+        "training_accuracy_with_table_priors": float(np.mean(predicted_full == y)),
+        "accuracy_against_ground_truth_full": float(np.mean(predicted_full == truth_full)),
         "examples": int(len(y)),
         "positives": int(y.sum()),
         "planning_model": {

@@ -277,7 +277,7 @@ class PpsAgent(LeafSystem):
         final = candidate_final_edges(features, self.knowledge.bump_table)
         model = self.knowledge.naive_bayes
         if self.task.mode == "reach-avoid" and model is not None:
-            p_target = self._p_bump(target, model)
+            p_target = self._p_bump(target, model, features)
             p_obstacles = [self._p_bump(views, model) for views in obstacles]
             trajectory, p = best_trajectory(
                 self._topology, memory.node, final, self.graph.edges, p_target, p_obstacles
@@ -298,14 +298,18 @@ class PpsAgent(LeafSystem):
         for e in trajectory:
             self._enqueue_edge(memory, e)
 
-    def _p_bump(self, views: ObjectViews, model) -> np.ndarray:
+    def _p_bump(self, views: ObjectViews, model, features=None) -> np.ndarray:
         """P(Bump | D) for every edge and one object (eq. 11), with each edge's prior
-        P(Bump) taken from the P(Bump | B) table for its feature set B (§II.G)."""
+        P(Bump) taken from the P(Bump | B) table for its feature set B (§II.G).
+        ``features``: the edges' feature sets for this object over the graph's cameras,
+        when the caller has them already."""
         cameras = self.knowledge.cameras or self.cameras
+        if features is None or set(cameras) != set(self.cameras):
+            features = [self._features(e, views, cameras) for e in range(self.graph.num_edges)]
         table = self.knowledge.bump_table
-        rows, priors = [], []
-        for e in range(self.graph.num_edges):
-            swept = {c: self.graph.cameras[c].swept[e] for c in cameras}
-            rows.append(d_vector(swept, views, cameras))
-            priors.append(table.prior(self._features(e, views, cameras)))
+        rows = [
+            d_vector({c: self.graph.cameras[c].swept[e] for c in cameras}, views, cameras)
+            for e in range(self.graph.num_edges)
+        ]
+        priors = [table.prior(b) for b in features]
         return model.p_bump(np.array(rows), np.array(priors, dtype=float))
