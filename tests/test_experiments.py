@@ -200,6 +200,7 @@ def test_planning_model_learns_from_every_move_of_the_practice():
     # three of four (the reach is then partial) and a final edge that Bumps.
     rng = np.random.default_rng(3)
     far, graze, hit = np.zeros(21), np.full(21, 2.0), np.full(21, 6.0)
+    knowledge = Knowledge(cameras=["camera0", "camera1", "camera2"])
     records = []
     for t in range(20):
         grazed = t % 4 != 0
@@ -208,6 +209,9 @@ def test_planning_model_learns_from_every_move_of_the_practice():
             {"d": [list(graze + rng.normal(0, 0.1, 21))], "perceived_bump": [grazed]},
             {"d": [list(hit + rng.normal(0, 0.1, 21))], "perceived_bump": [True]},
         ]
+        for edge, b in zip(edges, ([], ["camera0"], ["camera0", "camera1"]), strict=True):
+            edge["features"] = [b]
+            knowledge.bump_table.record(b, edge["perceived_bump"][0])
         outcome = "partial" if grazed else "full"
         records.append(
             {
@@ -218,10 +222,11 @@ def test_planning_model_learns_from_every_move_of_the_practice():
                 "ground_truth": outcome,
             }
         )
-    knowledge = Knowledge(cameras=["camera0", "camera1", "camera2"])
-    knowledge.bump_table.record(["camera0"], True)
     metric, info = _naive_bayes(knowledge, records, seed=0)
     assert metric["ground_truth"]["n"] == 20  # the paper's figure: final edges, full or not
     assert info["planning_model"]["examples"] == 60
-    p = knowledge.naive_bayes.p_bump(np.stack([far, graze, hit]))
-    assert p[0] < 0.01 and p[1] > 0.5 and p[2] > 0.99
+    assert info["planning_model"]["temperature"] == knowledge.naive_bayes.temperature >= 1.0
+    # With the P(Bump | B) priors the agent plans with, as in PpsAgent._p_bump.
+    priors = [knowledge.bump_table.prior(b) for b in ([], ["camera0"], ["camera0", "camera1"])]
+    p = knowledge.naive_bayes.p_bump(np.stack([far, graze, hit]), np.array(priors))
+    assert p[0] < 0.01 and 0.5 < p[1] < p[2]

@@ -18,10 +18,16 @@ from pps_drake.learning.features import (
     intersection_features,
     synchronous_cover,
 )
-from pps_drake.learning.naive_bayes import GaussianNaiveBayes, cross_validated_accuracy
+from pps_drake.learning.naive_bayes import (
+    GaussianNaiveBayes,
+    cross_validated_accuracy,
+    fit_temperature,
+    held_out_log_ratios,
+)
 from pps_drake.planning.reach import (
     best_trajectory,
     candidate_final_edges,
+    final_edge_tiers,
     p_avoid,
     p_both,
     p_full,
@@ -121,6 +127,36 @@ def test_naive_bayes_matches_hand_computation():
     assert model.p_bump([[5.0]])[0] == pytest.approx(expected)
 
 
+def test_temperature_undoes_overcounted_evidence():
+    # Outcomes drawn from P(Bump) = sigmoid(r) while the model reports 20 r (the same
+    # evidence counted 20 times, as correlated features do): the fitted τ is about 20,
+    # and for ratios that already mean what they say it stays about 1.
+    rng = np.random.default_rng(3)
+    r = rng.normal(0.0, 2.0, 4000)
+    y = rng.random(4000) < 1.0 / (1.0 + np.exp(-r))
+    half = np.full(4000, 0.5)
+    assert fit_temperature(20 * r, y, half) == pytest.approx(20, rel=0.15)
+    assert fit_temperature(r, y, half) == pytest.approx(1, rel=0.15)
+    # The temperature divides the log-likelihood ratio of eq. 11 and survives the file.
+    X = np.array([[0.0], [2.0], [4.0], [6.0]])
+    model = GaussianNaiveBayes.fit(X, np.array([False, False, True, True]), prior=0.25)
+    model.temperature = 16.0
+    expected = 0.25 / (0.25 + 0.75 * math.exp(-0.5 * 16 / 16.0))
+    assert model.p_bump([[5.0]])[0] == pytest.approx(expected)
+    again = GaussianNaiveBayes.from_dict(model.to_dict())
+    assert again.p_bump([[5.0]])[0] == pytest.approx(expected)
+
+
+def test_held_out_ratios_do_not_see_their_own_row():
+    rng = np.random.default_rng(4)
+    X = rng.normal(0, 1, (40, 2))
+    y = np.r_[np.zeros(20, bool), np.ones(20, bool)]  # labels unrelated to X
+    held_out = held_out_log_ratios(X, y, 10, np.random.default_rng(0))
+    in_sample = GaussianNaiveBayes.fit(X, y).log_ratio(X)
+    # Fitted to noise, the model explains its own rows better than held-out ones.
+    assert np.mean(np.where(y, in_sample, -in_sample)) > np.mean(np.where(y, held_out, -held_out))
+
+
 def test_cross_validated_accuracy_of_separable_data():
     rng = np.random.default_rng(1)
     X = np.concatenate([rng.normal(0, 1, (50, 3)), rng.normal(4, 1, (50, 3))])
@@ -153,6 +189,14 @@ def test_bump_table_and_candidate_edges_fall_back():
     assert [k for k, _ in table.ranked()][:2] == ["c1+c2+c3", "c2"]
     features[0] = frozenset({"c2"})
     assert candidate_final_edges(features, table) == [3]
+    # All groups in that order, each with its P(Bump | B); a set never seen comes last.
+    features.append(frozenset({"c4"}))
+    assert final_edge_tiers(features, table) == [
+        (0.9, [3]),
+        (1.0, [0]),
+        (0.5, [1, 2]),
+        (None, [4]),
+    ]
     assert BumpTable.from_dict(table.to_dict()) == table
 
 
@@ -244,6 +288,21 @@ def test_shortest_reach_and_eqs_12_to_15_on_a_toy_graph():
     assert best == [0, 1, 4] and p == pytest.approx(0.81)
     best, p = best_trajectory(graph, 0, [4, 5], edges, p_target, [])
     assert best == [2, 3, 4] and p == pytest.approx(0.9)
+
+
+def test_best_trajectory_falls_back_when_every_path_to_e_star_knocks():
+    graph, edges = _toy()
+    # E* = {4}: every path to it passes an edge likely to knock the target (0 or 2-3).
+    p_target = np.array([0.9, 0.0, 0.0, 0.95, 0.95, 0.8])
+    best, p = best_trajectory(graph, 0, [4], edges, p_target, [])
+    assert best == [0, 1, 4] and p == pytest.approx(0.1 * 0.95)
+    # With edge 5 in the next group of lower P(Bump | B), its trajectory is taken.
+    best, p = best_trajectory(graph, 0, [4], edges, p_target, [], fallback=[[5]])
+    assert best == [2, 5] and p == pytest.approx(0.8)
+    # A good enough trajectory to E* is kept even when a fall-back one scores higher.
+    p_target[0] = 0.4
+    best, p = best_trajectory(graph, 0, [4], edges, p_target, [], fallback=[[5]])
+    assert best == [0, 1, 4] and p == pytest.approx(0.6 * 0.95)
 
 
 def test_noise_alone_gives_no_threshold():

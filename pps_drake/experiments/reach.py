@@ -32,7 +32,12 @@ from pps_drake.experiments.results import TrialLog, metric, rate_per_minute, wri
 from pps_drake.experiments.world import TrialWorld
 from pps_drake.graph.pps_graph import PpsGraph
 from pps_drake.learning.bump_table import BumpTable
-from pps_drake.learning.naive_bayes import GaussianNaiveBayes, cross_validated_accuracy
+from pps_drake.learning.naive_bayes import (
+    GaussianNaiveBayes,
+    cross_validated_accuracy,
+    fit_temperature,
+    held_out_log_ratios,
+)
 from pps_drake.systems.pps_agent import Task
 
 PAPER = {"full": 0.65, "partial": 0.08, "either": 0.73, "nb_accuracy": 0.81}
@@ -138,7 +143,9 @@ def _naive_bayes(knowledge: Knowledge, records: list[dict], seed: int) -> tuple[
     same way here. The model the agent plans with is fitted to every move of the practice,
     each edge's D for the target against whether that move Bumped it: eqs. 12–13 ask
     P(Bump | D) of every edge of a trajectory, not only of its last, and a model that has
-    seen only final edges takes an earlier edge grazing the target for a safe one."""
+    seen only final edges takes an earlier edge grazing the target for a safe one. Its
+    temperature is fitted to the same moves held out fold by fold, with the P(Bump | B)
+    priors it plans with, so that an edge it calls safe is safe as often as it says."""
     usable = [r for r in records if r["final_d"] is not None]
     X = np.array([r["final_d"] for r in usable])
     y = np.array([r["perceived"] == "full" for r in usable])
@@ -151,8 +158,14 @@ def _naive_bayes(knowledge: Knowledge, records: list[dict], seed: int) -> tuple[
     final_model = GaussianNaiveBayes.fit(X, y)
     predicted_full = final_model.p_bump(X, priors) > 0.5
     cv = cross_validated_accuracy(X, y, NB_FOLDS, np.random.default_rng(seed))
-    knowledge.naive_bayes = GaussianNaiveBayes.fit(X_moves, y_moves)
+    planning = GaussianNaiveBayes.fit(X_moves, y_moves)
     moves_cv = cross_validated_accuracy(X_moves, y_moves, NB_FOLDS, np.random.default_rng(seed))
+    move_priors = np.array(
+        [table.prior(edge["features"][0]) for r in records for edge in r["edges"]]
+    )
+    held_out = held_out_log_ratios(X_moves, y_moves, NB_FOLDS, np.random.default_rng(seed))
+    planning.temperature = fit_temperature(held_out, y_moves, move_priors)
+    knowledge.naive_bayes = planning
     truth_full = np.array([r["ground_truth"] == "full" for r in usable])
     info = {
         "cross_validated_accuracy": cv,
@@ -164,6 +177,7 @@ def _naive_bayes(knowledge: Knowledge, records: list[dict], seed: int) -> tuple[
         "planning_model": {
             "trained_on": "every move of the practice: D of the target, perceived Bump",
             "cross_validated_accuracy": moves_cv,
+            "temperature": planning.temperature,
             "base_rate_no_bump": float(1.0 - y_moves.mean()),
             "examples": int(len(y_moves)),
             "positives": int(y_moves.sum()),

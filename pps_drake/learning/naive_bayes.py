@@ -1,5 +1,11 @@
 """Gaussian Naive Bayes over the D features (reach paper §II.G, eq. 11):
-P(Bump | D) = α P(Bump) Π_{f,c} P(D_fc | Bump), each P(D_fc | ·) a fitted normal."""
+P(Bump | D) = α P(Bump) Π_{f,c} P(D_fc | Bump), each P(D_fc | ·) a fitted normal.
+
+The 21 features are far from independent (each camera's 7 grow together), so the product
+counts the same evidence several times and P(Bump | D) comes out near 0 or 1. The model
+the agent plans with divides the log-likelihood ratio by a temperature τ fitted on held-out
+moves (``fit_temperature``), which keeps eq. 11's form and ranking while its probabilities
+mean what they say; τ = 1 is the paper's model."""
 
 from __future__ import annotations
 
@@ -17,6 +23,7 @@ class GaussianNaiveBayes:
     mean: np.ndarray  # (2, F): row 0 no bump, row 1 bump
     var: np.ndarray  # (2, F)
     prior: float
+    temperature: float = 1.0  # τ: the log-likelihood ratio is divided by it
 
     @classmethod
     def fit(cls, X: np.ndarray, y: np.ndarray, prior: float | None = None) -> GaussianNaiveBayes:
@@ -37,27 +44,72 @@ class GaussianNaiveBayes:
         diff = X[:, None, :] - self.mean[None]
         return -0.5 * np.sum(diff**2 / self.var[None] + np.log(2 * np.pi * self.var[None]), axis=2)
 
+    def log_ratio(self, X: np.ndarray) -> np.ndarray:
+        """log P(D | Bump) − log P(D | no Bump) for each row of X."""
+        log = self.log_likelihoods(X)
+        return log[:, 1] - log[:, 0]
+
     def p_bump(self, X: np.ndarray, prior=None) -> np.ndarray:
-        """P(Bump | D) for each row of X (eq. 11, α normalising over the two outcomes).
+        """P(Bump | D) for each row of X (eq. 11, α normalising over the two outcomes), the
+        log-likelihood ratio divided by the model's temperature.
 
         ``prior`` is P(Bump), one value or one per row (the paper takes it from the
         P(Bump | B) table, Fig. 6); by default the model's own."""
-        p1 = np.clip(
-            np.broadcast_to(self.prior if prior is None else prior, (len(np.atleast_2d(X)),)),
-            1e-6,
-            1 - 1e-6,
-        )
-        log = self.log_likelihoods(X) + np.column_stack([np.log(1.0 - p1), np.log(p1)])
-        log -= log.max(axis=1, keepdims=True)
-        p = np.exp(log)
-        return p[:, 1] / p.sum(axis=1)
+        n = len(np.atleast_2d(X))
+        p1 = np.broadcast_to(self.prior if prior is None else prior, (n,)).astype(float)
+        return posterior(self.log_ratio(X) / self.temperature, p1)
 
     def to_dict(self) -> dict:
-        return {"mean": self.mean.tolist(), "var": self.var.tolist(), "prior": self.prior}
+        return {
+            "mean": self.mean.tolist(),
+            "var": self.var.tolist(),
+            "prior": self.prior,
+            "temperature": self.temperature,
+        }
 
     @classmethod
     def from_dict(cls, data: dict) -> GaussianNaiveBayes:
-        return cls(np.array(data["mean"]), np.array(data["var"]), float(data["prior"]))
+        return cls(
+            np.array(data["mean"]),
+            np.array(data["var"]),
+            float(data["prior"]),
+            float(data.get("temperature", 1.0)),
+        )
+
+
+def posterior(log_ratio: np.ndarray, prior: np.ndarray) -> np.ndarray:
+    """P(Bump | D) from the log-likelihood ratio and the prior P(Bump) (Bayes' rule)."""
+    p1 = np.clip(prior, 1e-6, 1 - 1e-6)
+    return 1.0 / (1.0 + np.exp(-np.clip(log_ratio + np.log(p1 / (1.0 - p1)), -700, 700)))
+
+
+def held_out_log_ratios(
+    X: np.ndarray, y: np.ndarray, folds: int, rng: np.random.Generator
+) -> np.ndarray:
+    """Each row's log-likelihood ratio under a model fitted without its fold."""
+    X, y = np.asarray(X, float), np.asarray(y, bool)
+    order = rng.permutation(len(y))
+    ratios = np.zeros(len(y))
+    for fold in np.array_split(order, folds):
+        train = np.setdiff1d(order, fold)
+        ratios[fold] = GaussianNaiveBayes.fit(X[train], y[train]).log_ratio(X[fold])
+    return ratios
+
+
+TEMPERATURES = np.geomspace(1.0, 1000.0, 61)
+
+
+def fit_temperature(log_ratios: np.ndarray, y: np.ndarray, priors: np.ndarray) -> float:
+    """The τ ≥ 1 of ``TEMPERATURES`` under which the held-out moves are most likely:
+    argmin_τ −Σ log P(y | D) with P(Bump | D) = posterior(ratio / τ, prior)."""
+    y = np.asarray(y, bool)
+    tiny = 1e-12
+
+    def nll(tau: float) -> float:
+        p = posterior(np.asarray(log_ratios, float) / tau, np.asarray(priors, float))
+        return -float(np.sum(np.where(y, np.log(p + tiny), np.log(1.0 - p + tiny))))
+
+    return float(min(TEMPERATURES, key=nll))
 
 
 def cross_validated_accuracy(
