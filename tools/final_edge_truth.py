@@ -4,8 +4,8 @@ For the reach-avoid environments of a seed (Experiments 5-6) the agent looks at 
 and plans as in a trial, without moving; the experimenter then checks with the robot's and
 the target's collision geometry which edges would actually meet the target. Per trial it
 prints how many edges meet it, the size of E* and how many of E* meet it, the same for the
-edges of E* with synchronous contact (learning.features.edge_features), and whether
-the planned final edge meets it. An analysis for people: it reads ground truth.
+edges of E* with synchronous contact and with synchronous cover
+(learning.features.edge_features), and whether the planned final edge meets it. An analysis for people: it reads ground truth.
 
     python tools/final_edge_truth.py --graph sampled.h5 --agent agent.json --seed 1
 """
@@ -22,7 +22,7 @@ from pps_drake.experimenter import edges_touching
 from pps_drake.experiments.common import setting_for
 from pps_drake.experiments.reach_avoid import environments, set_up
 from pps_drake.graph.store import load_graph
-from pps_drake.learning.features import SYNCHRONOUS
+from pps_drake.learning.features import SYNCHRONOUS, SYNCHRONOUS_COVER
 from pps_drake.planning.reach import candidate_final_edges
 
 
@@ -35,6 +35,7 @@ def trial_row(setting, graph, knowledge, env: dict, e: int, role: int) -> dict:
     e_star = candidate_final_edges(b, knowledge.bump_table)
     touching = edges_touching(setting.scenario, graph.q, graph.edges, target, p_target)
     synchronous = [k for k in e_star if SYNCHRONOUS in b[k]]
+    cover = [k for k in e_star if SYNCHRONOUS_COVER in b[k]]
     last = memory.plan[-1] if memory.plan else None
     return {
         "environment": e,
@@ -45,6 +46,8 @@ def trial_row(setting, graph, knowledge, env: dict, e: int, role: int) -> dict:
         "e_star_touching": int(touching[e_star].sum()),
         "synchronous": len(synchronous),
         "synchronous_touching": int(touching[synchronous].sum()),
+        "cover": len(cover),
+        "cover_touching": int(touching[cover].sum()),
         "final_edge": last,
         "final_touches": None if last is None else bool(touching[last]),
         "path": len(memory.plan),
@@ -80,6 +83,7 @@ def main() -> None:
     print(
         f"of those with synchronous contact: {total('synchronous_touching')}/{total('synchronous')}"
     )
+    print(f"of those with synchronous cover: {total('cover_touching')}/{total('cover')}")
     print(f"trials where no edge meets it: {sum(r['touching'] == 0 for r in rows)}")
     print(f"mean path length: {np.mean([r['path'] for r in rows]):.1f} edges")
 
