@@ -27,7 +27,6 @@ from pps_drake.learning.naive_bayes import (
 from pps_drake.planning.reach import (
     best_trajectory,
     candidate_final_edges,
-    final_edge_tiers,
     p_avoid,
     p_both,
     p_full,
@@ -189,14 +188,6 @@ def test_bump_table_and_candidate_edges_fall_back():
     assert [k for k, _ in table.ranked()][:2] == ["c1+c2+c3", "c2"]
     features[0] = frozenset({"c2"})
     assert candidate_final_edges(features, table) == [3]
-    # All groups in that order, each with its P(Bump | B); a set never seen comes last.
-    features.append(frozenset({"c4"}))
-    assert final_edge_tiers(features, table) == [
-        (0.9, [3]),
-        (1.0, [0]),
-        (0.5, [1, 2]),
-        (None, [4]),
-    ]
     assert BumpTable.from_dict(table.to_dict()) == table
 
 
@@ -288,21 +279,6 @@ def test_shortest_reach_and_eqs_12_to_15_on_a_toy_graph():
     assert best == [0, 1, 4] and p == pytest.approx(0.81)
     best, p = best_trajectory(graph, 0, [4, 5], edges, p_target, [])
     assert best == [2, 3, 4] and p == pytest.approx(0.9)
-
-
-def test_best_trajectory_falls_back_when_every_path_to_e_star_knocks():
-    graph, edges = _toy()
-    # E* = {4}: every path to it passes an edge likely to knock the target (0 or 2-3).
-    p_target = np.array([0.9, 0.0, 0.0, 0.95, 0.95, 0.8])
-    best, p = best_trajectory(graph, 0, [4], edges, p_target, [])
-    assert best == [0, 1, 4] and p == pytest.approx(0.1 * 0.95)
-    # With edge 5 in the next group of lower P(Bump | B), its trajectory is taken.
-    best, p = best_trajectory(graph, 0, [4], edges, p_target, [], fallback=[[5]])
-    assert best == [2, 5] and p == pytest.approx(0.8)
-    # A good enough trajectory to E* is kept even when a fall-back one scores higher.
-    p_target[0] = 0.4
-    best, p = best_trajectory(graph, 0, [4], edges, p_target, [], fallback=[[5]])
-    assert best == [0, 1, 4] and p == pytest.approx(0.6 * 0.95)
 
 
 def test_noise_alone_gives_no_threshold():

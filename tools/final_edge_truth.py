@@ -5,7 +5,8 @@ and plans as in a trial, without moving; the experimenter then checks with the r
 the target's collision geometry which edges would actually meet the target. Per trial it
 prints how many edges meet it, the size of E* and how many of E* meet it, the same for the
 edges of E* with synchronous contact and with synchronous cover
-(learning.features.edge_features), and whether the planned final edge meets it. An analysis for people: it reads ground truth.
+(learning.features.edge_features), and whether the planned final edge meets it. An
+analysis for people: it reads ground truth.
 
     python tools/final_edge_truth.py --graph sampled.h5 --agent agent.json --seed 1
 """

@@ -15,24 +15,16 @@ import numpy as np
 from pps_drake.learning.bump_table import BumpTable, key
 
 
-def final_edge_tiers(
-    features: Sequence[frozenset], table: BumpTable
-) -> list[tuple[float | None, list[int]]]:
-    """The graph's edges grouped by feature set B, each group with its P(Bump | B), in the
-    order of ``BumpTable.ranked``; feature sets never seen yet (P None) come after every
-    seen one. The first group is E* (§II.F)."""
+def candidate_final_edges(features: Sequence[frozenset], table: BumpTable) -> list[int]:
+    """E*: the edges whose feature set B has the highest P(Bump | B); while that set is
+    empty, edges with B of progressively lower P(Bump | B) are included (§II.F). Feature
+    sets never seen yet count as P = 0, after every seen one."""
     by_key: dict[str, list[int]] = {}
     for e, b in enumerate(features):
         by_key.setdefault(key(b), []).append(e)
-    seen = [(p, sorted(by_key[k])) for k, p in table.ranked() if k in by_key]
-    return seen + [(None, sorted(by_key[k])) for k in sorted(by_key) if k not in table.moves]
-
-
-def candidate_final_edges(features: Sequence[frozenset], table: BumpTable) -> list[int]:
-    """E*: the edges whose feature set B has the highest P(Bump | B); while that set is
-    empty, edges with B of progressively lower P(Bump | B) are included (§II.F)."""
-    tiers = final_edge_tiers(features, table)
-    return tiers[0][1] if tiers else []
+    order = [k for k, _ in table.ranked() if k in by_key]
+    order += sorted(k for k in by_key if k not in table.moves)
+    return sorted(by_key[order[0]]) if order else []
 
 
 def shortest_reach(
@@ -78,8 +70,6 @@ def best_trajectory(
     edges: np.ndarray,
     p_target: Mapping[int, float] | np.ndarray,
     p_obstacles: Sequence[Mapping[int, float] | np.ndarray] = (),
-    fallback: Sequence[Sequence[int]] = (),
-    enough: float = 0.5,
 ) -> tuple[list[int], float]:
     """T* = argmax_T P(Both Goals | T) over all trajectories from ``start`` ending with an
     edge of E* (eq. 15), and its probability.
@@ -87,11 +77,6 @@ def best_trajectory(
     Since eq. 14 is a product over edges, −log P(Both | T) is a sum of edge weights: each
     edge before the last costs −log(1 − p_target) − Σ_k log(1 − p_k), and the last one
     −log p_target − Σ_k log(1 − p_k). Dijkstra over these weights finds the exact maximum.
-
-    While no trajectory to E* reaches P(Both | T) ≥ ``enough``, the groups of ``fallback``
-    (edges of lower P(Bump | B), in that order) are taken as final edges too and the best
-    trajectory over all of them is kept: §II.F's fall-back from an empty E*, carried over
-    to an E* that every path reaches through a likely knock.
     """
     tiny = 1e-300
 
@@ -105,16 +90,13 @@ def best_trajectory(
     nx.set_edge_attributes(graph, weights, "cost")
     lengths, paths = nx.single_source_dijkstra(graph, start, weight="cost")
     best, best_cost = None, math.inf
-    for group in (final_edges, *fallback):
-        if best is not None and math.exp(-best_cost) >= enough:
-            break
-        for e in sorted(group):
-            i = int(edges[e, 0])
-            if i not in lengths:
-                continue
-            cost = lengths[i] - math.log(max(p_target[e], tiny)) + avoid_cost(e)
-            if cost < best_cost - 1e-12:
-                best, best_cost = (e, i), cost
+    for e in sorted(final_edges):
+        i = int(edges[e, 0])
+        if i not in lengths:
+            continue
+        cost = lengths[i] - math.log(max(p_target[e], tiny)) + avoid_cost(e)
+        if cost < best_cost - 1e-12:
+            best, best_cost = (e, i), cost
     if best is None:
         return [], 0.0
     e, i = best

@@ -28,7 +28,7 @@ from pps_drake.agent.perception import ObjectViews, first_views, persistence_iou
 from pps_drake.graph.pps_graph import PpsGraph
 from pps_drake.learning.events import is_bump
 from pps_drake.learning.features import d_vector, edge_features
-from pps_drake.planning.reach import best_trajectory, final_edge_tiers, shortest_reach
+from pps_drake.planning.reach import best_trajectory, candidate_final_edges, shortest_reach
 
 DECISION_PERIOD = 0.02  # s
 JOINT_SPEED = 0.5  # rad/s of the fastest joint: the speed at which the graph's videos were made
@@ -274,22 +274,13 @@ class PpsAgent(LeafSystem):
         """Chooses the reach trajectory from the current node (§II.F, eqs. 12–15)."""
         target, obstacles = memory.objects[0], memory.objects[1:]
         features = [self._features(e, target) for e in range(self.graph.num_edges)]
-        tiers = final_edge_tiers(features, self.knowledge.bump_table)
-        final = tiers[0][1] if tiers else []
-        # Fall-back final edges: sets that Bump more often than not (best_trajectory).
-        fallback = [edges for p, edges in tiers[1:] if p is not None and p > 0.5]
+        final = candidate_final_edges(features, self.knowledge.bump_table)
         model = self.knowledge.naive_bayes
         if self.task.mode == "reach-avoid" and model is not None:
             p_target = self._p_bump(target, model, features)
             p_obstacles = [self._p_bump(views, model) for views in obstacles]
             trajectory, p = best_trajectory(
-                self._topology,
-                memory.node,
-                final,
-                self.graph.edges,
-                p_target,
-                p_obstacles,
-                fallback,
+                self._topology, memory.node, final, self.graph.edges, p_target, p_obstacles
             )
             memory.plan_info = {"p_both": p}
         else:
