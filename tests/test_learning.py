@@ -281,6 +281,21 @@ def test_shortest_reach_and_eqs_12_to_15_on_a_toy_graph():
     assert best == [2, 3, 4] and p == pytest.approx(0.9)
 
 
+def test_best_trajectory_breaks_near_ties_by_preference():
+    graph, edges = _toy()
+    p_target = np.array([0.0, 0.0, 0.0, 0.0, 0.99, 0.95])
+    # [0, 1, 4] scores 0.99, [2, 5] 0.95: within a factor 0.9, so the preferred final
+    # edge wins; without a preference, or beyond the tolerance, eq. 15's maximum does.
+    assert best_trajectory(graph, 0, [4, 5], edges, p_target)[0] == [0, 1, 4]
+    best, p = best_trajectory(graph, 0, [4, 5], edges, p_target, preference={4: 0.3, 5: 0.6})
+    assert best == [2, 5] and p == pytest.approx(0.95)
+    p_obstacle = np.array([0.0, 0.0, 0.2, 0.0, 0.0, 0.0])  # [2, 5] now 0.76 < 0.9 * 0.99
+    best, _ = best_trajectory(
+        graph, 0, [4, 5], edges, p_target, [p_obstacle], preference={4: 0.3, 5: 0.6}
+    )
+    assert best == [0, 1, 4]
+
+
 def test_noise_alone_gives_no_threshold():
     rng = np.random.default_rng(2)
     with pytest.raises(ValueError, match="not bimodal"):

@@ -70,6 +70,8 @@ def best_trajectory(
     edges: np.ndarray,
     p_target: Mapping[int, float] | np.ndarray,
     p_obstacles: Sequence[Mapping[int, float] | np.ndarray] = (),
+    preference: Mapping[int, float] | None = None,
+    tolerance: float = 0.9,
 ) -> tuple[list[int], float]:
     """T* = argmax_T P(Both Goals | T) over all trajectories from ``start`` ending with an
     edge of E* (eq. 15), and its probability.
@@ -77,6 +79,10 @@ def best_trajectory(
     Since eq. 14 is a product over edges, −log P(Both | T) is a sum of edge weights: each
     edge before the last costs −log(1 − p_target) − Σ_k log(1 − p_k), and the last one
     −log p_target − Σ_k log(1 − p_k). Dijkstra over these weights finds the exact maximum.
+
+    With ``preference`` (a score per final edge), near-ties are broken by it: of the best
+    trajectories to each final edge, those within a factor ``tolerance`` of the maximum
+    P(Both | T), the one whose final edge scores highest is taken.
     """
     tiny = 1e-300
 
@@ -89,17 +95,17 @@ def best_trajectory(
     }
     nx.set_edge_attributes(graph, weights, "cost")
     lengths, paths = nx.single_source_dijkstra(graph, start, weight="cost")
-    best, best_cost = None, math.inf
-    for e in sorted(final_edges):
-        i = int(edges[e, 0])
-        if i not in lengths:
-            continue
-        cost = lengths[i] - math.log(max(p_target[e], tiny)) + avoid_cost(e)
-        if cost < best_cost - 1e-12:
-            best, best_cost = (e, i), cost
-    if best is None:
+    scored = [
+        (lengths[int(edges[e, 0])] - math.log(max(p_target[e], tiny)) + avoid_cost(e), e)
+        for e in sorted(final_edges)
+        if int(edges[e, 0]) in lengths
+    ]
+    if not scored:
         return [], 0.0
-    e, i = best
-    nodes = paths[i]
+    cost, e = min(scored)
+    if preference is not None:
+        near = [(c, f) for c, f in scored if c <= cost - math.log(tolerance)]
+        cost, e = max(near, key=lambda s: (preference[s[1]], -s[0], -s[1]))
+    nodes = paths[int(edges[e, 0])]
     trajectory = [graph.edges[a, b]["e"] for a, b in zip(nodes[:-1], nodes[1:], strict=True)] + [e]
-    return trajectory, math.exp(-best_cost)
+    return trajectory, math.exp(-cost)

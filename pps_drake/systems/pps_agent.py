@@ -27,7 +27,7 @@ from pps_drake.agent.knowledge import Knowledge
 from pps_drake.agent.perception import ObjectViews, first_views, persistence_ious, segment, track
 from pps_drake.graph.pps_graph import PpsGraph
 from pps_drake.learning.events import is_bump
-from pps_drake.learning.features import d_vector, edge_features
+from pps_drake.learning.features import d_vector, edge_features, synchronous_cover
 from pps_drake.planning.reach import best_trajectory, candidate_final_edges, shortest_reach
 
 DECISION_PERIOD = 0.02  # s
@@ -275,12 +275,19 @@ class PpsAgent(LeafSystem):
         target, obstacles = memory.objects[0], memory.objects[1:]
         features = [self._features(e, target) for e in range(self.graph.num_edges)]
         final = candidate_final_edges(features, self.knowledge.bump_table)
+        cover = self._cover(final, target, features)
         model = self.knowledge.naive_bayes
         if self.task.mode == "reach-avoid" and model is not None:
             p_target = self._p_bump(target, model, features)
             p_obstacles = [self._p_bump(views, model) for views in obstacles]
             trajectory, p = best_trajectory(
-                self._topology, memory.node, final, self.graph.edges, p_target, p_obstacles
+                self._topology,
+                memory.node,
+                final,
+                self.graph.edges,
+                p_target,
+                p_obstacles,
+                cover,
             )
             memory.plan_info = {"p_both": p}
         else:
@@ -291,12 +298,26 @@ class PpsAgent(LeafSystem):
             **memory.plan_info,
             "candidates": len(final),
             "final_features": sorted(features[last]) if last is not None else None,
+            "final_cover": cover[last] if cover is not None and last is not None else None,
             "p_bump_given_b": self.knowledge.bump_table.p_bump_given_b(features[last])
             if last is not None
             else None,
         }
         for e in trajectory:
             self._enqueue_edge(memory, e)
+
+    def _cover(self, edges, views: ObjectViews, features) -> dict[int, float] | None:
+        """The synchronous cover of the object by each of ``edges`` over the cameras of its
+        B (learning.features.synchronous_cover); None for a graph without moments."""
+        if not self._moments:
+            return None
+        return {
+            e: synchronous_cover(
+                {c: self.graph.cameras[c].moments[e] for c in self.cameras if c in features[e]},
+                views,
+            )
+            for e in edges
+        }
 
     def _p_bump(self, views: ObjectViews, model, features=None) -> np.ndarray:
         """P(Bump | D) for every edge and one object (eq. 11), with each edge's prior
