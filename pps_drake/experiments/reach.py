@@ -149,8 +149,9 @@ def _naive_bayes(knowledge: Knowledge, records: list[dict], seed: int) -> tuple[
     usable = [r for r in records if r["final_d"] is not None]
     X = np.array([r["final_d"] for r in usable])
     y = np.array([r["perceived"] == "full" for r in usable])
-    X_moves = np.array([edge["d"][0] for r in records for edge in r["edges"]])
-    y_moves = np.array([edge["perceived_bump"][0] for r in records for edge in r["edges"]])
+    moves = [edge for r in records for edge in r["edges"]]
+    X_moves = np.array([edge["d"][0] for edge in moves])
+    y_moves = np.array([edge["perceived_bump"][0] for edge in moves])
     if len(usable) < NB_FOLDS or not 0 < y.sum() < len(y) or not 0 < y_moves.sum() < len(y_moves):
         return metric(0, 0, paper=PAPER["nb_accuracy"]), {}
     table = knowledge.bump_table
@@ -160,9 +161,7 @@ def _naive_bayes(knowledge: Knowledge, records: list[dict], seed: int) -> tuple[
     cv = cross_validated_accuracy(X, y, NB_FOLDS, np.random.default_rng(seed))
     planning = GaussianNaiveBayes.fit(X_moves, y_moves)
     moves_cv = cross_validated_accuracy(X_moves, y_moves, NB_FOLDS, np.random.default_rng(seed))
-    move_priors = np.array(
-        [table.prior(edge["features"][0]) for r in records for edge in r["edges"]]
-    )
+    move_priors = np.array([table.prior(edge["features"][0]) for edge in moves])
     held_out = held_out_log_ratios(X_moves, y_moves, NB_FOLDS, np.random.default_rng(seed))
     planning.temperature = fit_temperature(held_out, y_moves, move_priors)
     knowledge.naive_bayes = planning

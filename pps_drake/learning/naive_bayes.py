@@ -83,16 +83,25 @@ def posterior(log_ratio: np.ndarray, prior: np.ndarray) -> np.ndarray:
     return 1.0 / (1.0 + np.exp(-np.clip(log_ratio + np.log(p1 / (1.0 - p1)), -700, 700)))
 
 
+def held_out_models(
+    X: np.ndarray, y: np.ndarray, folds: int, rng: np.random.Generator, prior: float | None = None
+):
+    """Yields (fold, model): for each fold of a random partition of the rows (from ``rng``),
+    the row indices and a model fitted to the other rows."""
+    order = rng.permutation(len(y))
+    for fold in np.array_split(order, folds):
+        train = np.setdiff1d(order, fold)
+        yield fold, GaussianNaiveBayes.fit(X[train], y[train], prior)
+
+
 def held_out_log_ratios(
     X: np.ndarray, y: np.ndarray, folds: int, rng: np.random.Generator
 ) -> np.ndarray:
     """Each row's log-likelihood ratio under a model fitted without its fold."""
     X, y = np.asarray(X, float), np.asarray(y, bool)
-    order = rng.permutation(len(y))
     ratios = np.zeros(len(y))
-    for fold in np.array_split(order, folds):
-        train = np.setdiff1d(order, fold)
-        ratios[fold] = GaussianNaiveBayes.fit(X[train], y[train]).log_ratio(X[fold])
+    for fold, model in held_out_models(X, y, folds, rng):
+        ratios[fold] = model.log_ratio(X[fold])
     return ratios
 
 
@@ -102,11 +111,11 @@ TEMPERATURES = np.geomspace(1.0, 1000.0, 61)
 def fit_temperature(log_ratios: np.ndarray, y: np.ndarray, priors: np.ndarray) -> float:
     """The τ ≥ 1 of ``TEMPERATURES`` under which the held-out moves are most likely:
     argmin_τ −Σ log P(y | D) with P(Bump | D) = posterior(ratio / τ, prior)."""
-    y = np.asarray(y, bool)
+    ratios, y, priors = np.asarray(log_ratios, float), np.asarray(y, bool), np.asarray(priors)
     tiny = 1e-12
 
     def nll(tau: float) -> float:
-        p = posterior(np.asarray(log_ratios, float) / tau, np.asarray(priors, float))
+        p = posterior(ratios / tau, priors.astype(float))
         return -float(np.sum(np.where(y, np.log(p + tiny), np.log(1.0 - p + tiny))))
 
     return float(min(TEMPERATURES, key=nll))
@@ -117,10 +126,8 @@ def cross_validated_accuracy(
 ) -> float:
     """Accuracy of P(Bump | D) > 0.5 on held-out folds (a random partition from ``rng``)."""
     X, y = np.asarray(X, float), np.asarray(y, bool)
-    order = rng.permutation(len(y))
-    correct = 0
-    for fold in np.array_split(order, folds):
-        train = np.setdiff1d(order, fold)
-        model = GaussianNaiveBayes.fit(X[train], y[train], prior)
-        correct += int(np.sum((model.p_bump(X[fold]) > 0.5) == y[fold]))
+    correct = sum(
+        int(np.sum((model.p_bump(X[fold]) > 0.5) == y[fold]))
+        for fold, model in held_out_models(X, y, folds, rng, prior)
+    )
     return correct / len(y)
