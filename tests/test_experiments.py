@@ -229,4 +229,4 @@ def test_planning_model_learns_from_every_move_of_the_practice():
     # With the P(Bump | B) priors the agent plans with, as in PpsAgent._p_bump.
     priors = [knowledge.bump_table.prior(b) for b in ([], ["camera0"], ["camera0", "camera1"])]
     p = knowledge.naive_bayes.p_bump(np.stack([far, graze, hit]), np.array(priors))
-    assert p[0] < 0.01 and 0.5 < p[1] < p[2]
+    assert p[0] < priors[0] / 2 and 0.5 < p[1] < p[2]  # D says the far edge is safe

@@ -175,6 +175,10 @@ def test_bump_table_and_candidate_edges_fall_back():
     assert table.p_bump_given_b({"c3", "c2", "c1"}) == 1.0
     assert table.p_bump_given_b({"c1"}) == 0.5
     assert table.p_bump_given_b({"c2"}) is None
+    # Naive Bayes priors by the rule of succession: never 0 or 1 from a few moves.
+    assert table.prior({"c1", "c2", "c3"}) == 5 / 6
+    assert table.prior(set()) == 1 / 3
+    assert table.prior({"c2"}) == (5 + 1) / (7 + 2)  # unseen: over all moves
     features = [frozenset(), frozenset({"c1"}), frozenset({"c1"}), frozenset({"c2"})]
     # No edge has all three: fall back to the next most reliable set.
     assert candidate_final_edges(features, table) == [1, 2]

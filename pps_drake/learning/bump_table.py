@@ -6,6 +6,12 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 
+def succession(bumps: int, moves: int) -> float:
+    """Laplace's rule of succession, (bumps + 1) / (moves + 2): the estimate of P(Bump) after
+    ``bumps`` in ``moves`` under a uniform prior, never exactly 0 or 1."""
+    return (bumps + 1) / (moves + 2)
+
+
 def key(cameras) -> str:
     """A stable name for a feature set B, e.g. ``"camera0+camera2"``, ``"{}"`` when empty."""
     return "+".join(sorted(cameras)) or "{}"
@@ -29,11 +35,15 @@ class BumpTable:
         n = self.moves.get(k, 0)
         return self.bumps.get(k, 0) / n if n else None
 
-    def prior(self, features) -> float | None:
-        """The prior P(Bump) of an edge for Naive Bayes (§II.G): P(Bump | B) for its feature
-        set, or the overall P(Bump) for a B never seen."""
-        p = self.p_bump_given_b(features)
-        return self.p_bump() if p is None else p
+    def prior(self, features) -> float:
+        """The prior P(Bump) of an edge for Naive Bayes (§II.G): P(Bump | B) of its feature
+        set by the rule of succession (``succession``), over all recorded moves for a B never
+        seen. A set seen a few times without a Bump (0 of 6) keeps a prior the D features
+        can raise; with the raw frequency 0, eq. 11 would call its edges safe whatever D."""
+        k = key(features)
+        if self.moves.get(k, 0):
+            return succession(self.bumps.get(k, 0), self.moves[k])
+        return succession(sum(self.bumps.values()), sum(self.moves.values()))
 
     def p_bump(self) -> float | None:
         """The prior P(Bump) over all recorded moves."""
@@ -46,7 +56,7 @@ class BumpTable:
         with a Bump (1/1) does not outrank one with 90 Bumps in 100 moves; ties go to more
         moves, then to the name."""
         rows = [(k, self.bumps.get(k, 0), n) for k, n in self.moves.items() if n]
-        rows.sort(key=lambda r: (-(r[1] + 1) / (r[2] + 2), -r[2], r[0]))
+        rows.sort(key=lambda r: (-succession(r[1], r[2]), -r[2], r[0]))
         return [(k, b / n) for k, b, n in rows]
 
     def to_dict(self) -> dict:
