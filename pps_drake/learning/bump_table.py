@@ -45,11 +45,6 @@ class BumpTable:
             return succession(self.bumps.get(k, 0), self.moves[k])
         return succession(sum(self.bumps.values()), sum(self.moves.values()))
 
-    def p_bump(self) -> float | None:
-        """The prior P(Bump) over all recorded moves."""
-        n = sum(self.moves.values())
-        return sum(self.bumps.values()) / n if n else None
-
     def ranked(self) -> list[tuple[str, float]]:
         """Feature sets seen so far with their P(Bump | B), most reliable first. Reliability
         is the rule-of-succession estimate (bumps + 1) / (moves + 2), so a set seen once
