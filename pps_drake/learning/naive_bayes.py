@@ -111,11 +111,15 @@ TEMPERATURES = np.geomspace(1.0, 1000.0, 61)
 def fit_temperature(log_ratios: np.ndarray, y: np.ndarray, priors: np.ndarray) -> float:
     """The τ ≥ 1 of ``TEMPERATURES`` under which the held-out moves are most likely:
     argmin_τ −Σ log P(y | D) with P(Bump | D) = posterior(ratio / τ, prior)."""
-    ratios, y, priors = np.asarray(log_ratios, float), np.asarray(y, bool), np.asarray(priors)
+    ratios, y, priors = (
+        np.asarray(log_ratios, float),
+        np.asarray(y, bool),
+        np.asarray(priors, float),
+    )
     tiny = 1e-12
 
     def nll(tau: float) -> float:
-        p = posterior(ratios / tau, priors.astype(float))
+        p = posterior(ratios / tau, priors)
         return -float(np.sum(np.where(y, np.log(p + tiny), np.log(1.0 - p + tiny))))
 
     return float(min(TEMPERATURES, key=nll))
