@@ -161,9 +161,10 @@ def build_parser() -> argparse.ArgumentParser:
     build.add_argument("--swept", choices=["exact", "hull"], default="exact")
     build.add_argument(
         "--sampling",
-        choices=["uniform", "hand-in-view"],
+        choices=["uniform", "hand-in-view", "hand-in-every-view"],
         default="uniform",
-        help="uniform within the joint limits, or only where a camera sees the gripper",
+        help="uniform within the joint limits, or only where some camera (every camera) "
+        "sees the gripper",
     )
     build.add_argument("--seed", type=int, default=0)
     build.add_argument("--jobs", type=int, help="worker processes (default: one per core)")

@@ -188,14 +188,18 @@ def test_learning_graph_has_9_nodes_40_edges_and_video_swept_masks(learning_grap
     assert differs > 0.9 * 3 * graph.num_edges
 
 
-def test_hand_in_view_sampling_keeps_nodes_where_a_camera_sees_the_gripper(tmp_path):
+@pytest.mark.parametrize("sampling", ["hand-in-view", "hand-in-every-view"])
+def test_hand_in_view_sampling_keeps_nodes_where_cameras_see_the_gripper(sampling, tmp_path):
     scenario = LoadScenario("reach")
     out = tmp_path / "in_view.h5"
-    settings = BuildSettings(nodes=24, seed=5, swept="exact", sampling="hand-in-view")
+    settings = BuildSettings(nodes=24, seed=5, swept="exact", sampling=sampling)
     build_graph(scenario, settings, out, progress=False, jobs=1)
     graph = load_graph(out)
     pixels = np.stack([p.gripper.sum(axis=(1, 2)) for p in graph.cameras.values()])
-    assert np.all(pixels.max(axis=0) >= HAND_IN_VIEW_PIXELS)
+    seen = pixels >= HAND_IN_VIEW_PIXELS
+    assert np.all(seen.all(axis=0) if sampling == "hand-in-every-view" else seen.any(axis=0))
+    if sampling == "hand-in-view":  # a camera that misses the gripper is then allowed
+        assert not seen.all()
     for percepts in graph.cameras.values():
         assert np.array_equal(percepts.moments != 0, percepts.swept)
     with pytest.raises(BuildError, match="sampling 'anywhere'"):

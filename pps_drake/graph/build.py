@@ -38,7 +38,7 @@ from pps_drake.scenario import DumpScenario, Scenario
 
 # Time stamps (s) at which items are rendered: they fix each item's image noise.
 NODE_TIME = 1.0
-SAMPLING = ("uniform", "hand-in-view")
+SAMPLING = ("uniform", "hand-in-view", "hand-in-every-view")
 SWEPT_FORMAT = "moments"  # what a checkpoint's swept items hold (CameraPercepts.moments)
 HAND_IN_VIEW_PIXELS = 20
 CANDIDATE_TIME_BASE = 1.0e8  # time stamps of candidate views, after every other item's
@@ -62,8 +62,9 @@ class BuildSettings:
     radius: float | None = None
     swept: str = "exact"
     seed: int = 0
-    # "uniform" (Experiment 1) or "hand-in-view": a sample is kept only where the agent
-    # sees its own gripper in at least one camera (G(I) of HAND_IN_VIEW_PIXELS or more).
+    # "uniform" (Experiment 1); "hand-in-view": a sample is kept only where the agent sees
+    # its own gripper in at least one camera (G(I) of HAND_IN_VIEW_PIXELS or more);
+    # "hand-in-every-view": only where it sees it in every camera.
     sampling: str = "uniform"
 
     def check(self) -> None:
@@ -178,15 +179,17 @@ def _open_checkpoint(out: Path, resume: bool, identity: dict) -> Checkpoint:
     return checkpoint
 
 
-def _hand_in_view(scenario_yaml: str, jobs: int, progress: bool):
-    """``keep`` for sample_nodes: whether the gripper is seen in some camera at each
-    candidate (the agent's own segmentation of its cameras' images)."""
+def _hand_in_view(scenario_yaml: str, every: bool, jobs: int, progress: bool):
+    """``keep`` for sample_nodes: whether the gripper is seen in some camera (in every
+    camera, with ``every``) at each candidate (the agent's own segmentation of its cameras'
+    images)."""
+    seen_in = min if every else max
 
     def keep(candidates: np.ndarray, first: int) -> np.ndarray:
         seen = np.zeros(len(candidates), bool)
 
         def store(i, masks):
-            seen[i] = max(int(m.sum()) for m in masks.values()) >= HAND_IN_VIEW_PIXELS
+            seen[i] = seen_in(int(m.sum()) for m in masks.values()) >= HAND_IN_VIEW_PIXELS
             bar.update()
 
         tasks = [
@@ -213,8 +216,9 @@ def _nodes_and_edges(
     else:
         checker = FeasibilityChecker(scenario)
         keep = None
-        if settings.sampling == "hand-in-view":
-            keep = _hand_in_view(DumpScenario(scenario), jobs, progress)
+        if settings.sampling != "uniform":
+            every = settings.sampling == "hand-in-every-view"
+            keep = _hand_in_view(DumpScenario(scenario), every, jobs, progress)
         q = sample_nodes(checker, settings.nodes, np.random.default_rng(settings.seed), keep)
         edges = radius_edges(q, settings.radius) if settings.radius else knn_edges(q, settings.k)
         edges, dropped = drop_colliding_edges(checker, q, edges)
