@@ -33,13 +33,14 @@ from pps_drake.graph.sampling import (
     sample_nodes,
 )
 from pps_drake.graph.store import save_graph
-from pps_drake.perception.masks import robot_segments, swept_hull
+from pps_drake.perception.masks import background_image, robot_segments, swept_hull
 from pps_drake.scenario import DumpScenario, Scenario
 
 # Time stamps (s) at which items are rendered: they fix each item's image noise.
 NODE_TIME = 1.0
 SAMPLING = ("uniform", "hand-in-view", "hand-in-every-view")
-SWEPT_FORMAT = "moments"  # what a checkpoint's swept items hold (CameraPercepts.moments)
+# What a checkpoint's swept items hold (CameraPercepts.moments and arm_moments).
+SWEPT_FORMAT = "moments+arm"
 HAND_IN_VIEW_PIXELS = 20
 CANDIDATE_TIME_BASE = 1.0e8  # time stamps of candidate views, after every other item's
 CANDIDATE_TIME = 0.5
@@ -276,10 +277,21 @@ def build_graph(
     nodes = [checkpoint.get("node", i) for i in range(len(q))]
     cameras = list(scenario.cameras)
     gripper = {c: np.stack([n[f"{c}/gripper"] for n in nodes]) for c in cameras}
+    rgb = {c: np.stack([n[f"{c}/rgb"] for n in nodes]) for c in cameras}
+    robot = {c: robot_segments(rgb[c]) | gripper[c] for c in cameras}
+    background = {c: background_image(rgb[c]) for c in cameras}
 
     start = time.perf_counter()
-    moments, rendered = _swept_regions(
-        scenario_yaml, settings, q, edges, gripper, checkpoint, cameras, jobs, progress
+    moments, arm_moments, rendered = _swept_regions(
+        scenario_yaml,
+        settings,
+        q,
+        edges,
+        (gripper, robot, background),
+        checkpoint,
+        cameras,
+        jobs,
+        progress,
     )
     seconds["swept regions"] = time.perf_counter() - start
     counts["swept regions"] = rendered
@@ -287,18 +299,18 @@ def build_graph(
     start = time.perf_counter()
     percepts = {}
     for c in cameras:
-        rgb = np.stack([n[f"{c}/rgb"] for n in nodes])
         depth = hand = None
         if scenario.cameras[c].depth:
             depth = np.stack([n[f"{c}/depth"] for n in nodes]).astype(np.float32)
             hand = np.stack([n[f"{c}/hand_centre"] for n in nodes])
         percepts[c] = CameraPercepts(
-            rgb=rgb,
+            rgb=rgb[c],
             gripper=gripper[c],
-            robot=robot_segments(rgb) | gripper[c],
+            robot=robot[c],
             swept=moments[c] != 0,
             # A hull has no parts of the move to tell apart.
             moments=moments[c] if settings.swept == "exact" else None,
+            arm_moments=arm_moments[c] if arm_moments else None,
             depth=depth,
             hand_centre=hand,
         )
@@ -326,9 +338,12 @@ def _with_ends(codes: np.ndarray, g_i: np.ndarray, g_j: np.ndarray) -> np.ndarra
     return codes | g_i.astype(np.uint16) | (g_j.astype(np.uint16) << last)
 
 
-def _swept_regions(scenario_yaml, settings, q, edges, gripper, checkpoint, cameras, jobs, progress):
-    """Moment codes (CameraPercepts.moments) for every edge, the stored node masks marked in
-    the first and last part; returns (per-camera arrays, items computed now)."""
+def _swept_regions(scenario_yaml, settings, q, edges, nodes, checkpoint, cameras, jobs, progress):
+    """Moment codes of the gripper (CameraPercepts.moments) for every edge, the stored node
+    masks marked in the first and last part, and, for ``--swept exact``, of the rest of the
+    arm (CameraPercepts.arm_moments); ``nodes`` = (G, R, background) per camera. Returns
+    (gripper codes, arm codes or None, items computed now)."""
+    gripper, robot, background = nodes
     if settings.swept == "hull":
         codes = {
             c: np.stack([swept_hull(gripper[c][i], gripper[c][j]) for i, j in edges]).astype(
@@ -338,7 +353,7 @@ def _swept_regions(scenario_yaml, settings, q, edges, gripper, checkpoint, camer
             else np.zeros((0, *gripper[c].shape[1:]), np.uint16)
             for c in cameras
         }
-        return codes, len(edges)
+        return codes, None, len(edges)
     video = settings.kind == "learning"
     if video:
         # Videos of the simulated motion, one per directed edge (§II.B).
@@ -352,20 +367,20 @@ def _swept_regions(scenario_yaml, settings, q, edges, gripper, checkpoint, camer
     def task(e, i, j):
         t = EDGE_TIME_BASE + EDGE_TIME * e
         if video:
-            return (e, q[i], q[j], t)
+            return (e, q[i], q[j], t, background)
         g_i = {c: gripper[c][i] for c in cameras}
         g_j = {c: gripper[c][j] for c in cameras}
-        return (e, q[i], q[j], g_i, g_j, t)
+        arm_i = {c: robot[c][i] & ~gripper[c][i] for c in cameras}
+        arm_j = {c: robot[c][j] & ~gripper[c][j] for c in cameras}
+        return (e, q[i], q[j], g_i, g_j, t, (background, arm_i, arm_j))
 
     with _bar(len(items), len(done), "swept regions", progress) as bar:
 
         def store(e, masks):
             i, j = items[e]
-            checkpoint.put(
-                "swept",
-                e,
-                **{c: _with_ends(masks[c], gripper[c][i], gripper[c][j]) for c in cameras},
-            )
+            ends = {c: _with_ends(masks[c], gripper[c][i], gripper[c][j]) for c in cameras}
+            arms = {f"{c}/arm": masks[f"{c}/arm"] for c in cameras}
+            checkpoint.put("swept", e, **ends, **arms)
             bar.update()
 
         tasks = [task(e, i, j) for e, (i, j) in items.items() if e not in done]
@@ -377,5 +392,12 @@ def _swept_regions(scenario_yaml, settings, q, edges, gripper, checkpoint, camer
     else:
         index = {pair: e for e, pair in items.items()}
         rows = [index[(int(min(i, j)), int(max(i, j)))] for i, j in edges]
-    codes = {c: np.stack([results[r][c] for r in rows]) for c in cameras}
-    return codes, len(items) - len(done)
+
+    def stacked(key: str) -> np.ndarray:
+        if not rows:
+            return np.zeros((0, *gripper[cameras[0]].shape[1:]), np.uint16)
+        return np.stack([results[r][key] for r in rows])
+
+    codes = {c: stacked(c) for c in cameras}
+    arm_codes = {c: stacked(f"{c}/arm") for c in cameras}
+    return codes, arm_codes, len(items) - len(done)

@@ -14,7 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 from pydrake.systems.analysis import Simulator
 
-from pps_drake.perception.masks import gripper_segment, hand_centre, swept_hull
+from pps_drake.perception.masks import arm_segment, gripper_segment, hand_centre, swept_hull
 from pps_drake.scenario import ARM_DOF, Scenario
 from pps_drake.workcell import ROBOT, FixDefaultCommands, GetPlant, MakeWorkcell, finger_positions
 
@@ -97,6 +97,19 @@ class PerceptRenderer:
         self._pose(q, time)
         return {camera: gripper_segment(self.rgb(camera)) for camera in self.cameras}
 
+    def frame_masks(
+        self, q: np.ndarray, time: float, background: dict[str, np.ndarray]
+    ) -> tuple[dict[str, np.ndarray], dict[str, np.ndarray]]:
+        """G(I) and the rest of the robot (``arm_segment``) in every camera with the arm
+        at q, against each camera's ``background``."""
+        self._pose(q, time)
+        gripper, arm = {}, {}
+        for camera in self.cameras:
+            rgb = self.rgb(camera)
+            gripper[camera] = gripper_segment(rgb)
+            arm[camera] = arm_segment(rgb, background[camera], gripper[camera])
+        return gripper, arm
+
 
 def interpolation_frames(
     q_i: np.ndarray, q_j: np.ndarray, frame_step: float = FRAME_STEP
@@ -125,20 +138,37 @@ def kinematic_swept(
     g_j: dict[str, np.ndarray],
     time: float,
     frame_step: float = FRAME_STEP,
+    arm: tuple[dict, dict, dict] | None = None,
 ) -> dict[str, np.ndarray]:
     """Moment codes of e_ij (see ``moment_codes``) from frames rendered along the
     interpolation: each part is the convex hull of two consecutive frames (the stored node
-    masks at the ends), so ``codes != 0`` is G(e_ij, c), their union (eq. 1)."""
-    frames = [g_i]
+    masks at the ends), so ``codes != 0`` is G(e_ij, c), their union (eq. 1).
+
+    With ``arm`` = (background, arm mask at n_i, arm mask at n_j), each a map from camera,
+    also the arm's moment codes under ``{camera}/arm``: part k is the union of the arm's
+    masks in frames k and k + 1 (an arm is no convex shape), in the gripper's parts."""
+    frames, arms = [g_i], [arm[1]] if arm else []
     for f, q in enumerate(interpolation_frames(q_i, q_j, frame_step)):
-        frames.append(renderer.gripper_masks(q, time + 1e-3 * f))
+        if arm:
+            gripper, arm_masks = renderer.frame_masks(q, time + 1e-3 * f, arm[0])
+            arms.append(arm_masks)
+        else:
+            gripper = renderer.gripper_masks(q, time + 1e-3 * f)
+        frames.append(gripper)
     frames.append(g_j)
-    return {
+    codes = {
         camera: moment_codes(
             [swept_hull(a[camera], b[camera]) for a, b in zip(frames[:-1], frames[1:], strict=True)]
         )
         for camera in renderer.cameras
     }
+    if arm:
+        arms.append(arm[2])
+        for camera in renderer.cameras:
+            codes[f"{camera}/arm"] = moment_codes(
+                [a[camera] | b[camera] for a, b in zip(arms[:-1], arms[1:], strict=True)]
+            )
+    return codes
 
 
 class VideoRecorder:
@@ -166,13 +196,22 @@ class VideoRecorder:
         self._command.FixValue(self.context, q)
         self.simulator.Initialize()
 
-    def swept(self, q_i: np.ndarray, q_j: np.ndarray, start_time: float) -> dict[str, np.ndarray]:
+    def swept(
+        self,
+        q_i: np.ndarray,
+        q_j: np.ndarray,
+        start_time: float,
+        background: dict[str, np.ndarray] | None = None,
+    ) -> dict[str, np.ndarray]:
         """Records the move q_i -> q_j; returns the moment codes of the frames' gripper masks
-        (``moment_codes``; ``codes != 0`` is their union)."""
+        (``moment_codes``; ``codes != 0`` is their union), and with each camera's
+        ``background`` those of the arm's masks too (``arm_segment``), under
+        ``{camera}/arm``."""
         self._start_at(q_i, start_time)
         duration = max(np.abs(q_j - q_i).max() / VIDEO_SPEED, 0.2)
         total = duration + VIDEO_SETTLE
         frames = {camera: [] for camera in self.renderer.cameras}
+        arms = {camera: [] for camera in self.renderer.cameras}
         steps = int(np.ceil(total / VIDEO_CONTROL_PERIOD))
         next_frame = 0.0
         for k in range(steps + 1):
@@ -182,5 +221,11 @@ class VideoRecorder:
             if t + 1e-9 >= next_frame:
                 next_frame += 1.0 / VIDEO_FPS
                 for camera in self.renderer.cameras:
-                    frames[camera].append(gripper_segment(self.renderer.rgb(camera)))
-        return {camera: moment_codes(masks) for camera, masks in frames.items()}
+                    rgb = self.renderer.rgb(camera)
+                    frames[camera].append(gripper_segment(rgb))
+                    if background is not None:
+                        arms[camera].append(arm_segment(rgb, background[camera], frames[camera][-1]))
+        codes = {camera: moment_codes(masks) for camera, masks in frames.items()}
+        if background is not None:
+            codes.update({f"{camera}/arm": moment_codes(m) for camera, m in arms.items()})
+        return codes

@@ -34,6 +34,10 @@ class CameraPercepts:
     cameras at one moment, which the union G(e_ij, c) alone cannot (see
     ``learning.features.synchronous_cover``). For a sampled graph e_ij and e_ji share
     one recording, so the parts' order is that of the lower-numbered node's move.
+
+    arm_moments (E, H, W) uint16, where the graph has them: the same parts for the rest of
+    the robot, R minus G, in every frame of the move (its whole arm sweeps far more than the
+    gripper; see ``learning.features.arm_contact``).
     """
 
     rgb: np.ndarray
@@ -43,6 +47,7 @@ class CameraPercepts:
     depth: np.ndarray | None = None
     hand_centre: np.ndarray | None = None
     moments: np.ndarray | None = None
+    arm_moments: np.ndarray | None = None
 
 
 @dataclass
@@ -120,6 +125,8 @@ class PpsGraph:
                 yield percepts.hand_centre
             if percepts.moments is not None:
                 yield percepts.moments
+            if percepts.arm_moments is not None:
+                yield percepts.arm_moments
 
     def degree_stats(self) -> dict[str, float]:
         out_degree = np.bincount(self.edges[:, 0], minlength=self.num_nodes)

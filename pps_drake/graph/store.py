@@ -13,6 +13,7 @@ Layout (``h5ls -r FILE`` shows it)::
     /cameras/NAME/swept   (E, H, W) bool   G(e_ij, c)
     /cameras/NAME/moments (E, H, W) uint16 the parts of each move that covered each pixel
                                            (optional; graphs built before it lack it)
+    /cameras/NAME/arm_moments (E, H, W) uint16  the same for the rest of the robot (optional)
     /cameras/NAME/depth, hand_centre       depth cameras only
 
 Files are written to a temporary name and renamed, so a file at the final path is whole; the
@@ -34,6 +35,7 @@ FORMAT = "pps_drake.graph"
 FORMAT_VERSION = 1
 _ARRAYS = ("rgb", "gripper", "robot", "swept")
 _DEPTH_ARRAYS = ("depth", "hand_centre")
+_OPTIONAL_ARRAYS = ("moments", "arm_moments")
 
 
 class GraphFileError(ValueError):
@@ -84,8 +86,9 @@ def save_graph(graph: PpsGraph, path: str | Path) -> str:
             if percepts.depth is not None:
                 for key in _DEPTH_ARRAYS:
                     _dataset(group, key, getattr(percepts, key))
-            if percepts.moments is not None:
-                _dataset(group, "moments", percepts.moments)
+            for key in _OPTIONAL_ARRAYS:
+                if getattr(percepts, key) is not None:
+                    _dataset(group, key, getattr(percepts, key))
         f.attrs["complete"] = True
     os.replace(tmp, path)
     return digest
@@ -131,8 +134,7 @@ def load_graph(path: str | Path, verify: bool = True) -> PpsGraph:
                 arrays = {key: group[key][()] for key in _ARRAYS}
                 if "depth" in group:
                     arrays.update({key: group[key][()] for key in _DEPTH_ARRAYS})
-                if "moments" in group:
-                    arrays["moments"] = group["moments"][()]
+                arrays.update({key: group[key][()] for key in _OPTIONAL_ARRAYS if key in group})
                 cameras[name] = CameraPercepts(**arrays)
         except (KeyError, OSError, ValueError) as e:
             raise GraphFileError(f"{path}: damaged or incomplete data ({e})") from None
@@ -171,8 +173,10 @@ def _check_shapes(graph: PpsGraph, path: Path) -> None:
             raise GraphFileError(
                 f"{path}: cameras/{name}/swept has {len(percepts.swept)} rows, expected {e} edges"
             )
-        if percepts.moments is not None and percepts.moments.shape != percepts.swept.shape:
-            raise GraphFileError(
-                f"{path}: cameras/{name}/moments has shape {percepts.moments.shape}, expected "
-                f"{percepts.swept.shape} like swept"
-            )
+        for key in _OPTIONAL_ARRAYS:
+            array = getattr(percepts, key)
+            if array is not None and array.shape != percepts.swept.shape:
+                raise GraphFileError(
+                    f"{path}: cameras/{name}/{key} has shape {array.shape}, expected "
+                    f"{percepts.swept.shape} like swept"
+                )

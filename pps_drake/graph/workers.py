@@ -45,14 +45,14 @@ def gripper_task(i: int, q: np.ndarray, time: float) -> tuple[int, dict[str, np.
     return i, _STATE["renderer"].gripper_masks(q, time)
 
 
-def pair_task(e, q_i, q_j, g_i, g_j, time) -> tuple[int, dict[str, np.ndarray]]:
+def pair_task(e, q_i, q_j, g_i, g_j, time, arm=None) -> tuple[int, dict[str, np.ndarray]]:
     """Kinematic frames along q_i -> q_j (sampled graphs)."""
-    return e, kinematic_swept(_STATE["renderer"], q_i, q_j, g_i, g_j, time)
+    return e, kinematic_swept(_STATE["renderer"], q_i, q_j, g_i, g_j, time, arm=arm)
 
 
-def video_task(e, q_i, q_j, time) -> tuple[int, dict[str, np.ndarray]]:
+def video_task(e, q_i, q_j, time, background=None) -> tuple[int, dict[str, np.ndarray]]:
     """A simulated video of the move q_i -> q_j (Learning Graph)."""
-    return e, _STATE["recorder"].swept(q_i, q_j, time)
+    return e, _STATE["recorder"].swept(q_i, q_j, time, background)
 
 
 def run(

@@ -17,6 +17,7 @@ D_FEATURES = 7  # per camera (eq. 10)
 SYNCHRONOUS = "synchronous"  # the feature of synchronous contact, beside the cameras in B
 SYNCHRONOUS_COVER = "synchronous_cover"  # ... covering at least COVER of the object
 COVER = 0.25  # fraction of the object's silhouette, in every camera at one moment
+ARM_CONTACT = "arm_contact"  # the rest of the arm meets the object at one moment
 
 
 def intersection_features(
@@ -46,20 +47,41 @@ def synchronous_cover(
     return 0.0 if cover is None else float(cover.max())
 
 
+def arm_contact(arm_moments: Mapping[str, np.ndarray], objects: Mapping[str, np.ndarray]) -> bool:
+    """Whether the rest of the arm (CameraPercepts.arm_moments) meets the object at one
+    moment of the move in every camera that sees it, two cameras at least: the arm's
+    counterpart of synchronous contact. G(e_ij, c) is the gripper's region only (eq. 1), so
+    a move that strikes an object with the forearm has B = {} for it."""
+    met = None
+    seen = 0
+    for c, obj in objects.items():
+        if c not in arm_moments or not obj.any():
+            continue
+        seen += 1
+        parts = np.bitwise_or.reduce(arm_moments[c][obj])
+        met = parts if met is None else met & parts
+    return seen >= 2 and bool(met)
+
+
 def edge_features(
     swept: Mapping[str, np.ndarray],
     moments: Mapping[str, np.ndarray] | None,
     objects: Mapping[str, np.ndarray],
+    arm_moments: Mapping[str, np.ndarray] | None = None,
 ) -> frozenset[str]:
     """B (eq. 9), refined where the graph has moments and B holds two cameras or more: with
     SYNCHRONOUS when the gripper meets the object in all of them at one moment
     (``synchronous_cover`` > 0), and SYNCHRONOUS_COVER too when at that moment it covers at
-    least COVER of the object in each. P(Bump | B) is learned over these sets as over the
-    paper's, so experience decides how much either counts."""
+    least COVER of the object in each; with ARM_CONTACT where the graph has the arm's
+    moments and ``arm_contact`` holds. P(Bump | B) is learned over these sets as over the
+    paper's, so experience decides how much each counts."""
     b = intersection_features(swept, objects)
-    if len(b) < 2 or moments is None:
+    if arm_moments is not None and arm_contact(arm_moments, objects):
+        b = b | {ARM_CONTACT}
+    cameras = [c for c in b if c in swept]
+    if len(cameras) < 2 or moments is None:
         return b
-    cover = synchronous_cover({c: moments[c] for c in b}, objects)
+    cover = synchronous_cover({c: moments[c] for c in cameras}, objects)
     if cover >= COVER:
         return b | {SYNCHRONOUS, SYNCHRONOUS_COVER}
     return b | {SYNCHRONOUS} if cover > 0 else b

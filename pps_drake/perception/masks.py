@@ -143,11 +143,20 @@ def background_image(images: np.ndarray) -> np.ndarray:
     return np.median(images[..., :3], axis=0).astype(np.uint8)
 
 
-def robot_segments(images: np.ndarray, threshold: float = 40.0) -> np.ndarray:
+ROBOT_THRESHOLD = 40.0  # colour distance from the background that marks the robot
+
+
+def robot_segments(images: np.ndarray, threshold: float = ROBOT_THRESHOLD) -> np.ndarray:
     """R(I) for a stack of images (N, H, W, 3) of one camera with no foreground objects:
     pixels that differ significantly from the median background."""
     background = background_image(images)
     return np.stack([significant_change(image, background, threshold) for image in images])
+
+
+def arm_segment(image: np.ndarray, background: np.ndarray, gripper: Mask) -> Mask:
+    """The robot without its gripper, R(I) minus G(I), in an image with no foreground
+    objects, against the camera's median ``background`` (``background_image``)."""
+    return significant_change(image, background, ROBOT_THRESHOLD) & ~gripper
 
 
 def finger_direction(gripper: Mask, robot: Mask) -> np.ndarray | None:

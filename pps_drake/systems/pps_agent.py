@@ -92,6 +92,7 @@ class PpsAgent(LeafSystem):
         self._topology = graph.to_networkx()
         self._shape = graph.cameras[self.cameras[0]].rgb.shape[1:3]
         self._moments = all(graph.cameras[c].moments is not None for c in self.cameras)
+        self._arm = all(graph.cameras[c].arm_moments is not None for c in self.cameras)
         h, w = self._shape
         self._images = {
             c: self.DeclareAbstractInputPort(
@@ -239,13 +240,16 @@ class PpsAgent(LeafSystem):
             memory.objects = track(previous, found, self._shape, appear=tag != "O''")
 
     def _features(self, e: int, views: ObjectViews, cameras=None) -> frozenset[str]:
-        """The feature set of edge e and an object: B (eq. 9) and synchronous contact."""
+        """The feature set of edge e and an object: B (eq. 9), synchronous contact and the
+        arm's contact (learning.features.edge_features)."""
         cameras = cameras or self.cameras
         swept = {c: self.graph.cameras[c].swept[e] for c in cameras}
-        moments = None
+        moments = arm = None
         if self._moments:
             moments = {c: self.graph.cameras[c].moments[e] for c in cameras}
-        return edge_features(swept, moments, views)
+        if self._arm:
+            arm = {c: self.graph.cameras[c].arm_moments[e] for c in cameras}
+        return edge_features(swept, moments, views, arm)
 
     def _edge_start(self, e: int, memory: Memory, t: float) -> None:
         i, j = (int(v) for v in self.graph.edges[e])
