@@ -185,6 +185,9 @@ def test_learning_graph_has_9_nodes_40_edges_and_video_swept_masks(learning_grap
             last = 1 << (int(codes.max()).bit_length() - 1)
             assert np.all(codes[percepts.gripper[i]] & 1)
             assert np.all(codes[percepts.gripper[j]] & last)
+        # The arm's parts come from the same video frames; it is in view in nearly all.
+        assert percepts.arm_moments.shape == percepts.moments.shape
+        assert (percepts.arm_moments != 0).any(axis=(1, 2)).mean() > 0.9
     assert differs > 0.9 * 3 * graph.num_edges
 
 
@@ -202,8 +205,27 @@ def test_hand_in_view_sampling_keeps_nodes_where_cameras_see_the_gripper(samplin
         assert not seen.all()
     for percepts in graph.cameras.values():
         assert np.array_equal(percepts.moments != 0, percepts.swept)
+    _check_arm_moments(graph)
     with pytest.raises(BuildError, match="sampling 'anywhere'"):
         BuildSettings(sampling="anywhere").check()
+
+
+def _check_arm_moments(graph):
+    """The arm's parts start and end with the arm (R minus G) at the nodes."""
+    for camera, percepts in graph.cameras.items():
+        arm = percepts.robot & ~percepts.gripper
+        for e, (i, j) in enumerate(graph.edges):
+            # One recording per pair, in the order of the lower-numbered node's move.
+            first, last = (i, j) if i < j else (j, i)
+            codes = percepts.arm_moments[e]
+            if not codes.any():  # the arm out of this camera's view all along
+                assert not arm[first].any() and not arm[last].any(), (camera, e)
+                continue
+            top = 1 << (int(codes.max()).bit_length() - 1)
+            assert np.all(codes[arm[first]] & 1), (camera, e)
+            assert np.all(codes[arm[last]] & top), (camera, e)
+        # The whole arm sweeps more of the image than its gripper does.
+        assert (percepts.arm_moments != 0).sum() > percepts.swept.sum(), camera
 
 
 def test_truncated_foreign_and_damaged_files_fail_clearly(sampled_200, tmp_path):

@@ -10,9 +10,11 @@ from pps_drake.graph.percepts import MOMENTS, moment_codes
 from pps_drake.learning.bump_table import BumpTable
 from pps_drake.learning.events import equal_z_threshold, is_bump, persistent_change, two_clusters
 from pps_drake.learning.features import (
+    ARM_CONTACT,
     SYNCHRONOUS,
     SYNCHRONOUS_COVER,
     d_features,
+    arm_contact,
     d_vector,
     edge_features,
     intersection_features,
@@ -254,6 +256,34 @@ def test_edge_features_add_synchronous_contact_to_b():
     features = [frozenset({"a", "b"}), frozenset({"a", "b", SYNCHRONOUS}), frozenset({"a"})]
     assert candidate_final_edges(features, table) == [1]
     assert candidate_final_edges(features[::2], table) == [0]
+
+
+def test_arm_contact_needs_one_moment_in_two_cameras_or_more():
+    shape = (6, 20)
+    obj = {"a": _bar(shape, slice(2, 4), slice(8, 10)), "b": _bar(shape, slice(2, 4), slice(8, 10))}
+    # The forearm crosses the object early in camera a and late in camera b: above or
+    # behind it, no contact; crossing it early in both is.
+    early = moment_codes([_bar(shape, slice(0, 6), slice(9, 12)), _bar(shape, 0, 0)])
+    late = moment_codes([_bar(shape, 0, 0), _bar(shape, slice(0, 6), slice(9, 12))])
+    assert not arm_contact({"a": early, "b": late}, obj)
+    assert arm_contact({"a": early, "b": early}, obj)
+    # Seen in one camera only there is nothing to synchronise.
+    assert not arm_contact({"a": early, "b": early}, {"a": obj["a"], "b": np.zeros(shape, bool)})
+    # The gripper misses the object (B = {}) while the arm meets it: the set says so.
+    nowhere = {c: np.zeros(shape, bool) for c in obj}
+    codes = {c: np.zeros(shape, np.uint16) for c in obj}
+    assert edge_features(nowhere, codes, obj, {"a": early, "b": early}) == {ARM_CONTACT}
+    assert edge_features(nowhere, codes, obj, {"a": early, "b": late}) == frozenset()
+    # ... beside B's cameras, synchronous contact judged from the cameras alone.
+    swept = {"a": obj["a"], "b": obj["b"]}
+    gripper = {c: moment_codes([obj[c], _bar(shape, 0, 0)]) for c in obj}
+    assert edge_features(swept, gripper, obj, {"a": early, "b": early}) == {
+        "a",
+        "b",
+        SYNCHRONOUS,
+        SYNCHRONOUS_COVER,
+        ARM_CONTACT,
+    }
 
 
 def _toy():
