@@ -272,14 +272,14 @@ def build_graph(
 
         tasks = [(i, q[i], NODE_TIME * (i + 1)) for i in range(len(q)) if i not in done]
         workers.run(workers.node_task, tasks, store_node, scenario_yaml, jobs)
-    seconds["node percepts"] = time.perf_counter() - start
-    counts["node percepts"] = len(q) - len(done)
     nodes = [checkpoint.get("node", i) for i in range(len(q))]
     cameras = list(scenario.cameras)
     gripper = {c: np.stack([n[f"{c}/gripper"] for n in nodes]) for c in cameras}
     rgb = {c: np.stack([n[f"{c}/rgb"] for n in nodes]) for c in cameras}
     robot = {c: robot_segments(rgb[c]) | gripper[c] for c in cameras}
     background = {c: background_image(rgb[c]) for c in cameras}
+    seconds["node percepts"] = time.perf_counter() - start
+    counts["node percepts"] = len(q) - len(done)
 
     start = time.perf_counter()
     moments, arm_moments, rendered = _swept_regions(
@@ -324,8 +324,8 @@ def build_graph(
     )
     graph = PpsGraph(q=q, edges=edges, cameras=percepts, info=info)
     digest = save_graph(graph, out)
-    seconds["robot segments and file"] = time.perf_counter() - start
-    counts["robot segments and file"] = len(q)
+    seconds["file"] = time.perf_counter() - start
+    counts["file"] = len(q)
     checkpoint.close()
     checkpoint.path.unlink()
     rates = {k: counts[k] / seconds[k] for k in seconds if seconds[k] > 0 and counts[k]}

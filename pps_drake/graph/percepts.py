@@ -147,7 +147,7 @@ def kinematic_swept(
     With ``arm`` = (background, arm mask at n_i, arm mask at n_j), each a map from camera,
     also the arm's moment codes under ``{camera}/arm``: part k is the union of the arm's
     masks in frames k and k + 1 (an arm is no convex shape), in the gripper's parts."""
-    frames, arms = [g_i], [arm[1]] if arm else []
+    frames, arms = [g_i], ([arm[1]] if arm else [])
     for f, q in enumerate(interpolation_frames(q_i, q_j, frame_step)):
         if arm:
             gripper, arm_masks = renderer.frame_masks(q, time + 1e-3 * f, arm[0])
