@@ -43,6 +43,7 @@ def _build_graph(args: argparse.Namespace) -> int:
         swept=args.swept,
         seed=args.seed,
         sampling=args.sampling,
+        arm_moments=args.arm_moments,
     )
     report = build_graph(scenario, settings, args.out, resume=args.resume, jobs=args.jobs)
     print(f"wrote {report.path}: {report.nodes} nodes, {report.edges} directed edges")
@@ -165,6 +166,12 @@ def build_parser() -> argparse.ArgumentParser:
         default="uniform",
         help="uniform within the joint limits, or only where some camera (every camera) "
         "sees the gripper",
+    )
+    build.add_argument(
+        "--arm-moments",
+        action="store_true",
+        help="also keep when the rest of the arm covered each pixel (--swept exact); the "
+        "agent then tells moves that meet an object with the arm (feature arm_contact)",
     )
     build.add_argument("--seed", type=int, default=0)
     build.add_argument("--jobs", type=int, help="worker processes (default: one per core)")

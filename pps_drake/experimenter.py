@@ -86,6 +86,14 @@ def gripper_down_at(
     raise RuntimeError(f"no arm configuration puts the fingertips at {p_WT} pointing down")
 
 
+def touches_robot(scenario: Scenario, q: np.ndarray, name: str, placement) -> bool:
+    """Whether object ``name`` standing at ``placement`` would meet the robot (or anything
+    else) with the arm at q: an experimenter does not put an object into the arm."""
+    one = copy.deepcopy(scenario)
+    one.objects = {name: placement}
+    return not FeasibilityChecker(one, objects_welded=True).config_free(q)
+
+
 def edges_touching(
     scenario: Scenario,
     q: np.ndarray,

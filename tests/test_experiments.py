@@ -230,3 +230,34 @@ def test_planning_model_learns_from_every_move_of_the_practice():
     priors = [knowledge.bump_table.prior(b) for b in ([], ["camera0"], ["camera0", "camera1"])]
     p = knowledge.naive_bayes.p_bump(np.stack([far, graze, hit]), np.array(priors))
     assert p[0] < priors[0] / 2 and 0.5 < p[1] < p[2]  # D says the far edge is safe
+
+
+class _ScriptedRng:
+    """Stands in for numpy's Generator in ``random_placement``: uniform draws from a list."""
+
+    def __init__(self, draws):
+        self.draws = list(draws)
+
+    def uniform(self, low, high):
+        return self.draws.pop(0)
+
+
+def test_placements_keep_clear_of_the_arm_at_the_start_node(learning_graph_file):
+    from pps_drake.experimenter import touches_robot
+    from pps_drake.experiments.common import random_placement, setting_for
+    from pps_drake.graph.store import load_graph
+    from pps_drake.scenario import ObjectPlacement
+
+    setting = setting_for(load_graph(learning_graph_file))
+    q_home = setting.graph.q[setting.home]
+    # The tall block here stands in the forearm's way at the Learning Graph's n_1.
+    into_arm, clear = (0.5788, 0.5172), (0.70, 0.30)
+    placed = ObjectPlacement(*into_arm, yaw=4.93)
+    assert touches_robot(setting.scenario, q_home, "blue_tall_block", placed)
+    assert not touches_robot(setting.scenario, q_home, "blue_tall_block", ObjectPlacement(*clear))
+    draws = [np.array(into_arm), 4.93, np.array(clear), 0.5]
+    placement = random_placement(setting, _ScriptedRng(draws), (), "blue_tall_block")
+    assert (placement.x, placement.y, placement.yaw) == (*clear, 0.5)
+    # Without an object's name only the fingertips are kept clear of (as before).
+    unnamed = random_placement(setting, _ScriptedRng(draws[:2]))
+    assert (unnamed.x, unnamed.y) == into_arm

@@ -185,9 +185,7 @@ def test_learning_graph_has_9_nodes_40_edges_and_video_swept_masks(learning_grap
             last = 1 << (int(codes.max()).bit_length() - 1)
             assert np.all(codes[percepts.gripper[i]] & 1)
             assert np.all(codes[percepts.gripper[j]] & last)
-        # The arm's parts come from the same video frames; it is in view in nearly all.
-        assert percepts.arm_moments.shape == percepts.moments.shape
-        assert (percepts.arm_moments != 0).any(axis=(1, 2)).mean() > 0.9
+        assert percepts.arm_moments is None  # unless the build is asked for them
     assert differs > 0.9 * 3 * graph.num_edges
 
 
@@ -195,7 +193,7 @@ def test_learning_graph_has_9_nodes_40_edges_and_video_swept_masks(learning_grap
 def test_hand_in_view_sampling_keeps_nodes_where_cameras_see_the_gripper(sampling, tmp_path):
     scenario = LoadScenario("reach")
     out = tmp_path / "in_view.h5"
-    settings = BuildSettings(nodes=24, seed=5, swept="exact", sampling=sampling)
+    settings = BuildSettings(nodes=24, seed=5, swept="exact", sampling=sampling, arm_moments=True)
     build_graph(scenario, settings, out, progress=False, jobs=1)
     graph = load_graph(out)
     pixels = np.stack([p.gripper.sum(axis=(1, 2)) for p in graph.cameras.values()])
@@ -208,6 +206,8 @@ def test_hand_in_view_sampling_keeps_nodes_where_cameras_see_the_gripper(samplin
     _check_arm_moments(graph)
     with pytest.raises(BuildError, match="sampling 'anywhere'"):
         BuildSettings(sampling="anywhere").check()
+    with pytest.raises(BuildError, match="arm_moments needs swept 'exact'"):
+        BuildSettings(swept="hull", arm_moments=True).check()
 
 
 def _check_arm_moments(graph):

@@ -69,7 +69,7 @@ def trial(
         world.set_pose(name, pose_from_list(previous["poses_after"][name]))
         placement = None
     else:
-        placement = random_placement(setting, rng, [fingertips_xy(setting, node)])
+        placement = random_placement(setting, rng, [fingertips_xy(setting, node)], name, node)
         world.place(name, placement)
     world.simulator.Initialize()
     (edge,) = run_edges(world, 1)

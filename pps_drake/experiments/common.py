@@ -7,7 +7,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from pps_drake.experimenter import fingertip_positions, robot_plant
+from pps_drake.experimenter import fingertip_positions, robot_plant, touches_robot
 from pps_drake.experiments.results import pose_to_list
 from pps_drake.experiments.world import TrialWorld, moved
 from pps_drake.graph import learning_graph
@@ -45,12 +45,25 @@ def setting_for(graph: PpsGraph) -> Setting:
     return Setting(scenario, graph, tips.min(axis=0), tips.max(axis=0), home)
 
 
-def random_placement(setting: Setting, rng: np.random.Generator, avoid=()) -> ObjectPlacement:
-    """Uniform (x, y) in the region and θ in [0, 2π), clear of the points in ``avoid``."""
+def random_placement(
+    setting: Setting,
+    rng: np.random.Generator,
+    avoid=(),
+    name: str | None = None,
+    node: int | None = None,
+) -> ObjectPlacement:
+    """Uniform (x, y) in the region and θ in [0, 2π), clear of the points in ``avoid`` and,
+    for object ``name``, clear of the robot standing at ``node`` (default n_1;
+    ``touches_robot``): a placement into the arm would be knocked by its first move,
+    whatever the agent does."""
     for _ in range(1000):
         x, y = rng.uniform(setting.lower, setting.upper)
-        if all(np.hypot(x - p[0], y - p[1]) > KEEP_CLEAR for p in avoid):
-            return ObjectPlacement(x=float(x), y=float(y), yaw=float(rng.uniform(0, 2 * np.pi)))
+        if any(np.hypot(x - p[0], y - p[1]) <= KEEP_CLEAR for p in avoid):
+            continue
+        placement = ObjectPlacement(x=float(x), y=float(y), yaw=float(rng.uniform(0, 2 * np.pi)))
+        q = setting.graph.q[setting.home if node is None else node]
+        if name is None or not touches_robot(setting.scenario, q, name, placement):
+            return placement
     raise RuntimeError("no clear placement found")
 
 

@@ -65,7 +65,7 @@ def trial(setting, graph: PpsGraph, knowledge: Knowledge, seed: int, trials: int
     order = np.random.default_rng(seed).permutation(np.arange(trials) % len(OBJECTS))
     rng = np.random.default_rng([seed, t])
     name = OBJECTS[order[t]]
-    placement = random_placement(setting, rng, [fingertips_xy(setting, setting.home)])
+    placement = random_placement(setting, rng, [fingertips_xy(setting, setting.home)], name)
     world = TrialWorld(
         setting.scenario, graph, knowledge, Task("reach", 1), {name: placement}, setting.home
     )

@@ -47,10 +47,10 @@ def environments(setting, count: int, seed: int) -> list[dict]:
     for e in range(count):
         rng = np.random.default_rng([seed, 5, e])
         a, b = rng.choice(len(OBJECTS), 2, replace=False)
-        pa = random_placement(setting, rng, [home_tips])
-        pb = random_placement(setting, rng, [home_tips, (pa.x, pa.y)])
+        pa = random_placement(setting, rng, [home_tips], OBJECTS[a])
+        pb = random_placement(setting, rng, [home_tips, (pa.x, pa.y)], OBJECTS[b])
         while np.hypot(pa.x - pb.x, pa.y - pb.y) < MIN_APART:
-            pb = random_placement(setting, rng, [home_tips, (pa.x, pa.y)])
+            pb = random_placement(setting, rng, [home_tips, (pa.x, pa.y)], OBJECTS[b])
         result.append({"objects": [OBJECTS[a], OBJECTS[b]], "placements": [pa, pb]})
     return result
 

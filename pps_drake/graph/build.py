@@ -39,8 +39,7 @@ from pps_drake.scenario import DumpScenario, Scenario
 # Time stamps (s) at which items are rendered: they fix each item's image noise.
 NODE_TIME = 1.0
 SAMPLING = ("uniform", "hand-in-view", "hand-in-every-view")
-# What a checkpoint's swept items hold (CameraPercepts.moments and arm_moments).
-SWEPT_FORMAT = "moments+arm"
+SWEPT_FORMAT = "moments"  # what a checkpoint's swept items hold (CameraPercepts.moments)
 HAND_IN_VIEW_PIXELS = 20
 CANDIDATE_TIME_BASE = 1.0e8  # time stamps of candidate views, after every other item's
 CANDIDATE_TIME = 0.5
@@ -67,6 +66,9 @@ class BuildSettings:
     # its own gripper in at least one camera (G(I) of HAND_IN_VIEW_PIXELS or more);
     # "hand-in-every-view": only where it sees it in every camera.
     sampling: str = "uniform"
+    # Also keep the moments of the rest of the robot (CameraPercepts.arm_moments), from
+    # which the agent adds learning.features.ARM_CONTACT to its feature sets.
+    arm_moments: bool = False
 
     def check(self) -> None:
         if self.kind not in KINDS:
@@ -79,6 +81,8 @@ class BuildSettings:
             raise BuildError(f"sampling {self.sampling!r}: expected one of {SAMPLING}")
         if self.k < 1:
             raise BuildError(f"k {self.k}: expected at least 1")
+        if self.arm_moments and self.swept != "exact":
+            raise BuildError(f"arm_moments needs swept 'exact', not {self.swept!r}")
 
 
 @dataclass
@@ -340,9 +344,9 @@ def _with_ends(codes: np.ndarray, g_i: np.ndarray, g_j: np.ndarray) -> np.ndarra
 
 def _swept_regions(scenario_yaml, settings, q, edges, nodes, checkpoint, cameras, jobs, progress):
     """Moment codes of the gripper (CameraPercepts.moments) for every edge, the stored node
-    masks marked in the first and last part, and, for ``--swept exact``, of the rest of the
-    arm (CameraPercepts.arm_moments); ``nodes`` = (G, R, background) per camera. Returns
-    (gripper codes, arm codes or None, items computed now)."""
+    masks marked in the first and last part, and with ``settings.arm_moments`` those of the
+    rest of the arm (CameraPercepts.arm_moments); ``nodes`` = (G, R, background) per
+    camera. Returns (gripper codes, arm codes or None, items computed now)."""
     gripper, robot, background = nodes
     if settings.swept == "hull":
         codes = {
@@ -364,12 +368,16 @@ def _swept_regions(scenario_yaml, settings, q, edges, nodes, checkpoint, cameras
         items = dict(enumerate(sorted({(int(min(i, j)), int(max(i, j))) for i, j in edges})))
     done = checkpoint.done("swept")
 
+    arm = settings.arm_moments
+
     def task(e, i, j):
         t = EDGE_TIME_BASE + EDGE_TIME * e
         if video:
-            return (e, q[i], q[j], t, background)
+            return (e, q[i], q[j], t, background if arm else None)
         g_i = {c: gripper[c][i] for c in cameras}
         g_j = {c: gripper[c][j] for c in cameras}
+        if not arm:
+            return (e, q[i], q[j], g_i, g_j, t)
         arm_i = {c: robot[c][i] & ~gripper[c][i] for c in cameras}
         arm_j = {c: robot[c][j] & ~gripper[c][j] for c in cameras}
         return (e, q[i], q[j], g_i, g_j, t, (background, arm_i, arm_j))
@@ -379,7 +387,7 @@ def _swept_regions(scenario_yaml, settings, q, edges, nodes, checkpoint, cameras
         def store(e, masks):
             i, j = items[e]
             ends = {c: _with_ends(masks[c], gripper[c][i], gripper[c][j]) for c in cameras}
-            arms = {f"{c}/arm": masks[f"{c}/arm"] for c in cameras}
+            arms = {f"{c}/arm": masks[f"{c}/arm"] for c in cameras} if arm else {}
             checkpoint.put("swept", e, **ends, **arms)
             bar.update()
 
@@ -399,5 +407,5 @@ def _swept_regions(scenario_yaml, settings, q, edges, nodes, checkpoint, cameras
         return np.stack([results[r][key] for r in rows])
 
     codes = {c: stacked(c) for c in cameras}
-    arm_codes = {c: stacked(f"{c}/arm") for c in cameras}
+    arm_codes = {c: stacked(f"{c}/arm") for c in cameras} if arm else None
     return codes, arm_codes, len(items) - len(done)

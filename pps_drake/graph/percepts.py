@@ -224,7 +224,9 @@ class VideoRecorder:
                     rgb = self.renderer.rgb(camera)
                     frames[camera].append(gripper_segment(rgb))
                     if background is not None:
-                        arms[camera].append(arm_segment(rgb, background[camera], frames[camera][-1]))
+                        arms[camera].append(
+                            arm_segment(rgb, background[camera], frames[camera][-1])
+                        )
         codes = {camera: moment_codes(masks) for camera, masks in frames.items()}
         if background is not None:
             codes.update({f"{camera}/arm": moment_codes(m) for camera, m in arms.items()})
