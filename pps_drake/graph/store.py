@@ -13,7 +13,8 @@ Layout (``h5ls -r FILE`` shows it)::
     /cameras/NAME/swept   (E, H, W) bool   G(e_ij, c)
     /cameras/NAME/moments (E, H, W) uint16 the parts of each move that covered each pixel
                                            (optional; graphs built before it lack it)
-    /cameras/NAME/arm_moments (E, H, W) uint16  the same for the rest of the robot (optional)
+    /cameras/NAME/arm_moments (E, H, W) uint16  the same for the rest of the robot
+                                           (optional; build-graph --arm-moments)
     /cameras/NAME/depth, hand_centre       depth cameras only
 
 Files are written to a temporary name and renamed, so a file at the final path is whole; the
