@@ -56,12 +56,12 @@ def random_placement(
     for object ``name``, clear of the robot standing at ``node`` (default n_1;
     ``touches_robot``): a placement into the arm would be knocked by its first move,
     whatever the agent does."""
+    q = setting.graph.q[setting.home if node is None else node]
     for _ in range(1000):
         x, y = rng.uniform(setting.lower, setting.upper)
         if any(np.hypot(x - p[0], y - p[1]) <= KEEP_CLEAR for p in avoid):
             continue
         placement = ObjectPlacement(x=float(x), y=float(y), yaw=float(rng.uniform(0, 2 * np.pi)))
-        q = setting.graph.q[setting.home if node is None else node]
         if name is None or not touches_robot(setting.scenario, q, name, placement):
             return placement
     raise RuntimeError("no clear placement found")
