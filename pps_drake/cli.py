@@ -44,6 +44,7 @@ def _build_graph(args: argparse.Namespace) -> int:
         seed=args.seed,
         sampling=args.sampling,
         arm_moments=args.arm_moments,
+        **({} if args.frame_step is None else {"frame_step": args.frame_step}),
     )
     report = build_graph(scenario, settings, args.out, resume=args.resume, jobs=args.jobs)
     print(f"wrote {report.path}: {report.nodes} nodes, {report.edges} directed edges")
@@ -172,6 +173,12 @@ def build_parser() -> argparse.ArgumentParser:
         action="store_true",
         help="also keep when the rest of the arm covered each pixel (--swept exact); the "
         "agent then tells moves that meet an object with the arm (feature arm_contact)",
+    )
+    build.add_argument(
+        "--frame-step",
+        type=_positive_float,
+        help="rad between the rendered frames of a sampled graph's moves (--swept exact; "
+        "default graph.percepts.FRAME_STEP)",
     )
     build.add_argument("--seed", type=int, default=0)
     build.add_argument("--jobs", type=int, help="worker processes (default: one per core)")

@@ -21,6 +21,7 @@ from pps_drake.experimenter import (
 )
 from pps_drake.graph import learning_graph
 from pps_drake.graph.build import HAND_IN_VIEW_PIXELS, BuildError, BuildSettings, build_graph
+from pps_drake.graph.percepts import PerceptRenderer, kinematic_swept
 from pps_drake.graph.sampling import FeasibilityChecker
 from pps_drake.graph.store import GraphFileError, load_graph
 from pps_drake.perception.masks import swept_hull
@@ -208,6 +209,24 @@ def test_hand_in_view_sampling_keeps_nodes_where_cameras_see_the_gripper(samplin
         BuildSettings(sampling="anywhere").check()
     with pytest.raises(BuildError, match="arm_moments needs swept 'exact'"):
         BuildSettings(swept="hull", arm_moments=True).check()
+
+
+def test_frame_step_sets_how_finely_a_move_is_split():
+    """A sampled graph's moments: one part per pair of consecutive frames, up to 16."""
+    renderer = PerceptRenderer(LoadScenario("reach"))
+    q_learning, _ = learning_graph.load()
+    q_i = q_learning[0]
+    q_j = q_i + np.array([0.6, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0])  # 0.6 rad at the shoulder
+    g_i, g_j = renderer.gripper_masks(q_i, 0.0), renderer.gripper_masks(q_j, 0.0)
+    seen = [c for c in renderer.cameras if g_i[c].any() and g_j[c].any()]
+    assert seen
+    for step, parts in [(0.2, 3), (0.05, 12), (0.01, 16)]:
+        codes = kinematic_swept(renderer, q_i, q_j, g_i, g_j, 0.0, step)
+        for c in seen:
+            assert int(codes[c].max()).bit_length() == parts, (step, c)
+            assert np.all(codes[c][g_i[c]] & 1) and np.all(codes[c][g_j[c]] >> (parts - 1))
+    with pytest.raises(BuildError, match="frame_step 0"):
+        BuildSettings(frame_step=0).check()
 
 
 def _check_arm_moments(graph):

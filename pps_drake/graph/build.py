@@ -24,6 +24,7 @@ import numpy as np
 from tqdm import tqdm
 
 from pps_drake.graph import learning_graph, workers
+from pps_drake.graph.percepts import FRAME_STEP
 from pps_drake.graph.pps_graph import KINDS, SWEPT_METHODS, CameraPercepts, GraphInfo, PpsGraph
 from pps_drake.graph.sampling import (
     FeasibilityChecker,
@@ -69,6 +70,9 @@ class BuildSettings:
     # Also keep the moments of the rest of the robot (CameraPercepts.arm_moments), from
     # which the agent adds learning.features.ARM_CONTACT to its feature sets.
     arm_moments: bool = False
+    # rad between the kinematic frames a sampled graph's swept regions and moments are
+    # made from (graph.percepts.interpolation_frames); the Learning Graph's come from videos.
+    frame_step: float = FRAME_STEP
 
     def check(self) -> None:
         if self.kind not in KINDS:
@@ -83,6 +87,8 @@ class BuildSettings:
             raise BuildError(f"k {self.k}: expected at least 1")
         if self.arm_moments and self.swept != "exact":
             raise BuildError(f"arm_moments needs swept 'exact', not {self.swept!r}")
+        if not self.frame_step > 0:
+            raise BuildError(f"frame_step {self.frame_step}: expected a positive angle (rad)")
 
 
 @dataclass
@@ -377,10 +383,10 @@ def _swept_regions(scenario_yaml, settings, q, edges, nodes, checkpoint, cameras
         g_i = {c: gripper[c][i] for c in cameras}
         g_j = {c: gripper[c][j] for c in cameras}
         if not arm:
-            return (e, q[i], q[j], g_i, g_j, t)
+            return (e, q[i], q[j], g_i, g_j, t, settings.frame_step)
         arm_i = {c: robot[c][i] & ~gripper[c][i] for c in cameras}
         arm_j = {c: robot[c][j] & ~gripper[c][j] for c in cameras}
-        return (e, q[i], q[j], g_i, g_j, t, (background, arm_i, arm_j))
+        return (e, q[i], q[j], g_i, g_j, t, settings.frame_step, (background, arm_i, arm_j))
 
     with _bar(len(items), len(done), "swept regions", progress) as bar:
 

@@ -45,9 +45,11 @@ def gripper_task(i: int, q: np.ndarray, time: float) -> tuple[int, dict[str, np.
     return i, _STATE["renderer"].gripper_masks(q, time)
 
 
-def pair_task(e, q_i, q_j, g_i, g_j, time, arm=None) -> tuple[int, dict[str, np.ndarray]]:
-    """Kinematic frames along q_i -> q_j (sampled graphs)."""
-    return e, kinematic_swept(_STATE["renderer"], q_i, q_j, g_i, g_j, time, arm=arm)
+def pair_task(
+    e, q_i, q_j, g_i, g_j, time, frame_step, arm=None
+) -> tuple[int, dict[str, np.ndarray]]:
+    """Kinematic frames along q_i -> q_j, ``frame_step`` rad apart (sampled graphs)."""
+    return e, kinematic_swept(_STATE["renderer"], q_i, q_j, g_i, g_j, time, frame_step, arm)
 
 
 def video_task(e, q_i, q_j, time, background=None) -> tuple[int, dict[str, np.ndarray]]:
