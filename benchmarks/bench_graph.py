@@ -5,7 +5,7 @@ rendering and swept regions, then builds the whole graph with ``build_graph`` an
 per-stage timings. Run by hand:
 
     python benchmarks/bench_graph.py [--nodes 1001] [--swept exact] [--jobs 2] [--seed 0]
-        [--sampling uniform|hand-in-view]
+        [--sampling uniform|hand-in-view] [--frame-step 0.1]
 """
 
 from __future__ import annotations
@@ -18,7 +18,7 @@ from pathlib import Path
 import numpy as np
 
 from pps_drake.graph.build import BuildSettings, build_graph
-from pps_drake.graph.percepts import PerceptRenderer, kinematic_swept
+from pps_drake.graph.percepts import FRAME_STEP, PerceptRenderer, kinematic_swept
 from pps_drake.graph.sampling import FeasibilityChecker, knn_edges, sample_nodes
 from pps_drake.scenario import LoadScenario
 
@@ -36,7 +36,10 @@ def main() -> None:
     parser.add_argument("--swept", choices=["exact", "hull"], default="exact")
     parser.add_argument("--jobs", type=int, default=None)
     parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--sampling", choices=["uniform", "hand-in-view"], default="uniform")
+    parser.add_argument(
+        "--sampling", choices=["uniform", "hand-in-view", "hand-in-every-view"], default="uniform"
+    )
+    parser.add_argument("--frame-step", type=float, default=FRAME_STEP, help="rad")
     args = parser.parse_args()
     scenario = LoadScenario(args.scenario)
 
@@ -62,11 +65,10 @@ def main() -> None:
     start = time.perf_counter()
     for e, (i, j) in enumerate(pairs[:60]):
         if i < 100 and j < 100:
-            kinematic_swept(renderer, q[i], q[j], masks[i], masks[j], 1e5 + e)
+            kinematic_swept(renderer, q[i], q[j], masks[i], masks[j], 1e5 + e, args.frame_step)
     done = sum(1 for i, j in pairs[:60] if i < 100 and j < 100)
-    rows.append(
-        ("exact swept region, one process", done / (time.perf_counter() - start), "pairs/s")
-    )
+    rate = done / (time.perf_counter() - start)
+    rows.append((f"exact swept region ({args.frame_step} rad), one process", rate, "pairs/s"))
     seen = np.mean([any(v.gripper.any() for v in view.values()) for view in views])
     rows.append(("nodes with the gripper in some camera", 100 * seen, "%"))
 
@@ -77,6 +79,7 @@ def main() -> None:
             swept=args.swept,
             seed=args.seed,
             sampling=args.sampling,
+            frame_step=args.frame_step,
         )
         out = Path(folder) / "graph.h5"
         report, seconds = _timed(build_graph, scenario, settings, out, False, False, args.jobs)
