@@ -21,10 +21,10 @@ from pps_drake.experimenter import (
 )
 from pps_drake.graph import learning_graph
 from pps_drake.graph.build import HAND_IN_VIEW_PIXELS, BuildError, BuildSettings, build_graph
-from pps_drake.graph.percepts import PerceptRenderer, kinematic_swept
+from pps_drake.graph.percepts import PerceptRenderer, VideoRecorder, kinematic_swept
 from pps_drake.graph.sampling import FeasibilityChecker
 from pps_drake.graph.store import GraphFileError, load_graph
-from pps_drake.perception.masks import swept_hull
+from pps_drake.perception.masks import background_image, swept_hull
 from pps_drake.scenario import LoadScenario, ObjectPlacement
 
 
@@ -209,6 +209,27 @@ def test_hand_in_view_sampling_keeps_nodes_where_cameras_see_the_gripper(samplin
         BuildSettings(sampling="anywhere").check()
     with pytest.raises(BuildError, match="arm_moments needs swept 'exact'"):
         BuildSettings(swept="hull", arm_moments=True).check()
+
+
+def test_a_video_keeps_the_arm_moments_when_given_the_background(learning_graph_file):
+    """The Learning Graph's arm moments (--arm-moments) come from its videos: against the
+    node images' median background, the first part holds the arm at n_i and the last the
+    arm at n_j, and the whole arm sweeps more than its gripper."""
+    graph = load_graph(learning_graph_file)
+    i, j = (int(v) for v in graph.edges[0])
+    background = {c: background_image(p.rgb) for c, p in graph.cameras.items()}
+    recorder = VideoRecorder(LoadScenario("reach"))
+    codes = recorder.swept(graph.q[i], graph.q[j], 0.0, background)
+    assert "camera0/arm" not in recorder.swept(graph.q[i], graph.q[j], 0.0)
+    for c, percepts in graph.cameras.items():
+        arm = codes[f"{c}/arm"]
+        arm_i = percepts.robot[i] & ~percepts.gripper[i]
+        arm_j = percepts.robot[j] & ~percepts.gripper[j]
+        assert arm_i.sum() > 100, c
+        last = 1 << (int(arm.max()).bit_length() - 1)
+        assert np.mean(arm[arm_i] & 1 > 0) > 0.9, c
+        assert np.mean(arm[arm_j] & last > 0) > 0.9, c
+        assert (arm != 0).sum() > (codes[c] != 0).sum(), c
 
 
 def test_frame_step_sets_how_finely_a_move_is_split():
