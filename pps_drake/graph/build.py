@@ -382,11 +382,11 @@ def _swept_regions(scenario_yaml, settings, q, edges, nodes, checkpoint, cameras
             return (e, q[i], q[j], t, background if arm else None)
         g_i = {c: gripper[c][i] for c in cameras}
         g_j = {c: gripper[c][j] for c in cameras}
-        if not arm:
-            return (e, q[i], q[j], g_i, g_j, t, settings.frame_step)
-        arm_i = {c: robot[c][i] & ~gripper[c][i] for c in cameras}
-        arm_j = {c: robot[c][j] & ~gripper[c][j] for c in cameras}
-        return (e, q[i], q[j], g_i, g_j, t, settings.frame_step, (background, arm_i, arm_j))
+        ends = None
+        if arm:
+            arm_at = [{c: robot[c][n] & ~gripper[c][n] for c in cameras} for n in (i, j)]
+            ends = (background, *arm_at)
+        return (e, q[i], q[j], g_i, g_j, t, settings.frame_step, ends)
 
     with _bar(len(items), len(done), "swept regions", progress) as bar:
 
