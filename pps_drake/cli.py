@@ -124,6 +124,43 @@ def _experiment(args: argparse.Namespace) -> int:
     return 0
 
 
+def _pool(args: argparse.Namespace) -> int:
+    import json
+
+    from pps_drake.experiments.results import pool_results
+
+    runs = []
+    for path in args.results:
+        try:
+            runs.append((path, json.loads(Path(path).read_text())))
+        except (OSError, json.JSONDecodeError) as e:
+            print(f"pps-drake: error: {path}: {e}", file=sys.stderr)
+            return 2
+    try:
+        pooled = pool_results(runs)
+    except (ValueError, KeyError) as e:
+        print(f"pps-drake: error: {e}", file=sys.stderr)
+        return 2
+    if args.json:
+        print(json.dumps(pooled, indent=2))
+        return 0
+
+    def percent(rate):
+        return "–" if rate is None else f"{100 * rate:.0f}%"
+
+    print(f"{pooled['experiment']} (paper's Experiment {pooled['paper_experiment']}), ", end="")
+    print(f"{pooled['runs']} runs; ground truth pooled [95% Wilson interval] (perceived)")
+    for name, m in pooled["metrics"].items():
+        gt, seen = m["ground_truth"], m["perceived"]
+        low, high = gt["ci95"] or (None, None)
+        line = f"  {name:<12} paper {percent(m['paper']):>4}  {gt['count']}/{gt['n']} "
+        line += f"{percent(gt['rate'])} [{percent(low)}, {percent(high)}]"
+        line += f" ({percent(seen['rate'])})" if seen else ""
+        runs_text = ", ".join(f"{r['seed']}: {percent(r['rate'])}" for r in m["runs"].values())
+        print(f"{line}  by seed {runs_text}")
+    return 0
+
+
 def _positive_float(text: str) -> float:
     value = float(text)
     if value <= 0:
@@ -198,6 +235,13 @@ def build_parser() -> argparse.ArgumentParser:
         "--rerun", type=int, metavar="N", help="run trial N of the log in --out again"
     )
     experiment.set_defaults(run=_experiment)
+
+    pool = commands.add_parser(
+        "pool", help="pool several runs of one experiment (e.g. one per seed) into one sample"
+    )
+    pool.add_argument("results", nargs="+", help="results.json files of one experiment")
+    pool.add_argument("--json", action="store_true", help="one JSON object")
+    pool.set_defaults(run=_pool)
 
     info = commands.add_parser("graph-info", help="describe a graph file")
     info.add_argument("file")

@@ -5,8 +5,9 @@ and plans as in a trial, without moving; the experimenter then checks with the r
 the target's collision geometry which edges would actually meet the target. Per trial it
 prints how many edges meet it, the size of E* and how many of E* meet it, the same for the
 edges of E* with synchronous contact and with synchronous cover
-(learning.features.edge_features), and whether the planned final edge meets it. An
-analysis for people: it reads ground truth.
+(learning.features.edge_features), whether the planned final edge meets it, and the whole
+plan judged by contact (reach: only its final edge meets the target; avoid: no edge meets
+the obstacle). An analysis for people: it reads ground truth.
 
     python tools/final_edge_truth.py --graph sampled.h5 --agent agent.json --seed 1
 """
@@ -28,7 +29,7 @@ from pps_drake.planning.reach import candidate_final_edges
 
 
 def trial_row(setting, graph, knowledge, env: dict, e: int, role: int) -> dict:
-    world, (target, _, p_target, _) = set_up(setting, graph, knowledge, env, role)
+    world, (target, obstacle, p_target, p_obstacle) = set_up(setting, graph, knowledge, env, role)
     world.simulator.AdvanceTo(world.context.get_time() + 0.05)  # the second look and plan
     memory = world.memory()
     views = memory.objects[0]
@@ -37,7 +38,10 @@ def trial_row(setting, graph, knowledge, env: dict, e: int, role: int) -> dict:
     touching = edges_touching(setting.scenario, graph.q, graph.edges, target, p_target)
     synchronous = [k for k in e_star if SYNCHRONOUS in b[k]]
     cover = [k for k in e_star if SYNCHRONOUS_COVER in b[k]]
-    last = memory.plan[-1] if memory.plan else None
+    plan = memory.plan
+    last = plan[-1] if plan else None
+    meets_obstacle = edges_touching(setting.scenario, graph.q, graph.edges, obstacle, p_obstacle)
+    early = any(touching[k] for k in plan[:-1])
     return {
         "environment": e,
         "role": role,
@@ -51,7 +55,12 @@ def trial_row(setting, graph, knowledge, env: dict, e: int, role: int) -> dict:
         "cover_touching": int(touching[cover].sum()),
         "final_edge": last,
         "final_touches": None if last is None else bool(touching[last]),
-        "path": len(memory.plan),
+        "path": len(plan),
+        "early_touches": bool(early),
+        "path_touches_obstacle": bool(meets_obstacle[plan].any()) if plan else False,
+        # The plan judged by geometry: the final edge meets the target, no earlier one does,
+        # and no edge meets the obstacle: contact, where Fig. 9 counts motion.
+        "geometric_reach": bool(last is not None and touching[last] and not early),
     }
 
 
@@ -86,6 +95,10 @@ def main() -> None:
     )
     print(f"of those with synchronous cover: {total('cover_touching')}/{total('cover')}")
     print(f"trials where no edge meets it: {sum(r['touching'] == 0 for r in rows)}")
+    reach = sum(r["geometric_reach"] for r in rows)
+    avoid = sum(not r["path_touches_obstacle"] for r in rows)
+    both = sum(r["geometric_reach"] and not r["path_touches_obstacle"] for r in rows)
+    print(f"by geometry, reach / avoid / both: {reach} / {avoid} / {both} of {len(rows)}")
     print(f"mean path length: {np.mean([r['path'] for r in rows]):.1f} edges")
 
 

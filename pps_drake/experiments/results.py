@@ -5,10 +5,12 @@ from __future__ import annotations
 
 import json
 import os
+from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
 from pydrake.math import RigidTransform, RollPitchYaw
+from scipy.stats import binomtest
 
 
 def metric(
@@ -30,6 +32,57 @@ def metric(
         else None,
         "paper": paper,
     }
+
+
+def wilson_interval(count: int, n: int, confidence: float = 0.95) -> list[float] | None:
+    """The Wilson score interval of the rate count / n; None without trials."""
+    if n == 0:
+        return None
+    ci = binomtest(int(count), int(n)).proportion_ci(confidence, method="wilson")
+    return [float(ci.low), float(ci.high)]
+
+
+# What runs pooled together must share: the same experiment of the same paper, scenario.
+POOL_KEYS = ("experiment", "paper_experiment", "scenario")
+
+
+def pool_results(runs: Sequence[tuple[str, dict]]) -> dict:
+    """Several runs of one experiment (one per seed, say) as one sample: per metric, the
+    counts and trials summed, the pooled rate with its 95% Wilson interval, every run's
+    rate, and the paper's number. ``runs`` are (name, results.json contents); a run that is
+    not of the first one's experiment, or lacks one of its metrics, is refused by name."""
+    if not runs:
+        raise ValueError("no results to pool")
+    first_name, first = runs[0]
+    metrics: dict[str, dict] = {}
+    for name, data in runs:
+        for key in POOL_KEYS:
+            if data.get(key) != first.get(key):
+                raise ValueError(
+                    f"{name}: {key} {data.get(key)!r}, but {first_name} has {first.get(key)!r}"
+                )
+        for metric_name in first["metrics"]:
+            if metric_name not in data["metrics"]:
+                raise ValueError(f"{name}: no metric {metric_name!r} (it is in {first_name})")
+    for metric_name, head in first["metrics"].items():
+        entries = [data["metrics"][metric_name] for _, data in runs]
+        pooled = {"paper": head["paper"], "runs": {}}
+        for view in ("ground_truth", "perceived"):
+            parts = [e[view] for e in entries]
+            if any(p is None for p in parts):
+                pooled[view] = None
+                continue
+            count, n = sum(p["count"] for p in parts), sum(p["n"] for p in parts)
+            pooled[view] = {
+                "count": count,
+                "n": n,
+                "rate": count / n if n else None,
+                "ci95": wilson_interval(count, n),
+            }
+        for (name, data), e in zip(runs, entries, strict=True):
+            pooled["runs"][name] = {"seed": data.get("seed"), "rate": e["ground_truth"]["rate"]}
+        metrics[metric_name] = pooled
+    return {key: first.get(key) for key in POOL_KEYS} | {"runs": len(runs), "metrics": metrics}
 
 
 def rate_per_minute(done: int, minutes: float) -> float | None:

@@ -1,0 +1,72 @@
+"""Pooling experiment runs across seeds (experiments.results.pool_results, `pps-drake pool`)."""
+
+import json
+
+import pytest
+
+from pps_drake.cli import main
+from pps_drake.experiments.results import metric, pool_results, wilson_interval
+
+
+def _run(seed: int, reach: int, avoid: int, perceived_reach: int, n: int = 50, **extra) -> dict:
+    return {
+        "experiment": "reach-avoid",
+        "paper_experiment": 6,
+        "scenario": "reach",
+        "seed": seed,
+        "trials": n,
+        "metrics": {
+            "reach": metric(reach, n, perceived_reach, paper=0.90),
+            "avoid": metric(avoid, n, paper=0.74),
+        },
+    } | extra
+
+
+def test_pooled_counts_add_and_the_interval_brackets_the_rate():
+    pooled = pool_results([("a", _run(1, 42, 45, 40)), ("b", _run(2, 46, 44, 47))])
+    reach = pooled["metrics"]["reach"]
+    assert reach["ground_truth"]["count"] == 88 and reach["ground_truth"]["n"] == 100
+    assert reach["perceived"]["count"] == 87
+    low, high = reach["ground_truth"]["ci95"]
+    assert low < 0.88 < high and 0.0 < low and high < 1.0
+    assert reach["paper"] == 0.90
+    assert reach["runs"] == {"a": {"seed": 1, "rate": 0.84}, "b": {"seed": 2, "rate": 0.92}}
+    assert pooled["runs"] == 2 and pooled["experiment"] == "reach-avoid"
+
+
+def test_wilson_interval_against_a_hand_computation():
+    # 8 of 10: centre (8 + z²/2) / (10 + z²), half-width z √(p q / n + z² / 4n²) / (1 + z²/n).
+    z = 1.959963984540054
+    p, n = 0.8, 10
+    centre = (p + z * z / (2 * n)) / (1 + z * z / n)
+    half = z * (p * (1 - p) / n + z * z / (4 * n * n)) ** 0.5 / (1 + z * z / n)
+    assert wilson_interval(8, 10) == pytest.approx([centre - half, centre + half])
+    assert wilson_interval(0, 10)[0] == pytest.approx(0.0, abs=1e-12)
+    assert wilson_interval(0, 0) is None
+
+
+def test_pooling_refuses_runs_of_another_experiment_by_name():
+    exp5 = _run(2, 45, 43, 44, paper_experiment=5)
+    with pytest.raises(ValueError, match=r"seed2\.json: paper_experiment 5, but seed1\.json has 6"):
+        pool_results([("seed1.json", _run(1, 42, 45, 40)), ("seed2.json", exp5)])
+    short = _run(2, 45, 43, 44)
+    del short["metrics"]["avoid"]
+    with pytest.raises(ValueError, match=r"seed2\.json: no metric 'avoid'"):
+        pool_results([("seed1.json", _run(1, 42, 45, 40)), ("seed2.json", short)])
+
+
+def test_pool_from_the_command_line(tmp_path, capsys):
+    paths = []
+    for seed, reach in ((1, 42), (2, 46)):
+        path = tmp_path / f"seed{seed}" / "results.json"
+        path.parent.mkdir()
+        path.write_text(json.dumps(_run(seed, reach, 45, reach)))
+        paths.append(str(path))
+    assert main(["pool", *paths]) == 0
+    out = capsys.readouterr().out
+    assert "2 runs" in out and "88/100 88%" in out and "1: 84%, 2: 92%" in out
+    assert main(["pool", "--json", *paths]) == 0
+    assert json.loads(capsys.readouterr().out)["metrics"]["avoid"]["ground_truth"]["count"] == 90
+    missing = str(tmp_path / "nowhere" / "results.json")
+    assert main(["pool", paths[0], missing]) == 2
+    assert missing in capsys.readouterr().err
