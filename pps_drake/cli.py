@@ -148,8 +148,9 @@ def _pool(args: argparse.Namespace) -> int:
     def percent(rate):
         return "–" if rate is None else f"{100 * rate:.0f}%"
 
-    print(f"{pooled['experiment']} (paper's Experiment {pooled['paper_experiment']}), ", end="")
-    print(f"{pooled['runs']} runs; ground truth pooled [95% Wilson interval] (perceived)")
+    number = pooled["paper_experiment"]
+    title = pooled["experiment"] + (f" (paper's Experiment {number})" if number else "")
+    print(f"{title}, {pooled['runs']} runs; ground truth pooled [95% Wilson interval] (perceived)")
     for name, m in pooled["metrics"].items():
         gt, seen = m["ground_truth"], m["perceived"]
         low, high = gt["ci95"] or (None, None)
