@@ -138,8 +138,11 @@ def _pool(args: argparse.Namespace) -> int:
             return 2
     try:
         pooled = pool_results(runs)
-    except (ValueError, KeyError) as e:
+    except ValueError as e:
         print(f"pps-drake: error: {e}", file=sys.stderr)
+        return 2
+    except KeyError as e:
+        print(f"pps-drake: error: a metric of these results lacks the key {e}", file=sys.stderr)
         return 2
     if args.json:
         print(json.dumps(pooled, indent=2))

@@ -67,6 +67,10 @@ def test_pool_from_the_command_line(tmp_path, capsys):
     assert "2 runs" in out and "88/100 88%" in out and "1: 84%, 2: 92%" in out
     assert main(["pool", "--json", *paths]) == 0
     assert json.loads(capsys.readouterr().out)["metrics"]["avoid"]["ground_truth"]["count"] == 90
+    graph_info = tmp_path / "graph.json"
+    graph_info.write_text(json.dumps({"nodes": 9}))
+    assert main(["pool", paths[0], str(graph_info)]) == 2
+    assert f"{graph_info}: no 'metrics'" in capsys.readouterr().err
     missing = str(tmp_path / "nowhere" / "results.json")
     assert main(["pool", paths[0], missing]) == 2
     assert missing in capsys.readouterr().err

@@ -56,6 +56,8 @@ def pool_results(runs: Sequence[tuple[str, dict]]) -> dict:
     first_name, first = runs[0]
     metrics: dict[str, dict] = {}
     for name, data in runs:
+        if not isinstance(data, dict) or not isinstance(data.get("metrics"), dict):
+            raise ValueError(f"{name}: no 'metrics' object; is it an experiment's results.json?")
         for key in POOL_KEYS:
             if data.get(key) != first.get(key):
                 raise ValueError(
