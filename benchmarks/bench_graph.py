@@ -17,7 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
-from pps_drake.graph.build import BuildSettings, build_graph
+from pps_drake.graph.build import SAMPLING, BuildSettings, build_graph
 from pps_drake.graph.percepts import FRAME_STEP, PerceptRenderer, kinematic_swept
 from pps_drake.graph.sampling import FeasibilityChecker, knn_edges, sample_nodes
 from pps_drake.scenario import LoadScenario
@@ -36,9 +36,7 @@ def main() -> None:
     parser.add_argument("--swept", choices=["exact", "hull"], default="exact")
     parser.add_argument("--jobs", type=int, default=None)
     parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument(
-        "--sampling", choices=["uniform", "hand-in-view", "hand-in-every-view"], default="uniform"
-    )
+    parser.add_argument("--sampling", choices=SAMPLING, default="uniform")
     parser.add_argument("--frame-step", type=float, default=FRAME_STEP, help="rad")
     args = parser.parse_args()
     scenario = LoadScenario(args.scenario)

@@ -24,7 +24,7 @@ from pps_drake.graph.build import HAND_IN_VIEW_PIXELS, BuildError, BuildSettings
 from pps_drake.graph.percepts import PerceptRenderer, VideoRecorder, kinematic_swept
 from pps_drake.graph.sampling import FeasibilityChecker
 from pps_drake.graph.store import GraphFileError, load_graph
-from pps_drake.perception.masks import background_image, swept_hull
+from pps_drake.perception.masks import background_image, swept_hull, without_gripper
 from pps_drake.scenario import LoadScenario, ObjectPlacement
 
 
@@ -223,8 +223,7 @@ def test_a_video_keeps_the_arm_moments_when_given_the_background(learning_graph_
     assert "camera0/arm" not in recorder.swept(graph.q[i], graph.q[j], 0.0)
     for c, percepts in graph.cameras.items():
         arm = codes[f"{c}/arm"]
-        arm_i = percepts.robot[i] & ~percepts.gripper[i]
-        arm_j = percepts.robot[j] & ~percepts.gripper[j]
+        arm_i, arm_j = without_gripper(percepts.robot[[i, j]], percepts.gripper[[i, j]])
         assert arm_i.sum() > 100, c
         last = 1 << (int(arm.max()).bit_length() - 1)
         assert np.mean(arm[arm_i] & 1 > 0) > 0.9, c
@@ -253,7 +252,7 @@ def test_frame_step_sets_how_finely_a_move_is_split():
 def _check_arm_moments(graph):
     """The arm's parts start and end with the arm (R minus G) at the nodes."""
     for camera, percepts in graph.cameras.items():
-        arm = percepts.robot & ~percepts.gripper
+        arm = without_gripper(percepts.robot, percepts.gripper)
         for e, (i, j) in enumerate(graph.edges):
             # One recording per pair, in the order of the lower-numbered node's move.
             first, last = (i, j) if i < j else (j, i)

@@ -21,17 +21,17 @@ def metric(
     paper: float | None = None,
 ) -> dict:
     """One metric as the schema has it: ground truth, as perceived (or null), the paper."""
-
-    def rate(count, total):
-        return {"count": int(count), "n": int(total), "rate": count / total if total else None}
-
     return {
-        "ground_truth": rate(gt, n),
-        "perceived": rate(perceived, n if perceived_n is None else perceived_n)
+        "ground_truth": _rate(gt, n),
+        "perceived": _rate(perceived, n if perceived_n is None else perceived_n)
         if perceived is not None
         else None,
         "paper": paper,
     }
+
+
+def _rate(count: int, total: int) -> dict:
+    return {"count": int(count), "n": int(total), "rate": count / total if total else None}
 
 
 def wilson_interval(count: int, n: int, confidence: float = 0.95) -> list[float] | None:
@@ -75,12 +75,7 @@ def pool_results(runs: Sequence[tuple[str, dict]]) -> dict:
                 pooled[view] = None
                 continue
             count, n = sum(p["count"] for p in parts), sum(p["n"] for p in parts)
-            pooled[view] = {
-                "count": count,
-                "n": n,
-                "rate": count / n if n else None,
-                "ci95": wilson_interval(count, n),
-            }
+            pooled[view] = _rate(count, n) | {"ci95": wilson_interval(count, n)}
         for (name, data), e in zip(runs, entries, strict=True):
             pooled["runs"][name] = {"seed": data.get("seed"), "rate": e["ground_truth"]["rate"]}
         metrics[metric_name] = pooled

@@ -34,7 +34,12 @@ from pps_drake.graph.sampling import (
     sample_nodes,
 )
 from pps_drake.graph.store import save_graph
-from pps_drake.perception.masks import background_image, robot_segments, swept_hull
+from pps_drake.perception.masks import (
+    background_image,
+    robot_segments,
+    swept_hull,
+    without_gripper,
+)
 from pps_drake.scenario import DumpScenario, Scenario
 
 # Time stamps (s) at which items are rendered: they fix each item's image noise.
@@ -384,7 +389,9 @@ def _swept_regions(scenario_yaml, settings, q, edges, nodes, checkpoint, cameras
         g_j = {c: gripper[c][j] for c in cameras}
         ends = None
         if arm:
-            arm_at = [{c: robot[c][n] & ~gripper[c][n] for c in cameras} for n in (i, j)]
+            arm_at = [
+                {c: without_gripper(robot[c][n], gripper[c][n]) for c in cameras} for n in (i, j)
+            ]
             ends = (background, *arm_at)
         return (e, q[i], q[j], g_i, g_j, t, settings.frame_step, ends)
 

@@ -153,10 +153,15 @@ def robot_segments(images: np.ndarray, threshold: float = ROBOT_THRESHOLD) -> np
     return np.stack([significant_change(image, background, threshold) for image in images])
 
 
+def without_gripper(robot: np.ndarray, gripper: np.ndarray) -> np.ndarray:
+    """The rest of the robot, R(I) minus G(I): the arm (any stack of masks)."""
+    return robot & ~gripper
+
+
 def arm_segment(image: np.ndarray, background: np.ndarray, gripper: Mask) -> Mask:
     """The robot without its gripper, R(I) minus G(I), in an image with no foreground
     objects, against the camera's median ``background`` (``background_image``)."""
-    return significant_change(image, background, ROBOT_THRESHOLD) & ~gripper
+    return without_gripper(significant_change(image, background, ROBOT_THRESHOLD), gripper)
 
 
 def finger_direction(gripper: Mask, robot: Mask) -> np.ndarray | None:
