@@ -107,10 +107,15 @@ def _smallest_separating_square(a: np.ndarray, b: np.ndarray, erode_a: bool, ero
         size += 1
 
 
+NO_OVERLAP = np.array([0.0, 0.0, 0.0, 0.0, 1.0, 1.0, 1.0])  # D_1..D_7 of disjoint masks
+
+
 def d_features(obj: np.ndarray, swept: np.ndarray) -> np.ndarray:
     """D_1..D_7 for one camera (eq. 10): |O∩G|, |O∩G|/|O|, |O∩G|/|G|, IOU(O, G), and the
     smallest erosion squares that separate O from G eroding O, G, or both."""
     both = np.count_nonzero(obj & swept)
+    if both == 0:  # disjoint: no overlap, and the masks as they are (s = 1) are apart
+        return NO_OVERLAP.copy()
     n_obj, n_swept = np.count_nonzero(obj), np.count_nonzero(swept)
     return np.array(
         [
