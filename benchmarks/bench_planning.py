@@ -1,0 +1,103 @@
+"""Time of one reach-avoid plan in a PPS Graph (reach paper §II.F–I, eqs. 9–15).
+
+The agent's ``_plan`` step as a trial runs it at n_1: the feature set B of every edge for
+the target (eq. 9 and its synchronous refinements), E*, the synchronous cover of E*, the D
+features and P(Bump | D) of every edge for the target and the obstacle (eqs. 10–11), and T*
+(eq. 15). The two objects are stand-ins drawn from the graph itself: in each camera a disc
+where the gripper is seen at a randomly chosen node (the target) and at another one (the
+obstacle), so that some edges meet them as real objects on the table would. The agent file
+must hold a Naive Bayes model (the agent after Experiment 4).
+
+Run by hand: ``python benchmarks/bench_planning.py --graph G.h5 --agent A.json [--plans N]``.
+Prints seconds per plan, and the part of it spent on the D features.
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+import numpy as np
+
+from pps_drake.agent.knowledge import load_knowledge
+from pps_drake.experiments.common import setting_for
+from pps_drake.graph.pps_graph import PpsGraph
+from pps_drake.graph.store import load_graph
+from pps_drake.learning import features
+from pps_drake.systems import pps_agent
+from pps_drake.systems.pps_agent import Memory, PpsAgent, Task
+
+RADIUS = 4  # px: about the green cube's size in these cameras
+
+
+def disc_views(graph: PpsGraph, node: int) -> dict[str, np.ndarray]:
+    """A disc of RADIUS px at the centre of the gripper's mask at ``node``, per camera that
+    sees it there."""
+    views = {}
+    for c, percepts in graph.cameras.items():
+        mask = percepts.gripper[node].astype(bool)
+        disc = np.zeros_like(mask)
+        if mask.any():
+            rows, cols = np.nonzero(mask)
+            yy, xx = np.ogrid[: mask.shape[0], : mask.shape[1]]
+            disc = (yy - rows.mean()) ** 2 + (xx - cols.mean()) ** 2 <= RADIUS**2
+        views[c] = disc
+    return views
+
+
+def measure(graph: PpsGraph, agent: PpsAgent, home: int, plans: int, seed: int) -> dict:
+    rng = np.random.default_rng(seed)
+    seen = [
+        n for n in range(graph.num_nodes) if all(p.gripper[n].any() for p in graph.cameras.values())
+    ]
+    spent = {"plan": 0.0, "d_vector": 0.0}
+    d_vector = features.d_vector
+
+    def timed_d_vector(*args):
+        start = time.perf_counter()
+        result = d_vector(*args)
+        spent["d_vector"] += time.perf_counter() - start
+        return result
+
+    pps_agent.d_vector = timed_d_vector  # the agent's own D, timed
+    lengths = []
+    try:
+        for _ in range(plans):
+            target, obstacle = rng.choice(seen, 2, replace=False)
+            memory = Memory(node=home, rng=np.random.default_rng(0))
+            memory.objects = [disc_views(graph, target), disc_views(graph, obstacle)]
+            start = time.perf_counter()
+            agent._plan(memory)
+            spent["plan"] += time.perf_counter() - start
+            lengths.append(len(memory.plan))
+    finally:
+        pps_agent.d_vector = d_vector
+    return {
+        "edges": graph.num_edges,
+        "seconds_per_plan": spent["plan"] / plans,
+        "d_features_share": spent["d_vector"] / spent["plan"],
+        "mean_plan_length": float(np.mean(lengths)),
+    }
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--graph", required=True)
+    parser.add_argument("--agent", required=True, help="an agent file after Experiment 4")
+    parser.add_argument("--plans", type=int, default=5)
+    parser.add_argument("--seed", type=int, default=0)
+    args = parser.parse_args()
+    graph = load_graph(args.graph)
+    knowledge = load_knowledge(args.agent)
+    knowledge.require("naive_bayes", "planning", args.agent)
+    agent = PpsAgent(graph, knowledge, Task("reach-avoid", 2))
+    result = measure(graph, agent, setting_for(graph).home, args.plans, args.seed)
+    print(
+        f"{args.graph}: {result['edges']} edges, {result['seconds_per_plan']:.2f} s a plan "
+        f"({100 * result['d_features_share']:.0f}% of it the D features), "
+        f"mean plan {result['mean_plan_length']:.1f} edges over {args.plans} plans"
+    )
+
+
+if __name__ == "__main__":
+    main()
