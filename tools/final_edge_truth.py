@@ -9,6 +9,10 @@ edges of E* with synchronous contact and with synchronous cover
 plan judged by contact (reach: only its final edge meets the target; avoid: no edge meets
 the obstacle). An analysis for people: it reads ground truth.
 
+With ``--dump FILE.npz`` it also stores, per set-up, what the agent plans from (every edge's
+feature set, synchronous cover and P(Bump | D) for target and obstacle, the start node) and
+which edges meet the target and the obstacle, for tools/replay_plans.py.
+
     python tools/final_edge_truth.py --graph sampled.h5 --agent agent.json --seed 1
 """
 
@@ -24,11 +28,13 @@ from pps_drake.experimenter import edges_touching
 from pps_drake.experiments.common import setting_for
 from pps_drake.experiments.reach_avoid import environments, set_up
 from pps_drake.graph.store import load_graph
+from pps_drake.learning.bump_table import key
 from pps_drake.learning.features import SYNCHRONOUS, SYNCHRONOUS_COVER
 from pps_drake.planning.reach import candidate_final_edges
 
 
-def trial_row(setting, graph, knowledge, env: dict, e: int, role: int) -> dict:
+def trial_row(setting, graph, knowledge, env: dict, e: int, role: int, dump=None) -> dict:
+    """One set-up's row; with ``dump`` (a dict) also fills in the arrays for --dump."""
     world, (target, obstacle, p_target, p_obstacle) = set_up(setting, graph, knowledge, env, role)
     world.simulator.AdvanceTo(world.context.get_time() + 0.05)  # the second look and plan
     memory = world.memory()
@@ -42,6 +48,19 @@ def trial_row(setting, graph, knowledge, env: dict, e: int, role: int) -> dict:
     last = plan[-1] if plan else None
     meets_obstacle = edges_touching(setting.scenario, graph.q, graph.edges, obstacle, p_obstacle)
     early = any(touching[k] for k in plan[:-1])
+    if dump is not None and plan:
+        agent, model = world.agent, knowledge.naive_bayes
+        covers = agent._cover(range(graph.num_edges), views, b)
+        dump.update(
+            features=np.array([key(x) for x in b]),
+            cover=np.array([covers[k] for k in range(graph.num_edges)] if covers else []),
+            p_target=agent._p_bump(views, model, b),
+            p_obstacle=agent._p_bump(memory.objects[1], model),
+            start=np.array(int(graph.edges[plan[0], 0])),
+            plan=np.array(plan),
+            touching=touching,
+            meets_obstacle=meets_obstacle,
+        )
     return {
         "environment": e,
         "role": role,
@@ -71,21 +90,26 @@ def main() -> None:
     parser.add_argument("--seed", type=int, default=1)
     parser.add_argument("--environments", type=int, default=10)
     parser.add_argument("--out", help="JSON lines, one per trial")
+    parser.add_argument("--dump", help="NPZ of what the agent plans from, per set-up")
     args = parser.parse_args()
     graph = load_graph(args.graph)
     knowledge = load_knowledge(args.agent)
     setting = setting_for(graph)
-    rows = []
+    rows, arrays = [], {"graph": np.array(graph.digest())}
     for e, env in enumerate(environments(setting, args.environments, args.seed)):
         for role in (0, 1):
-            rows.append(trial_row(setting, graph, knowledge, env, e, role))
+            dump = {} if args.dump else None
+            rows.append(trial_row(setting, graph, knowledge, env, e, role, dump))
             print(json.dumps(rows[-1]), flush=True)
+            arrays.update({f"{e}/{role}/{name}": value for name, value in (dump or {}).items()})
     if args.out:
         with open(args.out, "w") as f:
             f.writelines(json.dumps(r) + "\n" for r in rows)
+    if args.dump:
+        np.savez_compressed(args.dump, **arrays)
 
-    def total(key: str) -> int:
-        return sum(r[key] for r in rows)
+    def total(field: str) -> int:
+        return sum(r[field] for r in rows)
 
     hit = [r["final_touches"] for r in rows if r["final_touches"] is not None]
     print(f"planned final edge meets the target: {sum(hit)}/{len(hit)} trials")
