@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import json
 import sys
 import time
 from pathlib import Path
@@ -59,8 +60,6 @@ def _build_graph(args: argparse.Namespace) -> int:
 
 
 def _graph_info(args: argparse.Namespace) -> int:
-    import json
-
     from pps_drake.graph.store import load_graph
 
     graph = load_graph(args.file)
@@ -125,8 +124,6 @@ def _experiment(args: argparse.Namespace) -> int:
 
 
 def _pool(args: argparse.Namespace) -> int:
-    import json
-
     from pps_drake.experiments.results import pool_results
 
     runs = []

@@ -22,37 +22,28 @@ import numpy as np
 
 from pps_drake.agent.knowledge import load_knowledge
 from pps_drake.graph.store import load_graph
+from pps_drake.learning.bump_table import features_of
 from pps_drake.planning.reach import best_trajectory, candidate_final_edges
 
 
 def set_ups(dump) -> list[dict]:
-    """The dumped set-ups, each a dict of its arrays."""
-    names = sorted({name.rsplit("/", 1)[0] for name in dump.files if "/" in name})
-    return [
-        {
-            field: dump[f"{prefix}/{field}"]
-            for field in (
-                "features",
-                "cover",
-                "p_target",
-                "p_obstacle",
-                "start",
-                "plan",
-                "touching",
-                "meets_obstacle",
-            )
-        }
-        for prefix in names
-    ]
+    """The dumped set-ups, each a dict of its arrays by name ("3/1/p_target" -> "p_target")."""
+    fields: dict[str, dict] = {}
+    for name in dump.files:
+        if "/" in name:
+            prefix, field = name.rsplit("/", 1)
+            fields.setdefault(prefix, {})[field] = dump[name]
+    return [fields[prefix] for prefix in sorted(fields)]
 
 
 def replan(setup: dict, topology, edges, table, tolerance: float | None) -> list[int]:
     """T* as the agent finds it, with the cover preference at ``tolerance`` (None: off)."""
-    features = [frozenset() if k == "{}" else frozenset(k.split("+")) for k in setup["features"]]
+    features = [features_of(k) for k in setup["features"]]
     final = candidate_final_edges(features, table)
-    cover = None
+    cover, preference = None, {}
     if tolerance is not None and len(setup["cover"]):
         cover = {e: float(setup["cover"][e]) for e in final}
+        preference = {"tolerance": tolerance}
     trajectory, _ = best_trajectory(
         topology,
         int(setup["start"]),
@@ -61,7 +52,7 @@ def replan(setup: dict, topology, edges, table, tolerance: float | None) -> list
         setup["p_target"],
         [setup["p_obstacle"]],
         cover,
-        tolerance if tolerance is not None else 0.9,
+        **preference,
     )
     return trajectory
 

@@ -37,7 +37,7 @@ from pps_drake.experiments.results import (
 )
 from pps_drake.experiments.world import TrialWorld
 from pps_drake.graph.pps_graph import PpsGraph
-from pps_drake.learning.bump_table import BumpTable
+from pps_drake.learning.bump_table import BumpTable, features_of
 from pps_drake.learning.events import equal_z_threshold, is_bump
 from pps_drake.systems.pps_agent import Task
 
@@ -165,7 +165,7 @@ def learn(
         thresholds_not_learned=unlearned,
         p0_bump_given_b={
             k: {
-                "p": table.p_bump_given_b(k.split("+") if k != "{}" else ()),
+                "p": table.p_bump_given_b(features_of(k)),
                 "moves": table.moves[k],
             }
             for k in sorted(table.moves)

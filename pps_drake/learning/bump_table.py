@@ -17,6 +17,11 @@ def key(cameras) -> str:
     return "+".join(sorted(cameras)) or "{}"
 
 
+def features_of(name: str) -> frozenset[str]:
+    """The feature set B that ``key`` named ``name``."""
+    return frozenset() if name == "{}" else frozenset(name.split("+"))
+
+
 @dataclass
 class BumpTable:
     """Counts of moves and of Bumps per feature set B, keyed by ``key(B)``."""
