@@ -112,3 +112,28 @@ def edges_touching(
     undirected, inverse = np.unique(np.sort(edges, axis=1), axis=0, return_inverse=True)
     free = checker.edges_free(q, undirected)
     return ~free[inverse.reshape(-1)]
+
+
+def edges_clearance(
+    scenario: Scenario,
+    q: np.ndarray,
+    edges: np.ndarray,
+    name: str,
+    placement,
+    edge_step: float = 0.01,
+    influence: float = 0.2,
+) -> np.ndarray:
+    """Smallest signed distance (m) between the arm and object ``name`` standing at
+    ``placement`` along each edge (i, j), checked every ``edge_step`` rad in any joint:
+    negative where the move would meet it, ``influence`` where it stays farther. How near
+    a move that missed came, for judging what the cameras could have told apart; the agent
+    never sees it."""
+    one = copy.deepcopy(scenario)
+    one.objects = {name: placement}
+    checker = FeasibilityChecker(one, objects_welded=True)
+    result = []
+    for i, j in np.asarray(edges).reshape(-1, 2):
+        steps = max(1, int(np.ceil(np.max(np.abs(q[j] - q[i])) / edge_step)))
+        path = q[i] + np.linspace(0.0, 1.0, steps + 1)[:, None] * (q[j] - q[i])
+        result.append(min(checker.clearance(c, name, influence) for c in path))
+    return np.array(result)

@@ -14,6 +14,7 @@ import numpy as np
 import pytest
 
 from pps_drake.experimenter import (
+    edges_clearance,
     edges_touching,
     fingertip_positions,
     gripper_down_at,
@@ -304,6 +305,13 @@ def test_experimenter_finds_the_edges_that_meet_an_object():
         if min(np.hypot(*(tips[n, :2] - (x, y))) for n in (a, b)) > 0.15
     ]
     assert far and not touching[far].any()
+    # How near each move comes: through the block on the first edge, centimetres away on
+    # the far ones, and below zero exactly where the collision checker finds contact.
+    block = ObjectPlacement(x=x, y=y)
+    clearance = edges_clearance(scenario, q, edges, "blue_tall_block", block, edge_step=0.02)
+    assert clearance[0] < 0 and clearance[graph_edge(edges, j, i)] < 0
+    assert (clearance[far] > 0.05).all()
+    assert np.array_equal(clearance < 0, touching)
 
 
 def graph_edge(edges, i, j) -> int:
