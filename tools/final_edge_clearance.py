@@ -4,7 +4,7 @@ For every trial of a reach-avoid log (Experiment 5 or 6) the experimenter measur
 the robot's and the target's collision geometry, the smallest signed distance between the
 arm and the target along the planned final edge (negative: the move passes through where
 the target stood). Failed reaches are sorted by what happened: an earlier edge moved the
-target; the final edge meets it but moved it less than the Bump threshold; it passed
+target; the final edge meets it but moved it less than the ground truth counts; it passed
 within ``--near`` of it; it passed farther away; no plan. Beside them, how many metres one
 pixel spans at the target in each camera. An analysis for people: it reads ground truth.
 
@@ -45,8 +45,10 @@ def failure(record: dict, clearance: float | None, near: float) -> str:
     if any(moved[:-1]):
         return "earlier edge moved the target"
     if clearance < 0:
-        return "final edge meets it, moved below the Bump threshold"
-    return "final edge passes within near" if clearance <= near else "final edge passes farther"
+        return "final edge meets it, moved less than the ground-truth threshold"
+    if clearance <= near:
+        return f"final edge passes within {100 * near:.0f} cm"
+    return "final edge passes farther"
 
 
 def cue(features) -> str:
@@ -98,7 +100,7 @@ def main() -> None:
     print(" / ".join(f"{100 * v:.1f}" for v in np.percentile(hits, [0, 50, 100])))
     print(f"failed reaches: {failures} ({dict(by_object)})")
     for kind, count in kinds.most_common():
-        print(f"  {kind.replace('near', f'{100 * args.near:.0f} cm')}: {count}")
+        print(f"  {kind}: {count}")
     xy = np.mean([r["placements"][r["target"]][:2] for r in lines[1:]], axis=0)
     table_point = np.r_[xy, scenario.table_top_height]
     sizes = ", ".join(f"{c} {100 * s:.2f}" for c, s in pixel_size(scenario, table_point).items())
