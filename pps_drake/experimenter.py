@@ -16,7 +16,7 @@ from pydrake.multibody.plant import MultibodyPlant
 from pydrake.solvers import Solve
 
 from pps_drake import models
-from pps_drake.graph.sampling import FeasibilityChecker
+from pps_drake.graph.sampling import EDGE_STEP, FeasibilityChecker
 from pps_drake.scenario import ARM_DOF, Scenario
 from pps_drake.workcell import finger_positions
 
@@ -86,12 +86,18 @@ def gripper_down_at(
     raise RuntimeError(f"no arm configuration puts the fingertips at {p_WT} pointing down")
 
 
+def _checker_with(scenario: Scenario, name: str, placement, edge_step: float = EDGE_STEP):
+    """The collision checker of the robot, table and room with object ``name`` alone, welded
+    at ``placement``."""
+    one = copy.deepcopy(scenario)
+    one.objects = {name: placement}
+    return FeasibilityChecker(one, edge_step, objects_welded=True)
+
+
 def touches_robot(scenario: Scenario, q: np.ndarray, name: str, placement) -> bool:
     """Whether object ``name`` standing at ``placement`` would meet the robot (or anything
     else) with the arm at q: an experimenter does not put an object into the arm."""
-    one = copy.deepcopy(scenario)
-    one.objects = {name: placement}
-    return not FeasibilityChecker(one, objects_welded=True).config_free(q)
+    return not _checker_with(scenario, name, placement).config_free(q)
 
 
 def edges_touching(
@@ -100,15 +106,13 @@ def edges_touching(
     edges: np.ndarray,
     name: str,
     placement,
-    edge_step: float = 0.05,
+    edge_step: float = EDGE_STEP,
 ) -> np.ndarray:
     """Whether the arm, moving along each edge (i, j) by linear interpolation, meets object
     ``name`` standing at ``placement`` (checked every ``edge_step`` rad; the object held
     still). The experimenter's geometric answer to "could this edge Bump it?", for judging
     how well a graph covers a region; the agent never sees it."""
-    one = copy.deepcopy(scenario)
-    one.objects = {name: placement}
-    checker = FeasibilityChecker(one, edge_step, objects_welded=True)
+    checker = _checker_with(scenario, name, placement, edge_step)
     undirected, inverse = np.unique(np.sort(edges, axis=1), axis=0, return_inverse=True)
     free = checker.edges_free(q, undirected)
     return ~free[inverse.reshape(-1)]
@@ -128,9 +132,7 @@ def edges_clearance(
     negative where the move would meet it, ``influence`` where it stays farther. How near
     a move that missed came, for judging what the cameras could have told apart; the agent
     never sees it."""
-    one = copy.deepcopy(scenario)
-    one.objects = {name: placement}
-    checker = FeasibilityChecker(one, objects_welded=True)
+    checker = _checker_with(scenario, name, placement)
     result = []
     for i, j in np.asarray(edges).reshape(-1, 2):
         steps = max(1, int(np.ceil(np.max(np.abs(q[j] - q[i])) / edge_step)))
