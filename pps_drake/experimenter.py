@@ -137,5 +137,5 @@ def edges_clearance(
     for i, j in np.asarray(edges).reshape(-1, 2):
         steps = max(1, int(np.ceil(np.max(np.abs(q[j] - q[i])) / edge_step)))
         path = q[i] + np.linspace(0.0, 1.0, steps + 1)[:, None] * (q[j] - q[i])
-        result.append(min(checker.clearance(c, name, influence) for c in path))
+        result.append(checker.clearance(path, name, influence))
     return np.array(result)

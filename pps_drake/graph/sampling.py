@@ -61,15 +61,18 @@ class FeasibilityChecker:
         full = [self._full(q) for q in qs]
         return np.array(self._checker.CheckConfigsCollisionFree(full, parallelize=True), bool)
 
-    def clearance(self, q: np.ndarray, instance: str, influence: float) -> float:
-        """Smallest signed distance (m) between the robot at q and model instance
-        ``instance`` (negative where they overlap), or ``influence`` where it is farther."""
+    def clearance(self, qs: np.ndarray, instance: str, influence: float) -> float:
+        """Smallest signed distance (m) between the robot at any of the configurations qs
+        and model instance ``instance`` (negative where they overlap), or ``influence``
+        where it stays farther."""
         plant = self._checker.plant()
         bodies = set(plant.GetBodyIndices(plant.GetModelInstanceByName(instance)))
-        table = self._checker.CalcRobotClearance(self._full(q), influence)
-        pairs = zip(table.other_indices(), table.distances(), strict=True)
-        near = [d for other, d in pairs if other in bodies]
-        return float(min(near, default=influence))
+        near = [influence]
+        for q in qs:
+            table = self._checker.CalcRobotClearance(self._full(q), influence)
+            pairs = zip(table.other_indices(), table.distances(), strict=True)
+            near += [d for other, d in pairs if other in bodies]
+        return float(min(near))
 
     def edges_free(self, q: np.ndarray, edges: np.ndarray) -> np.ndarray:
         """Whether each edge's linear interpolation is collision free at ``edge_step``."""
