@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 import time
 from pathlib import Path
@@ -33,10 +34,11 @@ def _sim(args: argparse.Namespace) -> int:
 
 
 def _build_graph(args: argparse.Namespace) -> int:
-    from pps_drake.graph.build import BuildSettings, build_graph
+    from pps_drake.graph.build import build_graph, for_scenario
 
     scenario = LoadScenario(args.scenario, overrides=args.set)
-    settings = BuildSettings(
+    settings = for_scenario(
+        scenario,
         kind=args.kind,
         nodes=args.nodes,
         k=args.k,
@@ -45,7 +47,7 @@ def _build_graph(args: argparse.Namespace) -> int:
         seed=args.seed,
         sampling=args.sampling,
         arm_moments=args.arm_moments,
-        **({} if args.frame_step is None else {"frame_step": args.frame_step}),
+        frame_step=args.frame_step,
     )
     report = build_graph(scenario, settings, args.out, resume=args.resume, jobs=args.jobs)
     print(f"wrote {report.path}: {report.nodes} nodes, {report.edges} directed edges")
@@ -106,15 +108,22 @@ def _experiment(args: argparse.Namespace) -> int:
     from pps_drake.experiments.run import run_experiment
 
     start = time.perf_counter()
+    from pps_drake.experiments.run import GRASP_EXPERIMENTS
+
+    grasp = args.name in GRASP_EXPERIMENTS
+    scenario = args.scenario or ("grasp" if grasp else "reach")
+    workers = args.workers or (os.cpu_count() or 1 if grasp else 1)
     summary = run_experiment(
         args.name,
-        args.scenario,
+        scenario,
         args.graph,
         args.agent,
         args.trials,
         args.seed,
         Path(args.out),
         args.rerun,
+        workers=workers,
+        method=args.method,
     )
     minutes = (time.perf_counter() - start) / 60
     for line in summary:
@@ -193,18 +202,28 @@ def build_parser() -> argparse.ArgumentParser:
     build.add_argument("--scenario", default="reach", help="built-in name or YAML file")
     build.add_argument("--set", metavar="YAML", help="YAML scenario overrides")
     build.add_argument("--kind", choices=["sampled", "learning"], default="sampled")
-    build.add_argument("--nodes", type=int, default=1001, help="nodes of a sampled graph")
-    build.add_argument("--k", type=int, default=5, help="nearest neighbours per node")
+    # Unset flags take the scenario's own graph (Scenario.graph: reach 1001 nodes, k = 5,
+    # uniform, exact swept regions; grasp 3000 nodes by radius, hand in view, none).
+    build.add_argument(
+        "--nodes", type=int, help="nodes of a sampled graph (default: the scenario's)"
+    )
+    build.add_argument(
+        "--k", type=int, help="join each node to its k nearest neighbours (default: the scenario's)"
+    )
     build.add_argument(
         "--radius", type=float, help="join nodes closer than this (rad) instead of k-NN"
     )
-    build.add_argument("--swept", choices=["exact", "hull"], default="exact")
+    build.add_argument(
+        "--swept",
+        choices=["exact", "hull", "none"],
+        help="the gripper's swept regions: rendered frames, the endpoints' hull, or none "
+        "(default: the scenario's)",
+    )
     build.add_argument(
         "--sampling",
         choices=["uniform", "hand-in-view", "hand-in-every-view"],
-        default="uniform",
         help="uniform within the joint limits, or only where some camera (every camera) "
-        "sees the gripper",
+        "sees the gripper (default: the scenario's)",
     )
     build.add_argument(
         "--arm-moments",
@@ -224,9 +243,32 @@ def build_parser() -> argparse.ArgumentParser:
     build.add_argument("--resume", action="store_true", help="finish an interrupted build")
     build.set_defaults(run=_build_graph)
 
-    experiment = commands.add_parser("experiment", help="run one of the reach paper's experiments")
-    experiment.add_argument("name", choices=["babble", "reach", "reach-avoid"])
-    experiment.add_argument("--scenario", default="reach", help="built-in name or YAML file")
+    experiment = commands.add_parser(
+        "experiment",
+        help="run one of the papers' experiments",
+        description="Reach paper: babble -> reach -> reach-avoid. Grasp paper: grasp-reach "
+        "(practice until 6 grasps) -> grasp-openness (Experiment 1) -> grasp (Experiment 2). "
+        "Rerunning a command into the same --out resumes it.",
+    )
+    experiment.add_argument(
+        "name",
+        choices=["babble", "reach", "reach-avoid", "grasp-reach", "grasp-openness", "grasp"],
+    )
+    experiment.add_argument(
+        "--scenario", help="built-in name or YAML file (default: grasp for grasp-*, else reach)"
+    )
+    experiment.add_argument(
+        "--method",
+        choices=["baseline", "cosine", "cosine-jacobian", "wrist", "all"],
+        default="all",
+        help="grasp: the final-edge method(s) of Experiment 2",
+    )
+    experiment.add_argument(
+        "--workers",
+        type=int,
+        help="processes for independent trials (grasp experiments; default one per core); "
+        "the reach paper's experiments run in order",
+    )
     experiment.add_argument("--graph", required=True, help="graph file from build-graph")
     experiment.add_argument("--agent", required=True, help="agent file (JSON), read and extended")
     experiment.add_argument("--trials", type=int, help="trials (default: the paper's number)")

@@ -85,6 +85,19 @@ class ImageNoiseConfig:
 
 
 @dataclass
+class GraphDefaults:
+    """The sampled PPS Graph of this scenario's paper: what ``build-graph --kind sampled``
+    builds unless its flags say otherwise (``graph.build.BuildSettings``)."""
+
+    nodes: int = 1001
+    k: int = 5  # nearest neighbours per node (reach paper §II.A)
+    # rad; > 0 joins the nodes closer than this instead of the k nearest (grasp paper §II.A)
+    radius: float = 0.0
+    sampling: str = "uniform"  # "uniform", "hand-in-view" or "hand-in-every-view"
+    swept: str = "exact"  # "exact", "hull" or "none" (a graph planned from node percepts alone)
+
+
+@dataclass
 class Scenario:
     """One workcell: models, objects, cameras and simulation settings."""
 
@@ -118,6 +131,7 @@ class Scenario:
     beam_samples: int = 12
     image_noise: ImageNoiseConfig = field(default_factory=ImageNoiseConfig)
     visualization: VisualizationConfig = field(default_factory=VisualizationConfig)
+    graph: GraphDefaults = field(default_factory=GraphDefaults)
 
 
 def builtin_scenarios() -> list[str]:
@@ -268,6 +282,12 @@ def ValidateScenario(scenario: Scenario, source: str = "scenario") -> None:
             fail(f"cameras.{name}.name", camera.name, f"the camera's key {name!r}")
         if not (camera.rgb or camera.depth):
             fail(f"cameras.{name}", "rgb: false, depth: false", "a camera with rgb or depth")
+    if scenario.graph.nodes < 2:
+        fail("graph.nodes", scenario.graph.nodes, "at least 2")
+    if scenario.graph.k < 1:
+        fail("graph.k", scenario.graph.k, "at least 1")
+    if not scenario.graph.radius >= 0:
+        fail("graph.radius", scenario.graph.radius, "0 (k nearest neighbours) or a radius > 0 rad")
     if scenario.plant_config.time_step <= 0:
         fail("plant_config.time_step", scenario.plant_config.time_step, "a discrete plant (> 0)")
 

@@ -14,6 +14,7 @@ port                       size   meaning
 ``baxter.velocity_estimated`` 7   measured left-arm joint velocities (rad/s)
 ``gripper.beam_broken``    1      [1.] while something crosses the beam between the fingertips
 ``gripper.state``          2      [measured opening in [0, 1], 1. while the reflex holds]
+``gripper.opening_measured`` 1    the measured opening alone (the fingers' proprioception)
 ``{camera}.rgb_image``            colour image (rgb cameras)
 ``{camera}.depth_image``          depth image, 32-bit float metres (depth cameras)
 ``{camera}.label_image``          renderer label image (label cameras), for the experimenter
@@ -264,6 +265,7 @@ def MakeWorkcell(scenario: Scenario, meshcat: Meshcat | None = None) -> Diagram:
     builder.ExportOutput(position.get_output_port(), f"{ROBOT}.position_measured")
     builder.ExportOutput(velocity.get_output_port(), f"{ROBOT}.velocity_estimated")
     builder.ExportOutput(gripper_state.get_output_port(), "gripper.state")
+    builder.ExportOutput(opening_measured.get_output_port(), "gripper.opening_measured")
     builder.ExportOutput(scene_graph.get_query_output_port(), "query_object")
 
     _add_cameras(builder, plant, scene_graph, scenario)

@@ -32,15 +32,26 @@ class Knowledge:
     naive_bayes: GaussianNaiveBayes | None = None  # eq. 11
     cameras: list[str] = field(default_factory=list)  # D feature order
     history: list[dict] = field(default_factory=list)  # experiments that contributed
+    # The grasp paper's camera and skills, kept apart from the reach paper's cameras:
+    # "thresholds" (a_c of its RGB-D camera, from grasp-reach practice), "opening" (the
+    # adopted gripper opening, Experiment 1).
+    grasp: dict = field(default_factory=dict)
 
     def require(self, what: str, experiment: str, path: str | Path) -> None:
         """Raises AgentFileError naming the experiment to run first."""
         have = {
             "thresholds": bool(self.thresholds),
             "naive_bayes": self.naive_bayes is not None,
+            "grasp_thresholds": bool(self.grasp.get("thresholds")),
+            "grasp_opening": "opening" in self.grasp,
         }[what]
         if not have:
-            first = {"thresholds": "babble", "naive_bayes": "reach"}[what]
+            first = {
+                "thresholds": "babble",
+                "naive_bayes": "reach",
+                "grasp_thresholds": "grasp-reach",
+                "grasp_opening": "grasp-openness",
+            }[what]
             raise AgentFileError(
                 f"{path}: the agent has no {what.replace('_', ' ')} yet; "
                 f"run `pps-drake experiment {first}` with this --agent file before {experiment}"
@@ -56,6 +67,7 @@ class Knowledge:
             "naive_bayes": self.naive_bayes.to_dict() if self.naive_bayes else None,
             "cameras": self.cameras,
             "history": self.history,
+            "grasp": self.grasp,
         }
 
     @classmethod
@@ -76,6 +88,7 @@ class Knowledge:
                 else None,
                 cameras=list(data.get("cameras", [])),
                 history=list(data.get("history", [])),
+                grasp=dict(data.get("grasp") or {}),
             )
         except (KeyError, TypeError, ValueError) as e:
             raise AgentFileError(

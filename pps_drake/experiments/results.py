@@ -111,6 +111,12 @@ def _plain(value):
     raise TypeError(f"cannot write {type(value).__name__} to JSON")
 
 
+def read_trials(path: Path) -> list[dict]:
+    """The finished trials of a log (without its header)."""
+    lines = [json.loads(line) for line in Path(path).read_text().splitlines() if line.strip()]
+    return lines[1:]
+
+
 class TrialLog:
     """Append-only JSON lines, one finished trial each; re-reading it resumes a batch."""
 

@@ -23,11 +23,45 @@ def _check_scenario(name: str, graph, graph_path) -> None:
         )
 
 
+GRASP_EXPERIMENTS = ("grasp-reach", "grasp-openness", "grasp")
+
+
+def _run_grasp(name, scenario, graph_path, agent_path, trials, seed, out, workers, method):
+    from pps_drake.experiments import grasp
+
+    if name == "grasp-reach":
+        knowledge = load_knowledge(agent_path, missing_ok=True)
+        return grasp.run_practice(graph_path, knowledge, trials, seed, out, scenario, workers)
+    knowledge = load_knowledge(agent_path)
+    knowledge.require("grasp_thresholds", name, agent_path)
+    if name == "grasp-openness":
+        return grasp.run_openness(graph_path, knowledge, seed, out, scenario, workers)
+    knowledge.require("grasp_opening", name, agent_path)
+    methods = grasp.METHODS if method == "all" else (method,)
+    return grasp.run_methods(graph_path, knowledge, trials, seed, out, scenario, workers, methods)
+
+
 def run_experiment(
-    name, scenario, graph_path, agent_path, trials, seed, out: Path, rerun: int | None = None
+    name,
+    scenario,
+    graph_path,
+    agent_path,
+    trials,
+    seed,
+    out: Path,
+    rerun: int | None = None,
+    workers: int = 1,
+    method: str = "all",
 ) -> list[str]:
     graph = load_graph(graph_path)
     _check_scenario(scenario, graph, graph_path)
+    if name in GRASP_EXPERIMENTS:
+        del graph
+        knowledge, info = _run_grasp(
+            name, scenario, graph_path, agent_path, trials, seed, out, workers, method
+        )
+        save_knowledge(knowledge, agent_path)
+        return _summary(name, info)
     if rerun is not None:
         from pps_drake.experiments.rerun import rerun as rerun_trial
 
@@ -54,6 +88,10 @@ def run_experiment(
         knowledge.require("naive_bayes", name, agent_path)
         knowledge, info = reach_avoid.run(graph, knowledge, trials, seed, out, scenario)
     save_knowledge(knowledge, agent_path)
+    return _summary(name, info)
+
+
+def _summary(name: str, info: dict) -> list[str]:
     results = json.loads(Path(info["results"]).read_text())
     lines = [f"{name}: {results['trials']} trials, results in {info['results']}"]
     for metric, entry in results["metrics"].items():

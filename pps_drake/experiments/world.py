@@ -55,6 +55,16 @@ class TrialWorld:
                 self.workcell.GetOutputPort(f"{camera}.rgb_image"),
                 self.agent.GetInputPort(f"{camera}.rgb_image"),
             )
+        for camera in self.agent.depth_cameras:
+            builder.Connect(
+                self.workcell.GetOutputPort(f"{camera}.depth_image"),
+                self.agent.GetInputPort(f"{camera}.depth_image"),
+            )
+        if self.agent.depth_cameras:
+            builder.Connect(
+                self.workcell.GetOutputPort("gripper.opening_measured"),
+                self.agent.GetInputPort("gripper_opening_measured"),
+            )
         builder.Connect(
             self.workcell.GetOutputPort(f"{ROBOT}.position_measured"),
             self.agent.GetInputPort("position_measured"),

@@ -36,6 +36,7 @@ from pps_drake.graph.sampling import (
 from pps_drake.graph.store import save_graph
 from pps_drake.perception.masks import (
     background_image,
+    finger_vector,
     robot_segments,
     swept_hull,
     without_gripper,
@@ -60,7 +61,9 @@ class BuildError(RuntimeError):
 @dataclass
 class BuildSettings:
     """What the graph is made of. ``nodes`` applies to sampled graphs; ``radius`` (rad), when
-    set, replaces the k-nearest-neighbour rule (the grasp paper's variant)."""
+    set, replaces the k-nearest-neighbour rule (the grasp paper's variant). ``swept``:
+    "exact", "hull", or "none" for a graph planned from node percepts alone (grasp paper).
+    A scenario's own choices are ``Scenario.graph`` (``for_scenario``)."""
 
     kind: str = "sampled"
     nodes: int = 1001
@@ -90,10 +93,32 @@ class BuildSettings:
             raise BuildError(f"sampling {self.sampling!r}: expected one of {SAMPLING}")
         if self.k < 1:
             raise BuildError(f"k {self.k}: expected at least 1")
+        if self.radius is not None and not self.radius > 0:
+            raise BuildError(f"radius {self.radius}: expected a positive distance (rad)")
         if self.arm_moments and self.swept != "exact":
             raise BuildError(f"arm_moments needs swept 'exact', not {self.swept!r}")
         if not self.frame_step > 0:
             raise BuildError(f"frame_step {self.frame_step}: expected a positive angle (rad)")
+
+
+def for_scenario(scenario: Scenario, **overrides) -> BuildSettings:
+    """The settings of ``scenario``'s own graph (``Scenario.graph``), with ``overrides``
+    (None values ignored). A ``k`` given without a ``radius`` selects the k-nearest-neighbour
+    rule even where the scenario joins nodes by radius."""
+    given = {key: value for key, value in overrides.items() if value is not None}
+    defaults = scenario.graph
+    if "k" in given and "radius" not in given:
+        given["radius"] = None
+    settings = BuildSettings(
+        nodes=defaults.nodes,
+        k=defaults.k,
+        radius=defaults.radius or None,
+        sampling=defaults.sampling,
+        swept=defaults.swept,
+    )
+    for key, value in given.items():
+        setattr(settings, key, value)
+    return settings
 
 
 @dataclass
@@ -314,20 +339,22 @@ def build_graph(
     start = time.perf_counter()
     percepts = {}
     for c in cameras:
-        depth = hand = None
+        depth = hand = finger = None
         if scenario.cameras[c].depth:
             depth = np.stack([n[f"{c}/depth"] for n in nodes]).astype(np.float32)
             hand = np.stack([n[f"{c}/hand_centre"] for n in nodes])
+            finger = _finger_vectors(gripper[c], robot[c], depth)
         percepts[c] = CameraPercepts(
             rgb=rgb[c],
             gripper=gripper[c],
             robot=robot[c],
-            swept=moments[c] != 0,
+            swept=moments[c] != 0 if moments is not None else None,
             # A hull has no parts of the move to tell apart.
             moments=moments[c] if settings.swept == "exact" else None,
             arm_moments=arm_moments[c] if arm_moments else None,
             depth=depth,
             hand_centre=hand,
+            finger=finger,
         )
     info = GraphInfo(
         kind=settings.kind,
@@ -347,6 +374,12 @@ def build_graph(
     return BuildReport(out, digest, len(q), len(edges), dropped, seconds, rates)
 
 
+def _finger_vectors(gripper: np.ndarray, robot: np.ndarray, depth: np.ndarray) -> np.ndarray:
+    """v_i for every node (``finger_vector``), NaN rows where it is unknown."""
+    rows = [finger_vector(g, r, d) for g, r, d in zip(gripper, robot, depth, strict=True)]
+    return np.array([np.full(3, np.nan) if v is None else v for v in rows]).reshape(-1, 3)
+
+
 def _with_ends(codes: np.ndarray, g_i: np.ndarray, g_j: np.ndarray) -> np.ndarray:
     """Marks the start mask in the first part and the end mask in the last one used."""
     last = max(int(codes.max()).bit_length() - 1, 0)
@@ -359,6 +392,8 @@ def _swept_regions(scenario_yaml, settings, q, edges, nodes, checkpoint, cameras
     rest of the arm (CameraPercepts.arm_moments); ``nodes`` = (G, R, background) per
     camera. Returns (gripper codes, arm codes or None, items computed now)."""
     gripper, robot, background = nodes
+    if settings.swept == "none":
+        return None, None, 0
     if settings.swept == "hull":
         codes = {
             c: np.stack([swept_hull(gripper[c][i], gripper[c][j]) for i, j in edges]).astype(

@@ -16,7 +16,7 @@ import networkx as nx
 import numpy as np
 
 KINDS = ("sampled", "learning")
-SWEPT_METHODS = ("exact", "hull")
+SWEPT_METHODS = ("exact", "hull", "none")
 
 
 @dataclass
@@ -24,9 +24,12 @@ class CameraPercepts:
     """One camera's view of every node and edge.
 
     rgb (N, H, W, 3) uint8: P(n_i, c). gripper, robot (N, H, W) bool: G(n_i, c), R(n_i, c).
-    swept (E, H, W) bool: G(e_ij, c), row e for edge ``edges[e]``. depth (N, H, W) float32
-    metres (0 or inf: no return) and hand_centre (N, 3): c_i = (u, v, d), NaN where the
-    gripper is not seen, for depth cameras only.
+    swept (E, H, W) bool: G(e_ij, c), row e for edge ``edges[e]``; None in a graph built
+    with ``swept="none"`` (the grasp paper plans from node percepts alone). depth (N, H, W)
+    float32 metres (0 or inf: no return), hand_centre (N, 3): c_i = (u, v, d), and finger
+    (N, 3): the direction of the fingers from wrist to tips in (u, v, d) (pixels, pixels,
+    m; ``perception.masks.finger_vector``), NaN where unknown, for depth cameras only
+    (grasp paper §II.A, §V.B).
 
     moments (E, H, W) uint16, where the graph has them: the move along e_ij split into up to
     16 successive parts, bit k of a pixel set where the gripper covered it during part k;
@@ -43,9 +46,10 @@ class CameraPercepts:
     rgb: np.ndarray
     gripper: np.ndarray
     robot: np.ndarray
-    swept: np.ndarray
+    swept: np.ndarray | None
     depth: np.ndarray | None = None
     hand_centre: np.ndarray | None = None
+    finger: np.ndarray | None = None
     moments: np.ndarray | None = None
     arm_moments: np.ndarray | None = None
 
@@ -119,19 +123,30 @@ class PpsGraph:
         yield self.edges
         for name in sorted(self.cameras):
             percepts = self.cameras[name]
-            yield from (percepts.rgb, percepts.gripper, percepts.robot, percepts.swept)
+            yield from (percepts.rgb, percepts.gripper, percepts.robot)
+            if percepts.swept is not None:
+                yield percepts.swept
             if percepts.depth is not None:
                 yield percepts.depth
                 yield percepts.hand_centre
+            if percepts.finger is not None:
+                yield percepts.finger
             if percepts.moments is not None:
                 yield percepts.moments
             if percepts.arm_moments is not None:
                 yield percepts.arm_moments
 
+    def out_degrees(self) -> np.ndarray:
+        return np.bincount(self.edges[:, 0], minlength=self.num_nodes)
+
     def degree_stats(self) -> dict[str, float]:
-        out_degree = np.bincount(self.edges[:, 0], minlength=self.num_nodes)
+        out_degree = self.out_degrees()
         return {
             "min": int(out_degree.min()),
             "max": int(out_degree.max()),
             "mean": float(out_degree.mean()),
         }
+
+    def neighbours(self, i: int) -> np.ndarray:
+        """N(n_i): the nodes one edge away from n_i (grasp paper §V.A)."""
+        return self.edges[self.out_edges(i), 1]

@@ -10,12 +10,12 @@ Layout (``h5ls -r FILE`` shows it)::
     /cameras/NAME/rgb     (N, H, W, 3) uint8
     /cameras/NAME/gripper (N, H, W) bool   G(n_i, c)
     /cameras/NAME/robot   (N, H, W) bool   R(n_i, c)
-    /cameras/NAME/swept   (E, H, W) bool   G(e_ij, c)
+    /cameras/NAME/swept   (E, H, W) bool   G(e_ij, c) (absent in a graph built with swept none)
     /cameras/NAME/moments (E, H, W) uint16 the parts of each move that covered each pixel
                                            (optional; graphs built before it lack it)
     /cameras/NAME/arm_moments (E, H, W) uint16  the same for the rest of the robot
                                            (optional; build-graph --arm-moments)
-    /cameras/NAME/depth, hand_centre       depth cameras only
+    /cameras/NAME/depth, hand_centre, finger   depth cameras only (finger: optional)
 
 Files are written to a temporary name and renamed, so a file at the final path is whole; the
 digest stored in it is checked on load.
@@ -34,9 +34,9 @@ from pps_drake.graph.pps_graph import KINDS, CameraPercepts, GraphInfo, PpsGraph
 
 FORMAT = "pps_drake.graph"
 FORMAT_VERSION = 1
-_ARRAYS = ("rgb", "gripper", "robot", "swept")
+_ARRAYS = ("rgb", "gripper", "robot")
 _DEPTH_ARRAYS = ("depth", "hand_centre")
-_OPTIONAL_ARRAYS = ("moments", "arm_moments")
+_OPTIONAL_ARRAYS = ("swept", "finger", "moments", "arm_moments")
 
 
 class GraphFileError(ValueError):
@@ -132,7 +132,7 @@ def load_graph(path: str | Path, verify: bool = True) -> PpsGraph:
             edges = f["edges"][()]
             cameras = {}
             for name, group in f["cameras"].items():
-                arrays = {key: group[key][()] for key in _ARRAYS}
+                arrays = {key: group[key][()] for key in _ARRAYS} | {"swept": None}
                 if "depth" in group:
                     arrays.update({key: group[key][()] for key in _DEPTH_ARRAYS})
                 arrays.update({key: group[key][()] for key in _OPTIONAL_ARRAYS if key in group})
@@ -170,11 +170,19 @@ def _check_shapes(graph: PpsGraph, path: Path) -> None:
                 raise GraphFileError(
                     f"{path}: cameras/{name}/{key} has {rows} rows, expected {n} nodes"
                 )
+        for key in ("hand_centre", "finger"):
+            array = getattr(percepts, key)
+            if array is not None and array.shape != (n, 3):
+                raise GraphFileError(
+                    f"{path}: cameras/{name}/{key} has shape {array.shape}, expected ({n}, 3)"
+                )
+        if percepts.swept is None:
+            continue
         if len(percepts.swept) != e:
             raise GraphFileError(
                 f"{path}: cameras/{name}/swept has {len(percepts.swept)} rows, expected {e} edges"
             )
-        for key in _OPTIONAL_ARRAYS:
+        for key in ("moments", "arm_moments"):
             array = getattr(percepts, key)
             if array is not None and array.shape != percepts.swept.shape:
                 raise GraphFileError(

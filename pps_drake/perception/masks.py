@@ -187,3 +187,27 @@ def finger_direction(gripper: Mask, robot: Mask) -> np.ndarray | None:
     if np.dot(centre - wrist, axis) < 0:
         axis = -axis
     return axis / np.linalg.norm(axis)
+
+
+def finger_vector(gripper: Mask, robot: Mask, depth: np.ndarray) -> np.ndarray | None:
+    """The fingers' direction from wrist to tips in (u, v, d) space (grasp paper §II.B, v_p
+    and v_f): (pixels, pixels, metres), not normalised.
+
+    The image axis and its sense are ``finger_direction``'s; the gripper's pixels are split
+    at their centre across that axis, and the vector runs from the centroid of the wrist half
+    to that of the tip half, each with the mean valid depth of its pixels. None where the
+    direction is unknown or a half has no valid depth."""
+    axis = finger_direction(gripper, robot)
+    if axis is None:
+        return None
+    d = depth[..., 0] if depth.ndim == 3 else depth
+    vs, us = np.nonzero(gripper)
+    points = np.column_stack([us, vs]).astype(float)
+    along = (points - points.mean(axis=0)) @ axis
+    valid = valid_depth(d)[vs, us]
+    ends = []
+    for half in (along < 0, along >= 0):
+        if not np.any(half & valid):
+            return None
+        ends.append(np.r_[points[half].mean(axis=0), d[vs[half & valid], us[half & valid]].mean()])
+    return ends[1] - ends[0]

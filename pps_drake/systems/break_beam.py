@@ -55,13 +55,21 @@ class BreakBeam(LeafSystem):
         return X_WL @ self._p_LE, X_WR @ self._p_RE
 
     def is_broken(self, query: QueryObject) -> bool:
+        return bool(self.breakers(query, first=True))
+
+    def breakers(self, query: QueryObject, first: bool = False) -> set[GeometryId]:
+        """The geometries (not the gripper's) that cross the beam; with ``first``, stops at
+        the first found. The experimenter uses it to tell what broke the beam."""
+        found: set[GeometryId] = set()
         p_WE, p_WR = self.beam_endpoints(query)
         for s in self._fractions:
             p_WQ = p_WE + s * (p_WR - p_WE)
             for hit in query.ComputeSignedDistanceToPoint(p_WQ, threshold=0.0):
                 if hit.id_G not in self._ignored:
-                    return True
-        return False
+                    found.add(hit.id_G)
+                    if first:
+                        return found
+        return found
 
     def _calc_beam_broken(self, context: Context, output: BasicVector) -> None:
         query = self._query_port.Eval(context)

@@ -1,9 +1,17 @@
 """The PPS agent as a Drake system (reach paper §I.C–D, §II.C–I).
 
-Inputs: every camera's colour image and the measured joint angles; nothing else. Outputs:
-the commanded arm configuration, which moves along PPS Graph edges by linear interpolation
-in joint space, the gripper opening and the ungrasp command, and a status vector
-[edges completed, sync points passed, done] by which an experiment follows the trial.
+Inputs: every camera's colour image and the measured joint angles; with a graph of RGB-D
+percepts (the grasp paper) also the depth image and the measured gripper opening (the
+fingers' proprioception); nothing else. Outputs: the commanded arm configuration, which
+moves along PPS Graph edges by linear interpolation in joint space, the gripper opening and
+the ungrasp command, and a status vector [edges completed, sync points passed, done] by
+which an experiment follows the trial.
+
+Grasp trials (``Task.mode == "grasp"``, grasp paper §IV–VI) move along the planned path
+once (no forward-back-forward), with the gripper at ``Task.opening``: look at the target
+from the start node, plan (``agent.grasping``), go to n_p and make the final move, retreat
+to n_p and look whether the object followed the hand, let go (``ungrasp``) if the hand
+has closed, go back along the path and look at the target again.
 
 Every edge is traversed forward-back-forward (§II.C): the agent looks at n_i (O_k(n_i, c)),
 moves to n_j, back to n_i, looks again (O''_k(n_i, c)), and moves to n_j once more; a Bump
@@ -21,19 +29,31 @@ from dataclasses import dataclass, field
 import numpy as np
 from pydrake.common.value import AbstractValue
 from pydrake.systems.framework import BasicVector, Context, LeafSystem, State
-from pydrake.systems.sensors import ImageRgba8U
+from pydrake.systems.sensors import ImageDepth32F, ImageRgba8U
 
+from pps_drake.agent.grasping import GraspPlanner, TargetView, followed_hand, object_after_move
 from pps_drake.agent.knowledge import Knowledge
-from pps_drake.agent.perception import ObjectViews, first_views, persistence_ious, segment, track
+from pps_drake.agent.perception import (
+    CHANGE_THRESHOLD,
+    MIN_OBJECT_AREA,
+    ObjectViews,
+    first_views,
+    persistence_ious,
+    segment,
+    track,
+)
 from pps_drake.graph.pps_graph import PpsGraph
 from pps_drake.learning.events import is_bump
 from pps_drake.learning.features import d_vector, edge_features, synchronous_cover
+from pps_drake.perception.masks import connected_components, iou
 from pps_drake.planning.reach import best_trajectory, candidate_final_edges, shortest_reach
 
 DECISION_PERIOD = 0.02  # s
 JOINT_SPEED = 0.5  # rad/s of the fastest joint: the speed at which the graph's videos were made
 MIN_MOVE = 0.3  # s
 SETTLE = 0.3  # s at the end of every move before the next step
+RELEASE = 1.0  # s the ungrasp command is held
+CLOSED_BY = 0.1  # the hand has closed when it is this much less open than commanded
 
 
 @dataclass
@@ -62,6 +82,12 @@ class Task:
     seed: int = 0
     # Babbling along these edges in turn instead of random ones (an experimenter's script).
     edges: tuple[int, ...] = ()
+    # Grasp trials: the method of agent.grasping.METHODS, the gripper opening in [0, 1]
+    # during the approach, and optionally a trajectory to repeat instead of planning one
+    # (Experiment 1): ``replay`` = {"path": [...], "n_f": int | None, "q_final": [...] | None}.
+    method: str = "baseline"
+    opening: float = 1.0
+    replay: dict | None = None
 
 
 @dataclass
@@ -80,6 +106,11 @@ class Memory:
     edges_done: int = 0
     syncs: int = 0
     done: bool = False
+    q: np.ndarray | None = None  # commanded configuration when off the graph's nodes
+    opening: float = 1.0
+    ungrasp: float = 0.0
+    target: TargetView | None = None
+    grasp: dict = field(default_factory=dict)  # what a grasp trial planned and perceived
 
 
 class PpsAgent(LeafSystem):
@@ -101,6 +132,18 @@ class PpsAgent(LeafSystem):
             for c in self.cameras
         }
         self._position = self.DeclareVectorInputPort("position_measured", 7)
+        self.depth_cameras = [c for c in self.cameras if graph.cameras[c].depth is not None]
+        self._depths = {
+            c: self.DeclareAbstractInputPort(
+                f"{c}.depth_image", AbstractValue.Make(ImageDepth32F(w, h))
+            )
+            for c in self.depth_cameras
+        }
+        self._planner = None
+        if self.depth_cameras:
+            self._opening_measured = self.DeclareVectorInputPort("gripper_opening_measured", 1)
+            if task.mode == "grasp":
+                self._planner = GraspPlanner(graph, self.depth_cameras[0])
         memory = Memory(node=0, rng=np.random.default_rng(task.seed))
         memory.queue = self._opening_steps()
         self._memory = self.DeclareAbstractState(AbstractValue.Make(memory))
@@ -111,8 +154,18 @@ class PpsAgent(LeafSystem):
             self._calc_arm,
             prerequisites_of_calc={self.all_state_ticket(), self.time_ticket()},
         )
-        self.DeclareVectorOutputPort("gripper_opening", 1, lambda c, o: o.SetFromVector([1.0]))
-        self.DeclareVectorOutputPort("ungrasp", 1, lambda c, o: o.SetFromVector([0.0]))
+        self.DeclareVectorOutputPort(
+            "gripper_opening",
+            1,
+            lambda c, o: o.SetFromVector([self.memory(c).opening]),
+            prerequisites_of_calc={self.all_state_ticket()},
+        )
+        self.DeclareVectorOutputPort(
+            "ungrasp",
+            1,
+            lambda c, o: o.SetFromVector([self.memory(c).ungrasp]),
+            prerequisites_of_calc={self.all_state_ticket()},
+        )
         self.DeclareVectorOutputPort(
             "status", 3, self._calc_status, prerequisites_of_calc={self.all_state_ticket()}
         )
@@ -127,6 +180,7 @@ class PpsAgent(LeafSystem):
             "babble": [("look", "first")],
             "reach": [("look", "first"), ("plan",)],
             "reach-avoid": [("look", "first"), ("sync",), ("look", "all"), ("plan",)],
+            "grasp": [("look_target",), ("plan_grasp",)],
         }
         if self.task.mode not in steps:
             raise ValueError(f"unknown task mode {self.task.mode!r}")
@@ -136,7 +190,7 @@ class PpsAgent(LeafSystem):
     def _calc_arm(self, context: Context, output: BasicVector) -> None:
         memory = self.memory(context)
         if memory.motion is None:
-            output.SetFromVector(self.graph.q[memory.node])
+            output.SetFromVector(self.graph.q[memory.node] if memory.q is None else memory.q)
             return
         q0, q1, t0, duration = memory.motion
         s = np.clip((context.get_time() - t0) / duration, 0.0, 1.0)
@@ -164,14 +218,19 @@ class PpsAgent(LeafSystem):
 
     def _do(self, step: tuple, memory: Memory, context: Context, t: float) -> bool:
         kind = step[0]
-        if kind == "move":
-            q0 = self.graph.q[memory.node]
-            q1 = self.graph.q[step[1]]
+        if kind in ("move", "move_q"):
+            q0 = self.graph.q[memory.node] if memory.q is None else memory.q
+            q1 = self.graph.q[step[1]] if kind == "move" else np.asarray(step[1], float)
             duration = max(np.abs(q1 - q0).max() / JOINT_SPEED, MIN_MOVE)
             memory.motion = (q0, q1, t, duration)
-            memory.node = step[1]
+            if kind == "move":
+                memory.node, memory.q = step[1], None
+            else:
+                memory.q = q1
             memory.busy_until = t + duration + SETTLE
             return True
+        if kind in ("look_target", "plan_grasp", "look_retreat", "release", "look_end"):
+            return self._grasp_step(step, memory, context, t)
         if kind == "locate":
             q = self._position.Eval(context)
             memory.node = int(np.argmin(np.linalg.norm(self.graph.q - q, axis=1)))
@@ -199,6 +258,101 @@ class PpsAgent(LeafSystem):
             memory.edges_done += 1
             return False
         raise ValueError(f"unknown step {step!r}")
+
+    # ----------------------------------------------------------------- grasp trials
+    def _camera_view(self, context: Context) -> tuple[str, np.ndarray, np.ndarray]:
+        camera = self.depth_cameras[0]
+        rgb = self._images[camera].Eval(context).data[..., :3]
+        depth = np.array(self._depths[camera].Eval(context).data[..., 0])
+        return camera, np.array(rgb), depth
+
+    def _grasp_step(self, step: tuple, memory: Memory, context: Context, t: float) -> bool:
+        """The grasp trial's own steps (module docstring); True when the step takes time."""
+        kind = step[0]
+        camera, rgb, depth = self._camera_view(context)
+        stored = self.graph.cameras[camera]
+        record = memory.grasp
+        if kind == "look_target":
+            found = segment(rgb, stored.rgb[memory.node], 1)
+            mask = found[0] if found else np.zeros(self._shape, bool)
+            memory.target = TargetView.from_image(mask, depth)
+            record["start_node"] = memory.node
+            record["target_pixels"] = int(mask.sum())
+            record["target_centre"] = memory.target.centre.tolist()
+        elif kind == "plan_grasp":
+            self._plan_grasp(memory)
+        elif kind == "look_retreat":
+            n_p = memory.node
+            mask = object_after_move(rgb, stored.rgb[n_p], stored.gripper[n_p], CHANGE_THRESHOLD)
+            parts = connected_components(mask, MIN_OBJECT_AREA)
+            opening = float(self._opening_measured.Eval(context)[0])
+            record["opening_measured"] = opening
+            record["hand_closed"] = opening < memory.opening - CLOSED_BY
+            # A grasp as the agent perceives it: the hand has closed (it feels it) and the
+            # object's mask moved with the hand instead of staying put (§V).
+            followed = followed_hand(
+                parts[0] if parts else np.zeros(self._shape, bool),
+                stored.hand_centre[n_p][:2],
+                memory.target.centre[:2],
+            )
+            record["object_followed_hand"] = followed
+            record["perceived_grasp"] = bool(record["hand_closed"] and followed)
+            memory.syncs += 1  # the experimenter looks at the retreat
+            memory.busy_until = t + DECISION_PERIOD
+            return True
+        elif kind == "release":
+            if step[1] and record.get("hand_closed"):
+                memory.ungrasp = 1.0
+                memory.busy_until = t + RELEASE
+                return True
+            memory.ungrasp = 0.0
+        elif kind == "look_end":
+            found = segment(rgb, stored.rgb[memory.node], None)
+            before = memory.target.mask
+            ious = [iou(before, m) or 0.0 for m in found]
+            k = int(np.argmax(ious)) if ious else -1
+            record["end_iou"] = ious[k] if found and np.any(before) else None
+            memory.done = True
+            return True
+        return False
+
+    def _plan_grasp(self, memory: Memory) -> None:
+        """Plans (or takes the replayed trajectory), then queues the whole trial."""
+        start = memory.node
+        replay = self.task.replay
+        if replay is not None:
+            path, n_f = [int(n) for n in replay["path"]], replay.get("n_f")
+            q_final = replay.get("q_final")
+            info = {"replayed": True}
+        else:
+            plan = self._planner.plan(start, memory.target, self.task.method)
+            if plan is None:
+                memory.grasp["plan"] = None
+                memory.queue += [("look_end",)]
+                return
+            path, n_f, q_final, info = plan.path, plan.n_f, plan.q_final, plan.info
+            info = info | {"candidates_count": plan.candidates}
+        memory.grasp["plan"] = {
+            "path": path,
+            "n_f": None if n_f is None else int(n_f),
+            "q_final": None if q_final is None else [float(v) for v in q_final],
+            **info,
+        }
+        memory.opening = float(self.task.opening)
+        moves = [("move", n) for n in path[1:] if n != start or len(path) > 1]
+        final = ("move_q", np.asarray(q_final, float)) if q_final is not None else ("move", n_f)
+        back = [("move", n) for n in reversed(path[:-1])]
+        memory.queue += [
+            *moves,
+            final,
+            ("sync",),  # arrived: the experimenter looks
+            ("move", path[-1]),  # retreat to n_p
+            ("look_retreat",),
+            ("release", True),
+            ("release", False),
+            *back,
+            ("look_end",),
+        ]
 
     def _random_edge(self, memory: Memory) -> int:
         if self.task.edges:

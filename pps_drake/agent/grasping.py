@@ -1,0 +1,194 @@
+"""The agent's side of the grasp paper: what it sees of a target in its RGB-D image and the
+trajectory it chooses for a reach or a grasp (grasp paper §IV–V, eqs. 1–4, Figs. 1–2).
+
+Plain numpy over the graph's node percepts (g_i, p_i, c_i, v_i) and the current image; the
+planning arithmetic itself is ``planning.grasp``. Nothing here knows a camera pose, an
+object pose or the arm's geometry.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import cv2
+import networkx as nx
+import numpy as np
+
+from pps_drake.graph.pps_graph import PpsGraph
+from pps_drake.perception.masks import gripper_segment, hand_centre, valid_depth
+from pps_drake.planning.grasp import (
+    MIN_NEIGHBOURS,
+    alignment,
+    best_aligned_edge,
+    depth_scale,
+    final_node,
+    jacobian_nodes,
+    jacobian_target,
+    node_jacobian,
+    pairwise_cosines,
+    reach_candidates,
+    scaled,
+)
+
+METHODS = ("baseline", "cosine", "cosine-jacobian", "wrist")
+WRIST = 6  # index of w2, the wrist roll, in q
+
+
+@dataclass
+class TargetView:
+    """The target as the agent sees it in its one RGB-D camera: mask t, depth image I_0 and
+    centre c_t = (u, v, d) (§IV)."""
+
+    mask: np.ndarray
+    depth: np.ndarray
+    centre: np.ndarray  # (3,), NaN when the target has no valid depth
+
+    @classmethod
+    def from_image(cls, mask: np.ndarray, depth: np.ndarray) -> TargetView:
+        centre = hand_centre(mask, depth)
+        return cls(mask, depth, np.array(centre if centre is not None else (np.nan,) * 3))
+
+
+@dataclass
+class GraspPlan:
+    """A trajectory: graph nodes from the start to n_p, then the final move to n_f or, for the
+    local-Jacobian method, to the configuration ``q_final`` off the graph (eq. 4)."""
+
+    method: str
+    path: list[int]  # start ... n_p (the penultimate node)
+    n_f: int | None
+    q_final: np.ndarray | None
+    candidates: int
+    info: dict = field(default_factory=dict)
+
+    @property
+    def n_p(self) -> int:
+        return self.path[-1]
+
+
+class GraspPlanner:
+    """Plans on one camera's node percepts of a grasp graph, edge cost ‖q_i − q_j‖ with all
+    joints weighted equally (§IV, Fig. 1e)."""
+
+    def __init__(self, graph: PpsGraph, camera: str):
+        percepts = graph.cameras[camera]
+        if percepts.depth is None or percepts.finger is None:
+            raise ValueError(f"camera {camera!r} of this graph has no depth percepts")
+        self.graph = graph
+        self.percepts = percepts
+        self.topology = nx.DiGraph()
+        self.topology.add_nodes_from(range(graph.num_nodes))
+        self.topology.add_weighted_edges_from(
+            (int(i), int(j), graph.node_distance(int(i), int(j))) for i, j in graph.edges
+        )
+        self._neighbours = [graph.neighbours(i) for i in range(graph.num_nodes)]
+        centres = percepts.hand_centre
+        self.k = depth_scale(centres)  # pixels per metre that make (u, v, d) commensurable
+        self.centres = scaled(centres, self.k)
+        self.fingers = scaled(percepts.finger, self.k)
+        self.n_j = jacobian_nodes(graph.q, centres, self.neighbours, graph.num_nodes)
+        # The joint range the agent has experienced: its sampled nodes' extremes.
+        self.lower, self.upper = graph.q.min(axis=0), graph.q.max(axis=0)
+
+    def neighbours(self, i: int) -> np.ndarray:
+        return self._neighbours[i]
+
+    def candidates(self, target: TargetView) -> tuple[np.ndarray, np.ndarray]:
+        """Candidate final nodes and their eq.-1 scores."""
+        return reach_candidates(
+            self.percepts.gripper, self.percepts.depth, target.mask, target.depth
+        )
+
+    def plan(self, start: int, target: TargetView, method: str) -> GraspPlan | None:
+        """The trajectory of ``method`` from ``start``; None when no candidate is reachable."""
+        if method not in METHODS:
+            raise ValueError(f"unknown grasp method {method!r}: expected one of {METHODS}")
+        lengths, paths = nx.single_source_dijkstra(self.topology, start, weight="weight")
+        nodes, scores = self.candidates(target)
+        reachable = np.array([n in lengths for n in nodes], bool)
+        nodes, scores = nodes[reachable], scores[reachable]
+        n_f = final_node(nodes, scores)
+        if n_f is None:
+            return None
+        base = {"eq1_best": float(scores.max()), "candidates": [int(n) for n in nodes]}
+        if method == "baseline" or not np.all(np.isfinite(target.centre)):
+            path = paths[n_f]
+            if len(path) < 2:
+                path = [start, start]
+            plan = GraspPlan("baseline", path[:-1], n_f, None, len(nodes), base)
+            return self._describe(plan, target)
+        c_t = scaled(target.centre, self.k)
+        usable = lambda n: self._neighbours[n][[m in lengths for m in self._neighbours[n]]]  # noqa: E731
+        best = best_aligned_edge(nodes, usable, self.centres, self.fingers, c_t)
+        if best is None:
+            return None
+        n_p, n_f, value = best
+        plan = GraspPlan(method, paths[n_p], n_f, None, len(nodes), base | {"eq3": value})
+        if method in ("cosine-jacobian", "wrist"):
+            plan.q_final, plan.info["jacobian_node"] = self._jacobian_final(n_p, target.centre)
+        return self._describe(plan, target)
+
+    def _jacobian_final(self, n_p: int, c_t: np.ndarray) -> tuple[np.ndarray, int]:
+        """q_p + v_pt Ĵ(n_p)⁺ (eq. 4), Ĵ at n_p or, where n_p ∉ N_J, at the nearest node of
+        N_J in joint space (§V.D)."""
+        q = self.graph.q
+        node = n_p
+        if n_p not in set(self.n_j.tolist()):
+            node = int(self.n_j[np.argmin(np.linalg.norm(q[self.n_j] - q[n_p], axis=1))])
+        J = node_jacobian(q, self.percepts.hand_centre, node, self._neighbours[node])
+        v_pt = c_t - self.percepts.hand_centre[n_p]
+        return jacobian_target(q[n_p], v_pt, J, self.lower, self.upper), node
+
+    def _describe(self, plan: GraspPlan, target: TargetView) -> GraspPlan:
+        """The final edge's vectors and pairwise cosines (§V.B), for the record."""
+        n_p = plan.n_p
+        if plan.n_f is not None and np.all(np.isfinite(target.centre)):
+            c_t = scaled(target.centre, self.k)
+            args = (self.fingers[n_p], self.fingers[plan.n_f], self.centres[n_p])
+            args = (*args, self.centres[plan.n_f], c_t)
+            plan.info["cosines"] = pairwise_cosines(*args)
+            plan.info["alignment"] = alignment(*args)
+        plan.info["depth_scale_px_per_m"] = self.k
+        return plan
+
+
+def object_after_move(
+    image: np.ndarray, stored: np.ndarray, stored_gripper: np.ndarray, threshold: float
+) -> np.ndarray:
+    """The foreground at a node after a move, without the gripper: pixels changed from the
+    node's stored image, less the gripper as it is seen now and as it was stored there
+    (closed fingers change pixels that are not the object's)."""
+    difference = np.linalg.norm(image.astype(np.float32) - stored.astype(np.float32), axis=-1)
+    hand = gripper_segment(image) | stored_gripper
+    hand = cv2.dilate(hand.astype(np.uint8), np.ones((3, 3), np.uint8)).astype(bool)
+    return (difference > threshold) & ~hand
+
+
+def followed_hand(
+    mask: np.ndarray, hand_uv: np.ndarray, target_uv: np.ndarray, min_shift: float = 3.0
+) -> bool | None:
+    """Perceived grasp (§III, §V): after the hand moved away from the target, is the object's
+    mask nearer the hand's centre than the target's old centre? None when the two centres are
+    fewer than ``min_shift`` pixels apart (the look cannot tell) or the object is unseen."""
+    if not np.any(mask) or not np.all(np.isfinite(hand_uv)) or not np.all(np.isfinite(target_uv)):
+        return None
+    if np.linalg.norm(hand_uv - target_uv) < min_shift:
+        return None
+    vs, us = np.nonzero(mask)
+    centre = np.array([us.mean(), vs.mean()])
+    return bool(np.linalg.norm(centre - hand_uv) < np.linalg.norm(centre - target_uv))
+
+
+def has_depth(depth: np.ndarray, mask: np.ndarray) -> bool:
+    return bool(np.any(mask & valid_depth(depth)))
+
+
+__all__ = [
+    "METHODS",
+    "MIN_NEIGHBOURS",
+    "GraspPlan",
+    "GraspPlanner",
+    "TargetView",
+    "followed_hand",
+    "object_after_move",
+]

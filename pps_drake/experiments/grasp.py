@@ -1,0 +1,381 @@
+"""The grasp paper's experiments (§VI, Figs. 3–5), on the ``grasp`` scenario.
+
+- ``grasp-reach``: reach practice with the Palmar reflex on and the gripper fully open
+  (PRACTICE_OPENING), the baseline reach of §IV, until the agent has perceived
+  SOURCE_GRASPS accidental grasps (or ``--trials`` trials). The agent learns its camera's
+  persistent-change threshold a_c from the practice (reach paper Fig. 5's rule).
+- ``grasp-openness`` (Experiment 1, Fig. 3): every trajectory that grasped in practice is
+  repeated with the opening at 0, 5, ..., 100 %, target pose and trajectory fixed; the agent
+  adopts the opening that repeated most of them (ties to the wider).
+- ``grasp`` (Experiment 2, Figs. 4–5): 40 random placements, the same for every method,
+  at the adopted opening.
+
+Trials are independent of one another (the agent learns only between experiments), so
+they run in ``workers`` processes, each loading the graph itself; the log and results are
+the same for any number of workers.
+"""
+
+from __future__ import annotations
+
+import multiprocessing
+import os
+import time
+from collections.abc import Callable
+from concurrent.futures import ProcessPoolExecutor
+from pathlib import Path
+
+import numpy as np
+from tqdm import tqdm
+
+from pps_drake.agent.grasping import METHODS
+from pps_drake.agent.knowledge import Knowledge
+from pps_drake.experiments import grasp_figures
+from pps_drake.experiments.grasp_trial import grasp_placement, grasp_setting, run_grasp_trial
+from pps_drake.experiments.results import (
+    TrialLog,
+    metric,
+    rate_per_minute,
+    read_trials,
+    write_results,
+)
+from pps_drake.graph.store import load_graph
+from pps_drake.learning.events import equal_z_threshold, persistent_change
+from pps_drake.scenario import ObjectPlacement
+from pps_drake.systems.pps_agent import Task
+
+PRACTICE_OPENING = 1.0
+SOURCE_GRASPS = 6
+PRACTICE_LIMIT = 300  # trials of practice at most
+PRACTICE_BATCH = 10  # practice runs in batches; it stops after the batch with the 6th grasp
+OPENINGS = tuple(range(0, 101, 5))  # % (Fig. 3)
+PLACEMENTS = 40
+PAPER = {
+    "grasp-reach": {"reach": 0.90, "grasp": 0.10, "palmar_bump": 0.0},
+    "baseline": {"reach": 0.90, "grasp": 0.10, "palmar_bump": 0.0},
+    "cosine": {"reach": 0.825, "grasp": 0.10, "palmar_bump": 0.125},
+    "cosine-jacobian": {"reach": 0.975, "grasp": 0.45, "palmar_bump": 0.225},
+    "wrist": {"reach": None, "grasp": None, "palmar_bump": None},
+}
+# Fig. 3: no grasp repeats below 70 % open, 17 % at 70 %, every one at 100 %.
+PAPER_OPENNESS = {70: 0.17, 100: 1.0} | {o: 0.0 for o in OPENINGS if o < 70}
+
+_WORKER: dict = {}
+
+
+# ----------------------------------------------------------------- running trials
+def _init_worker(graph_path: str, knowledge: dict) -> None:
+    graph = load_graph(graph_path, verify=False)
+    _WORKER["setting"] = grasp_setting(graph)
+    _WORKER["knowledge"] = Knowledge.from_dict(knowledge)
+
+
+def _run_one(index: int, task: Task, placement: list[float]) -> tuple[int, dict]:
+    x, y, yaw = placement
+    record = run_grasp_trial(
+        _WORKER["setting"], _WORKER["knowledge"], task, ObjectPlacement(x=x, y=y, yaw=yaw)
+    )
+    return index, record
+
+
+def _run_trials(
+    graph_path: Path,
+    knowledge: Knowledge,
+    jobs: list[tuple[Task, list[float], dict]],
+    log: TrialLog,
+    workers: int,
+    desc: str,
+) -> None:
+    """Runs ``jobs`` (task, placement, fields for the log) after the ones already in the log,
+    appending each record in order, whatever order the workers finish in."""
+    start = len(log.records)
+    todo = list(enumerate(jobs))[start:]
+    if not todo:
+        return
+    with tqdm(total=len(jobs), initial=start, desc=desc) as bar:
+        finished: dict[int, dict] = {}
+
+        def take(index: int, record: dict) -> None:
+            finished[index] = record
+            while len(log.records) in finished:
+                k = len(log.records)
+                log.append({"trial": k, **jobs[k][2], **finished.pop(k)})
+                bar.update()
+
+        if workers <= 1:
+            _init_worker(str(graph_path), knowledge.to_dict())
+            for index, (task, placement, _) in todo:
+                take(*_run_one(index, task, placement))
+            return
+        context = multiprocessing.get_context("spawn")
+        with ProcessPoolExecutor(
+            workers,
+            context,
+            initializer=_init_worker,
+            initargs=(str(graph_path), knowledge.to_dict()),
+        ) as pool:
+            futures = [pool.submit(_run_one, i, task, p) for i, (task, p, _) in todo]
+            try:
+                for future in futures:
+                    take(*future.result())
+            except BaseException:
+                pool.shutdown(wait=False, cancel_futures=True)
+                raise
+
+
+def default_workers() -> int:
+    return os.cpu_count() or 1
+
+
+# ----------------------------------------------------------------- outcomes
+def perceived(record: dict, threshold: float | None) -> dict:
+    """The trial's outcome as the agent perceived it: a grasp (the hand closed and the
+    object followed it), a reach (a persistent change in the target's percept, eq. 8's rule
+    with its camera's a_c, or a grasp)."""
+    grasp = bool(record.get("perceived_grasp"))
+    changed = threshold is not None and persistent_change(record.get("end_iou"), threshold)
+    return {"grasp": grasp, "reach": bool(grasp or changed)}
+
+
+def _rates(records: list[dict], threshold: float | None, paper: dict) -> dict:
+    n = len(records)
+    truth = [r["truth"] for r in records]
+    seen = [perceived(r, threshold) for r in records]
+    return {
+        "reach": metric(
+            sum(t["reach"] for t in truth), n, sum(s["reach"] for s in seen), paper=paper["reach"]
+        ),
+        "grasp": metric(
+            sum(t["grasp"] for t in truth), n, sum(s["grasp"] for s in seen), paper=paper["grasp"]
+        ),
+        # The agent has no percept of a Palmar bump of its own: ground truth only.
+        "palmar_bump": metric(sum(t["palmar_bump"] for t in truth), n, paper=paper["palmar_bump"]),
+    }
+
+
+def _practice_threshold(records: list[dict]) -> tuple[float | None, str]:
+    ious = np.array([r["end_iou"] for r in records if r.get("end_iou") is not None])
+    try:
+        a, low, high = equal_z_threshold(ious)
+    except ValueError as e:
+        return None, str(e)
+    return (
+        a,
+        f"low cluster {low.mean:.2f} ± {low.std:.2f} (n={low.count}), "
+        f"high {high.mean:.2f} ± {high.std:.2f} (n={high.count})",
+    )
+
+
+def _placement(seed: int, t: int, setting) -> list[float]:
+    p = grasp_placement(setting, np.random.default_rng([seed, t]))
+    return [p.x, p.y, p.yaw]
+
+
+# ----------------------------------------------------------------- experiments
+def run_practice(graph_path, knowledge: Knowledge, trials, seed, out: Path, scenario, workers):
+    """grasp-reach: practice until SOURCE_GRASPS perceived grasps (``trials`` caps it)."""
+    graph = load_graph(graph_path)
+    setting = grasp_setting(graph)
+    limit = trials or PRACTICE_LIMIT
+    header = {"experiment": "grasp-reach", "graph": graph.digest(), "seed": seed, "limit": limit}
+    log = TrialLog(out / "trials.jsonl", header)
+    start, done_before = time.perf_counter(), len(log.records)
+    task = Task("grasp", method="baseline", opening=PRACTICE_OPENING, seed=seed)
+
+    def grasps() -> int:
+        return sum(bool(r.get("perceived_grasp")) for r in log.records)
+
+    while len(log.records) < limit and (trials or grasps() < SOURCE_GRASPS):
+        n = min(limit, len(log.records) + PRACTICE_BATCH) if not trials else limit
+        jobs = [(task, _placement(seed, t, setting), {}) for t in range(n)]
+        _run_trials(graph_path, knowledge, jobs, log, workers, "grasp-reach practice")
+    records = log.records
+    a, fit = _practice_threshold(records)
+    camera = sorted(graph.cameras)[0]
+    if a is not None:
+        knowledge.grasp["thresholds"] = {camera: a}
+    knowledge.grasp["practice"] = {
+        "seed": seed,
+        "graph": graph.digest(),
+        "out": str(out),
+        "sources": [r["trial"] for r in records if r.get("perceived_grasp")],
+    }
+    knowledge.history.append(
+        {"experiment": "grasp-reach", "seed": seed, "graph": graph.digest(), "trials": len(records)}
+    )
+    metrics = _rates(records, a, PAPER["grasp-reach"])
+    figures = [
+        grasp_figures.rate_panel(
+            {"practice": metrics}, "grasp-reach practice", out / "fig_practice.png"
+        ),
+        grasp_figures.placements(
+            graph, setting, {"practice": records}, out / "fig_practice_placements.png"
+        ),
+    ]
+    results = write_results(
+        out,
+        experiment="grasp-reach",
+        paper_experiment=None,
+        scenario=scenario,
+        graph=graph.digest(),
+        seed=seed,
+        trials=len(records),
+        opening=PRACTICE_OPENING,
+        trials_until_six_grasps=_trials_until(records, SOURCE_GRASPS),
+        metrics=metrics,
+        threshold={"camera": camera, "a": a, "fit": fit},
+        home_node=setting.home,
+        placement_region=setting.region(),
+        trials_per_minute=rate_per_minute(
+            len(records) - done_before, (time.perf_counter() - start) / 60
+        ),
+        figures=[p.name for p in figures],
+    )
+    return knowledge, {"results": str(results)}
+
+
+def _trials_until(records: list[dict], count: int) -> int | None:
+    seen = 0
+    for k, r in enumerate(records):
+        seen += bool(r.get("perceived_grasp"))
+        if seen == count:
+            return k + 1
+    return None
+
+
+def run_openness(graph_path, knowledge: Knowledge, seed, out: Path, scenario, workers):
+    """Experiment 1: the practice's grasping trajectories at every opening (Fig. 3)."""
+    graph = load_graph(graph_path)
+    practice = knowledge.grasp["practice"]
+    source_log = Path(practice["out"]) / "trials.jsonl"
+    if not source_log.is_file():
+        raise FileNotFoundError(f"{source_log}: the practice log the agent file names is missing")
+    sources = read_trials(source_log)
+    sources = [sources[k] for k in practice["sources"]]
+    header = {
+        "experiment": "grasp-openness",
+        "graph": graph.digest(),
+        "sources": practice["sources"],
+    }
+    log = TrialLog(out / "trials.jsonl", header)
+    start, done_before = time.perf_counter(), len(log.records)
+    jobs = []
+    for source in sources:
+        replay = {k: source["plan"][k] for k in ("path", "n_f", "q_final")}
+        for opening in OPENINGS:
+            task = Task("grasp", method="baseline", opening=opening / 100, seed=seed, replay=replay)
+            jobs.append(
+                (task, source["placement"], {"source": source["trial"], "opening_percent": opening})
+            )
+    _run_trials(graph_path, knowledge, jobs, log, workers, "grasp-openness")
+    records = log.records
+    threshold = (knowledge.grasp.get("thresholds") or {}).get(sorted(graph.cameras)[0])
+    metrics, curve = {}, {}
+    for opening in OPENINGS:
+        rows = [r for r in records if r["opening_percent"] == opening]
+        gt = sum(r["truth"]["grasp"] for r in rows)
+        seen = sum(perceived(r, threshold)["grasp"] for r in rows)
+        metrics[f"grasp@{opening}"] = metric(gt, len(rows), seen, paper=PAPER_OPENNESS.get(opening))
+        curve[opening] = (seen / len(rows)) if rows else 0.0
+    # The agent adopts the opening that repeated most grasps as it perceived them (ties: wider).
+    adopted = max(OPENINGS, key=lambda o: (curve[o], o))
+    knowledge.grasp["opening"] = adopted / 100
+    knowledge.history.append(
+        {
+            "experiment": "grasp-openness",
+            "seed": seed,
+            "graph": graph.digest(),
+            "trials": len(records),
+        }
+    )
+    figure = grasp_figures.figure_3(metrics, OPENINGS, out / "fig3_openness.png")
+    results = write_results(
+        out,
+        experiment="grasp-openness",
+        paper_experiment=1,
+        scenario=scenario,
+        graph=graph.digest(),
+        seed=seed,
+        trials=len(records),
+        source_grasps=len(sources),
+        adopted_opening=adopted,
+        metrics=metrics,
+        trials_per_minute=rate_per_minute(
+            len(records) - done_before, (time.perf_counter() - start) / 60
+        ),
+        figures=[figure.name],
+    )
+    return knowledge, {"results": str(results)}
+
+
+def run_methods(
+    graph_path, knowledge: Knowledge, trials, seed, out: Path, scenario, workers, methods
+):
+    """Experiment 2: the same placements for every method at the adopted opening."""
+    graph = load_graph(graph_path)
+    setting = grasp_setting(graph)
+    n = trials or PLACEMENTS
+    opening = knowledge.grasp["opening"]
+    header = {
+        "experiment": "grasp",
+        "graph": graph.digest(),
+        "seed": seed,
+        "trials": n,
+        "methods": list(methods),
+        "opening": opening,
+    }
+    log = TrialLog(out / "trials.jsonl", header)
+    start, done_before = time.perf_counter(), len(log.records)
+    placements = [_placement(seed, t, setting) for t in range(n)]
+    jobs = [
+        (Task("grasp", method=m, opening=opening, seed=seed), placements[t], {"placement_index": t})
+        for m in methods
+        for t in range(n)
+    ]
+    _run_trials(graph_path, knowledge, jobs, log, workers, "grasp methods")
+    records = log.records
+    threshold = (knowledge.grasp.get("thresholds") or {}).get(sorted(graph.cameras)[0])
+    by_method = {m: [r for r in records if r["method"] == m] for m in methods}
+    metrics, rows = {}, {}
+    for m, rs in by_method.items():
+        rows[m] = _rates(rs, threshold, PAPER[m])
+        for key, value in rows[m].items():
+            metrics[f"{m}.{key}"] = value
+        metrics[f"{m}.struck_table"] = metric(sum(r["truth"]["struck_table"] for r in rs), len(rs))
+    knowledge.history.append(
+        {"experiment": "grasp", "seed": seed, "graph": graph.digest(), "trials": len(records)}
+    )
+    figures = [
+        grasp_figures.rate_panel(
+            rows, "Experiment 2: grasp methods (Fig. 4)", out / "fig4_methods.png"
+        ),
+        grasp_figures.placements(graph, setting, by_method, out / "fig5_placements.png"),
+        grasp_figures.cosines(records, out / "fig_cosines.png"),
+    ]
+    results = write_results(
+        out,
+        experiment="grasp",
+        paper_experiment=2,
+        scenario=scenario,
+        graph=graph.digest(),
+        seed=seed,
+        trials=len(records),
+        placements=n,
+        opening=opening,
+        methods=list(methods),
+        metrics=metrics,
+        home_node=setting.home,
+        placement_region=setting.region(),
+        trials_per_minute=rate_per_minute(
+            len(records) - done_before, (time.perf_counter() - start) / 60
+        ),
+        figures=[p.name for p in figures],
+    )
+    return knowledge, {"results": str(results)}
+
+
+EXPERIMENTS: dict[str, Callable] = {
+    "grasp-reach": run_practice,
+    "grasp-openness": run_openness,
+    "grasp": run_methods,
+}
+__all__ = ["EXPERIMENTS", "METHODS", "default_workers", "perceived"]

@@ -1,0 +1,223 @@
+"""One grasp-paper trial in the workcell, judged by ground truth (grasp paper §IV–VI).
+
+The agent (``Task("grasp", ...)``) plans from its RGB-D image and its graph, reaches with the
+gripper at its opening, retreats to n_p, lets go and goes back. The experimenter watches the
+plant: where the target went, whether the reflex closed and on what, whether the target
+followed the hand through the retreat, and whether an off-graph final move struck the table.
+"""
+
+from __future__ import annotations
+
+import copy
+from dataclasses import dataclass
+
+import numpy as np
+from pydrake.geometry import Role
+from pydrake.systems.framework import EventStatus
+
+from pps_drake.agent.knowledge import Knowledge
+from pps_drake.experimenter import fingertip_positions, robot_plant, touches_robot
+from pps_drake.experiments.results import pose_to_list
+from pps_drake.experiments.world import TrialWorld, moved
+from pps_drake.graph.pps_graph import PpsGraph
+from pps_drake.graph.sampling import FeasibilityChecker
+from pps_drake.scenario import LoadScenarioText, ObjectPlacement, Scenario
+from pps_drake.systems.pps_agent import Task
+
+TARGET = "red_block"  # the paper's block with a main axis (4.5 x 7.5 x 6 cm)
+HELD_TOLERANCE = 0.02  # m: a held object keeps its place in the hand through the retreat
+FOLLOW_FRACTION = 0.5  # ... and moves at least this share of the hand's displacement
+NEAR_TABLE = 0.10  # m: nodes whose fingertips are this near the table top make the region
+PHASE_TIMEOUT = 240.0  # s of simulated time for one phase of a trial
+PHASES = ("arrived", "retreated", "done")
+
+
+@dataclass
+class GraspSetting:
+    """The scenario and graph of a run, the start (home) node and the placement region."""
+
+    scenario: Scenario
+    graph: PpsGraph
+    home: int
+    lower: np.ndarray  # (x, y) m
+    upper: np.ndarray
+    checker: FeasibilityChecker
+
+    def region(self) -> dict:
+        return {
+            "x": [float(self.lower[0]), float(self.upper[0])],
+            "y": [float(self.lower[1]), float(self.upper[1])],
+        }
+
+
+def grasp_setting(graph: PpsGraph) -> GraspSetting:
+    """Home is the node nearest the scenario's initial arm configuration. Targets go on the
+    table where the graph's hand reaches: the 10th-90th percentiles of (x, y) of the nodes
+    whose fingertips are within NEAR_TABLE above the table top (experimenter's kinematics)."""
+    scenario = LoadScenarioText(graph.info.scenario_yaml, source="graph file scenario")
+    home = int(np.argmin(np.linalg.norm(graph.q - np.array(scenario.initial_arm_position), axis=1)))
+    tips = fingertip_positions(robot_plant(scenario), graph.q)
+    x_table, y_table = scenario.table_position
+    height = tips[:, 2] - scenario.table_top_height
+    # The table top is 0.7 x 1.1 m (models/table); keep 8 cm inside its edges.
+    over = (np.abs(tips[:, 0] - x_table) < 0.27) & (np.abs(tips[:, 1] - y_table) < 0.47)
+    near = tips[over & (height > -0.02) & (height < NEAR_TABLE), :2]
+    if len(near) < 10:
+        raise ValueError(f"only {len(near)} nodes of the graph reach near the table top")
+    lower, upper = np.percentile(near, 10, axis=0), np.percentile(near, 90, axis=0)
+    return GraspSetting(scenario, graph, home, lower, upper, FeasibilityChecker(scenario))
+
+
+def grasp_placement(setting: GraspSetting, rng: np.random.Generator) -> ObjectPlacement:
+    """Uniform (x, y) in the region and yaw in [0, 2π), clear of the arm at home."""
+    q = setting.graph.q[setting.home]
+    for _ in range(1000):
+        x, y = rng.uniform(setting.lower, setting.upper)
+        placement = ObjectPlacement(x=float(x), y=float(y), yaw=float(rng.uniform(0, 2 * np.pi)))
+        if not touches_robot(setting.scenario, q, TARGET, placement):
+            return placement
+    raise RuntimeError("no clear placement found")
+
+
+class _Watcher:
+    """Follows the reflex through a trial: when it closes, what crosses the beam."""
+
+    def __init__(self, world: TrialWorld):
+        workcell = world.workcell
+        self.world = world
+        self.reflex = workcell.GetSubsystemByName("palmar_reflex")
+        self.beam = workcell.GetSubsystemByName("break_beam")
+        self.query = workcell.GetOutputPort("query_object")
+        plant = world.plant
+        inspector = workcell.GetSubsystemByName("scene_graph").model_inspector()
+        self.names = {}
+        for name in ("table", TARGET):
+            for body in plant.GetBodyIndices(plant.GetModelInstanceByName(name)):
+                frame = plant.GetBodyFrameIdOrThrow(body)
+                for geometry in inspector.GetGeometries(frame, Role.kProximity):
+                    self.names[geometry] = name
+        self.closures: list[dict] = []
+        self._was_closed = False
+
+    def check(self, context) -> None:
+        closed = self.reflex.GetOutputPort("closed").Eval(self.reflex.GetMyContextFromRoot(context))
+        if closed[0] > 0.5 and not self._was_closed:
+            query = self.query.Eval(self.world.workcell.GetMyContextFromRoot(context))
+            by = sorted({self.names.get(g, "other") for g in self.beam.breakers(query)})
+            self.closures.append({"t": context.get_time(), "by": by})
+        self._was_closed = closed[0] > 0.5
+
+    def closed(self) -> bool:
+        return self._was_closed
+
+
+def _run_phase(world: TrialWorld, watcher: _Watcher, syncs: int) -> None:
+    """Simulates until the agent has passed ``syncs`` sync points or is done."""
+    port = world.agent.GetOutputPort("status")
+
+    def monitor(context):
+        watcher.check(context)
+        status = port.Eval(world.agent.GetMyContextFromRoot(context))
+        if status[2] or status[1] >= syncs:
+            return EventStatus.ReachedTermination(world.agent, "phase over")
+        return EventStatus.DidNothing()
+
+    world.simulator.set_monitor(monitor)
+    try:
+        world.simulator.AdvanceTo(world.context.get_time() + PHASE_TIMEOUT)
+    finally:
+        world.simulator.clear_monitor()
+    status = world.status()
+    if not (status[2] or status[1] >= syncs):
+        raise RuntimeError(f"the agent did not finish a phase in {PHASE_TIMEOUT} s")
+
+
+def run_grasp_trial(
+    setting: GraspSetting, knowledge: Knowledge, task: Task, placement: ObjectPlacement
+) -> dict:
+    """One trial with the target at ``placement``; returns what the agent planned and
+    perceived beside the ground truth."""
+    scenario = copy.deepcopy(setting.scenario)
+    world = TrialWorld(scenario, setting.graph, knowledge, task, {TARGET: placement}, setting.home)
+    watcher = _Watcher(world)
+    gripper = world.plant.GetBodyByName("left_gripper")
+    frames = {}
+
+    def snapshot(phase: str) -> None:
+        context = world.plant_context
+        frames[phase] = (
+            world.poses()[TARGET],
+            world.plant.EvalBodyPoseInWorld(context, gripper),
+            watcher.closed(),
+        )
+
+    snapshot("start")
+    done = False
+    for k, phase in enumerate(PHASES[:2], start=1):
+        _run_phase(world, watcher, k)
+        snapshot(phase)
+        if world.status()[2]:
+            done = True
+            break
+    if not done:
+        _run_phase(world, watcher, 99)
+    snapshot("done")
+    memory = world.memory()
+    record = dict(memory.grasp)
+    plan = record.get("plan")
+    record["truth"] = _judge(setting, frames, watcher, plan)
+    record["placement"] = [placement.x, placement.y, placement.yaw]
+    record["opening"] = task.opening
+    record["method"] = task.method
+    return record
+
+
+def _judge(setting: GraspSetting, frames: dict, watcher: _Watcher, plan: dict | None) -> dict:
+    X_start = frames["start"][0]
+    if plan is None or "arrived" not in frames:
+        X_end = frames["done"][0]
+        return {
+            "planned": False,
+            "moved": bool(moved(X_start, X_end)),
+            "grasp": False,
+            "palmar_bump": False,
+            "reach": bool(moved(X_start, X_end)),
+            "struck_table": False,
+            "closures": watcher.closures,
+            "pose_end": pose_to_list(X_end),
+        }
+    X_arrived, X_WG_arrived, _ = frames["arrived"]
+    X_retreat, X_WG_retreat, closed_at_retreat = frames["retreated"]
+    # The target's place in the hand before and after the retreat, and how far each moved.
+    p_in_hand = [
+        (X_WG.inverse() @ X).translation()
+        for X, X_WG in ((X_arrived, X_WG_arrived), (X_retreat, X_WG_retreat))
+    ]
+    hand_shift = float(np.linalg.norm(X_WG_retreat.translation() - X_WG_arrived.translation()))
+    object_shift = float(np.linalg.norm(X_retreat.translation() - X_arrived.translation()))
+    held = float(np.linalg.norm(p_in_hand[1] - p_in_hand[0]))
+    grasp = bool(
+        closed_at_retreat and held < HELD_TOLERANCE and object_shift >= FOLLOW_FRACTION * hand_shift
+    )
+    by_target = any(TARGET in c["by"] for c in watcher.closures)
+    struck = False
+    if plan.get("q_final") is not None:
+        q = setting.graph.q
+        final = np.array([q[plan["path"][-1]], plan["q_final"]])
+        struck = not bool(setting.checker.edges_free(final, np.array([[0, 1]]))[0])
+    moved_by_reach = bool(moved(X_start, X_arrived))
+    return {
+        "planned": True,
+        "moved": moved_by_reach,
+        "grasp": grasp,
+        "palmar_bump": bool(by_target and not grasp),
+        "reach": bool(moved_by_reach or grasp or by_target),
+        "struck_table": struck,
+        "held_shift": held,
+        "hand_shift": hand_shift,
+        "object_shift": object_shift,
+        "closures": watcher.closures,
+        "pose_start": pose_to_list(X_start),
+        "pose_arrived": pose_to_list(X_arrived),
+        "pose_end": pose_to_list(frames["done"][0]),
+    }

@@ -1,0 +1,281 @@
+"""Planning grasps on the PPS Graph (grasp paper §II.A, §IV, §V.B–D, eqs. 1–4).
+
+Plain numpy: the reach criteria and eq. 1 over stored depth images, the alignment score of a
+final edge (eqs. 2–3), local Jacobian estimates from graph neighbourhoods (§V.C) and the
+inverse-Jacobian target configuration (eq. 4).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Iterable, Mapping
+
+import numpy as np
+
+Interval = tuple[float, float]
+Neighbours = Callable[[int], Iterable[int]] | Mapping[int, Iterable[int]]
+
+MIN_NEIGHBOURS = 7
+"""Fewest neighbours with valid depth for Ĵ(n_i) to be defined (§V.C: m ≥ 7)."""
+
+
+# --- §IV: candidate final nodes and eq. 1 -------------------------------------------------
+
+
+def intervals_overlap(a: Interval | None, b: Interval | None) -> bool:
+    """Whether closed intervals a and b intersect (the second §IV criterion); False if
+    either is None."""
+    if a is None or b is None:
+        return False
+    return max(a[0], b[0]) <= min(a[1], b[1])
+
+
+def depth_interval_iou(a: Interval | None, b: Interval | None) -> float:
+    """|a ∩ b| / |a ∪ b| of closed depth intervals (eq. 1). 0.0 when either is None or they
+    are disjoint; 1.0 when they meet but the union has zero length (the same point)."""
+    if not intervals_overlap(a, b):
+        return 0.0
+    assert a is not None and b is not None
+    union = max(a[1], b[1]) - min(a[0], b[0])
+    if union <= 0:
+        return 1.0
+    return (min(a[1], b[1]) - max(a[0], b[0])) / union
+
+
+def _masked_range(values: np.ndarray, mask: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Per-row [min, max] of ``values`` where ``mask`` (both (n,h,w)); ±inf where empty."""
+    lo = np.where(mask, values, np.inf).min(axis=(1, 2))
+    hi = np.where(mask, values, -np.inf).max(axis=(1, 2))
+    return lo.astype(np.float64), hi.astype(np.float64)
+
+
+def reach_candidates(
+    gripper: np.ndarray,
+    node_depth: np.ndarray,
+    target: np.ndarray,
+    depth_now: np.ndarray,
+    chunk: int = 512,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Candidate final nodes by the §IV criteria, and their eq.-1 scores.
+
+    ``gripper`` (N,H,W) bool g_i, ``node_depth`` (N,H,W) depth p_i in metres, ``target``
+    (H,W) bool t, ``depth_now`` (H,W) depth I_0; a depth that is non-finite or ≤ 0 is no
+    return. Node i is a candidate when g_i ∩ t ≠ ∅ and D(p_i, g_i ∩ t) ∩ D(I_0, g_i ∩ t) ≠ ∅,
+    D(I, M) being [min, max] of I's valid depths in M (no valid depth in either fails).
+
+    Everything is cropped to the bounding box of t and vectorised over nodes, ``chunk``
+    nodes at a time to bound memory. Returns (ascending int64 node indices, float64 scores).
+    """
+    gripper = np.asarray(gripper, dtype=bool)
+    target = np.asarray(target, dtype=bool)
+    none = np.zeros(0, np.int64), np.zeros(0, np.float64)
+    rows, cols = np.flatnonzero(target.any(axis=1)), np.flatnonzero(target.any(axis=0))
+    if rows.size == 0 or gripper.shape[0] == 0:
+        return none
+    box = np.s_[rows[0] : rows[-1] + 1, cols[0] : cols[-1] + 1]
+    t = target[box]
+    i0 = np.asarray(depth_now)[box]
+    ok0 = t & np.isfinite(i0) & (i0 > 0)
+    g = gripper[(slice(None), *box)] & t
+    depth = np.asarray(node_depth)[(slice(None), *box)]
+    hits = np.flatnonzero(g.any(axis=(1, 2)))
+    found, scores = [], []
+    for start in range(0, hits.size, chunk):
+        idx = hits[start : start + chunk]
+        m, p = g[idx], depth[idx]
+        with np.errstate(invalid="ignore"):
+            p_lo, p_hi = _masked_range(p, m & np.isfinite(p) & (p > 0))
+        i_lo, i_hi = _masked_range(np.broadcast_to(i0, m.shape), m & ok0)
+        lo, hi = np.maximum(p_lo, i_lo), np.minimum(p_hi, i_hi)
+        ok = np.isfinite(p_lo) & np.isfinite(i_lo) & (lo <= hi)
+        union = np.maximum(p_hi, i_hi)[ok] - np.minimum(p_lo, i_lo)[ok]
+        inter = (hi - lo)[ok]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            scores.append(np.where(union > 0, inter / union, 1.0))
+        found.append(idx[ok])
+    if not found:
+        return none
+    return np.concatenate(found).astype(np.int64), np.concatenate(scores).astype(np.float64)
+
+
+def final_node(candidates: np.ndarray, scores: np.ndarray) -> int | None:
+    """n_f = argmax of eq. 1 over the candidates (ties: lowest node index); None if none."""
+    candidates, scores = np.asarray(candidates), np.asarray(scores, dtype=np.float64)
+    if candidates.size == 0:
+        return None
+    best = scores == scores.max()
+    return int(candidates[best].min())
+
+
+# --- §V.B: alignment of the final edge (eqs. 2–3) -----------------------------------------
+
+
+def cosine_similarity(a: np.ndarray, b: np.ndarray) -> float:
+    """a·b / (|a||b|); nan if either has zero norm."""
+    a, b = np.asarray(a, dtype=np.float64), np.asarray(b, dtype=np.float64)
+    na, nb = float(np.linalg.norm(a)), float(np.linalg.norm(b))
+    if na == 0 or nb == 0:
+        return math.nan
+    return float(a @ b) / (na * nb)
+
+
+def _eq2(v_p, v_f, c_p, c_f, c_t) -> dict[str, np.ndarray]:
+    """The vectors of eq. 2 as float arrays."""
+    v_p, v_f, c_p, c_f, c_t = (np.asarray(x, dtype=np.float64) for x in (v_p, v_f, c_p, c_f, c_t))
+    return {"p": v_p, "f": v_f, "pf": c_f - c_p, "pt": c_t - c_p, "ft": c_t - c_f}
+
+
+_INFORMATIVE = ("p-f", "p-pf", "p-pt", "f-pf", "f-pt", "pf-pt")
+_UNINFORMATIVE = ("ft-p", "ft-f", "ft-pf", "ft-pt")
+
+
+def pairwise_cosines(
+    v_p: np.ndarray, v_f: np.ndarray, c_p: np.ndarray, c_f: np.ndarray, c_t: np.ndarray
+) -> dict[str, float]:
+    """Cosine similarity of every pair of eq.-2 vectors, keyed "p-f", …, "pf-pt" for the six
+    informative pairs and "ft-p", "ft-f", "ft-pf", "ft-pt" for v_ft = c_t − c_f (§V.B)."""
+    v = _eq2(v_p, v_f, c_p, c_f, c_t)
+    return {
+        k: cosine_similarity(*(v[s] for s in k.split("-"))) for k in _INFORMATIVE + _UNINFORMATIVE
+    }
+
+
+def alignment(
+    v_p: np.ndarray, v_f: np.ndarray, c_p: np.ndarray, c_f: np.ndarray, c_t: np.ndarray
+) -> float:
+    """Eq. 3: min cosine similarity over the six pairs of {v_p, v_f, v_pf, v_pt} (eq. 2),
+    with v_pf = c_f − c_p and v_pt = c_t − c_p, all in commensurable (u, v, d) units (see
+    ``depth_scale``). −inf when any of the four vectors is zero or non-finite."""
+    v = _eq2(v_p, v_f, c_p, c_f, c_t)
+    four = [v[s] for s in ("p", "f", "pf", "pt")]
+    if any(not np.all(np.isfinite(x)) or not np.any(x) for x in four):
+        return -math.inf
+    return min(cosine_similarity(*(v[s] for s in k.split("-"))) for k in _INFORMATIVE)
+
+
+def _neighbour_fn(neighbours: Neighbours) -> Callable[[int], Iterable[int]]:
+    """``neighbours`` as a function; a node missing from a Mapping has no neighbours."""
+    if isinstance(neighbours, Mapping):
+        return lambda n: neighbours.get(n, ())
+    return neighbours
+
+
+def best_aligned_edge(
+    candidates: np.ndarray,
+    neighbours: Neighbours,
+    centres: np.ndarray,
+    fingers: np.ndarray,
+    c_t: np.ndarray,
+) -> tuple[int, int, float] | None:
+    """The final edge e(n_p, n_f) maximising eq. 3 (§V.B, Fig. 2b): n_f any candidate final
+    node, n_p any neighbour of n_f that is not itself a candidate. ``centres`` c_i and
+    ``fingers`` v_i are (N,3), already scaled; pairs touching a NaN row are skipped.
+
+    Returns (n_p, n_f, value), the first best in ascending n_f then n_p; None if no pair is
+    usable.
+    """
+    nbrs = _neighbour_fn(neighbours)
+    cand = {int(c) for c in np.asarray(candidates).ravel()}
+    best: tuple[int, int, float] | None = None
+    for f in sorted(cand):
+        for p in sorted({int(j) for j in nbrs(f)} - cand):
+            value = alignment(fingers[p], fingers[f], centres[p], centres[f], c_t)
+            if math.isfinite(value) and (best is None or value > best[2]):
+                best = (p, f, value)
+    return best
+
+
+def depth_scale(centres: np.ndarray) -> float:
+    """Pixels per metre k making (u, v, d) commensurable for eq. 3: mean(std u, std v) / std d
+    over the finite rows of the (N,3) node centres c_i.
+
+    This uses only the agent's own graph (the spread of its hand centres in image and depth),
+    no camera intrinsics: a metre of depth counts as much as the typical image-plane spread
+    over the typical depth spread. Raises ValueError when the depth spread is zero or
+    undefined.
+    """
+    c = np.asarray(centres, dtype=np.float64)
+    c = c[np.all(np.isfinite(c), axis=1)]
+    sd = c.std(axis=0) if len(c) >= 2 else np.zeros(3)
+    if not sd[2] > 0:
+        raise ValueError(f"depth spread of {len(c)} finite node centres is zero or undefined")
+    return float((sd[0] + sd[1]) / 2 / sd[2])
+
+
+def scaled(c: np.ndarray, k: float) -> np.ndarray:
+    """A copy of c ((3,) or (N,3), (u, v, d)) with d multiplied by k (see ``depth_scale``)."""
+    out = np.array(c, dtype=np.float64)
+    out[..., 2] *= k
+    return out
+
+
+# --- §V.C–D: local Jacobian and the inverse-Jacobian target (eq. 4) -----------------------
+
+
+def local_jacobian(dQ: np.ndarray, dC: np.ndarray) -> np.ndarray:
+    """Least-squares Ĵ (7×3) of ΔQ Ĵ = ΔC (§V.C), ΔQ (m,7) joint changes and ΔC (m,3)
+    image-space changes over the m edges at a node. Raises ValueError when m < 7, a row is
+    non-finite or ΔQ is rank-deficient."""
+    dQ, dC = np.asarray(dQ, dtype=np.float64), np.asarray(dC, dtype=np.float64)
+    m = dQ.shape[0]
+    if dQ.ndim != 2 or dC.shape != (m, 3):
+        raise ValueError(f"ΔQ {dQ.shape} and ΔC {dC.shape} must be (m,7) and (m,3)")
+    if m < MIN_NEIGHBOURS:
+        raise ValueError(f"m = {m} neighbours, need at least {MIN_NEIGHBOURS}")
+    if not (np.all(np.isfinite(dC)) and np.all(np.isfinite(dQ))):
+        raise ValueError(f"non-finite rows among the m = {m} rows of ΔQ, ΔC")
+    rank = np.linalg.matrix_rank(dQ)
+    if rank < dQ.shape[1]:
+        raise ValueError(f"ΔQ of m = {m} rows has rank {rank} < {dQ.shape[1]}")
+    return np.linalg.lstsq(dQ, dC, rcond=None)[0]
+
+
+def _deltas(q, centres, i: int, neighbours: Iterable[int]) -> tuple[np.ndarray, np.ndarray]:
+    """ΔQ, ΔC from node i to its neighbours with finite centres."""
+    if not np.all(np.isfinite(centres[i])):
+        raise ValueError(f"node {i} has no valid centre")
+    js = [j for j in sorted({int(j) for j in neighbours} - {i}) if np.all(np.isfinite(centres[j]))]
+    js = np.asarray(js, dtype=np.int64)
+    return q[js] - q[i], centres[js] - centres[i]
+
+
+def node_jacobian(
+    q: np.ndarray, centres: np.ndarray, i: int, neighbours: Iterable[int]
+) -> np.ndarray:
+    """Ĵ(n_i) from ΔQ = q_j − q_i, ΔC = c_j − c_i over the neighbours j with finite centres
+    (§V.C); q (N,7), centres (N,3). Raises ValueError as ``local_jacobian`` does, or when
+    c_i is not finite."""
+    q, centres = np.asarray(q, dtype=np.float64), np.asarray(centres, dtype=np.float64)
+    return local_jacobian(*_deltas(q, centres, i, neighbours))
+
+
+def jacobian_nodes(
+    q: np.ndarray, centres: np.ndarray, neighbours: Neighbours, n: int
+) -> np.ndarray:
+    """N_J (§V.C): sorted indices of the nodes i < n with finite c_i and at least 7
+    neighbours with finite centres whose ΔQ has full rank."""
+    q, centres = np.asarray(q, dtype=np.float64), np.asarray(centres, dtype=np.float64)
+    nbrs = _neighbour_fn(neighbours)
+    out = []
+    for i in range(n):
+        if not np.all(np.isfinite(centres[i])):
+            continue
+        dQ, _ = _deltas(q, centres, i, nbrs(i))
+        if len(dQ) >= MIN_NEIGHBOURS and np.linalg.matrix_rank(dQ) == q.shape[1]:
+            out.append(i)
+    return np.asarray(out, dtype=np.int64)
+
+
+def jacobian_target(
+    q_p: np.ndarray,
+    v_pt: np.ndarray,
+    J: np.ndarray,
+    lower: np.ndarray | None = None,
+    upper: np.ndarray | None = None,
+) -> np.ndarray:
+    """Eq. 4: q_p + v_pt Ĵ(n_p)⁺, Ĵ⁺ = pinv(Ĵ) (3×7) — the minimum-norm Δq with Δq Ĵ = v_pt
+    — clipped to [lower, upper] when given."""
+    q = np.asarray(q_p, dtype=np.float64) + np.asarray(v_pt, dtype=np.float64) @ np.linalg.pinv(J)
+    if lower is not None or upper is not None:
+        q = np.clip(q, lower, upper)
+    return q

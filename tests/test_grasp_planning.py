@@ -1,0 +1,183 @@
+"""Grasp planning (grasp paper §IV, §V.B–D, eqs. 1–4) on hand-made arrays."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from pps_drake.planning import grasp as g
+
+R2, R5 = math.sqrt(2), math.sqrt(5)
+
+
+def test_interval_iou_and_overlap():
+    assert g.depth_interval_iou((0, 2), (1, 3)) == pytest.approx(1 / 3)
+    assert g.depth_interval_iou((0, 4), (1, 2)) == pytest.approx(0.25)
+    assert g.depth_interval_iou((0, 1), (2, 3)) == 0.0
+    assert g.depth_interval_iou((0, 1), (1, 2)) == 0.0 and g.intervals_overlap((0, 1), (1, 2))
+    assert g.depth_interval_iou((1, 1), (1, 1)) == 1.0
+    assert g.depth_interval_iou((1, 1), (0, 2)) == 0.0
+    assert g.depth_interval_iou(None, (0, 1)) == 0.0 and not g.intervals_overlap((0, 1), None)
+    assert not g.intervals_overlap((0, 1), (1.5, 2))
+
+
+def _scene():
+    """Target t = rows 1–2, cols 2–3; I_0 there is 1.0 in col 2, 1.25 in col 3, NaN at (2,2)."""
+    H, W, N = 5, 6, 6
+    t = np.zeros((H, W), bool)
+    t[1:3, 2:4] = True
+    now = np.full((H, W), 9.0, np.float32)  # outside the target: must be ignored
+    now[1:3, 2], now[1:3, 3], now[2, 2] = 1.0, 1.25, np.nan
+    grip = np.zeros((N, H, W), bool)
+    depth = np.full((N, H, W), 1.0, np.float32)
+    grip[0, 0, 0:2] = True  # misses the target
+    grip[1, 1:3, 2:4], depth[1] = True, 3.0  # overlaps in the image, disjoint in depth
+    grip[2, 1:3, 2:4] = True  # no valid depth of its own there
+    depth[2, 1:3, 2], depth[2, 1:3, 3] = np.nan, 0.0
+    grip[3, 1, 2:4] = True  # D(p)=[1, 1.5], D(I0)=[1, 1.25]: IoU 0.25/0.5
+    depth[3, 1, 3] = 1.5
+    grip[4, 1:3, 1:4] = True  # D(p)=[1.125, 1.5] (col 1 is outside t), D(I0)=[1, 1.25]
+    depth[4, 1:3, 1], depth[4, 1, 2], depth[4, 2, 3] = 0.5, 1.125, 1.5
+    depth[4, 1, 3], depth[4, 2, 2] = 1.25, 1.25
+    grip[5, 2, 2] = True  # valid p, but I_0 has no valid depth there
+    return grip, depth, t, now
+
+
+def test_reach_candidates_by_hand():
+    cand, score = g.reach_candidates(*_scene())
+    assert cand.dtype == np.int64 and cand.tolist() == [3, 4]
+    # node 3: |[1,1.25]| / |[1,1.5]| = 0.5; node 4: |[1.125,1.25]| / |[1,1.5]| = 0.25
+    np.testing.assert_allclose(score, [0.5, 0.25])
+    assert g.final_node(cand, score) == 3
+
+
+def test_reach_candidates_match_naive_loop():
+    rng = np.random.default_rng(1)
+    N, H, W = 60, 12, 16
+    grip = rng.random((N, H, W)) < 0.15
+    depth = rng.uniform(0.8, 1.2, (N, H, W)).astype(np.float32)
+    depth[rng.random((N, H, W)) < 0.3] = np.nan
+    t = np.zeros((H, W), bool)
+    t[3:8, 5:11] = True
+    now = rng.uniform(1.05, 1.1, (H, W)).astype(np.float32)
+
+    def D(img, m):
+        v = img[m]
+        v = v[np.isfinite(v) & (v > 0)]
+        return (float(v.min()), float(v.max())) if v.size else None
+
+    want = {}
+    for i in range(N):
+        a, b = D(depth[i], grip[i] & t), D(now, grip[i] & t)
+        if g.intervals_overlap(a, b):
+            want[i] = g.depth_interval_iou(a, b)
+    cand, score = g.reach_candidates(grip, depth, t, now, chunk=7)
+    assert 0 < len(want) < N and cand.tolist() == sorted(want)
+    np.testing.assert_allclose(score, [want[i] for i in cand], rtol=1e-6)
+
+
+def test_final_node_ties_and_empty():
+    assert g.final_node(np.array([2, 5, 7]), np.array([0.3, 0.9, 0.9])) == 5
+    assert g.final_node(np.zeros(0, np.int64), np.zeros(0)) is None
+
+
+def test_alignment_eq3():
+    x, o = np.array([1.0, 0, 0]), np.zeros(3)
+    assert g.alignment(x, 2 * x, o, x, 3 * x) == pytest.approx(1.0)
+    assert g.alignment(x, -x, o, x, 3 * x) == pytest.approx(-1.0)
+    # v_p=(1,0,0), v_f=(1,1,0), v_pf=(2,1,0), v_pt=(3,1,1): p-f = 1/√2 is the smallest
+    args = (x, np.array([1.0, 1, 0]), o, np.array([2.0, 1, 0]), np.array([3.0, 1, 1]))
+    cos = g.pairwise_cosines(*args)
+    assert cos["p-f"] == pytest.approx(1 / R2) and cos["p-pf"] == pytest.approx(2 / R5)
+    assert cos["pf-pt"] == pytest.approx(7 / math.sqrt(55))
+    assert cos["ft-p"] == pytest.approx(1 / R2)  # v_ft = (1,0,1)
+    assert set(cos) == {"p-f", "p-pf", "p-pt", "f-pf", "f-pt", "pf-pt"} | {
+        "ft-p",
+        "ft-f",
+        "ft-pf",
+        "ft-pt",
+    }
+    assert g.alignment(*args) == pytest.approx(1 / R2)
+    assert g.alignment(x, x, o, o, 3 * x) == -math.inf  # v_pf = 0
+    assert g.alignment(x, np.array([np.nan, 0, 0]), o, x, 3 * x) == -math.inf
+    assert math.isnan(g.cosine_similarity(o, x))
+
+
+def test_best_aligned_edge_excludes_candidate_neighbours():
+    nan = np.nan
+    centres = np.array([[0, 0, 0], [1, 0, 0], [0.5, 0, 0], [nan] * 3, [-0.5, -0.5, 0]])
+    fingers = np.array([[1, 1, 0], [1, 0, 0], [1, 0, 0], [1, 0, 0], [1, 0, 0]], float)
+    c_t = np.array([10.0, 0, 0])
+    nbrs = {1: [0, 2, 3], 2: [1, 4]}
+    # 2→1 would be perfectly aligned but 2 is a candidate; 3→1 has no centre;
+    # 0→1 scores 1/√2; 4→2 scores min(cos(v_p, v_pf=(1,.5,0))) = 2/√5.
+    best = g.best_aligned_edge(np.array([1, 2]), nbrs, centres, fingers, c_t)
+    assert best[:2] == (4, 2) and best[2] == pytest.approx(2 / R5)
+    best = g.best_aligned_edge(np.array([1]), lambda n: nbrs[n], centres, fingers, c_t)
+    assert best[:2] == (2, 1) and best[2] == pytest.approx(1.0)
+    assert g.best_aligned_edge(np.array([1, 2, 4]), nbrs, centres, fingers, c_t)[:2] == (0, 1)
+    assert g.best_aligned_edge(np.array([1, 2, 0, 4]), nbrs, centres, fingers, c_t) is None
+
+
+def test_depth_scale_and_scaled():
+    c = np.array([[0, 0, 1.0], [60, 20, 1.2], [np.nan, 5, 3.0]])
+    k = g.depth_scale(c)  # std u = 30, std v = 10, std d = 0.1 → 20 / 0.1
+    assert k == pytest.approx(200.0)
+    s = g.scaled(c, k)
+    np.testing.assert_allclose(s[:2], [[0, 0, 200], [60, 20, 240]])
+    np.testing.assert_allclose(g.scaled(np.array([1.0, 2, 0.5]), 4.0), [1, 2, 2])
+    assert c[0, 2] == 1.0  # not modified in place
+    with pytest.raises(ValueError):
+        g.depth_scale(np.array([[0, 0, 1.0], [5, 5, 1.0]]))
+
+
+def test_local_jacobian_recovers_map():
+    rng = np.random.default_rng(0)
+    J = rng.normal(size=(7, 3))
+    dQ = rng.normal(scale=0.1, size=(10, 7))
+    np.testing.assert_allclose(g.local_jacobian(dQ, dQ @ J), J, atol=1e-10)
+    noisy = g.local_jacobian(dQ, dQ @ J + rng.normal(scale=1e-4, size=(10, 3)))
+    assert not np.allclose(noisy, J, atol=1e-8) and np.allclose(noisy, J, atol=0.05)
+    with pytest.raises(ValueError, match="m = 6"):
+        g.local_jacobian(dQ[:6], dQ[:6] @ J)
+    bad = dQ @ J
+    bad[3, 1] = np.nan
+    with pytest.raises(ValueError):
+        g.local_jacobian(dQ, bad)
+    flat = dQ.copy()
+    flat[:, 6] = flat[:, 5]
+    with pytest.raises(ValueError, match="rank"):
+        g.local_jacobian(flat, flat @ J)
+
+
+def test_node_jacobian_and_n_j():
+    rng = np.random.default_rng(2)
+    J = rng.normal(size=(7, 3))
+    q = rng.normal(size=(12, 7))
+    centres = q @ J + 5.0
+    centres[5] = np.nan
+    adj = {0: range(1, 12), 1: [0, 2, 3, 4, 5, 6, 7], 2: [0, 1, 3, 4, 6, 7, 8], 5: range(12)}
+    np.testing.assert_allclose(g.node_jacobian(q, centres, 0, adj[0]), J, atol=1e-10)
+    with pytest.raises(ValueError, match="m = 6"):  # node 5 has no centre, so 6 remain
+        g.node_jacobian(q, centres, 1, adj[1])
+    with pytest.raises(ValueError):
+        g.node_jacobian(q, centres, 5, adj[5])
+    assert g.jacobian_nodes(q, centres, lambda i: adj.get(i, [0]), 12).tolist() == [0, 2]
+
+
+def test_jacobian_target_eq4():
+    rng = np.random.default_rng(3)
+    J = rng.normal(size=(7, 3))
+    q_p, v_pt = rng.normal(size=7), np.array([0.3, -0.2, 0.5])
+    dq = g.jacobian_target(q_p, v_pt, J) - q_p
+    np.testing.assert_allclose(dq @ J, v_pt, atol=1e-12)
+    z = np.linalg.svd(J)[0][:, 3:].T  # rows z with z J = 0: other solutions dq + z
+    np.testing.assert_allclose(z @ J, 0, atol=1e-12)
+    np.testing.assert_allclose(z @ dq, 0, atol=1e-12)  # so dq is the minimum-norm one
+    assert all(np.linalg.norm(dq + r) > np.linalg.norm(dq) for r in z)
+    lo, hi = q_p - 0.01, q_p + 0.01
+    clipped = g.jacobian_target(q_p, v_pt, J, lo, hi)
+    np.testing.assert_allclose(clipped, np.clip(q_p + dq, lo, hi))
+    assert np.all(clipped >= lo) and np.all(clipped <= hi) and np.any(clipped == hi)
