@@ -9,6 +9,8 @@ import sys
 import time
 from pathlib import Path
 
+import numpy as np
+
 from pps_drake.scenario import LoadScenario, ScenarioError
 
 
@@ -77,9 +79,21 @@ def _graph_info(args: argparse.Namespace) -> int:
         "moments": all(p.moments is not None for p in graph.cameras.values()),
         "seed": graph.info.seed,
         "settings": graph.info.settings,
+        "sampled": graph.info.sampled,
+        "degree_histogram": np.bincount(graph.out_degrees()).tolist(),
         "versions": graph.info.versions,
         "digest": graph.digest(),
     }
+    depth = [c for c, p in graph.cameras.items() if p.hand_centre is not None]
+    if depth:
+        from pps_drake.planning.grasp import MIN_NEIGHBOURS, jacobian_nodes
+
+        centres = graph.cameras[depth[0]].hand_centre
+        n_j = jacobian_nodes(graph.q, centres, graph.neighbours, graph.num_nodes)
+        info["radius"] = graph.info.settings.get("radius")
+        info["valid_depth_nodes"] = int(np.isfinite(centres).all(axis=1).sum())
+        info["n_j"] = len(n_j)
+        info["n_j_rule"] = f"at least {MIN_NEIGHBOURS} neighbours and valid depth (grasp §V.C)"
     if args.plot:
         from pps_drake.report.graph_figure import plot_graph
 
@@ -97,6 +111,19 @@ def _graph_info(args: argparse.Namespace) -> int:
         print(f"  cameras        {', '.join(info['cameras'])}")
         print(f"  moments        {'yes' if info['moments'] else 'no (built before them)'}")
         print(f"  seed           {info['seed']}")
+        if info["sampled"]:
+            s = info["sampled"]
+            share = s["kept"] / s["collision_free"] if s["collision_free"] else 0.0
+            print(
+                f"  sampling       {s['drawn']} drawn, {s['collision_free']} collision free, "
+                f"{s['kept']} kept ({100 * share:.1f}% of the free)"
+            )
+        degrees = ", ".join(f"{d}: {n}" for d, n in enumerate(info["degree_histogram"]) if n)
+        print(f"  degrees        {degrees}")
+        if "n_j" in info:
+            print(f"  radius         {info['radius']} rad")
+            print(f"  valid depth    {info['valid_depth_nodes']} nodes")
+            print(f"  |N_J|          {info['n_j']} ({info['n_j_rule']})")
         print(f"  settings       {json.dumps(info['settings'], sort_keys=True)}")
         print(f"  digest         {info['digest']}")
         if args.plot:
@@ -259,7 +286,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     experiment.add_argument(
         "--method",
-        choices=["baseline", "cosine", "cosine-jacobian", "wrist", "all"],
+        choices=["baseline", "cosine", "cosine-jacobian", "all"],
         default="all",
         help="grasp: the final-edge method(s) of Experiment 2",
     )

@@ -316,3 +316,35 @@ def test_experimenter_finds_the_edges_that_meet_an_object():
 
 def graph_edge(edges, i, j) -> int:
     return int(np.flatnonzero((edges[:, 0] == i) & (edges[:, 1] == j))[0])
+
+
+def test_the_grasp_scenario_builds_its_own_graph_by_default(tmp_path):
+    """`build-graph --scenario grasp` with no other flags takes the scenario's graph
+    (radius edges, hand in view, no swept regions); flags override it."""
+    from pps_drake.graph.build import for_scenario
+    from pps_drake.planning.grasp import jacobian_nodes
+
+    grasp = LoadScenario("grasp")
+    settings = for_scenario(grasp)
+    assert (settings.nodes, settings.radius, settings.sampling, settings.swept) == (
+        3000,
+        1.65,
+        "hand-in-view",
+        "none",
+    )
+    assert for_scenario(grasp, k=4).radius is None  # --k alone selects k nearest neighbours
+    assert for_scenario(LoadScenario("reach")).radius is None
+    path = tmp_path / "grasp.h5"
+    _run("build-graph", "--scenario", "grasp", "--nodes", "40", "--seed", "3", "--out", str(path))
+    graph = load_graph(path)
+    percepts = graph.cameras["camera0"]
+    assert percepts.swept is None and percepts.moments is None
+    assert graph.info.settings["radius"] == 1.65 and graph.info.sampled["kept"] >= 40
+    # Hand in view at every node: a hand centre with depth and a finger direction there.
+    assert np.isfinite(percepts.hand_centre).all()
+    assert np.isfinite(percepts.finger).all(axis=1).mean() > 0.8
+    lengths = np.linalg.norm(graph.q[graph.edges[:, 0]] - graph.q[graph.edges[:, 1]], axis=1)
+    assert lengths.max() < 1.65
+    info = json.loads(_run("graph-info", str(path), "--json"))
+    assert info["n_j"] == len(jacobian_nodes(graph.q, percepts.hand_centre, graph.neighbours, 40))
+    assert sum(info["degree_histogram"]) == 40

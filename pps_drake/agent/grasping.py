@@ -15,9 +15,8 @@ import networkx as nx
 import numpy as np
 
 from pps_drake.graph.pps_graph import PpsGraph
-from pps_drake.perception.masks import gripper_segment, hand_centre, valid_depth
+from pps_drake.perception.masks import gripper_segment, hand_centre
 from pps_drake.planning.grasp import (
-    MIN_NEIGHBOURS,
     alignment,
     best_aligned_edge,
     depth_scale,
@@ -30,8 +29,7 @@ from pps_drake.planning.grasp import (
     scaled,
 )
 
-METHODS = ("baseline", "cosine", "cosine-jacobian", "wrist")
-WRIST = 6  # index of w2, the wrist roll, in q
+METHODS = ("baseline", "cosine", "cosine-jacobian")
 
 
 @dataclass
@@ -124,7 +122,7 @@ class GraspPlanner:
             return None
         n_p, n_f, value = best
         plan = GraspPlan(method, paths[n_p], n_f, None, len(nodes), base | {"eq3": value})
-        if method in ("cosine-jacobian", "wrist"):
+        if method == "cosine-jacobian":
             plan.q_final, plan.info["jacobian_node"] = self._jacobian_final(n_p, target.centre)
         return self._describe(plan, target)
 
@@ -177,18 +175,3 @@ def followed_hand(
     vs, us = np.nonzero(mask)
     centre = np.array([us.mean(), vs.mean()])
     return bool(np.linalg.norm(centre - hand_uv) < np.linalg.norm(centre - target_uv))
-
-
-def has_depth(depth: np.ndarray, mask: np.ndarray) -> bool:
-    return bool(np.any(mask & valid_depth(depth)))
-
-
-__all__ = [
-    "METHODS",
-    "MIN_NEIGHBOURS",
-    "GraspPlan",
-    "GraspPlanner",
-    "TargetView",
-    "followed_hand",
-    "object_after_move",
-]

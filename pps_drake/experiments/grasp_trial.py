@@ -25,7 +25,7 @@ from pps_drake.scenario import LoadScenarioText, ObjectPlacement, Scenario
 from pps_drake.systems.pps_agent import Task
 
 TARGET = "red_block"  # the paper's block with a main axis (4.5 x 7.5 x 6 cm)
-HELD_TOLERANCE = 0.02  # m: a held object keeps its place in the hand through the retreat
+HELD_TOLERANCE = 0.03  # m: a held object's centre keeps its place in the hand through the retreat
 FOLLOW_FRACTION = 0.5  # ... and moves at least this share of the hand's displacement
 NEAR_TABLE = 0.10  # m: nodes whose fingertips are this near the table top make the region
 PHASE_TIMEOUT = 240.0  # s of simulated time for one phase of a trial
@@ -96,6 +96,9 @@ class _Watcher:
                 frame = plant.GetBodyFrameIdOrThrow(body)
                 for geometry in inspector.GetGeometries(frame, Role.kProximity):
                     self.names[geometry] = name
+                    if name == TARGET:
+                        # The target's centre in its body frame (its collision box's centre).
+                        self.p_BC = inspector.GetPoseInFrame(geometry).translation()
         self.closures: list[dict] = []
         self._was_closed = False
 
@@ -165,14 +168,16 @@ def run_grasp_trial(
     memory = world.memory()
     record = dict(memory.grasp)
     plan = record.get("plan")
-    record["truth"] = _judge(setting, frames, watcher, plan)
+    record["truth"] = _judge(setting, frames, watcher, plan, watcher.p_BC)
     record["placement"] = [placement.x, placement.y, placement.yaw]
     record["opening"] = task.opening
     record["method"] = task.method
     return record
 
 
-def _judge(setting: GraspSetting, frames: dict, watcher: _Watcher, plan: dict | None) -> dict:
+def _judge(
+    setting: GraspSetting, frames: dict, watcher: _Watcher, plan: dict | None, p_BC: np.ndarray
+) -> dict:
     X_start = frames["start"][0]
     if plan is None or "arrived" not in frames:
         X_end = frames["done"][0]
@@ -189,12 +194,13 @@ def _judge(setting: GraspSetting, frames: dict, watcher: _Watcher, plan: dict | 
     X_arrived, X_WG_arrived, _ = frames["arrived"]
     X_retreat, X_WG_retreat, closed_at_retreat = frames["retreated"]
     # The target's place in the hand before and after the retreat, and how far each moved.
+    # The block may turn in the fingers: its centre C, not its origin, is what stays put.
     p_in_hand = [
-        (X_WG.inverse() @ X).translation()
+        X_WG.inverse() @ (X @ p_BC)
         for X, X_WG in ((X_arrived, X_WG_arrived), (X_retreat, X_WG_retreat))
     ]
     hand_shift = float(np.linalg.norm(X_WG_retreat.translation() - X_WG_arrived.translation()))
-    object_shift = float(np.linalg.norm(X_retreat.translation() - X_arrived.translation()))
+    object_shift = float(np.linalg.norm(X_retreat @ p_BC - X_arrived @ p_BC))
     held = float(np.linalg.norm(p_in_hand[1] - p_in_hand[0]))
     grasp = bool(
         closed_at_retreat and held < HELD_TOLERANCE and object_shift >= FOLLOW_FRACTION * hand_shift

@@ -250,8 +250,9 @@ def _nodes_and_edges(
     done = checkpoint.done("graph")
     if done:
         stored = checkpoint.get("graph", 0)
-        return stored["q"], stored["edges"], int(stored["dropped"])
+        return stored["q"], stored["edges"], int(stored["dropped"]), stored.get("sampled")
     dropped = 0
+    sampled = None
     if settings.kind == "learning":
         q, edges = learning_graph.load()
     else:
@@ -260,11 +261,14 @@ def _nodes_and_edges(
         if settings.sampling != "uniform":
             every = settings.sampling == "hand-in-every-view"
             keep = _hand_in_view(DumpScenario(scenario), every, jobs, progress)
-        q = sample_nodes(checker, settings.nodes, np.random.default_rng(settings.seed), keep)
+        stats: dict = {}
+        rng = np.random.default_rng(settings.seed)
+        q = sample_nodes(checker, settings.nodes, rng, keep, stats)
         edges = radius_edges(q, settings.radius) if settings.radius else knn_edges(q, settings.k)
         edges, dropped = drop_colliding_edges(checker, q, edges)
-    checkpoint.put("graph", 0, q=q, edges=edges, dropped=np.array(dropped))
-    return q, edges, dropped
+        sampled = np.array([stats["drawn"], stats["collision_free"], stats["kept"]])
+    checkpoint.put("graph", 0, q=q, edges=edges, dropped=np.array(dropped), sampled=sampled)
+    return q, edges, dropped, sampled
 
 
 def _bar(total: int, done: int, desc: str, progress: bool):
@@ -298,7 +302,7 @@ def build_graph(
     counts: dict[str, int] = {}
 
     start = time.perf_counter()
-    q, edges, dropped = _nodes_and_edges(scenario, settings, checkpoint, jobs, progress)
+    q, edges, dropped, sampled = _nodes_and_edges(scenario, settings, checkpoint, jobs, progress)
     seconds["nodes and edges"] = time.perf_counter() - start
     counts["nodes and edges"] = len(q) + len(edges)
 
@@ -363,6 +367,9 @@ def build_graph(
         settings=asdict(settings),
         versions=_versions(),
         dropped_edges=dropped,
+        sampled=dict(zip(("drawn", "collision_free", "kept"), map(int, sampled), strict=True))
+        if sampled is not None
+        else {},
     )
     graph = PpsGraph(q=q, edges=edges, cameras=percepts, info=info)
     digest = save_graph(graph, out)

@@ -65,6 +65,8 @@ class GraphInfo:
     versions: dict = field(default_factory=dict)
     # Edges that the k-nearest-neighbour rule proposed but the collision checker rejected.
     dropped_edges: int = 0
+    # Joint vectors drawn, collision free among them, and kept by the sampling rule.
+    sampled: dict = field(default_factory=dict)
 
 
 @dataclass

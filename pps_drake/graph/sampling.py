@@ -85,20 +85,25 @@ def sample_nodes(
     count: int,
     rng: np.random.Generator,
     keep: Callable[[np.ndarray, int], np.ndarray] | None = None,
+    stats: dict | None = None,
 ) -> np.ndarray:
     """``count`` random joint vectors, uniform within the joint limits, kept when collision
     free (Experiment 1) and, if given, when ``keep(candidates, first_index)`` says so (one
     bool per candidate; ``first_index`` numbers the candidates across batches). Draws in
-    batches; the result depends only on the generator and ``keep``."""
+    batches; the result depends only on the generator and ``keep``. ``stats``, if given,
+    receives the numbers drawn, collision free and kept (by the last batch's end)."""
     kept: list[np.ndarray] = []
-    drawn = 0
+    drawn = collision_free = 0
     while len(kept) < count:
         batch = rng.uniform(checker.lower, checker.upper, size=(max(64, 2 * count), ARM_DOF))
         free = batch[checker.configs_free(batch)]
+        collision_free += len(free)
         if keep is not None and len(free):
             free = free[keep(free, drawn)]
         drawn += len(batch)
         kept.extend(free)
+    if stats is not None:
+        stats.update(drawn=drawn, collision_free=collision_free, kept=len(kept))
     return np.array(kept[:count])
 
 

@@ -73,6 +73,7 @@ def save_graph(graph: PpsGraph, path: str | Path) -> str:
                 "settings": json.dumps(info.settings, sort_keys=True),
                 "versions": json.dumps(info.versions, sort_keys=True),
                 "dropped_edges": info.dropped_edges,
+                "sampled": json.dumps(info.sampled, sort_keys=True),
                 "digest": digest,
             }
         )
@@ -146,6 +147,7 @@ def load_graph(path: str | Path, verify: bool = True) -> PpsGraph:
             settings=json.loads(_require(f, "settings", path)),
             versions=json.loads(_require(f, "versions", path)),
             dropped_edges=int(f.attrs.get("dropped_edges", 0)),
+            sampled=json.loads(f.attrs.get("sampled", "{}")),
         )
         stored_digest = str(_require(f, "digest", path))
     graph = PpsGraph(q=q, edges=edges, cameras=cameras, info=info)

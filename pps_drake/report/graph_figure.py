@@ -18,7 +18,11 @@ from pps_drake.scenario import LoadScenarioText  # noqa: E402
 
 
 def plot_graph(graph: PpsGraph, path: str | Path) -> Path:
-    """Writes the figure as PNG; returns its path."""
+    """Writes the figure as PNG; returns its path. A graph of RGB-D percepts gets the grasp
+    paper's Fig. 1(b) instead (``plot_node_centres``)."""
+    depth = [c for c, p in graph.cameras.items() if p.hand_centre is not None]
+    if depth:
+        return plot_node_centres(graph, depth[0], path)
     scenario = LoadScenarioText(graph.info.scenario_yaml, source="graph file scenario")
     p = fingertip_positions(robot_plant(scenario), graph.q)
     undirected = np.unique(np.sort(graph.edges, axis=1), axis=0)
@@ -47,9 +51,34 @@ def plot_graph(graph: PpsGraph, path: str | Path) -> Path:
         ax2.set_ylabel("xyz"[b] + " (m)")
         ax2.set_aspect("equal", adjustable="datalim")
         ax2.set_title(name)
+    return _save(fig, path)
+
+
+def _save(fig, path: str | Path) -> Path:
     fig.tight_layout()
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=110)
     plt.close(fig)
     return path
+
+
+def plot_node_centres(graph: PpsGraph, camera: str, path: str | Path) -> Path:
+    """The grasp paper's Fig. 1(b): every node's hand centre (u_i, v_i) over the camera's
+    image of the empty table (the per-pixel median of the nodes' images, in which the arm,
+    always somewhere else, does not show), nodes of N_J in red, the others grey."""
+    from pps_drake.perception.masks import background_image
+    from pps_drake.planning.grasp import jacobian_nodes
+
+    percepts = graph.cameras[camera]
+    centres = percepts.hand_centre
+    in_j = np.zeros(graph.num_nodes, bool)
+    in_j[jacobian_nodes(graph.q, centres, graph.neighbours, graph.num_nodes)] = True
+    fig, ax = plt.subplots(figsize=(8, 6.4))
+    ax.imshow(background_image(percepts.rgb))
+    ax.scatter(*centres[~in_j, :2].T, s=5, color="0.6", label=f"not in N_J ({(~in_j).sum()})")
+    ax.scatter(*centres[in_j, :2].T, s=5, color="tab:red", label=f"N_J ({in_j.sum()})")
+    ax.set_title(f"{graph.num_nodes} nodes: hand centres as {camera} sees them (Fig. 1b)")
+    ax.legend(fontsize=8, loc="lower left")
+    ax.axis("off")
+    return _save(fig, path)

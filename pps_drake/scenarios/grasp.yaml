@@ -18,3 +18,11 @@ cameras:
     X_PB:
       translation: [1.40, 0.95, 1.40]
       rotation: !Rpy {deg: [-121.17, -0.0, 129.5]}
+# The grasp paper's graph (§II.A, §V.C): about 3000 nodes, edges between nodes closer than a
+# radius (the paper gives none; 1.65 rad gives |N_J| near its 2720 of 3000), sampled where the
+# camera sees the gripper, no swept regions (the paper plans from node percepts alone).
+graph:
+  nodes: 3000
+  radius: 1.65
+  sampling: hand-in-view
+  swept: none

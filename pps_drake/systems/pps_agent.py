@@ -339,7 +339,7 @@ class PpsAgent(LeafSystem):
             **info,
         }
         memory.opening = float(self.task.opening)
-        moves = [("move", n) for n in path[1:] if n != start or len(path) > 1]
+        moves = [("move", n) for n in path[1:]]
         final = ("move_q", np.asarray(q_final, float)) if q_final is not None else ("move", n_f)
         back = [("move", n) for n in reversed(path[:-1])]
         memory.queue += [
