@@ -333,9 +333,8 @@ def main(argv: list[str] | None = None) -> int:
         print(f"pps-drake: error: {e}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
-        print(
-            "pps-drake: interrupted; finished work is kept (resume with --resume)", file=sys.stderr
-        )
+        again = "rerun the same command" if args.command == "experiment" else "add --resume"
+        print(f"pps-drake: interrupted; finished work is kept ({again} to resume)", file=sys.stderr)
         return 130
 
 

@@ -261,3 +261,63 @@ def test_placements_keep_clear_of_the_arm_at_the_start_node(learning_graph_file)
     # Without an object's name only the fingertips are kept clear of (as before).
     unnamed = random_placement(setting, _ScriptedRng(draws[:2]))
     assert (unnamed.x, unnamed.y) == into_arm
+
+
+@pytest.fixture(scope="module")
+def grasp_chain_graph(tmp_path_factory):
+    """A three-node grasp graph (home, above the block's place, down at it) as a file."""
+    from helpers import PAD_CENTRE_BEHIND_TIP, gripper_down_at, robot_plant
+    from test_grasp_agent import BLOCK_HEIGHT, BLOCK_XY, _chain_graph
+
+    from pps_drake.graph.store import save_graph
+    from pps_drake.scenario import LoadScenario
+
+    scenario = LoadScenario("grasp")
+    scenario.objects = {}
+    plant = robot_plant(scenario)
+    centre = scenario.table_top_height + BLOCK_HEIGHT / 2
+    across = {"fingers_along": [1, 0, 0], "along_tolerance": 0.05}
+    q_home = np.array(scenario.initial_arm_position)
+    q_above = gripper_down_at(plant, [*BLOCK_XY, centre + 0.15], q_home, **across)
+    q_down = gripper_down_at(
+        plant, [*BLOCK_XY, centre + 0.015 - PAD_CENTRE_BEHIND_TIP], q_above, **across
+    )
+    path = tmp_path_factory.mktemp("grasp") / "chain.h5"
+    save_graph(_chain_graph(scenario, [q_home, q_above, q_down]), path)
+    return path
+
+
+def test_grasp_experiments_from_the_command_line(grasp_chain_graph, tmp_path):
+    agent = tmp_path / "agent.json"
+    common = ["--graph", str(grasp_chain_graph), "--agent", str(agent), "--seed", "3"]
+    result = _experiment("grasp-openness", *common, "--out", str(tmp_path / "e1"))
+    assert result.returncode == 2 and "grasp-reach" in result.stderr  # prerequisites named
+    result = _experiment(
+        "grasp-reach", *common, "--trials", "2", "--workers", "2", "--out", str(tmp_path / "p")
+    )
+    assert result.returncode == 0, result.stderr
+    practice = json.loads((tmp_path / "p" / "results.json").read_text())
+    _check_schema(practice, "grasp-reach", ["reach", "grasp", "palmar_bump"])
+    assert practice["trials"] == 2 and practice["opening"] == 1.0
+    records = [json.loads(x) for x in (tmp_path / "p" / "trials.jsonl").read_text().splitlines()]
+    assert [r["trial"] for r in records[1:]] == [0, 1]
+    # Ground truth and perception agree with the records they summarise.
+    grasps = sum(r["truth"]["grasp"] for r in records[1:])
+    assert practice["metrics"]["grasp"]["ground_truth"]["count"] == grasps
+    knowledge = load_knowledge(agent)
+    # The experimenter gives the agent an opening and a threshold if two trials taught none.
+    knowledge.grasp.setdefault("thresholds", {"camera0": 0.5})
+    knowledge.grasp["opening"] = 1.0
+    save_knowledge(knowledge, agent)
+    out = tmp_path / "e2"
+    result = _experiment("grasp", *common, "--trials", "1", "--out", str(out))
+    assert result.returncode == 0, result.stderr
+    results = json.loads((out / "results.json").read_text())
+    names = [
+        f"{m}.{k}" for m in ("baseline", "cosine", "cosine-jacobian") for k in ("reach", "grasp")
+    ]
+    _check_schema(results, "grasp", names)
+    assert results["paper_experiment"] == 2 and results["trials"] == 3
+    assert results["metrics"]["cosine-jacobian.grasp"]["paper"] == 0.45
+    for figure in ("fig4_methods.png", "fig5_placements.png", "fig_cosines.png"):
+        assert (out / figure).stat().st_size > 0

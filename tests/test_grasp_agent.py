@@ -85,3 +85,39 @@ def test_a_reach_that_misses_the_block_is_no_grasp():
     assert not truth["grasp"] and not truth["reach"] and not truth["closures"]
     assert not record["hand_closed"] and not record["perceived_grasp"]
     assert record["end_iou"] > 0.8  # the block stands where it stood
+
+
+# A reach of a sampled grasp graph (seed 1, development) whose last move breaks the beam with
+# the block between the fingers and knocks it away: home, three nodes, the final node.
+PALMAR_BUMP_PATH = [
+    [-0.627648488388044, -1.008905686641599, -0.28932844463827534, 1.7378853858822618,
+     -0.15885532956966175, 1.6556743927464463, 0.2805622254228237],
+    [-1.0462820013006153, -0.4954131555360277, 0.03866986815801576, 1.1017131601629213,
+     0.6412686998238875, 1.2239313489283576, 0.7358922417390632],
+    [-0.6132701439713848, -0.3967503940704442, 0.20051058219593276, 0.8432276735890765,
+     1.6731313616387622, 0.17876220820088062, 0.6333802691580463],
+    [-0.7047046021882195, -0.18620899596608242, 0.290423057229221, 0.49781256588009,
+     1.4376636392780888, -0.4782138460816987, 0.2304945045759621],
+    [-1.0659538250854403, 0.007957929018679533, 0.4310339589091927, 0.37302483067654935,
+     2.765515066066799, -1.0051217012035794, 0.06303528190127716],
+]  # fmt: skip
+PALMAR_BUMP_BLOCK = (0.9677332485971197, 0.11970379445116013, 1.7786677579805537)
+
+
+def test_a_palmar_bump_is_told_from_a_grasp():
+    scenario = LoadScenario("grasp")
+    scenario.objects = {}
+    graph = _chain_graph(scenario, [np.array(q) for q in PALMAR_BUMP_PATH])
+    setting = GraspSetting(
+        scenario, graph, 0, np.zeros(2), np.ones(2), FeasibilityChecker(scenario)
+    )
+    task = Task("grasp", opening=1.0, replay={"path": [0, 1, 2, 3], "n_f": 4, "q_final": None})
+    record = run_grasp_trial(setting, Knowledge(), task, ObjectPlacement(*PALMAR_BUMP_BLOCK))
+    truth = record["truth"]
+    # The block broke the beam and the reflex closed, but it did not stay in the hand.
+    assert [c["by"] for c in truth["closures"]][:1] == [[TARGET]]
+    assert truth["palmar_bump"] and truth["reach"] and not truth["grasp"]
+    assert truth["held_shift"] > 0.1 and truth["object_shift"] < 0.5 * truth["hand_shift"]
+    # The agent felt its hand close, but saw the block stay behind: no grasp.
+    assert record["hand_closed"] and record["object_followed_hand"] is False
+    assert not record["perceived_grasp"]

@@ -177,3 +177,21 @@ def test_tracking_leaves_an_object_unseen_unless_it_may_appear():
     # A lost object (it moved) still takes what is left over.
     (views,) = track([{"c": cube}], {"c": [speck]}, (H, W), appear=False)
     assert np.array_equal(views["c"], speck)
+
+
+def test_depth_is_read_off_silhouette_edges():
+    from pps_drake.perception.masks import without_depth_edges
+
+    depth = np.full((H, W), 2.0, np.float32)
+    depth[10:20, 30:50] = np.linspace(0.9, 0.91, 20)  # a gripper, gently sloped
+    depth[0, 0] = 0.0
+    clean = without_depth_edges(depth[..., None])
+    assert np.isnan(clean[0, 0])  # no return stays none
+    assert np.isnan(clean[9, 40]) and np.isnan(clean[20, 40])  # the background beside it
+    assert clean[10, 40] == pytest.approx(depth[10, 40])  # its own border pixels: kept
+    assert clean[5, 5] == pytest.approx(2.0)
+    gripper = box(9, 21, 29, 51)  # a segment one pixel too wide all round
+    assert depth_range(depth, gripper)[1] == pytest.approx(2.0)  # the raw range reaches behind
+    assert depth_range(clean, gripper)[1] < 0.92
+    stacked = without_depth_edges(np.stack([depth, depth]))
+    assert np.array_equal(np.isnan(stacked[1]), np.isnan(clean))

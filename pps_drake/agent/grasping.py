@@ -15,7 +15,7 @@ import networkx as nx
 import numpy as np
 
 from pps_drake.graph.pps_graph import PpsGraph
-from pps_drake.perception.masks import gripper_segment, hand_centre
+from pps_drake.perception.masks import gripper_segment, hand_centre, without_depth_edges
 from pps_drake.planning.grasp import (
     alignment,
     best_aligned_edge,
@@ -43,6 +43,8 @@ class TargetView:
 
     @classmethod
     def from_image(cls, mask: np.ndarray, depth: np.ndarray) -> TargetView:
+        """From the target's mask and the raw depth image, read off silhouette edges."""
+        depth = without_depth_edges(depth)
         centre = hand_centre(mask, depth)
         return cls(mask, depth, np.array(centre if centre is not None else (np.nan,) * 3))
 
@@ -74,6 +76,8 @@ class GraspPlanner:
             raise ValueError(f"camera {camera!r} of this graph has no depth percepts")
         self.graph = graph
         self.percepts = percepts
+        # D(p_i, ·) is read off the silhouette edges of the stored depth images.
+        self.node_depth = without_depth_edges(percepts.depth)
         self.topology = nx.DiGraph()
         self.topology.add_nodes_from(range(graph.num_nodes))
         self.topology.add_weighted_edges_from(
@@ -122,7 +126,7 @@ class GraspPlanner:
             return None
         n_p, n_f, value = best
         plan = GraspPlan(method, paths[n_p], n_f, None, len(nodes), base | {"eq3": value})
-        if method == "cosine-jacobian":
+        if method == "cosine-jacobian" and len(self.n_j):
             plan.q_final, plan.info["jacobian_node"] = self._jacobian_final(n_p, target.centre)
         return self._describe(plan, target)
 

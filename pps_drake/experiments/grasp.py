@@ -28,7 +28,7 @@ import numpy as np
 from tqdm import tqdm
 
 from pps_drake.agent.grasping import METHODS
-from pps_drake.agent.knowledge import Knowledge
+from pps_drake.agent.knowledge import AgentFileError, Knowledge
 from pps_drake.experiments import grasp_figures
 from pps_drake.experiments.grasp_trial import grasp_placement, grasp_setting, run_grasp_trial
 from pps_drake.experiments.results import (
@@ -250,6 +250,11 @@ def run_openness(graph_path, knowledge: Knowledge, seed, out: Path, scenario, wo
         raise FileNotFoundError(f"{source_log}: the practice log the agent file names is missing")
     sources = read_trials(source_log)
     sources = [sources[k] for k in practice["sources"]]
+    if not sources:
+        raise AgentFileError(
+            f"the practice in {practice['out']} perceived no grasp to repeat; practise longer "
+            "(`pps-drake experiment grasp-reach` with more --trials, or none for until 6)"
+        )
     header = {
         "experiment": "grasp-openness",
         "graph": graph.digest(),

@@ -28,6 +28,7 @@ TARGET = "red_block"  # the paper's block with a main axis (4.5 x 7.5 x 6 cm)
 HELD_TOLERANCE = 0.03  # m: a held object's centre keeps its place in the hand through the retreat
 FOLLOW_FRACTION = 0.5  # ... and moves at least this share of the hand's displacement
 NEAR_TABLE = 0.10  # m: nodes whose fingertips are this near the table top make the region
+MIN_REGION_NODES = 10  # ... or, in a graph with fewer of them, its lowest nodes over the table
 PHASE_TIMEOUT = 240.0  # s of simulated time for one phase of a trial
 PHASES = ("arrived", "retreated", "done")
 
@@ -53,7 +54,8 @@ class GraspSetting:
 def grasp_setting(graph: PpsGraph) -> GraspSetting:
     """Home is the node nearest the scenario's initial arm configuration. Targets go on the
     table where the graph's hand reaches: the 10th-90th percentiles of (x, y) of the nodes
-    whose fingertips are within NEAR_TABLE above the table top (experimenter's kinematics)."""
+    whose fingertips are within NEAR_TABLE above the table top (experimenter's kinematics;
+    at least the MIN_REGION_NODES lowest over the table)."""
     scenario = LoadScenarioText(graph.info.scenario_yaml, source="graph file scenario")
     home = int(np.argmin(np.linalg.norm(graph.q - np.array(scenario.initial_arm_position), axis=1)))
     tips = fingertip_positions(robot_plant(scenario), graph.q)
@@ -61,10 +63,14 @@ def grasp_setting(graph: PpsGraph) -> GraspSetting:
     height = tips[:, 2] - scenario.table_top_height
     # The table top is 0.7 x 1.1 m (models/table); keep 8 cm inside its edges.
     over = (np.abs(tips[:, 0] - x_table) < 0.27) & (np.abs(tips[:, 1] - y_table) < 0.47)
-    near = tips[over & (height > -0.02) & (height < NEAR_TABLE), :2]
-    if len(near) < 10:
-        raise ValueError(f"only {len(near)} nodes of the graph reach near the table top")
-    lower, upper = np.percentile(near, 10, axis=0), np.percentile(near, 90, axis=0)
+    near = over & (height > -0.02) & (height < NEAR_TABLE)
+    if near.sum() < MIN_REGION_NODES:  # a small graph: its lowest nodes over the table
+        lowest = np.flatnonzero(over)[np.argsort(height[over])][:MIN_REGION_NODES]
+        near = np.isin(np.arange(len(tips)), lowest)
+    if near.sum() < 2:
+        raise ValueError("the graph's hand never comes over the table: no placement region")
+    lower = np.percentile(tips[near, :2], 10, axis=0)
+    upper = np.percentile(tips[near, :2], 90, axis=0)
     return GraspSetting(scenario, graph, home, lower, upper, FeasibilityChecker(scenario))
 
 

@@ -39,6 +39,7 @@ from pps_drake.perception.masks import (
     finger_vector,
     robot_segments,
     swept_hull,
+    without_depth_edges,
     without_gripper,
 )
 from pps_drake.scenario import DumpScenario, Scenario
@@ -382,7 +383,9 @@ def build_graph(
 
 
 def _finger_vectors(gripper: np.ndarray, robot: np.ndarray, depth: np.ndarray) -> np.ndarray:
-    """v_i for every node (``finger_vector``), NaN rows where it is unknown."""
+    """v_i for every node (``finger_vector``, its depths read off silhouette edges), NaN
+    rows where it is unknown."""
+    depth = without_depth_edges(depth)
     rows = [finger_vector(g, r, d) for g, r, d in zip(gripper, robot, depth, strict=True)]
     return np.array([np.full(3, np.nan) if v is None else v for v in rows]).reshape(-1, 3)
 

@@ -14,7 +14,13 @@ from dataclasses import dataclass
 import numpy as np
 from pydrake.systems.analysis import Simulator
 
-from pps_drake.perception.masks import arm_segment, gripper_segment, hand_centre, swept_hull
+from pps_drake.perception.masks import (
+    arm_segment,
+    gripper_segment,
+    hand_centre,
+    swept_hull,
+    without_depth_edges,
+)
 from pps_drake.scenario import ARM_DOF, Scenario
 from pps_drake.workcell import ROBOT, FixDefaultCommands, GetPlant, MakeWorkcell, finger_positions
 
@@ -81,7 +87,7 @@ class PerceptRenderer:
 
     def observe(self, q: np.ndarray, time: float) -> dict[str, NodeView]:
         """P(n, c) for every camera with the arm at q: colour, G(I), and depth and the hand
-        centre c = (u, v, d) for depth cameras."""
+        centre c = (u, v, d) for depth cameras (its depth read off silhouette edges)."""
         self._pose(q, time)
         views = {}
         for camera in self.cameras:
@@ -90,7 +96,7 @@ class PerceptRenderer:
             if self.scenario.cameras[camera].depth:
                 port = self.workcell.GetOutputPort(f"{camera}.depth_image")
                 view.depth = np.array(port.Eval(self.context).data[..., 0])
-                view.hand_centre = hand_centre(view.gripper, view.depth)
+                view.hand_centre = hand_centre(view.gripper, without_depth_edges(view.depth))
             views[camera] = view
         return views
 

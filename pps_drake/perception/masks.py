@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import cv2
 import numpy as np
+from scipy import ndimage
 from scipy.optimize import linear_sum_assignment
 
 Mask = np.ndarray
@@ -102,6 +103,26 @@ def valid_depth(depth: np.ndarray) -> Mask:
     """Pixels where the depth camera returned a range."""
     d = depth[..., 0] if depth.ndim == 3 else depth
     return np.isfinite(d) & (d > 0)
+
+
+DEPTH_EDGE = 0.03  # m: a depth jump within a 3x3 neighbourhood that marks a silhouette edge
+
+
+def without_depth_edges(depth: np.ndarray, jump: float = DEPTH_EDGE) -> np.ndarray:
+    """Depth (float32 m, (H, W) or (N, H, W)) with NaN, no return, where the camera returned
+    nothing and on the far side of silhouette edges: where a pixel lies more than ``jump``
+    behind the nearest valid depth of its 3x3 neighbourhood. A colour segment's border
+    pixels blend its colour with what lies behind it while their depth is the background's,
+    so a range D(I, M) or a mean depth read there would reach behind the object (grasp paper
+    §II.A); the object's own border pixels keep their depth."""
+    d = depth[..., 0] if depth.ndim == 3 and depth.shape[-1] == 1 else depth
+    d = np.asarray(d, dtype=np.float32)
+    valid = np.isfinite(d) & (d > 0)
+    size = (1, 3, 3) if d.ndim == 3 else (3, 3)
+    nearest = ndimage.minimum_filter(np.where(valid, d, np.inf), size=size, mode="nearest")
+    with np.errstate(invalid="ignore"):
+        near = d - nearest <= jump
+    return np.where(valid & near, d, np.nan).astype(np.float32)
 
 
 def depth_range(depth: np.ndarray, mask: Mask) -> tuple[float, float] | None:
