@@ -305,9 +305,10 @@ def test_grasp_experiments_from_the_command_line(grasp_chain_graph, tmp_path):
     grasps = sum(r["truth"]["grasp"] for r in records[1:])
     assert practice["metrics"]["grasp"]["ground_truth"]["count"] == grasps
     knowledge = load_knowledge(agent)
-    # The experimenter gives the agent an opening and a threshold if two trials taught none.
-    knowledge.grasp.setdefault("thresholds", {"camera0": 0.5})
-    knowledge.grasp["opening"] = 1.0
+    assert knowledge.grasp["practice"]["sources"] == [
+        r["trial"] for r in records[1:] if r["perceived_grasp"]
+    ]
+    knowledge.grasp["opening"] = 1.0  # as if Experiment 1 had adopted it
     save_knowledge(knowledge, agent)
     out = tmp_path / "e2"
     result = _experiment("grasp", *common, "--trials", "1", "--out", str(out))

@@ -33,7 +33,8 @@ class Knowledge:
     cameras: list[str] = field(default_factory=list)  # D feature order
     history: list[dict] = field(default_factory=list)  # experiments that contributed
     # The grasp paper's camera and skills, kept apart from the reach paper's cameras:
-    # "thresholds" (a_c of its RGB-D camera, from grasp-reach practice), "opening" (the
+    # "practice" (where grasp-reach practised and which trials grasped), "thresholds" (a_c
+    # of its RGB-D camera, when the practice's IOUs told change from noise), "opening" (the
     # adopted gripper opening, Experiment 1).
     grasp: dict = field(default_factory=dict)
 
@@ -42,14 +43,14 @@ class Knowledge:
         have = {
             "thresholds": bool(self.thresholds),
             "naive_bayes": self.naive_bayes is not None,
-            "grasp_thresholds": bool(self.grasp.get("thresholds")),
+            "grasp_practice": "practice" in self.grasp,
             "grasp_opening": "opening" in self.grasp,
         }[what]
         if not have:
             first = {
                 "thresholds": "babble",
                 "naive_bayes": "reach",
-                "grasp_thresholds": "grasp-reach",
+                "grasp_practice": "grasp-reach",
                 "grasp_opening": "grasp-openness",
             }[what]
             raise AgentFileError(

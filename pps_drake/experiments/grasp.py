@@ -129,7 +129,7 @@ def default_workers() -> int:
 def perceived(record: dict, threshold: float | None) -> dict:
     """The trial's outcome as the agent perceived it: a grasp (the hand closed and the
     object followed it), a reach (a persistent change in the target's percept, eq. 8's rule
-    with its camera's a_c, or a grasp)."""
+    with its camera's a_c, or a grasp; without an a_c, only a grasp)."""
     grasp = bool(record.get("perceived_grasp"))
     changed = threshold is not None and persistent_change(record.get("end_iou"), threshold)
     return {"grasp": grasp, "reach": bool(grasp or changed)}

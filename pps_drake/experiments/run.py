@@ -29,11 +29,10 @@ GRASP_EXPERIMENTS = ("grasp-reach", "grasp-openness", "grasp")
 def _run_grasp(name, scenario, graph_path, agent_path, trials, seed, out, workers, method):
     from pps_drake.experiments import grasp
 
+    knowledge = load_knowledge(agent_path, missing_ok=True)
     if name == "grasp-reach":
-        knowledge = load_knowledge(agent_path, missing_ok=True)
         return grasp.run_practice(graph_path, knowledge, trials, seed, out, scenario, workers)
-    knowledge = load_knowledge(agent_path)
-    knowledge.require("grasp_thresholds", name, agent_path)
+    knowledge.require("grasp_practice", name, agent_path)
     if name == "grasp-openness":
         return grasp.run_openness(graph_path, knowledge, seed, out, scenario, workers)
     knowledge.require("grasp_opening", name, agent_path)

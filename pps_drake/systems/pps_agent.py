@@ -326,8 +326,10 @@ class PpsAgent(LeafSystem):
             info = {"replayed": True}
         else:
             plan = self._planner.plan(start, memory.target, self.task.method)
-            if plan is None:
-                memory.grasp["plan"] = None
+            if plan is None:  # no candidate final node: the agent stays where it is
+                memory.grasp.update(
+                    plan=None, hand_closed=False, object_followed_hand=None, perceived_grasp=False
+                )
                 memory.queue += [("look_end",)]
                 return
             path, n_f, q_final, info = plan.path, plan.n_f, plan.q_final, plan.info
