@@ -92,6 +92,15 @@ class GraspPlanner:
         # The joint range the agent has experienced: its sampled nodes' extremes.
         self.lower, self.upper = graph.q.min(axis=0), graph.q.max(axis=0)
 
+    @classmethod
+    def of(cls, graph: PpsGraph, camera: str) -> GraspPlanner:
+        """The graph's planner for ``camera``, made once per graph object: every trial's
+        agent plans on the same graph, and a planner holds a copy of its depth images."""
+        planners = graph.__dict__.setdefault("_grasp_planners", {})
+        if camera not in planners:
+            planners[camera] = cls(graph, camera)
+        return planners[camera]
+
     def neighbours(self, i: int) -> np.ndarray:
         return self._neighbours[i]
 

@@ -49,6 +49,9 @@ PRACTICE_LIMIT = 300  # trials of practice at most
 PRACTICE_BATCH = 10  # practice runs in batches; it stops after the batch with the 6th grasp
 OPENINGS = tuple(range(0, 101, 5))  # % (Fig. 3)
 PLACEMENTS = 40
+# A worker process is replaced after this many trials: a trial's diagram leaves memory
+# behind that the process does not give back (one worker reached 12 GB in 37 trials).
+MAX_TRIALS_PER_WORKER = 20
 PAPER = {
     "grasp-reach": {"reach": 0.90, "grasp": 0.10, "palmar_bump": 0.0},
     "baseline": {"reach": 0.90, "grasp": 0.10, "palmar_bump": 0.0},
@@ -109,6 +112,7 @@ def _run_trials(
         with ProcessPoolExecutor(
             workers,
             context,
+            max_tasks_per_child=MAX_TRIALS_PER_WORKER,
             initializer=_init_worker,
             initargs=(str(graph_path), knowledge.to_dict()),
         ) as pool:

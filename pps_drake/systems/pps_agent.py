@@ -120,7 +120,7 @@ class PpsAgent(LeafSystem):
         self.knowledge = knowledge
         self.task = task
         self.cameras = sorted(graph.cameras)
-        self._topology = graph.to_networkx()
+        self._topology = graph.to_networkx() if task.mode != "grasp" else None
         self._shape = graph.cameras[self.cameras[0]].rgb.shape[1:3]
         self._moments = all(graph.cameras[c].moments is not None for c in self.cameras)
         self._arm = all(graph.cameras[c].arm_moments is not None for c in self.cameras)
@@ -143,7 +143,7 @@ class PpsAgent(LeafSystem):
         if self.depth_cameras:
             self._opening_measured = self.DeclareVectorInputPort("gripper_opening_measured", 1)
             if task.mode == "grasp":
-                self._planner = GraspPlanner(graph, self.depth_cameras[0])
+                self._planner = GraspPlanner.of(graph, self.depth_cameras[0])
         memory = Memory(node=0, rng=np.random.default_rng(task.seed))
         memory.queue = self._opening_steps()
         self._memory = self.DeclareAbstractState(AbstractValue.Make(memory))
