@@ -49,9 +49,7 @@ PRACTICE_LIMIT = 300  # trials of practice at most
 PRACTICE_BATCH = 10  # practice runs in batches; it stops after the batch with the 6th grasp
 OPENINGS = tuple(range(0, 101, 5))  # % (Fig. 3)
 PLACEMENTS = 40
-# A worker process is replaced after this many trials: a trial's diagram leaves memory
-# behind that the process does not give back (one worker reached 12 GB in 37 trials).
-MAX_TRIALS_PER_WORKER = 20
+MAX_TRIALS_PER_WORKER = 20  # trials a worker process runs before a fresh one takes over
 PAPER = {
     "grasp-reach": {"reach": 0.90, "grasp": 0.10, "palmar_bump": 0.0},
     "baseline": {"reach": 0.90, "grasp": 0.10, "palmar_bump": 0.0},
@@ -108,21 +106,26 @@ def _run_trials(
             for index, (task, placement, _) in todo:
                 take(*_run_one(index, task, placement))
             return
+        # A fresh pool for every few trials per worker: a trial's diagram leaves memory
+        # behind that a process does not give back (one worker of Experiment 1 grew to
+        # 12 GB in 37 trials), and max_tasks_per_child hangs the pool in Python 3.11.
         context = multiprocessing.get_context("spawn")
-        with ProcessPoolExecutor(
-            workers,
-            context,
-            max_tasks_per_child=MAX_TRIALS_PER_WORKER,
-            initializer=_init_worker,
-            initargs=(str(graph_path), knowledge.to_dict()),
-        ) as pool:
-            futures = [pool.submit(_run_one, i, task, p) for i, (task, p, _) in todo]
-            try:
-                for future in futures:
-                    take(*future.result())
-            except BaseException:
-                pool.shutdown(wait=False, cancel_futures=True)
-                raise
+        size = MAX_TRIALS_PER_WORKER * workers
+        for first in range(0, len(todo), size):
+            with ProcessPoolExecutor(
+                workers,
+                context,
+                initializer=_init_worker,
+                initargs=(str(graph_path), knowledge.to_dict()),
+            ) as pool:
+                chunk = todo[first : first + size]
+                futures = [pool.submit(_run_one, i, task, p) for i, (task, p, _) in chunk]
+                try:
+                    for future in futures:
+                        take(*future.result())
+                except BaseException:
+                    pool.shutdown(wait=False, cancel_futures=True)
+                    raise
 
 
 def default_workers() -> int:
