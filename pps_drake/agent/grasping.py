@@ -129,8 +129,11 @@ class GraspPlanner:
             plan = GraspPlan("baseline", path[:-1], n_f, None, len(nodes), base)
             return self._describe(plan, target)
         c_t = scaled(target.centre, self.k)
-        usable = lambda n: self._neighbours[n][[m in lengths for m in self._neighbours[n]]]  # noqa: E731
-        best = best_aligned_edge(nodes, usable, self.centres, self.fingers, c_t)
+
+        def reachable_neighbours(n: int) -> np.ndarray:
+            return np.array([m for m in self._neighbours[n] if m in lengths], int)
+
+        best = best_aligned_edge(nodes, reachable_neighbours, self.centres, self.fingers, c_t)
         if best is None:
             return None
         n_p, n_f, value = best

@@ -18,16 +18,13 @@ the same for any number of workers.
 from __future__ import annotations
 
 import multiprocessing
-import os
 import time
-from collections.abc import Callable
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
 import numpy as np
 from tqdm import tqdm
 
-from pps_drake.agent.grasping import METHODS
 from pps_drake.agent.knowledge import AgentFileError, Knowledge
 from pps_drake.experiments import grasp_figures
 from pps_drake.experiments.grasp_trial import grasp_placement, grasp_setting, run_grasp_trial
@@ -128,10 +125,6 @@ def _run_trials(
                     raise
 
 
-def default_workers() -> int:
-    return os.cpu_count() or 1
-
-
 # ----------------------------------------------------------------- outcomes
 def perceived(record: dict, threshold: float | None) -> dict:
     """The trial's outcome as the agent perceived it: a grasp (the hand closed and the
@@ -176,13 +169,47 @@ def _placement(seed: int, t: int, setting) -> list[float]:
     return [p.x, p.y, p.yaw]
 
 
+def _finish(
+    knowledge: Knowledge,
+    out: Path,
+    experiment: str,
+    digest: str,
+    seed: int,
+    records: list[dict],
+    done_before: int,
+    start: float,
+    figures: list[Path],
+    **fields,
+) -> tuple[Knowledge, dict]:
+    """Records the experiment in the agent's history and writes results.json."""
+    minutes = (time.perf_counter() - start) / 60
+    results = write_results(
+        out,
+        experiment=experiment,
+        graph=digest,
+        seed=seed,
+        trials=len(records),
+        **fields,
+        trials_per_minute=rate_per_minute(len(records) - done_before, minutes),
+        figures=[p.name for p in figures],
+    )
+    return knowledge, {"results": str(results)}
+
+
+def _threshold(knowledge: Knowledge, graph) -> float | None:
+    """a_c of the grasp camera, if the practice learned one."""
+    return (knowledge.grasp.get("thresholds") or {}).get(sorted(graph.cameras)[0])
+
+
 # ----------------------------------------------------------------- experiments
-def run_practice(graph_path, knowledge: Knowledge, trials, seed, out: Path, scenario, workers):
+def run_practice(
+    graph, graph_path, knowledge: Knowledge, trials, seed, out: Path, scenario, workers
+):
     """grasp-reach: practice until SOURCE_GRASPS perceived grasps (``trials`` caps it)."""
-    graph = load_graph(graph_path)
+    digest = graph.digest()
     setting = grasp_setting(graph)
     limit = trials or PRACTICE_LIMIT
-    header = {"experiment": "grasp-reach", "graph": graph.digest(), "seed": seed, "limit": limit}
+    header = {"experiment": "grasp-reach", "graph": digest, "seed": seed, "limit": limit}
     log = TrialLog(out / "trials.jsonl", header)
     start, done_before = time.perf_counter(), len(log.records)
     task = Task("grasp", method="baseline", opening=PRACTICE_OPENING, seed=seed)
@@ -201,13 +228,10 @@ def run_practice(graph_path, knowledge: Knowledge, trials, seed, out: Path, scen
         knowledge.grasp["thresholds"] = {camera: a}
     knowledge.grasp["practice"] = {
         "seed": seed,
-        "graph": graph.digest(),
+        "graph": digest,
         "out": str(out),
         "sources": [r["trial"] for r in records if r.get("perceived_grasp")],
     }
-    knowledge.history.append(
-        {"experiment": "grasp-reach", "seed": seed, "graph": graph.digest(), "trials": len(records)}
-    )
     metrics = _rates(records, a, PAPER["grasp-reach"])
     figures = [
         grasp_figures.rate_panel(
@@ -217,26 +241,25 @@ def run_practice(graph_path, knowledge: Knowledge, trials, seed, out: Path, scen
             graph, setting, {"practice": records}, out / "fig_practice_placements.png"
         ),
     ]
-    results = write_results(
+    return _finish(
+        knowledge,
         out,
-        experiment="grasp-reach",
+        "grasp-reach",
+        digest,
+        seed,
+        records,
+        done_before,
+        start,
+        figures,
         paper_experiment=None,
         scenario=scenario,
-        graph=graph.digest(),
-        seed=seed,
-        trials=len(records),
         opening=PRACTICE_OPENING,
         trials_until_six_grasps=_trials_until(records, SOURCE_GRASPS),
         metrics=metrics,
         threshold={"camera": camera, "a": a, "fit": fit},
         home_node=setting.home,
         placement_region=setting.region(),
-        trials_per_minute=rate_per_minute(
-            len(records) - done_before, (time.perf_counter() - start) / 60
-        ),
-        figures=[p.name for p in figures],
     )
-    return knowledge, {"results": str(results)}
 
 
 def _trials_until(records: list[dict], count: int) -> int | None:
@@ -248,9 +271,9 @@ def _trials_until(records: list[dict], count: int) -> int | None:
     return None
 
 
-def run_openness(graph_path, knowledge: Knowledge, seed, out: Path, scenario, workers):
+def run_openness(graph, graph_path, knowledge: Knowledge, seed, out: Path, scenario, workers):
     """Experiment 1: the practice's grasping trajectories at every opening (Fig. 3)."""
-    graph = load_graph(graph_path)
+    digest = graph.digest()
     practice = knowledge.grasp["practice"]
     source_log = Path(practice["out"]) / "trials.jsonl"
     if not source_log.is_file():
@@ -264,7 +287,7 @@ def run_openness(graph_path, knowledge: Knowledge, seed, out: Path, scenario, wo
         )
     header = {
         "experiment": "grasp-openness",
-        "graph": graph.digest(),
+        "graph": digest,
         "sources": practice["sources"],
     }
     log = TrialLog(out / "trials.jsonl", header)
@@ -279,7 +302,7 @@ def run_openness(graph_path, knowledge: Knowledge, seed, out: Path, scenario, wo
             )
     _run_trials(graph_path, knowledge, jobs, log, workers, "grasp-openness")
     records = log.records
-    threshold = (knowledge.grasp.get("thresholds") or {}).get(sorted(graph.cameras)[0])
+    threshold = _threshold(knowledge, graph)
     metrics, curve = {}, {}
     for opening in OPENINGS:
         rows = [r for r in records if r["opening_percent"] == opening]
@@ -290,45 +313,36 @@ def run_openness(graph_path, knowledge: Knowledge, seed, out: Path, scenario, wo
     # The agent adopts the opening that repeated most grasps as it perceived them (ties: wider).
     adopted = max(OPENINGS, key=lambda o: (curve[o], o))
     knowledge.grasp["opening"] = adopted / 100
-    knowledge.history.append(
-        {
-            "experiment": "grasp-openness",
-            "seed": seed,
-            "graph": graph.digest(),
-            "trials": len(records),
-        }
-    )
     figure = grasp_figures.figure_3(metrics, OPENINGS, out / "fig3_openness.png")
-    results = write_results(
+    return _finish(
+        knowledge,
         out,
-        experiment="grasp-openness",
+        "grasp-openness",
+        digest,
+        seed,
+        records,
+        done_before,
+        start,
+        [figure],
         paper_experiment=1,
         scenario=scenario,
-        graph=graph.digest(),
-        seed=seed,
-        trials=len(records),
         source_grasps=len(sources),
         adopted_opening=adopted,
         metrics=metrics,
-        trials_per_minute=rate_per_minute(
-            len(records) - done_before, (time.perf_counter() - start) / 60
-        ),
-        figures=[figure.name],
     )
-    return knowledge, {"results": str(results)}
 
 
 def run_methods(
-    graph_path, knowledge: Knowledge, trials, seed, out: Path, scenario, workers, methods
+    graph, graph_path, knowledge: Knowledge, trials, seed, out: Path, scenario, workers, methods
 ):
     """Experiment 2: the same placements for every method at the adopted opening."""
-    graph = load_graph(graph_path)
+    digest = graph.digest()
     setting = grasp_setting(graph)
     n = trials or PLACEMENTS
     opening = knowledge.grasp["opening"]
     header = {
         "experiment": "grasp",
-        "graph": graph.digest(),
+        "graph": digest,
         "seed": seed,
         "trials": n,
         "methods": list(methods),
@@ -344,7 +358,7 @@ def run_methods(
     ]
     _run_trials(graph_path, knowledge, jobs, log, workers, "grasp methods")
     records = log.records
-    threshold = (knowledge.grasp.get("thresholds") or {}).get(sorted(graph.cameras)[0])
+    threshold = _threshold(knowledge, graph)
     by_method = {m: [r for r in records if r["method"] == m] for m in methods}
     metrics, rows = {}, {}
     for m, rs in by_method.items():
@@ -352,9 +366,6 @@ def run_methods(
         for key, value in rows[m].items():
             metrics[f"{m}.{key}"] = value
         metrics[f"{m}.struck_table"] = metric(sum(r["truth"]["struck_table"] for r in rs), len(rs))
-    knowledge.history.append(
-        {"experiment": "grasp", "seed": seed, "graph": graph.digest(), "trials": len(records)}
-    )
     figures = [
         grasp_figures.rate_panel(
             rows, "Experiment 2: grasp methods (Fig. 4)", out / "fig4_methods.png"
@@ -362,31 +373,22 @@ def run_methods(
         grasp_figures.placements(graph, setting, by_method, out / "fig5_placements.png"),
         grasp_figures.cosines(records, out / "fig_cosines.png"),
     ]
-    results = write_results(
+    return _finish(
+        knowledge,
         out,
-        experiment="grasp",
+        "grasp",
+        digest,
+        seed,
+        records,
+        done_before,
+        start,
+        figures,
         paper_experiment=2,
         scenario=scenario,
-        graph=graph.digest(),
-        seed=seed,
-        trials=len(records),
         placements=n,
         opening=opening,
         methods=list(methods),
         metrics=metrics,
         home_node=setting.home,
         placement_region=setting.region(),
-        trials_per_minute=rate_per_minute(
-            len(records) - done_before, (time.perf_counter() - start) / 60
-        ),
-        figures=[p.name for p in figures],
     )
-    return knowledge, {"results": str(results)}
-
-
-EXPERIMENTS: dict[str, Callable] = {
-    "grasp-reach": run_practice,
-    "grasp-openness": run_openness,
-    "grasp": run_methods,
-}
-__all__ = ["EXPERIMENTS", "METHODS", "default_workers", "perceived"]

@@ -8,7 +8,6 @@ followed the hand through the retreat, and whether an off-graph final move struc
 
 from __future__ import annotations
 
-import copy
 from dataclasses import dataclass
 
 import numpy as np
@@ -146,8 +145,9 @@ def run_grasp_trial(
 ) -> dict:
     """One trial with the target at ``placement``; returns what the agent planned and
     perceived beside the ground truth."""
-    scenario = copy.deepcopy(setting.scenario)
-    world = TrialWorld(scenario, setting.graph, knowledge, task, {TARGET: placement}, setting.home)
+    world = TrialWorld(
+        setting.scenario, setting.graph, knowledge, task, {TARGET: placement}, setting.home
+    )
     watcher = _Watcher(world)
     gripper = world.plant.GetBodyByName("left_gripper")
     frames = {}

@@ -26,18 +26,23 @@ def _check_scenario(name: str, graph, graph_path) -> None:
 GRASP_EXPERIMENTS = ("grasp-reach", "grasp-openness", "grasp")
 
 
-def _run_grasp(name, scenario, graph_path, agent_path, trials, seed, out, workers, method):
+def _run_grasp(name, scenario, graph, graph_path, agent_path, trials, seed, out, workers, method):
+    from pps_drake.agent.grasping import METHODS
     from pps_drake.experiments import grasp
 
     knowledge = load_knowledge(agent_path, missing_ok=True)
     if name == "grasp-reach":
-        return grasp.run_practice(graph_path, knowledge, trials, seed, out, scenario, workers)
+        return grasp.run_practice(
+            graph, graph_path, knowledge, trials, seed, out, scenario, workers
+        )
     knowledge.require("grasp_practice", name, agent_path)
     if name == "grasp-openness":
-        return grasp.run_openness(graph_path, knowledge, seed, out, scenario, workers)
+        return grasp.run_openness(graph, graph_path, knowledge, seed, out, scenario, workers)
     knowledge.require("grasp_opening", name, agent_path)
-    methods = grasp.METHODS if method == "all" else (method,)
-    return grasp.run_methods(graph_path, knowledge, trials, seed, out, scenario, workers, methods)
+    methods = METHODS if method == "all" else (method,)
+    return grasp.run_methods(
+        graph, graph_path, knowledge, trials, seed, out, scenario, workers, methods
+    )
 
 
 def run_experiment(
@@ -55,9 +60,8 @@ def run_experiment(
     graph = load_graph(graph_path)
     _check_scenario(scenario, graph, graph_path)
     if name in GRASP_EXPERIMENTS:
-        del graph
         knowledge, info = _run_grasp(
-            name, scenario, graph_path, agent_path, trials, seed, out, workers, method
+            name, scenario, graph, graph_path, agent_path, trials, seed, out, workers, method
         )
         save_knowledge(knowledge, agent_path)
         return _summary(name, info)
