@@ -286,7 +286,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     experiment.add_argument(
         "--method",
-        choices=["baseline", "cosine", "cosine-jacobian", "all"],
+        choices=["baseline", "cosine", "cosine-jacobian", "cosine-servo", "all"],
         default="all",
         help="grasp: the final-edge method(s) of Experiment 2",
     )

@@ -315,10 +315,13 @@ def test_grasp_experiments_from_the_command_line(grasp_chain_graph, tmp_path):
     assert result.returncode == 0, result.stderr
     results = json.loads((out / "results.json").read_text())
     names = [
-        f"{m}.{k}" for m in ("baseline", "cosine", "cosine-jacobian") for k in ("reach", "grasp")
+        f"{m}.{k}"
+        for m in ("baseline", "cosine", "cosine-jacobian", "cosine-servo")
+        for k in ("reach", "grasp")
     ]
     _check_schema(results, "grasp", names)
-    assert results["paper_experiment"] == 2 and results["trials"] == 3
+    assert results["paper_experiment"] == 2 and results["trials"] == 4
     assert results["metrics"]["cosine-jacobian.grasp"]["paper"] == 0.45
+    assert results["metrics"]["cosine-servo.grasp"]["paper"] is None  # ours: no paper number
     for figure in ("fig4_methods.png", "fig5_placements.png", "fig_cosines.png"):
         assert (out / figure).stat().st_size > 0

@@ -181,3 +181,40 @@ def test_jacobian_target_eq4():
     clipped = g.jacobian_target(q_p, v_pt, J, lo, hi)
     np.testing.assert_allclose(clipped, np.clip(q_p + dq, lo, hi))
     assert np.all(clipped >= lo) and np.all(clipped <= hi) and np.any(clipped == hi)
+
+
+def test_tip_points_lie_half_a_finger_vector_ahead():
+    c = np.array([[10.0, 20.0, 1.0], [0.0, 0.0, 0.5]])
+    v = np.array([[4.0, -2.0, 0.1], [np.nan, 0.0, 0.0]])
+    tips = g.tip_points(c, v)
+    assert tips[0] == pytest.approx([12.0, 19.0, 1.05])
+    assert np.isnan(tips[1, 0])
+
+
+def test_servo_steps_converge_where_one_eq4_step_misses():
+    """A hand whose image-space response is not linear: one eq.-4 step from the local Ĵ
+    lands off target; the same Ĵ, applied again after every look, brings the hand there."""
+    rng = np.random.default_rng(3)
+    A = rng.normal(size=(7, 3))
+
+    def seen(q):  # the "camera": linear plus a curvature the local model does not know
+        return q @ A + 0.3 * np.sin(q[:3]) * 10
+
+    q0 = np.zeros(7)
+    J = A + np.diag([3.0, 3.0, 3.0, 0, 0, 0, 0])[:, :3]  # the true Jacobian at q0
+    goal = seen(q0) + np.array([6.0, -4.0, 3.0])
+    once = g.jacobian_target(q0, goal - seen(q0), J)
+    assert np.linalg.norm(seen(once) - goal) > 0.5
+    q = q0
+    for _ in range(30):
+        q = g.servo_step(q, seen(q), goal, J, gain=0.5, cap=1.0)
+    assert np.linalg.norm(seen(q) - goal) < 0.05
+
+
+def test_servo_step_is_capped_and_clipped():
+    J = np.eye(7)[:, :3]
+    far = np.array([10.0, 0, 0])
+    q = g.servo_step(np.zeros(7), np.zeros(3), far, J, gain=1.0, cap=0.2)
+    assert np.linalg.norm(q) == pytest.approx(0.2) and q[0] == pytest.approx(0.2)
+    q = g.servo_step(np.zeros(7), np.zeros(3), far, J, 1.0, 5.0, None, np.ones(7))
+    assert q[0] == 1.0

@@ -115,6 +115,21 @@ def test_finger_direction_points_from_wrist_to_tips():
     assert finger_direction(gripper, gripper) is None  # nothing to tell the wrist by
 
 
+def test_a_hand_seen_off_the_graph_takes_its_fingers_sense_from_a_hint():
+    from pps_drake.perception.masks import finger_vector, seen_finger_vector
+
+    gripper = box(50, 60, 60, 100)  # a horizontal bar, 40 px long
+    arm = box(45, 65, 30, 60)  # the arm attached on its left
+    depth = np.full((H, W), 1.0)
+    depth[:, 80:] = 0.9  # the tip half nearer the camera
+    stored = finger_vector(gripper, arm | gripper, depth)
+    assert stored[0] > 0 and stored[2] == pytest.approx(-0.1)
+    # No arm segment to tell the wrist by: the sense of a stored finger vector decides.
+    assert seen_finger_vector(gripper, depth, stored) == pytest.approx(stored)
+    assert seen_finger_vector(gripper, depth, -stored) == pytest.approx(-stored)
+    assert seen_finger_vector(gripper, depth, np.full(3, np.nan)) is None
+
+
 def test_tracking_follows_a_small_object_past_larger_specks():
     from pps_drake.agent.perception import track
 

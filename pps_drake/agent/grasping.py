@@ -15,7 +15,12 @@ import networkx as nx
 import numpy as np
 
 from pps_drake.graph.pps_graph import PpsGraph
-from pps_drake.perception.masks import gripper_segment, hand_centre, without_depth_edges
+from pps_drake.perception.masks import (
+    gripper_segment,
+    hand_centre,
+    seen_finger_vector,
+    without_depth_edges,
+)
 from pps_drake.planning.grasp import (
     alignment,
     best_aligned_edge,
@@ -27,9 +32,22 @@ from pps_drake.planning.grasp import (
     pairwise_cosines,
     reach_candidates,
     scaled,
+    servo_step,
+    tip_points,
 )
 
-METHODS = ("baseline", "cosine", "cosine-jacobian")
+METHODS = ("baseline", "cosine", "cosine-jacobian", "cosine-servo")
+"""§IV, eq. 3, eqs. 3–4, and ours: eq. 3's final edge, then eq. 4 closed on the hand as seen."""
+
+# The closed-loop final move of ``cosine-servo`` (chosen on development seeds).
+SERVO_GAIN = 0.8  # share of the eq.-4 step taken before looking again
+SERVO_CAP = 0.3  # rad: the largest step
+SERVO_STEPS = 15  # looks per goal before the agent goes on
+SERVO_STANDOFF = 1.0  # finger vectors v_p short of c_t: the first goal
+SERVO_CLOSED_BY = 0.25  # the reflex has closed the hand (a finger pressed on something: less)
+SERVO_DONE = 2.0  # (u, v, d) distance, pixels: near enough
+SERVO_STALL = 3  # looks without coming nearer that end a phase of the servo
+SERVO_ASTRAY = 1.5  # times its first distance from the stand-off: the servo has gone astray
 
 
 @dataclass
@@ -47,6 +65,18 @@ class TargetView:
         depth = without_depth_edges(depth)
         centre = hand_centre(mask, depth)
         return cls(mask, depth, np.array(centre if centre is not None else (np.nan,) * 3))
+
+
+@dataclass
+class ServoLook:
+    """One look of the closed-loop final move: at ``q`` the hand's tip half ``seen`` (scaled
+    (u, v, d)) ``error`` pixels from the goal, the Ĵ used, and the configuration it moves to."""
+
+    q: np.ndarray
+    seen: np.ndarray
+    error: float
+    J: np.ndarray
+    q_next: np.ndarray
 
 
 @dataclass
@@ -76,8 +106,6 @@ class GraspPlanner:
             raise ValueError(f"camera {camera!r} of this graph has no depth percepts")
         self.graph = graph
         self.percepts = percepts
-        # D(p_i, ·) is read off the silhouette edges of the stored depth images.
-        self.node_depth = without_depth_edges(percepts.depth)
         self.topology = nx.DiGraph()
         self.topology.add_nodes_from(range(graph.num_nodes))
         self.topology.add_weighted_edges_from(
@@ -89,6 +117,10 @@ class GraspPlanner:
         self.centres = scaled(centres, self.k)
         self.fingers = scaled(percepts.finger, self.k)
         self.n_j = jacobian_nodes(graph.q, centres, self.neighbours, graph.num_nodes)
+        # The fingertip halves' centres, which the closed-loop final move brings to c_t, and
+        # the nodes where their Jacobian is defined (made on first use).
+        self.tips = scaled(tip_points(centres, percepts.finger), self.k)
+        self._n_j_tips: np.ndarray | None = None
         # The joint range the agent has experienced: its sampled nodes' extremes.
         self.lower, self.upper = graph.q.min(axis=0), graph.q.max(axis=0)
 
@@ -138,7 +170,7 @@ class GraspPlanner:
             return None
         n_p, n_f, value = best
         plan = GraspPlan(method, paths[n_p], n_f, None, len(nodes), base | {"eq3": value})
-        if method == "cosine-jacobian" and len(self.n_j):
+        if method == "cosine-jacobian" and len(self.n_j):  # cosine-servo: PpsAgent's steps
             plan.q_final, plan.info["jacobian_node"] = self._jacobian_final(n_p, target.centre)
         return self._describe(plan, target)
 
@@ -152,6 +184,49 @@ class GraspPlanner:
         J = node_jacobian(q, self.percepts.hand_centre, node, self._neighbours[node])
         v_pt = c_t - self.percepts.hand_centre[n_p]
         return jacobian_target(q[n_p], v_pt, J, self.lower, self.upper), node
+
+    @property
+    def n_j_tips(self) -> np.ndarray:
+        """N_J for the fingertip halves' centres (``tips``)."""
+        if self._n_j_tips is None:
+            n = self.graph.num_nodes
+            self._n_j_tips = jacobian_nodes(self.graph.q, self.tips, self.neighbours, n)
+        return self._n_j_tips
+
+    def servo_goals(self, n_p: int, c_t: np.ndarray, standoff: float) -> list[np.ndarray]:
+        """Where the closed-loop final move brings the hand's tip half, in turn (scaled
+        (u, v, d)): ``standoff`` finger vectors v_p short of c_t, then c_t itself, so that
+        the hand comes in along its fingers as eq. 3 asks of the final edge (§V.B)."""
+        goal = scaled(c_t, self.k)
+        if not standoff or not np.all(np.isfinite(self.fingers[n_p])):
+            return [goal]
+        return [goal - standoff * self.fingers[n_p], goal]
+
+    def servo(
+        self,
+        q: np.ndarray,
+        rgb: np.ndarray,
+        depth: np.ndarray,
+        goal: np.ndarray,
+    ) -> ServoLook | None:
+        """A look of the closed-loop final move (ours, beyond §V.D): where the hand's tip
+        half is seen (scaled (u, v, d)), how far from ``goal``, and the next configuration.
+        Ĵ is the tip centres' at the node of N_J nearest q; the hand's sense is taken from
+        that node's stored finger vector. None when the hand is unseen."""
+        nodes = self.n_j_tips
+        if not len(nodes) or not np.all(np.isfinite(goal)):
+            return None
+        node = int(nodes[np.argmin(np.linalg.norm(self.graph.q[nodes] - q, axis=1))])
+        gripper = gripper_segment(rgb)
+        depth = without_depth_edges(depth)
+        centre = hand_centre(gripper, depth)
+        finger = seen_finger_vector(gripper, depth, self.percepts.finger[node])
+        if centre is None or finger is None:
+            return None
+        seen = scaled(tip_points(np.array(centre), finger), self.k)
+        J = node_jacobian(self.graph.q, self.tips, node, self._neighbours[node])
+        q_next = servo_step(q, seen, goal, J, SERVO_GAIN, SERVO_CAP, self.lower, self.upper)
+        return ServoLook(q, seen, float(np.linalg.norm(goal - seen)), J, q_next)
 
     def _describe(self, plan: GraspPlan, target: TargetView) -> GraspPlan:
         """The final edge's vectors and pairwise cosines (§V.B), for the record."""

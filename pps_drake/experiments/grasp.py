@@ -52,6 +52,8 @@ PAPER = {
     "baseline": {"reach": 0.90, "grasp": 0.10, "palmar_bump": 0.0},
     "cosine": {"reach": 0.825, "grasp": 0.10, "palmar_bump": 0.125},
     "cosine-jacobian": {"reach": 0.975, "grasp": 0.45, "palmar_bump": 0.225},
+    # ours, beyond the paper: no number of its own
+    "cosine-servo": {"reach": None, "grasp": None, "palmar_bump": None},
 }
 # Fig. 3: no grasp repeats below 70 % open, 17 % at 70 %, every one at 100 %.
 PAPER_OPENNESS = {70: 0.17, 100: 1.0} | {o: 0.0 for o in OPENINGS if o < 70}

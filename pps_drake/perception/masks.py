@@ -219,8 +219,12 @@ def finger_vector(gripper: Mask, robot: Mask, depth: np.ndarray) -> np.ndarray |
     to that of the tip half, each with the mean valid depth of its pixels. None where the
     direction is unknown or a half has no valid depth."""
     axis = finger_direction(gripper, robot)
-    if axis is None:
-        return None
+    return None if axis is None else _halves_vector(gripper, axis, depth)
+
+
+def _halves_vector(gripper: Mask, axis: np.ndarray, depth: np.ndarray) -> np.ndarray | None:
+    """From the wrist half's (u, v, d) centre to the tip half's, the gripper split at its
+    centre across the unit image ``axis`` pointing to the tips (``finger_vector``)."""
     d = depth[..., 0] if depth.ndim == 3 else depth
     vs, us = np.nonzero(gripper)
     points = np.column_stack([us, vs]).astype(float)
@@ -232,3 +236,17 @@ def finger_vector(gripper: Mask, robot: Mask, depth: np.ndarray) -> np.ndarray |
             return None
         ends.append(np.r_[points[half].mean(axis=0), d[vs[half & valid], us[half & valid]].mean()])
     return ends[1] - ends[0]
+
+
+def seen_finger_vector(gripper: Mask, depth: np.ndarray, sense: np.ndarray) -> np.ndarray | None:
+    """``finger_vector`` of a hand seen away from the graph's nodes, where the rest of the
+    robot is not segmented: the principal axis of G, its sense the one nearer ``sense``
+    (the finger direction the agent stored at its nearest node). None for fewer than 3
+    pixels, an unknown sense or a half with no valid depth."""
+    vs, us = np.nonzero(gripper)
+    sense = np.asarray(sense, dtype=np.float64)[:2]
+    if us.size < 3 or not np.all(np.isfinite(sense)) or not np.any(sense):
+        return None
+    points = np.column_stack([us, vs]).astype(float)
+    axis = np.linalg.svd(points - points.mean(axis=0), full_matrices=False)[2][0]
+    return _halves_vector(gripper, axis if axis @ sense >= 0 else -axis, depth)

@@ -279,3 +279,38 @@ def jacobian_target(
     if lower is not None or upper is not None:
         q = np.clip(q, lower, upper)
     return q
+
+
+# --- ours, beyond the paper: eq. 4 closed on the hand as seen ------------------------------
+
+
+def tip_points(centres: np.ndarray, fingers: np.ndarray) -> np.ndarray:
+    """The fingertip half's centre c_i + v_i / 2 of each hand ((N,3) or (3,), (u, v, d)): the
+    point between the fingers that a grasp must bring to the target, where the whole
+    gripper's centre c_i lies behind it, towards the wrist (``finger_vector`` splits the
+    gripper at c_i into a wrist half and a tip half, v_i joining their centres)."""
+    return np.asarray(centres, dtype=np.float64) + 0.5 * np.asarray(fingers, dtype=np.float64)
+
+
+def servo_step(
+    q: np.ndarray,
+    seen: np.ndarray,
+    c_t: np.ndarray,
+    J: np.ndarray,
+    gain: float,
+    cap: float,
+    lower: np.ndarray | None = None,
+    upper: np.ndarray | None = None,
+) -> np.ndarray:
+    """One step of eq. 4 from the hand as seen: q + gain · (c_t − seen) Ĵ⁺, the step's norm
+    capped at ``cap`` rad, clipped to [lower, upper]. Repeated after each move, it corrects
+    the local linear model's error instead of trusting it over the whole final move."""
+    dq = gain * (np.asarray(c_t, dtype=np.float64) - np.asarray(seen, dtype=np.float64))
+    dq = dq @ np.linalg.pinv(J)
+    norm = float(np.linalg.norm(dq))
+    if norm > cap:
+        dq *= cap / norm
+    out = np.asarray(q, dtype=np.float64) + dq
+    if lower is not None or upper is not None:
+        out = np.clip(out, lower, upper)
+    return out

@@ -31,7 +31,18 @@ from pydrake.common.value import AbstractValue
 from pydrake.systems.framework import BasicVector, Context, LeafSystem, State
 from pydrake.systems.sensors import ImageDepth32F, ImageRgba8U
 
-from pps_drake.agent.grasping import GraspPlanner, TargetView, followed_hand, object_after_move
+from pps_drake.agent.grasping import (
+    SERVO_ASTRAY,
+    SERVO_CLOSED_BY,
+    SERVO_DONE,
+    SERVO_STALL,
+    SERVO_STANDOFF,
+    SERVO_STEPS,
+    GraspPlanner,
+    TargetView,
+    followed_hand,
+    object_after_move,
+)
 from pps_drake.agent.knowledge import Knowledge
 from pps_drake.agent.perception import (
     CHANGE_THRESHOLD,
@@ -110,6 +121,7 @@ class Memory:
     opening: float = 1.0
     ungrasp: float = 0.0
     target: TargetView | None = None
+    servo_goals: list = field(default_factory=list)  # of the closed-loop final move
     grasp: dict = field(default_factory=dict)  # what a grasp trial planned and perceived
 
 
@@ -229,7 +241,7 @@ class PpsAgent(LeafSystem):
                 memory.q = q1
             memory.busy_until = t + duration + SETTLE
             return True
-        if kind in ("look_target", "plan_grasp", "look_retreat", "release", "look_end"):
+        if kind in ("look_target", "plan_grasp", "servo", "look_retreat", "release", "look_end"):
             return self._grasp_step(step, memory, context, t)
         if kind == "locate":
             q = self._position.Eval(context)
@@ -281,6 +293,8 @@ class PpsAgent(LeafSystem):
             record["target_centre"] = memory.target.centre.tolist()
         elif kind == "plan_grasp":
             self._plan_grasp(memory)
+        elif kind == "servo":
+            return self._servo(step[1], step[2], memory, context, rgb, depth)
         elif kind == "look_retreat":
             n_p = memory.node
             mask = object_after_move(rgb, stored.rgb[n_p], stored.gripper[n_p], CHANGE_THRESHOLD)
@@ -288,20 +302,22 @@ class PpsAgent(LeafSystem):
             opening = float(self._opening_measured.Eval(context)[0])
             record["opening_measured"] = opening
             record["hand_closed"] = opening < memory.opening - CLOSED_BY
-            # A grasp as the agent perceives it: the hand has closed (it feels it) and the
-            # object's mask moved with the hand instead of staying put (§V).
+            # A grasp as the agent perceives it (§V): the object's mask moved with the hand
+            # instead of staying put. The hand's feel alone is no guide: a block can be
+            # carried wedged in fingers that never closed on it, and fingers pressed on a
+            # block that stays put read as closed.
             followed = followed_hand(
                 parts[0] if parts else np.zeros(self._shape, bool),
                 stored.hand_centre[n_p][:2],
                 memory.target.centre[:2],
             )
             record["object_followed_hand"] = followed
-            record["perceived_grasp"] = bool(record["hand_closed"] and followed)
+            record["perceived_grasp"] = bool(followed)
             memory.syncs += 1  # the experimenter looks at the retreat
             memory.busy_until = t + DECISION_PERIOD
             return True
         elif kind == "release":
-            if step[1] and record.get("hand_closed"):
+            if step[1] and (record.get("hand_closed") or record.get("perceived_grasp")):
                 memory.ungrasp = 1.0
                 memory.busy_until = t + RELEASE
                 return True
@@ -314,6 +330,43 @@ class PpsAgent(LeafSystem):
             record["end_iou"] = ious[k] if found and np.any(before) else None
             memory.done = True
             return True
+        return False
+
+    def _servo(self, left: int, phase: int, memory: Memory, context: Context, rgb, depth) -> bool:
+        """One look of the closed-loop final move (``cosine-servo``) towards its ``phase``-th
+        goal: on to the next goal when near it, out of looks or stalled; stop when the hand
+        has closed (the reflex), is unseen, or is through the last goal; else move one
+        eq.-4 step from the hand as seen and look again."""
+        trace = memory.grasp.setdefault("servo", [])
+        q = self.graph.q[memory.node] if memory.q is None else memory.q
+        opening = float(self._opening_measured.Eval(context)[0])
+        goals = memory.servo_goals
+        stop = None
+        if opening < memory.opening - SERVO_CLOSED_BY:
+            stop = "hand closed"
+        look = None
+        if stop is None:
+            look = self._planner.servo(q, rgb, depth, goals[phase])
+            if look is None:
+                stop = "hand unseen"
+        if look is not None:
+            trace.append({"phase": phase, "error": look.error, "opening": opening})
+            if _astray(trace):
+                # The local models lead the hand away: the agent makes the graph's own final
+                # move instead, as the cosine method would.
+                trace.append({"phase": phase, "stop": "astray", "opening": opening})
+                memory.queue[:0] = [("move", memory.grasp["plan"]["n_f"])]
+                return False
+            if look.error < SERVO_DONE or left <= 0 or _stalled(trace, phase):
+                if phase + 1 < len(goals):
+                    memory.queue[:0] = [("servo", SERVO_STEPS, phase + 1)]
+                    return False
+                stop = "near" if look.error < SERVO_DONE else "looks"
+        if stop:
+            trace.append({"phase": phase, "stop": stop, "opening": opening})
+            memory.grasp["plan"]["q_servo"] = [float(v) for v in q]
+            return False
+        memory.queue[:0] = [("move_q", look.q_next), ("servo", left - 1, phase)]
         return False
 
     def _plan_grasp(self, memory: Memory) -> None:
@@ -343,6 +396,11 @@ class PpsAgent(LeafSystem):
         memory.opening = float(self.task.opening)
         moves = [("move", n) for n in path[1:]]
         final = ("move_q", np.asarray(q_final, float)) if q_final is not None else ("move", n_f)
+        # Without a local model anywhere (no node of N_J) cosine-servo makes eq. 3's move.
+        if self.task.method == "cosine-servo" and replay is None and len(self._planner.n_j_tips):
+            n_p, c_t = path[-1], memory.target.centre
+            memory.servo_goals = self._planner.servo_goals(n_p, c_t, SERVO_STANDOFF)
+            final = ("servo", SERVO_STEPS, 0)
         back = [("move", n) for n in reversed(path[:-1])]
         memory.queue += [
             *moves,
@@ -494,3 +552,19 @@ class PpsAgent(LeafSystem):
         ]
         priors = [table.prior(b) for b in features]
         return model.p_bump(np.array(rows), np.array(priors, dtype=float))
+
+
+def _stalled(trace: list[dict], phase: int, looks: int = SERVO_STALL) -> bool:
+    """Whether the last ``looks`` looks of the servo's ``phase`` came no nearer its goal
+    than the best before them (the hand pressed against the target, or a local model
+    leading it astray)."""
+    errors = [r["error"] for r in trace if r.get("phase") == phase and "error" in r]
+    return len(errors) > looks and min(errors[-looks:]) >= min(errors[:-looks])
+
+
+def _astray(trace: list[dict], factor: float = SERVO_ASTRAY) -> bool:
+    """Whether the servo has taken the hand ``factor`` times farther from its first goal
+    than it first saw it."""
+    first = [r["error"] for r in trace if r.get("phase") == 0 and "error" in r]
+    errors = [r["error"] for r in trace if "error" in r]
+    return bool(first) and errors[-1] > factor * first[0] and trace[-1].get("phase") == 0
