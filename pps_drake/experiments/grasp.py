@@ -367,7 +367,9 @@ def run_methods(
         rows[m] = _rates(rs, threshold, PAPER[m])
         for key, value in rows[m].items():
             metrics[f"{m}.{key}"] = value
-        metrics[f"{m}.struck_table"] = metric(sum(r["truth"]["struck_table"] for r in rs), len(rs))
+        if m == "cosine-jacobian":  # only eq. 4's off-graph move is checked
+            struck = sum(r["truth"]["struck_table"] for r in rs)
+            metrics[f"{m}.struck_table"] = metric(struck, len(rs))
     figures = [
         grasp_figures.rate_panel(
             rows, "Experiment 2: grasp methods (Fig. 4)", out / "fig4_methods.png"

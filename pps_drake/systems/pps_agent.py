@@ -9,9 +9,10 @@ which an experiment follows the trial.
 
 Grasp trials (``Task.mode == "grasp"``, grasp paper §IV–VI) move along the planned path
 once (no forward-back-forward), with the gripper at ``Task.opening``: look at the target
-from the start node, plan (``agent.grasping``), go to n_p and make the final move, retreat
-to n_p and look whether the object followed the hand, let go (``ungrasp``) if the hand
-has closed, go back along the path and look at the target again.
+from the start node, plan (``agent.grasping``), go to n_p and make the final move (for
+``cosine-servo`` a closed loop of looks and small steps, ``_servo``), retreat to n_p and
+look whether the object followed the hand, let go (``ungrasp``) if it did or the hand has
+closed, go back along the path and look at the target again.
 
 Every edge is traversed forward-back-forward (§II.C): the agent looks at n_i (O_k(n_i, c)),
 moves to n_j, back to n_i, looks again (O''_k(n_i, c)), and moves to n_j once more; a Bump
