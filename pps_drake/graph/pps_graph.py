@@ -71,12 +71,25 @@ class GraphInfo:
 
 @dataclass
 class PpsGraph:
-    """Nodes q (N, 7), directed edges (E, 2) as node-index pairs, and per-camera percepts."""
+    """Nodes q (N, 7), directed edges (E, 2) as node-index pairs, and per-camera percepts.
+    ``info`` is None in the agent's own view of a graph (``sealed``)."""
 
     q: np.ndarray
     edges: np.ndarray
     cameras: dict[str, CameraPercepts]
-    info: GraphInfo
+    info: GraphInfo | None
+
+    def sealed(self) -> PpsGraph:
+        """What the agent may know of this graph: its nodes, edges and the percepts it made
+        from its own images, without ``info`` (the scenario's text: camera poses and fields
+        of view, object placements). One view per graph object, so that what an agent
+        builds on it (``GraspPlanner.of``) is shared by every trial on the graph."""
+        if self.info is None:
+            return self
+        view = self.__dict__.get("_sealed")
+        if view is None:
+            view = self.__dict__["_sealed"] = PpsGraph(self.q, self.edges, self.cameras, None)
+        return view
 
     @property
     def num_nodes(self) -> int:

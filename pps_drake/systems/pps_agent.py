@@ -129,6 +129,7 @@ class Memory:
 class PpsAgent(LeafSystem):
     def __init__(self, graph: PpsGraph, knowledge: Knowledge, task: Task):
         super().__init__()
+        graph = graph.sealed()  # the agent's own part of the graph, no scenario
         self.graph = graph
         self.knowledge = knowledge
         self.task = task
