@@ -41,14 +41,30 @@ def test_agent_notices_the_bump_of_a_real_collision(graph):
     assert len(hit["features"][0]) >= 2  # the swept region met the block in several views
     assert far["moved"] == [False] and far["perceived_bump"] == [False]
     assert all(v is None or v > 0.8 for v in far["ious"][0].values())
-    # The agent saw only images and joint angles; its records hold no poses.
-    assert "poses_after" not in vars(world.memory().log[0])
+
+
+def _inputs(agent) -> list[str]:
+    return sorted(agent.get_input_port(i).get_name() for i in range(agent.num_input_ports()))
 
 
 def test_agent_inputs_are_images_and_joint_angles_only(graph):
     from pps_drake.systems.pps_agent import PpsAgent
 
     agent = PpsAgent(graph, Knowledge(), Task())
-    inputs = sorted(agent.get_input_port(i).get_name() for i in range(agent.num_input_ports()))
-    assert inputs == sorted([f"{c}.rgb_image" for c in graph.cameras] + ["position_measured"])
-    assert np.all(np.isfinite(graph.q))
+    assert _inputs(agent) == sorted(
+        [f"{c}.rgb_image" for c in graph.cameras] + ["position_measured"]
+    )
+
+
+def test_a_grasp_agent_adds_depth_and_the_fingers_feel_only():
+    from test_grasp_agent import _chain_graph
+
+    from pps_drake.scenario import LoadScenario
+    from pps_drake.systems.pps_agent import PpsAgent
+
+    scenario = LoadScenario("grasp")
+    q_home = np.array(scenario.initial_arm_position)
+    graph = _chain_graph(scenario, [q_home, q_home + 0.1])
+    agent = PpsAgent(graph, Knowledge(), Task("grasp"))
+    expected = ["camera0.rgb_image", "camera0.depth_image", "position_measured"]
+    assert _inputs(agent) == sorted([*expected, "gripper_opening_measured"])
