@@ -61,6 +61,8 @@ def main() -> None:
     rng = np.random.default_rng(args.seed)
     nodes = rng.choice(n_j, min(args.nodes, len(n_j)), replace=False)
     rows = held_out_errors(graph.q, centres, nodes, planner.neighbours)
+    if not len(rows):
+        raise SystemExit(f"{args.graph}: no node of N_J has {MIN_NEIGHBOURS + 1} neighbours")
     near, error, still = rows.T
     print(f"{len(rows)} nodes of N_J ({len(n_j)}), {'tip centres' if args.tips else 'centres'}")
     print(f"  nearest neighbour       median {np.median(near):.2f} rad")
