@@ -94,6 +94,11 @@ class BuildSettings:
             raise BuildError(f"sampling {self.sampling!r}: expected one of {SAMPLING}")
         if self.k < 1:
             raise BuildError(f"k {self.k}: expected at least 1")
+        if self.kind == "sampled" and self.radius is None and self.k >= self.nodes:
+            raise BuildError(
+                f"k {self.k}: a node of {self.nodes} has only {self.nodes - 1} others to join; "
+                f"expected k below nodes"
+            )
         if self.radius is not None and not self.radius > 0:
             raise BuildError(f"radius {self.radius}: expected a positive distance (rad)")
         if self.arm_moments and self.swept != "exact":
@@ -203,6 +208,8 @@ def _open_checkpoint(out: Path, resume: bool, identity: dict) -> Checkpoint:
             f"{partial} holds an interrupted build of {out}: "
             "pass --resume to finish it, or delete it"
         )
+    if out.is_dir():
+        raise BuildError(f"{out} is a directory; --out names the graph file (.h5) to write")
     if out.exists() and not partial.exists():
         raise BuildError(f"{out} already exists; remove it or choose another --out")
     checkpoint = Checkpoint(partial)
@@ -303,7 +310,16 @@ def build_graph(
     counts: dict[str, int] = {}
 
     start = time.perf_counter()
-    q, edges, dropped, sampled = _nodes_and_edges(scenario, settings, checkpoint, jobs, progress)
+    try:
+        q, edges, dropped, sampled = _nodes_and_edges(
+            scenario, settings, checkpoint, jobs, progress
+        )
+    except Exception:
+        # Nothing finished yet: a checkpoint without items has nothing to resume.
+        if not checkpoint.done("graph"):
+            checkpoint.close()
+            checkpoint.path.unlink(missing_ok=True)
+        raise
     seconds["nodes and edges"] = time.perf_counter() - start
     counts["nodes and edges"] = len(q) + len(edges)
 

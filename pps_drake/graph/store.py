@@ -105,6 +105,8 @@ def _require(f: h5py.File, key: str, path: Path):
 def load_graph(path: str | Path, verify: bool = True) -> PpsGraph:
     """Reads a graph file; raises GraphFileError naming the file and what is wrong."""
     path = Path(path)
+    if path.is_dir():
+        raise GraphFileError(f"{path}: is a directory, not a graph file (.h5 from build-graph)")
     if not path.is_file():
         raise GraphFileError(f"{path}: no such graph file")
     try:
