@@ -71,35 +71,114 @@ class Knowledge:
             "grasp": self.grasp,
         }
 
+    def contribute(self, entry: dict) -> None:
+        """Adds ``entry`` (experiment, seed, graph, ...) to the history; a run that is the
+        last entry's again (rerun into the same --out) replaces it rather than counting twice."""
+        same = ("experiment", "seed", "graph")
+        if self.history and all(self.history[-1].get(k) == entry.get(k) for k in same):
+            self.history[-1] = entry
+        else:
+            self.history.append(entry)
+
+    def check_cameras(self, cameras, graph_path: str | Path, path: str | Path) -> None:
+        """Raises AgentFileError when the agent learned with cameras other than ``cameras``
+        (those of the graph at ``graph_path``): a reach agent's three cameras' thresholds
+        mean nothing for the grasp scenario's one camera, and the other way round."""
+        cameras = sorted(cameras)
+        learned = [
+            ("cameras", sorted(self.cameras)),
+            ("thresholds", sorted(self.thresholds)),
+            ("grasp.thresholds", sorted(self.grasp.get("thresholds") or {})),
+        ]
+        for key, names in learned:
+            if key == "cameras" and names and names != cameras:
+                foreign = names
+            else:
+                foreign = [c for c in names if c not in cameras]
+            if foreign:
+                raise AgentFileError(
+                    f"{path}: key {key!r} names cameras {', '.join(names)}, but {graph_path} "
+                    f"has {', '.join(cameras)}; this agent learned in another scenario: "
+                    "use another --agent file for this one"
+                )
+
     @classmethod
     def from_dict(cls, data: dict, path: str | Path = "agent file") -> Knowledge:
+        if not isinstance(data, dict):
+            raise AgentFileError(
+                f"{path}: the JSON is {_kind(data)}, expected an object (an agent file "
+                "written by `pps-drake experiment`)"
+            )
         if data.get("format") != FORMAT:
             raise AgentFileError(
                 f"{path}: key 'format' is {data.get('format')!r}, expected {FORMAT!r}"
             )
         if data.get("format_version") != FORMAT_VERSION:
             raise AgentFileError(f"{path}: key 'format_version' is {data.get('format_version')!r}")
+        thresholds = _typed(data, "thresholds", dict, path, required=True)
+        for camera, value in thresholds.items():
+            if isinstance(value, bool) or not isinstance(value, (int, float)):
+                raise AgentFileError(
+                    f"{path}: key 'thresholds.{camera}' is {_kind(value)}, expected a number"
+                )
         try:
             return cls(
-                thresholds={str(k): float(v) for k, v in data["thresholds"].items()},
-                bump_table=BumpTable.from_dict(data["bump_table"]),
-                p0=BumpTable.from_dict(data["p0"]) if data.get("p0") else None,
+                thresholds={str(k): float(v) for k, v in thresholds.items()},
+                bump_table=BumpTable.from_dict(_typed(data, "bump_table", dict, path, True)),
+                p0=BumpTable.from_dict(data["p0"]) if _typed(data, "p0", dict, path) else None,
                 naive_bayes=GaussianNaiveBayes.from_dict(data["naive_bayes"])
-                if data.get("naive_bayes")
+                if _typed(data, "naive_bayes", dict, path)
                 else None,
-                cameras=list(data.get("cameras", [])),
-                history=list(data.get("history", [])),
-                grasp=dict(data.get("grasp") or {}),
+                cameras=[str(c) for c in _typed(data, "cameras", list, path) or []],
+                history=list(_typed(data, "history", list, path) or []),
+                grasp=dict(_typed(data, "grasp", dict, path) or {}),
             )
-        except (KeyError, TypeError, ValueError) as e:
+        except (AttributeError, KeyError, TypeError, ValueError) as e:
             raise AgentFileError(
                 f"{path}: malformed agent file ({type(e).__name__}: {e})"
             ) from None
 
 
+def _kind(value) -> str:
+    """What a JSON value is, for messages ("a list", "the string 'x'", ...)."""
+    if isinstance(value, str):
+        return f"the string {value!r}"
+    names = {dict: "an object", list: "a list", bool: "a boolean", type(None): "null"}
+    return names.get(type(value), f"the number {value!r}")
+
+
+def _typed(data: dict, key: str, kind: type, path, required: bool = False):
+    """``data[key]`` if it is of ``kind``; None if absent or null (unless ``required``)."""
+    if key not in data or (data[key] is None and not required):
+        if required:
+            raise AgentFileError(f"{path}: key {key!r} is missing; not a whole agent file")
+        return None
+    value = data[key]
+    if not isinstance(value, kind):
+        expected = {dict: "an object", list: "a list"}[kind]
+        raise AgentFileError(f"{path}: key {key!r} is {_kind(value)}, expected {expected}")
+    return value
+
+
+def check_writable(path: str | Path) -> None:
+    """Raises AgentFileError unless an agent file can be written at ``path``: checked before
+    an experiment runs, so that its learning is not lost at the end."""
+    path = Path(path)
+    if path.is_dir():
+        raise AgentFileError(f"{path}: is a directory; --agent names the agent file (JSON)")
+    for parent in path.parents:
+        if parent.exists():
+            if not parent.is_dir():
+                raise AgentFileError(
+                    f"{path}: {parent} is a file, not a folder to hold the agent file"
+                )
+            break
+
+
 def load_knowledge(path: str | Path, missing_ok: bool = False) -> Knowledge:
     """Reads an agent file; a missing one is a new agent when ``missing_ok``."""
     path = Path(path)
+    check_writable(path)
     if not path.exists():
         if missing_ok:
             return Knowledge()
@@ -108,6 +187,8 @@ def load_knowledge(path: str | Path, missing_ok: bool = False) -> Knowledge:
         data = json.loads(path.read_text())
     except json.JSONDecodeError as e:
         raise AgentFileError(f"{path}: not JSON ({e})") from None
+    except (OSError, UnicodeDecodeError) as e:
+        raise AgentFileError(f"{path}: cannot be read ({e})") from None
     return Knowledge.from_dict(data, path)
 
 

@@ -29,6 +29,7 @@ from pps_drake.experiments.common import (
 )
 from pps_drake.experiments.figures import figure_5, figure_6
 from pps_drake.experiments.results import (
+    ExperimentError,
     TrialLog,
     metric,
     pose_from_list,
@@ -98,6 +99,11 @@ def run(
     header = {"experiment": "babble", "graph": graph.digest(), "seed": seed, "object": name}
     log = TrialLog(out / "trials.jsonl", header)
     start = len(log.records)
+    if start > trials:
+        raise ExperimentError(
+            f"{log.path} holds a babble of {start} finished edges, more than --trials {trials}; "
+            f"rerun with --trials {start} (or more, to extend it), or use another --out"
+        )
     clock = time.perf_counter()
     with tqdm(total=trials, initial=start, desc="babble edges", disable=not progress) as bar:
         for t in range(start, trials):
@@ -140,7 +146,7 @@ def learn(
     knowledge.bump_table = table
     knowledge.p0 = BumpTable.from_dict(table.to_dict())
     knowledge.cameras = cameras
-    knowledge.history.append(
+    knowledge.contribute(
         {"experiment": "babble", "seed": seed, "graph": graph.digest(), "edges": len(records)}
     )
     moved = [r["moved"][0] for r in records]
@@ -154,6 +160,7 @@ def learn(
         experiment="babble",
         scenario=scenario_name,
         graph=graph.digest(),
+        graph_kind=graph.info.kind,
         seed=seed,
         trials=len(records),
         metrics={

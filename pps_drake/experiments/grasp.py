@@ -255,6 +255,7 @@ def run_practice(
         figures,
         paper_experiment=None,
         scenario=scenario,
+        graph_kind=graph.info.kind,
         opening=PRACTICE_OPENING,
         trials_until_six_grasps=_trials_until(records, SOURCE_GRASPS),
         metrics=metrics,
@@ -279,7 +280,10 @@ def run_openness(graph, graph_path, knowledge: Knowledge, seed, out: Path, scena
     practice = knowledge.grasp["practice"]
     source_log = Path(practice["out"]) / "trials.jsonl"
     if not source_log.is_file():
-        raise FileNotFoundError(f"{source_log}: the practice log the agent file names is missing")
+        raise AgentFileError(
+            f"{source_log}: the practice log the agent file names (key 'grasp.practice.out') "
+            "is missing; run `pps-drake experiment grasp-reach` again into that --out"
+        )
     sources = read_trials(source_log)
     sources = [sources[k] for k in practice["sources"]]
     if not sources:
@@ -328,6 +332,7 @@ def run_openness(graph, graph_path, knowledge: Knowledge, seed, out: Path, scena
         [figure],
         paper_experiment=1,
         scenario=scenario,
+        graph_kind=graph.info.kind,
         source_grasps=len(sources),
         adopted_opening=adopted,
         metrics=metrics,
@@ -389,6 +394,7 @@ def run_methods(
         figures,
         paper_experiment=2,
         scenario=scenario,
+        graph_kind=graph.info.kind,
         placements=n,
         opening=opening,
         methods=list(methods),

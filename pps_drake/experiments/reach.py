@@ -200,7 +200,7 @@ def finish(
         for side in ("perceived", "ground_truth")
     }
     nb_metric, nb_info = _naive_bayes(knowledge, records, seed)
-    knowledge.history.append(
+    knowledge.contribute(
         {"experiment": "reach", "seed": seed, "graph": graph.digest(), "trials": n}
     )
     metrics = {
@@ -227,6 +227,7 @@ def finish(
         experiment="reach",
         scenario=scenario_name,
         graph=graph.digest(),
+        graph_kind=graph.info.kind,
         seed=seed,
         trials=n,
         metrics=metrics,

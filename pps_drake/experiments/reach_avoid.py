@@ -158,7 +158,7 @@ def finish(knowledge, records, graph, seed, out, scenario_name, trials_per_minut
     figure = rate_bars(
         metrics, f"Experiment {number}: reach and avoid (Fig. 9)", out / "fig9_reach_avoid.png"
     )
-    knowledge.history.append(
+    knowledge.contribute(
         {"experiment": "reach-avoid", "seed": seed, "graph": graph.digest(), "trials": n}
     )
     results = write_results(

@@ -13,15 +13,17 @@ from pathlib import Path
 
 from pps_drake.agent.knowledge import AgentFileError, Knowledge
 from pps_drake.experiments.common import setting_for
-from pps_drake.experiments.results import write_json
+from pps_drake.experiments.results import ExperimentError, read_log, write_json
 from pps_drake.graph.pps_graph import PpsGraph
 
 
 def _log(out: Path) -> tuple[dict, list[dict]]:
     path = out / "trials.jsonl"
-    if not path.exists():
-        raise AgentFileError(f"{path}: no trial log to re-run from")
-    lines = [json.loads(line) for line in path.read_text().splitlines() if line.strip()]
+    if not path.is_file():
+        raise ExperimentError(f"{path}: no trial log to re-run from")
+    lines = read_log(path)
+    if not lines or not isinstance(lines[0].get("header"), dict):
+        raise ExperimentError(f"{path}: no header line; not a trial log")
     return lines[0]["header"], lines[1:]
 
 

@@ -5,12 +5,11 @@ from __future__ import annotations
 
 import json
 import os
+import sys
 from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
-from pydrake.math import RigidTransform, RollPitchYaw
-from scipy.stats import binomtest
 
 
 def metric(
@@ -38,6 +37,8 @@ def wilson_interval(count: int, n: int, confidence: float = 0.95) -> list[float]
     """The Wilson score interval of the rate count / n; None without trials."""
     if n == 0:
         return None
+    from scipy.stats import binomtest  # here: scipy.stats takes a while to import
+
     ci = binomtest(int(count), int(n)).proportion_ci(confidence, method="wilson")
     return [float(ci.low), float(ci.high)]
 
@@ -46,15 +47,20 @@ def wilson_interval(count: int, n: int, confidence: float = 0.95) -> list[float]
 POOL_KEYS = ("experiment", "paper_experiment", "scenario")
 
 
-def pool_results(runs: Sequence[tuple[str, dict]]) -> dict:
+def pool_results(runs: Sequence[tuple[str, dict]], mixed_graphs: bool = False) -> dict:
     """Several runs of one experiment (one per seed, say) as one sample: per metric, the
     counts and trials summed, the pooled rate with its 95% Wilson interval, every run's
     rate, and the paper's number. ``runs`` are (name, results.json contents); a run that is
-    not of the first one's experiment, or lacks one of its metrics, is refused by name."""
+    not of the first one's experiment, or lacks one of its metrics, is refused by name, and
+    so is a run given twice or a second run of one seed (the same trials again, not a
+    larger sample). Runs in graphs of different kinds (the Learning Graph and a sampled
+    one) are refused unless ``mixed_graphs``; the result then names the kinds."""
     if not runs:
         raise ValueError("no results to pool")
     first_name, first = runs[0]
     metrics: dict[str, dict] = {}
+    seeds: dict = {}
+    kinds: dict[str, str] = {}
     for name, data in runs:
         if not isinstance(data, dict) or not isinstance(data.get("metrics"), dict):
             raise ValueError(f"{name}: no 'metrics' object; is it an experiment's results.json?")
@@ -66,6 +72,24 @@ def pool_results(runs: Sequence[tuple[str, dict]]) -> dict:
         for metric_name in first["metrics"]:
             if metric_name not in data["metrics"]:
                 raise ValueError(f"{name}: no metric {metric_name!r} (it is in {first_name})")
+        seed = data.get("seed")
+        if seed is not None and seed in seeds:
+            other = seeds[seed]
+            if _same_file(name, other):
+                raise ValueError(f"{name} is given twice; its trials count once")
+            raise ValueError(
+                f"{name} and {other} are both runs of seed {seed}, the same trials again; "
+                "pool runs of different seeds"
+            )
+        seeds[seed] = name
+        # Results written before graph_kind was recorded do not say.
+        kinds[name] = data.get("graph_kind", "unrecorded")
+    if len(set(kinds.values())) > 1 and not mixed_graphs:
+        named = ", ".join(f"{name}: {kind}" for name, kind in kinds.items())
+        raise ValueError(
+            f"these runs are in graphs of different kinds ({named}); pool one kind, or pass "
+            "--mixed-graphs to pool them anyway"
+        )
     for metric_name, head in first["metrics"].items():
         entries = [data["metrics"][metric_name] for _, data in runs]
         pooled = {"paper": head["paper"], "runs": {}}
@@ -79,7 +103,18 @@ def pool_results(runs: Sequence[tuple[str, dict]]) -> dict:
         for (name, data), e in zip(runs, entries, strict=True):
             pooled["runs"][name] = {"seed": data.get("seed"), "rate": e["ground_truth"]["rate"]}
         metrics[metric_name] = pooled
-    return {key: first.get(key) for key in POOL_KEYS} | {"runs": len(runs), "metrics": metrics}
+    return {key: first.get(key) for key in POOL_KEYS} | {
+        "graph_kinds": sorted(set(kinds.values())),
+        "runs": len(runs),
+        "metrics": metrics,
+    }
+
+
+def _same_file(a: str, b: str) -> bool:
+    try:
+        return Path(a).resolve() == Path(b).resolve()
+    except OSError:
+        return a == b
 
 
 def rate_per_minute(done: int, minutes: float) -> float | None:
@@ -111,24 +146,85 @@ def _plain(value):
     raise TypeError(f"cannot write {type(value).__name__} to JSON")
 
 
+class ExperimentError(ValueError):
+    """An experiment that cannot start or resume as asked; the message says what to do."""
+
+
+def _read_lines(path: Path) -> tuple[list[dict], int]:
+    """The whole lines of a log, and the length in bytes they take. A last line cut short
+    (the process killed while writing it) is left out; a damaged line before it is an
+    error naming it."""
+    data = Path(path).read_bytes()
+    lines, end = [], 0
+    for number, raw in enumerate(data.splitlines(keepends=True), start=1):
+        whole = raw.endswith(b"\n")
+        try:
+            value = json.loads(raw) if raw.strip() else None
+        except (json.JSONDecodeError, UnicodeDecodeError):
+            value = ...
+        if value is ... or (not whole and value is not None):
+            if end + len(raw) == len(data):  # the last line: torn
+                break
+            raise ExperimentError(f"{path}: line {number} is not a JSON record; the log is damaged")
+        if isinstance(value, dict):
+            lines.append(value)
+        elif value is not None:
+            raise ExperimentError(f"{path}: line {number} is not a JSON object; the log is damaged")
+        end += len(raw)
+    return lines, end
+
+
+def read_log(path: Path) -> list[dict]:
+    """The whole lines of a log: its header, then its finished trials."""
+    return _read_lines(path)[0]
+
+
 def read_trials(path: Path) -> list[dict]:
     """The finished trials of a log (without its header)."""
-    lines = [json.loads(line) for line in Path(path).read_text().splitlines() if line.strip()]
-    return lines[1:]
+    return read_log(path)[1:]
+
+
+def _differences(stored: dict, header: dict) -> str:
+    keys = [k for k in {**stored, **header} if stored.get(k) != header.get(k)]
+    return "; ".join(f"{k} {_short(stored.get(k))}, not {_short(header.get(k))}" for k in keys)
+
+
+def _short(value) -> str:
+    return repr(value[:12] + "...") if isinstance(value, str) and len(value) > 16 else repr(value)
 
 
 class TrialLog:
-    """Append-only JSON lines, one finished trial each; re-reading it resumes a batch."""
+    """Append-only JSON lines, one finished trial each; re-reading it resumes a batch. A
+    torn last line (the process killed while writing it) is dropped, with a word on stderr,
+    and its trial runs again."""
 
     def __init__(self, path: Path, header: dict):
         self.path = path
         self.records: list[dict] = []
+        if path.is_dir():
+            raise ExperimentError(f"{path}: is a directory, not a trial log")
+        lines: list[dict] = []
         if path.exists():
-            lines = [json.loads(line) for line in path.read_text().splitlines() if line.strip()]
-            if lines and lines[0].get("header") != header:
-                raise ValueError(
-                    f"{path} belongs to a different run ({lines[0].get('header')}); "
-                    "use another --out or delete it"
+            lines, end = _read_lines(path)
+            size = path.stat().st_size
+            if end < size:
+                with path.open("r+b") as f:
+                    f.truncate(end)
+                kept = max(len(lines) - 1, 0)
+                print(
+                    f"pps-drake: {path}: dropped its torn last line ({size - end} bytes of an "
+                    f"interrupted write); {kept} whole trials kept",
+                    file=sys.stderr,
+                )
+        if lines:
+            stored = lines[0].get("header")
+            if stored != header:
+                if not isinstance(stored, dict):
+                    raise ExperimentError(f"{path}: line 1 is not a trial log's header")
+                raise ExperimentError(
+                    f"{path} holds another run of {stored.get('experiment')}: "
+                    f"{_differences(stored, header)}; rerun it with the same --graph, --seed "
+                    "and --trials to resume it, or use another --out"
                 )
             self.records = lines[1:]
         else:
@@ -143,10 +239,14 @@ class TrialLog:
         self.records.append(json.loads(json.dumps(record, default=_plain)))
 
 
-def pose_to_list(X: RigidTransform) -> list[float]:
-    """[x, y, z, roll, pitch, yaw] (m, rad)."""
+def pose_to_list(X) -> list[float]:
+    """[x, y, z, roll, pitch, yaw] (m, rad) of a RigidTransform."""
+    from pydrake.math import RollPitchYaw
+
     return [*X.translation().tolist(), *RollPitchYaw(X.rotation()).vector().tolist()]
 
 
-def pose_from_list(values) -> RigidTransform:
+def pose_from_list(values):
+    from pydrake.math import RigidTransform, RollPitchYaw
+
     return RigidTransform(RollPitchYaw(values[3:6]), values[:3])

@@ -6,6 +6,7 @@ import json
 from pathlib import Path
 
 from pps_drake.agent.knowledge import AgentFileError, load_knowledge, save_knowledge
+from pps_drake.experiments.results import ExperimentError
 from pps_drake.graph.store import load_graph
 from pps_drake.scenario import DumpScenario, LoadScenario, LoadScenarioText
 
@@ -26,11 +27,12 @@ def _check_scenario(name: str, graph, graph_path) -> None:
 GRASP_EXPERIMENTS = ("grasp-reach", "grasp-openness", "grasp")
 
 
-def _run_grasp(name, scenario, graph, graph_path, agent_path, trials, seed, out, workers, method):
+def _run_grasp(
+    name, scenario, graph, graph_path, knowledge, agent_path, trials, seed, out, workers, method
+):
     from pps_drake.agent.grasping import METHODS
     from pps_drake.experiments import grasp
 
-    knowledge = load_knowledge(agent_path, missing_ok=True)
     if name == "grasp-reach":
         return grasp.run_practice(
             graph, graph_path, knowledge, trials, seed, out, scenario, workers
@@ -57,11 +59,33 @@ def run_experiment(
     workers: int = 1,
     method: str = "all",
 ) -> list[str]:
+    if trials is not None and trials < 1:
+        raise ExperimentError(f"--trials {trials}: expected at least 1")
+    if trials is not None and name == "grasp-openness":
+        raise ExperimentError(
+            "--trials does not apply to grasp-openness: it repeats each of the practice's "
+            "grasps at every opening"
+        )
     graph = load_graph(graph_path)
     _check_scenario(scenario, graph, graph_path)
+    # Babble and grasp-reach start an agent (the other grasp experiments then name
+    # grasp-reach as the one to run first); reach and reach-avoid extend one.
+    new_ok = name == "babble" or name in GRASP_EXPERIMENTS or rerun is not None
+    knowledge = load_knowledge(agent_path, missing_ok=new_ok)
+    knowledge.check_cameras(graph.cameras, graph_path, agent_path)
     if name in GRASP_EXPERIMENTS:
         knowledge, info = _run_grasp(
-            name, scenario, graph, graph_path, agent_path, trials, seed, out, workers, method
+            name,
+            scenario,
+            graph,
+            graph_path,
+            knowledge,
+            agent_path,
+            trials,
+            seed,
+            out,
+            workers,
+            method,
         )
         save_knowledge(knowledge, agent_path)
         return _summary(name, info)
@@ -75,18 +99,15 @@ def run_experiment(
     if name == "babble":
         from pps_drake.experiments import babble
 
-        knowledge = load_knowledge(agent_path, missing_ok=True)
         knowledge, info = babble.run(graph, knowledge, trials, seed, out, scenario)
     elif name == "reach":
         from pps_drake.experiments import reach
 
-        knowledge = load_knowledge(agent_path)
         knowledge.require("thresholds", name, agent_path)
         knowledge, info = reach.run(graph, knowledge, trials, seed, out, scenario)
     else:
         from pps_drake.experiments import reach_avoid
 
-        knowledge = load_knowledge(agent_path)
         knowledge.require("thresholds", name, agent_path)
         knowledge.require("naive_bayes", name, agent_path)
         knowledge, info = reach_avoid.run(graph, knowledge, trials, seed, out, scenario)
