@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import os
 import sys
 import time
@@ -11,12 +12,45 @@ from pathlib import Path
 
 import numpy as np
 
-from pps_drake.scenario import LoadScenario, ScenarioError
+from pps_drake.scenario import LoadScenario
+
+
+class UsageError(ValueError):
+    """A command given what it cannot use (a file where a folder belongs, ...)."""
+
+
+def _output_folder(path: str, flag: str = "--out") -> Path:
+    """``path`` as a folder to write into: not a file, nor inside one."""
+    path = Path(path)
+    if path.exists() and not path.is_dir():
+        raise UsageError(f"{flag} {path}: is a file; expected a folder to write into")
+    _no_file_above(path, flag)
+    return path
+
+
+def _output_file(path: str, flag: str, suffix: str | None = None) -> Path:
+    """``path`` as a file to write: not a folder, nor inside a file; ``suffix`` its type."""
+    path = Path(path)
+    if path.is_dir():
+        raise UsageError(f"{flag} {path}: is a folder; expected a file name")
+    if suffix and path.suffix.lower() != suffix:
+        raise UsageError(f"{flag} {path}: expected a {suffix} file name")
+    _no_file_above(path, flag)
+    return path
+
+
+def _no_file_above(path: Path, flag: str) -> None:
+    for parent in path.parents:
+        if parent.exists():
+            if not parent.is_dir():
+                raise UsageError(f"{flag} {path}: {parent} is a file, not a folder")
+            return
 
 
 def _sim(args: argparse.Namespace) -> int:
     from pps_drake.sim import RunScriptedSimulation
 
+    _output_folder(args.out)
     scenario = LoadScenario(args.scenario, overrides=args.set)
     meshcat = None
     if args.meshcat:
@@ -38,6 +72,7 @@ def _sim(args: argparse.Namespace) -> int:
 def _build_graph(args: argparse.Namespace) -> int:
     from pps_drake.graph.build import build_graph, for_scenario
 
+    _output_file(args.out, "--out")
     scenario = LoadScenario(args.scenario, overrides=args.set)
     settings = for_scenario(
         scenario,
@@ -66,6 +101,8 @@ def _build_graph(args: argparse.Namespace) -> int:
 def _graph_info(args: argparse.Namespace) -> int:
     from pps_drake.graph.store import load_graph
 
+    if args.plot:
+        _output_file(args.plot, "--plot", ".png")
     graph = load_graph(args.file)
     info = {
         "file": str(args.file),
@@ -78,7 +115,7 @@ def _graph_info(args: argparse.Namespace) -> int:
         # Whether edges carry when in the move each pixel was covered (synchronous contact).
         "moments": all(p.moments is not None for p in graph.cameras.values()),
         "seed": graph.info.seed,
-        "settings": graph.info.settings,
+        "settings": _applicable_settings(graph.info.kind, graph.info.settings),
         "sampled": graph.info.sampled,
         "degree_histogram": np.bincount(graph.out_degrees()).tolist(),
         "versions": graph.info.versions,
@@ -109,8 +146,9 @@ def _graph_info(args: argparse.Namespace) -> int:
             f"  out-degree     min {degree['min']}, mean {degree['mean']:.2f}, max {degree['max']}"
         )
         print(f"  cameras        {', '.join(info['cameras'])}")
-        print(f"  moments        {'yes' if info['moments'] else 'no (built before them)'}")
-        print(f"  seed           {info['seed']}")
+        print(f"  moments        {_moments_text(info['moments'], graph.info.settings)}")
+        seed = info["seed"] if info["kind"] == "sampled" else "none (recorded poses)"
+        print(f"  seed           {seed}")
         if info["sampled"]:
             s = info["sampled"]
             share = s["kept"] / s["collision_free"] if s["collision_free"] else 0.0
@@ -121,7 +159,8 @@ def _graph_info(args: argparse.Namespace) -> int:
         degrees = ", ".join(f"{d}: {n}" for d, n in enumerate(info["degree_histogram"]) if n)
         print(f"  degrees        {degrees}")
         if "n_j" in info:
-            print(f"  radius         {info['radius']} rad")
+            if info["radius"] is not None:
+                print(f"  radius         {info['radius']} rad")
             print(f"  valid depth    {info['valid_depth_nodes']} nodes")
             print(f"  |N_J|          {info['n_j']} ({info['n_j_rule']})")
         print(f"  settings       {json.dumps(info['settings'], sort_keys=True)}")
@@ -131,11 +170,36 @@ def _graph_info(args: argparse.Namespace) -> int:
     return 0
 
 
-def _experiment(args: argparse.Namespace) -> int:
-    from pps_drake.experiments.run import run_experiment
+def _applicable_settings(kind: str, settings: dict) -> dict:
+    """The build settings that made this kind of graph: the Learning Graph's nodes, edges
+    and seedless recorded poses take none of the sampled graph's nodes, k, radius,
+    sampling or frame step; a sampled graph's edges come by k or by radius, not both; the
+    frame step and arm moments belong to exact swept regions."""
+    drop = {"kind", "seed"}  # shown on their own lines
+    if kind == "learning":
+        drop |= {"nodes", "k", "radius", "sampling", "frame_step"}
+    else:
+        drop |= {"k"} if settings.get("radius") else {"radius"}
+    if settings.get("swept") != "exact":
+        drop |= {"frame_step", "arm_moments"}
+    return {key: value for key, value in settings.items() if key not in drop}
 
+
+def _moments_text(moments: bool, settings: dict) -> str:
+    if moments:
+        return "yes"
+    swept = settings.get("swept")
+    if swept == "hull":
+        return "not built (hull swept regions)"
+    if swept == "none":
+        return "not built (no swept regions)"
+    return "no (built before them)"
+
+
+def _experiment(args: argparse.Namespace) -> int:
+    _output_folder(args.out)
     start = time.perf_counter()
-    from pps_drake.experiments.run import GRASP_EXPERIMENTS
+    from pps_drake.experiments.run import GRASP_EXPERIMENTS, run_experiment
 
     grasp = args.name in GRASP_EXPERIMENTS
     scenario = args.scenario or ("grasp" if grasp else "reach")
@@ -166,17 +230,14 @@ def _pool(args: argparse.Namespace) -> int:
     for path in args.results:
         try:
             runs.append((path, json.loads(Path(path).read_text())))
-        except (OSError, json.JSONDecodeError) as e:
-            print(f"pps-drake: error: {path}: {e}", file=sys.stderr)
-            return 2
+        except (OSError, UnicodeDecodeError, json.JSONDecodeError) as e:
+            raise UsageError(f"{path}: {e}") from None
     try:
-        pooled = pool_results(runs)
+        pooled = pool_results(runs, mixed_graphs=args.mixed_graphs)
     except ValueError as e:
-        print(f"pps-drake: error: {e}", file=sys.stderr)
-        return 2
-    except KeyError as e:
-        print(f"pps-drake: error: a metric of these results lacks the key {e}", file=sys.stderr)
-        return 2
+        raise UsageError(str(e)) from None
+    except (KeyError, TypeError) as e:
+        raise UsageError(f"a metric of these results lacks the key {e}") from None
     if args.json:
         print(json.dumps(pooled, indent=2))
         return 0
@@ -187,6 +248,8 @@ def _pool(args: argparse.Namespace) -> int:
     number = pooled["paper_experiment"]
     title = pooled["experiment"] + (f" (paper's Experiment {number})" if number else "")
     print(f"{title}, {pooled['runs']} runs; ground truth pooled [95% Wilson interval] (perceived)")
+    if len(pooled["graph_kinds"]) > 1:
+        print(f"  pooled over graphs of kinds {', '.join(pooled['graph_kinds'])} (--mixed-graphs)")
     for name, m in pooled["metrics"].items():
         gt, seen = m["ground_truth"], m["perceived"]
         low, high = gt["ci95"] or (None, None)
@@ -198,11 +261,51 @@ def _pool(args: argparse.Namespace) -> int:
     return 0
 
 
-def _positive_float(text: str) -> float:
-    value = float(text)
-    if value <= 0:
-        raise argparse.ArgumentTypeError(f"expected a positive number of seconds, got {text}")
-    return value
+def _positive_float(unit: str):
+    """An argparse type: a finite number above 0 (of ``unit``)."""
+
+    def parse(text: str) -> float:
+        try:
+            value = float(text)
+        except ValueError:
+            value = float("nan")
+        if not (math.isfinite(value) and value > 0):
+            raise argparse.ArgumentTypeError(f"expected a positive number of {unit}, got {text}")
+        return value
+
+    return parse
+
+
+def _whole(least: int, what: str):
+    """An argparse type: a whole number of at least ``least``."""
+
+    def parse(text: str) -> int:
+        try:
+            value = int(text)
+        except ValueError:
+            value = least - 1
+        if value < least:
+            raise argparse.ArgumentTypeError(f"expected {what}, got {text}")
+        return value
+
+    return parse
+
+
+_count = _whole(1, "a whole number of at least 1")
+_non_negative = _whole(0, "a whole number of at least 0")
+
+
+# Defaults named in --help, kept here rather than imported (importing them would load the
+# renderer on every command); tests/test_cli_errors.py checks them against their sources.
+FRAME_STEP = 0.1  # graph.percepts.FRAME_STEP
+TRIALS = {  # experiments.run.DEFAULT_TRIALS and experiments.grasp's counts
+    "babble": 72,
+    "reach": 100,
+    "reach-avoid": 25,
+    "grasp-reach": 300,
+    "grasp-reach-grasps": 6,
+    "grasp": 40,
+}
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -220,7 +323,9 @@ def build_parser() -> argparse.ArgumentParser:
     sim.add_argument(
         "--set", metavar="YAML", help="YAML overrides, e.g. 'objects: {green_cube: {}}'"
     )
-    sim.add_argument("--duration", type=_positive_float, default=2.0, help="simulated seconds")
+    sim.add_argument(
+        "--duration", type=_positive_float("seconds"), default=2.0, help="simulated seconds"
+    )
     sim.add_argument("--out", required=True, help="folder for the PNG images")
     sim.add_argument("--meshcat", action="store_true", help="serve Meshcat and print its URL")
     sim.set_defaults(run=_sim)
@@ -228,7 +333,13 @@ def build_parser() -> argparse.ArgumentParser:
     build = commands.add_parser("build-graph", help="build a PPS Graph (reach paper §II.A-B)")
     build.add_argument("--scenario", default="reach", help="built-in name or YAML file")
     build.add_argument("--set", metavar="YAML", help="YAML scenario overrides")
-    build.add_argument("--kind", choices=["sampled", "learning"], default="sampled")
+    build.add_argument(
+        "--kind",
+        choices=["sampled", "learning"],
+        default="sampled",
+        help="sampled: nodes drawn with the collision checker (default); learning: the "
+        "9-node, 40-edge Learning Graph from recorded poses",
+    )
     # Unset flags take the scenario's own graph (Scenario.graph: reach 1001 nodes, k = 5,
     # uniform, exact swept regions; grasp 3000 nodes by radius, hand in view, none).
     build.add_argument(
@@ -260,12 +371,14 @@ def build_parser() -> argparse.ArgumentParser:
     )
     build.add_argument(
         "--frame-step",
-        type=_positive_float,
-        help="rad between the rendered frames of a sampled graph's moves (--swept exact; "
-        "default graph.percepts.FRAME_STEP)",
+        type=_positive_float("rad"),
+        help=f"rad between the rendered frames of a sampled graph's moves (--swept exact; "
+        f"default {FRAME_STEP})",
     )
-    build.add_argument("--seed", type=int, default=0)
-    build.add_argument("--jobs", type=int, help="worker processes (default: one per core)")
+    build.add_argument(
+        "--seed", type=_non_negative, default=0, help="seed of the sampled nodes (default 0)"
+    )
+    build.add_argument("--jobs", type=_count, help="worker processes (default: one per core)")
     build.add_argument("--out", required=True, help="graph file (.h5) to write")
     build.add_argument("--resume", action="store_true", help="finish an interrupted build")
     build.set_defaults(run=_build_graph)
@@ -273,13 +386,17 @@ def build_parser() -> argparse.ArgumentParser:
     experiment = commands.add_parser(
         "experiment",
         help="run one of the papers' experiments",
-        description="Reach paper: babble -> reach -> reach-avoid. Grasp paper: grasp-reach "
-        "(practice until 6 grasps) -> grasp-openness (Experiment 1) -> grasp (Experiment 2). "
-        "Rerunning a command into the same --out resumes it.",
+        description="Run them in order, each with the same --agent file. Reach paper: "
+        "babble (Experiments 2-3) -> reach (Experiment 4) -> reach-avoid (Experiments 5-6). "
+        "Grasp paper: grasp-reach (practice until 6 grasps) -> grasp-openness (Experiment 1) "
+        "-> grasp (Experiment 2). Rerunning the same command into the same --out resumes it "
+        "where it stopped.",
     )
     experiment.add_argument(
         "name",
+        metavar="NAME",
         choices=["babble", "reach", "reach-avoid", "grasp-reach", "grasp-openness", "grasp"],
+        help="the experiment: babble, reach, reach-avoid, grasp-reach, grasp-openness or grasp",
     )
     experiment.add_argument(
         "--scenario", help="built-in name or YAML file (default: grasp for grasp-*, else reach)"
@@ -292,17 +409,30 @@ def build_parser() -> argparse.ArgumentParser:
     )
     experiment.add_argument(
         "--workers",
-        type=int,
+        type=_count,
         help="processes for independent trials (grasp experiments; default one per core); "
         "the reach paper's experiments run in order",
     )
     experiment.add_argument("--graph", required=True, help="graph file from build-graph")
     experiment.add_argument("--agent", required=True, help="agent file (JSON), read and extended")
-    experiment.add_argument("--trials", type=int, help="trials (default: the paper's number)")
-    experiment.add_argument("--seed", type=int, default=0)
+    experiment.add_argument(
+        "--trials",
+        type=_count,
+        help=f"trials (default the paper's: babble {TRIALS['babble']} edges, reach "
+        f"{TRIALS['reach']}, reach-avoid {TRIALS['reach-avoid']} environments of two trials, "
+        f"grasp-reach until {TRIALS['grasp-reach-grasps']} grasps (at most "
+        f"{TRIALS['grasp-reach']}), grasp {TRIALS['grasp']} placements per method; "
+        "grasp-openness takes none: it repeats the practice's grasps)",
+    )
+    experiment.add_argument(
+        "--seed",
+        type=_non_negative,
+        default=0,
+        help="seed of the objects' placements and the agent's choices (default 0)",
+    )
     experiment.add_argument("--out", required=True, help="folder for results.json, figures, log")
     experiment.add_argument(
-        "--rerun", type=int, metavar="N", help="run trial N of the log in --out again"
+        "--rerun", type=_non_negative, metavar="N", help="run trial N of the log in --out again"
     )
     experiment.set_defaults(run=_experiment)
 
@@ -311,30 +441,54 @@ def build_parser() -> argparse.ArgumentParser:
     )
     pool.add_argument("results", nargs="+", help="results.json files of one experiment")
     pool.add_argument("--json", action="store_true", help="one JSON object")
+    pool.add_argument(
+        "--mixed-graphs",
+        action="store_true",
+        help="pool runs in graphs of different kinds (the Learning Graph and sampled ones), "
+        "which are otherwise refused",
+    )
     pool.set_defaults(run=_pool)
 
     info = commands.add_parser("graph-info", help="describe a graph file")
-    info.add_argument("file")
+    info.add_argument("file", help="graph file (.h5) from build-graph")
     info.add_argument("--json", action="store_true", help="one JSON object")
     info.add_argument("--plot", metavar="PNG", help="draw the nodes like the reach paper's Fig. 2")
     info.set_defaults(run=_graph_info)
     return parser
 
 
+# The errors whose message says it all (what is wrong, where, what to do): printed as one
+# line, exit code 2. Each is looked up only if its module was loaded, since only then can
+# it have been raised; importing them all would cost every command a second.
+KNOWN_ERRORS = {
+    "pps_drake.scenario": "ScenarioError",
+    "pps_drake.graph.build": "BuildError",
+    "pps_drake.graph.store": "GraphFileError",
+    "pps_drake.agent.knowledge": "AgentFileError",
+    "pps_drake.experiments.results": "ExperimentError",
+}
+
+
+def _known_errors() -> tuple[type[Exception], ...]:
+    loaded = [getattr(sys.modules[m], name) for m, name in KNOWN_ERRORS.items() if m in sys.modules]
+    return (UsageError, *loaded)
+
+
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
-    from pps_drake.agent.knowledge import AgentFileError
-    from pps_drake.graph.build import BuildError
-    from pps_drake.graph.store import GraphFileError
-
     try:
         return args.run(args)
-    except (ScenarioError, BuildError, GraphFileError, AgentFileError) as e:
+    except Exception as e:
+        if not isinstance(e, _known_errors()):
+            raise
         print(f"pps-drake: error: {e}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
-        again = "rerun the same command" if args.command == "experiment" else "add --resume"
-        print(f"pps-drake: interrupted; finished work is kept ({again} to resume)", file=sys.stderr)
+        again = {
+            "experiment": "; finished work is kept (rerun the same command to resume)",
+            "build-graph": "; finished work is kept (add --resume to finish it)",
+        }.get(args.command, "")
+        print(f"pps-drake: interrupted{again}", file=sys.stderr)
         return 130
 
 
