@@ -8,8 +8,6 @@ import numpy as np
 import pytest
 
 from pps_drake.agent.knowledge import Knowledge, load_knowledge, save_knowledge
-from pps_drake.learning.bump_table import BumpTable
-from pps_drake.learning.naive_bayes import GaussianNaiveBayes
 
 
 def _experiment(*args):
@@ -52,7 +50,9 @@ def test_babble_from_the_command_line(learning_graph_file, tmp_path):
     assert result.returncode == 0, result.stderr
     results = json.loads((out / "results.json").read_text())
     _check_schema(results, "babble", ["bump"])
-    assert results["trials"] == 3 and "thresholds" in results
+    assert results["trials"] == 3
+    learned = load_knowledge(agent).thresholds
+    assert results["thresholds"] == learned and all(0 < a < 1 for a in learned.values())
     assert (out / "fig5_thresholds.png").stat().st_size > 0
     assert (out / "fig6_p_bump_given_b.png").stat().st_size > 0
     lines = (out / "trials.jsonl").read_text().splitlines()
@@ -75,7 +75,10 @@ def test_babble_from_the_command_line(learning_graph_file, tmp_path):
         str(out),
     )
     assert again.returncode == 0, again.stderr
-    assert (out / "trials.jsonl").read_text().splitlines() == lines
+    assert (out / "trials.jsonl").read_text().splitlines() == lines  # nothing was redone
+    # What it learned is made again from the log alone, into the second agent file.
+    assert load_knowledge(tmp_path / "agent2.json").thresholds == learned
+    assert json.loads((out / "results.json").read_text())["metrics"] == results["metrics"]
 
 
 def test_reach_needs_babble_first(learning_graph_file, tmp_path):
@@ -99,27 +102,18 @@ def test_reach_needs_babble_first(learning_graph_file, tmp_path):
 
 
 @pytest.fixture
-def practised_agent(tmp_path):
-    """An agent file as babbling and reaching would leave it: thresholds, a P(Bump | B)
-    table and a Naive Bayes model (made by hand here: these tests check the pipeline)."""
-    cameras = ["camera0", "camera1", "camera2"]
-    table = BumpTable()
-    for _ in range(5):
-        table.record(cameras, True)
-    table.record(cameras, False)
-    table.record([], False)
-    rng = np.random.default_rng(0)
-    X = np.vstack([rng.normal(0, 1, (20, 21)), rng.normal(3, 1, (20, 21))])
-    y = np.r_[np.zeros(20, bool), np.ones(20, bool)]
-    knowledge = Knowledge(
-        thresholds={c: 0.8 for c in cameras},
-        bump_table=table,
-        p0=table,
-        naive_bayes=GaussianNaiveBayes.fit(X, y),
-        cameras=cameras,
-    )
+def practised_agent(learning_graph_file, tmp_path):
+    """An agent file after a real short practice: 16 babble edges (seed 5), from which it
+    learned its cameras' thresholds and P(Bump | B)."""
     path = tmp_path / "agent.json"
-    save_knowledge(knowledge, path)
+    result = _experiment(
+        "babble",
+        *("--scenario", "reach", "--graph", str(learning_graph_file), "--agent", str(path)),
+        *("--trials", "16", "--seed", "5", "--out", str(tmp_path / "practice")),
+    )
+    assert result.returncode == 0, result.stderr
+    knowledge = load_knowledge(path)
+    assert set(knowledge.thresholds) == {"camera0", "camera1", "camera2"}
     return path
 
 
@@ -136,7 +130,7 @@ def test_reach_and_reach_avoid_from_the_command_line(
         "--agent",
         str(practised_agent),
         "--trials",
-        "2",
+        "10",
         "--seed",
         "9",
         "--out",
@@ -146,6 +140,12 @@ def test_reach_and_reach_avoid_from_the_command_line(
     results = json.loads((out / "results.json").read_text())
     _check_schema(results, "reach", ["full", "partial", "either", "nb_accuracy"])
     assert results["metrics"]["full"]["paper"] == 0.65
+    # Practised on its own babbling, the agent reaches the objects it sees more often than
+    # not, by the plant and as it perceives it, and learns the Naive Bayes model of
+    # Experiment 4 from these reaches (reach-avoid below plans with it).
+    either = results["metrics"]["either"]
+    assert either["ground_truth"]["count"] > 5 and either["perceived"]["count"] > 5
+    assert load_knowledge(practised_agent).naive_bayes is not None
     assert (out / "fig8_reach.png").exists()
     record = json.loads((out / "trials.jsonl").read_text().splitlines()[1])
     assert {"object", "placement", "plan", "final_d", "edges", "perceived", "ground_truth"} <= set(

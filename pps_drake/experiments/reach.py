@@ -135,6 +135,11 @@ def run(
     )
 
 
+def _both(y: np.ndarray) -> bool:
+    """Two examples or more of each outcome: what held-out models need."""
+    return min(int(np.sum(y)), int(np.sum(~np.asarray(y, bool)))) >= 2
+
+
 def _naive_bayes(knowledge: Knowledge, records: list[dict], seed: int) -> tuple[dict, dict]:
     """Fits P(Bump | D) (eq. 11) for planning and measures the paper's accuracy.
 
@@ -152,19 +157,31 @@ def _naive_bayes(knowledge: Knowledge, records: list[dict], seed: int) -> tuple[
     moves = [edge for r in records for edge in r["edges"]]
     X_moves = np.array([edge["d"][0] for edge in moves])
     y_moves = np.array([edge["perceived_bump"][0] for edge in moves])
-    if len(usable) < NB_FOLDS or not 0 < y.sum() < len(y) or not 0 < y_moves.sum() < len(y_moves):
-        return metric(0, 0, paper=PAPER["nb_accuracy"]), {}
     table = knowledge.bump_table
+    info: dict = {}
+    if len(moves) >= NB_FOLDS and _both(y_moves):
+        # The model it plans with, even where every reach was full and the paper's
+        # accuracy below cannot be measured.
+        planning = GaussianNaiveBayes.fit(X_moves, y_moves)
+        moves_cv = cross_validated_accuracy(X_moves, y_moves, NB_FOLDS, np.random.default_rng(seed))
+        move_priors = np.array([table.prior(edge["features"][0]) for edge in moves])
+        held_out = held_out_log_ratios(X_moves, y_moves, NB_FOLDS, np.random.default_rng(seed))
+        planning.temperature = fit_temperature(held_out, y_moves, move_priors)
+        knowledge.naive_bayes = planning
+        info["planning_model"] = {
+            "trained_on": "every move of the practice: D of the target, perceived Bump",
+            "cross_validated_accuracy": moves_cv,
+            "temperature": planning.temperature,
+            "base_rate_no_bump": float(1.0 - y_moves.mean()),
+            "examples": int(len(y_moves)),
+            "positives": int(y_moves.sum()),
+        }
+    if len(usable) < NB_FOLDS or not _both(y):
+        return metric(0, 0, paper=PAPER["nb_accuracy"]), info
     priors = np.array([table.prior(r["final_features"] or ()) for r in usable])
     final_model = GaussianNaiveBayes.fit(X, y)
     predicted_full = final_model.p_bump(X, priors) > 0.5
     cv = cross_validated_accuracy(X, y, NB_FOLDS, np.random.default_rng(seed))
-    planning = GaussianNaiveBayes.fit(X_moves, y_moves)
-    moves_cv = cross_validated_accuracy(X_moves, y_moves, NB_FOLDS, np.random.default_rng(seed))
-    move_priors = np.array([table.prior(edge["features"][0]) for edge in moves])
-    held_out = held_out_log_ratios(X_moves, y_moves, NB_FOLDS, np.random.default_rng(seed))
-    planning.temperature = fit_temperature(held_out, y_moves, move_priors)
-    knowledge.naive_bayes = planning
     truth_full = np.array([r["ground_truth"] == "full" for r in usable])
     info = {
         "cross_validated_accuracy": cv,
@@ -173,14 +190,7 @@ def _naive_bayes(knowledge: Knowledge, records: list[dict], seed: int) -> tuple[
         "accuracy_against_ground_truth_full": float(np.mean(predicted_full == truth_full)),
         "examples": int(len(y)),
         "positives": int(y.sum()),
-        "planning_model": {
-            "trained_on": "every move of the practice: D of the target, perceived Bump",
-            "cross_validated_accuracy": moves_cv,
-            "temperature": planning.temperature,
-            "base_rate_no_bump": float(1.0 - y_moves.mean()),
-            "examples": int(len(y_moves)),
-            "positives": int(y_moves.sum()),
-        },
+        **info,
     }
     return metric(round(cv * len(y)), len(y), paper=PAPER["nb_accuracy"]), info
 

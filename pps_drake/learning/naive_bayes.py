@@ -87,9 +87,26 @@ def held_out_models(
     X: np.ndarray, y: np.ndarray, folds: int, rng: np.random.Generator, prior: float | None = None
 ):
     """Yields (fold, model): for each fold of a random partition of the rows (from ``rng``),
-    the row indices and a model fitted to the other rows."""
+    the row indices and a model fitted to the other rows. Where a fold would take every
+    example of an outcome out of its training rows, the partition is drawn per outcome
+    instead (stratified), so that every model sees both; that needs two of each."""
+    y = np.asarray(y, bool)
     order = rng.permutation(len(y))
-    for fold in np.array_split(order, folds):
+    parts = np.array_split(order, folds)
+    if any(
+        np.all(y[np.setdiff1d(order, fold)]) or not np.any(y[np.setdiff1d(order, fold)])
+        for fold in parts
+    ):
+        if min(int(y.sum()), int((~y).sum())) < 2:
+            raise ValueError("held-out models need at least two examples of each outcome")
+        parts = [
+            np.concatenate(p)
+            for p in zip(
+                *(np.array_split(order[y[order] == outcome], folds) for outcome in (True, False)),
+                strict=True,
+            )
+        ]
+    for fold in parts:
         train = np.setdiff1d(order, fold)
         yield fold, GaussianNaiveBayes.fit(X[train], y[train], prior)
 
