@@ -16,20 +16,25 @@ BLOCK_XY = (0.72, 0.45)
 BLOCK_HEIGHT = 0.06
 
 
-def _chain_graph(scenario, qs) -> PpsGraph:
-    """A graph of the configurations ``qs`` joined in a chain, its node percepts rendered
-    as a build renders them (no finger directions: a replayed trial needs none)."""
-    renderer = PerceptRenderer(scenario)
-    views = [renderer.observe(q, 1.0 + k)["camera0"] for k, q in enumerate(qs)]
-    percepts = CameraPercepts(
+def _percepts(views, finger: np.ndarray) -> CameraPercepts:
+    """A grasp graph's camera percepts from rendered node views and finger vectors."""
+    return CameraPercepts(
         rgb=np.stack([v.rgb for v in views]),
         gripper=np.stack([v.gripper for v in views]),
         robot=np.stack([v.gripper for v in views]),
         swept=None,
         depth=np.stack([v.depth for v in views]).astype(np.float32),
         hand_centre=np.array([v.hand_centre for v in views], float),
-        finger=np.full((len(qs), 3), np.nan),
+        finger=finger,
     )
+
+
+def _chain_graph(scenario, qs) -> PpsGraph:
+    """A graph of the configurations ``qs`` joined in a chain, its node percepts rendered
+    as a build renders them (no finger directions: a replayed trial needs none)."""
+    renderer = PerceptRenderer(scenario)
+    views = [renderer.observe(q, 1.0 + k)["camera0"] for k, q in enumerate(qs)]
+    percepts = _percepts(views, np.full((len(qs), 3), np.nan))
     pairs = [(k, k + 1) for k in range(len(qs) - 1)]
     edges = np.array(sorted(pairs + [(j, i) for i, j in pairs]))
     info = GraphInfo(kind="sampled", seed=0, scenario_yaml=DumpScenario(scenario))

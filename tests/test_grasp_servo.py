@@ -4,11 +4,12 @@ it; eq. 4 in one step from the same model lands farther away."""
 
 import numpy as np
 from helpers import gripper_down_at, robot_plant
+from test_grasp_agent import _percepts
 
 from pps_drake.agent.grasping import SERVO_DONE, SERVO_STEPS, GraspPlanner
 from pps_drake.experimenter import fingertip_positions
 from pps_drake.graph.percepts import PerceptRenderer
-from pps_drake.graph.pps_graph import CameraPercepts, GraphInfo, PpsGraph
+from pps_drake.graph.pps_graph import GraphInfo, PpsGraph
 from pps_drake.perception.masks import (
     arm_segment,
     background_image,
@@ -37,15 +38,7 @@ def _local_graph(scenario, plant, renderer, q_centre, rng):
         robot = arm_segment(v.rgb, background, v.gripper) | v.gripper
         f = finger_vector(v.gripper, robot, without_depth_edges(v.depth))
         fingers.append(np.full(3, np.nan) if f is None else f)
-    percepts = CameraPercepts(
-        rgb=np.stack([v.rgb for v in views]),
-        gripper=np.stack([v.gripper for v in views]),
-        robot=np.stack([v.gripper for v in views]),
-        swept=None,
-        depth=np.stack([v.depth for v in views]).astype(np.float32),
-        hand_centre=np.array([v.hand_centre for v in views], float),
-        finger=np.array(fingers),
-    )
+    percepts = _percepts(views, np.array(fingers))
     edges = np.array([(i, j) for i in range(NODES) for j in range(NODES) if i != j])
     info = GraphInfo(kind="sampled", seed=0, scenario_yaml=DumpScenario(scenario))
     return PpsGraph(q=qs, edges=edges, cameras={"camera0": percepts}, info=info)

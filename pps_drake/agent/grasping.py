@@ -69,13 +69,11 @@ class TargetView:
 
 @dataclass
 class ServoLook:
-    """One look of the closed-loop final move: at ``q`` the hand's tip half ``seen`` (scaled
-    (u, v, d)) ``error`` pixels from the goal, the Ĵ used, and the configuration it moves to."""
+    """One look of the closed-loop final move: the hand's tip half ``seen`` (scaled
+    (u, v, d)) ``error`` pixels from the goal, and the configuration it moves to next."""
 
-    q: np.ndarray
     seen: np.ndarray
     error: float
-    J: np.ndarray
     q_next: np.ndarray
 
 
@@ -180,7 +178,7 @@ class GraspPlanner:
         q = self.graph.q
         node = n_p
         if n_p not in set(self.n_j.tolist()):
-            node = int(self.n_j[np.argmin(np.linalg.norm(q[self.n_j] - q[n_p], axis=1))])
+            node = self._nearest(self.n_j, q[n_p])
         J = node_jacobian(q, self.percepts.hand_centre, node, self._neighbours[node])
         v_pt = c_t - self.percepts.hand_centre[n_p]
         return jacobian_target(q[n_p], v_pt, J, self.lower, self.upper), node
@@ -192,6 +190,10 @@ class GraspPlanner:
             n = self.graph.num_nodes
             self._n_j_tips = jacobian_nodes(self.graph.q, self.tips, self.neighbours, n)
         return self._n_j_tips
+
+    def _nearest(self, nodes: np.ndarray, q: np.ndarray) -> int:
+        """The node of ``nodes`` nearest q in joint space."""
+        return int(nodes[np.argmin(np.linalg.norm(self.graph.q[nodes] - q, axis=1))])
 
     def servo_goals(self, n_p: int, c_t: np.ndarray, standoff: float) -> list[np.ndarray]:
         """Where the closed-loop final move brings the hand's tip half, in turn (scaled
@@ -216,7 +218,7 @@ class GraspPlanner:
         nodes = self.n_j_tips
         if not len(nodes) or not np.all(np.isfinite(goal)):
             return None
-        node = int(nodes[np.argmin(np.linalg.norm(self.graph.q[nodes] - q, axis=1))])
+        node = self._nearest(nodes, q)
         gripper = gripper_segment(rgb)
         depth = without_depth_edges(depth)
         centre = hand_centre(gripper, depth)
@@ -226,7 +228,7 @@ class GraspPlanner:
         seen = scaled(tip_points(np.array(centre), finger), self.k)
         J = node_jacobian(self.graph.q, self.tips, node, self._neighbours[node])
         q_next = servo_step(q, seen, goal, J, SERVO_GAIN, SERVO_CAP, self.lower, self.upper)
-        return ServoLook(q, seen, float(np.linalg.norm(goal - seen)), J, q_next)
+        return ServoLook(seen, float(np.linalg.norm(goal - seen)), q_next)
 
     def _describe(self, plan: GraspPlan, target: TargetView) -> GraspPlan:
         """The final edge's vectors and pairwise cosines (§V.B), for the record."""

@@ -175,6 +175,7 @@ def _finish(
     knowledge: Knowledge,
     out: Path,
     experiment: str,
+    graph,
     digest: str,
     seed: int,
     records: list[dict],
@@ -183,12 +184,14 @@ def _finish(
     figures: list[Path],
     **fields,
 ) -> tuple[Knowledge, dict]:
-    """Records the experiment in the agent's history and writes results.json."""
+    """Records the experiment in the agent's history and writes results.json (``digest``:
+    the graph's, computed once by the caller)."""
     minutes = (time.perf_counter() - start) / 60
     results = write_results(
         out,
         experiment=experiment,
         graph=digest,
+        graph_kind=graph.info.kind,
         seed=seed,
         trials=len(records),
         **fields,
@@ -247,6 +250,7 @@ def run_practice(
         knowledge,
         out,
         "grasp-reach",
+        graph,
         digest,
         seed,
         records,
@@ -255,7 +259,6 @@ def run_practice(
         figures,
         paper_experiment=None,
         scenario=scenario,
-        graph_kind=graph.info.kind,
         opening=PRACTICE_OPENING,
         trials_until_six_grasps=_trials_until(records, SOURCE_GRASPS),
         metrics=metrics,
@@ -324,6 +327,7 @@ def run_openness(graph, graph_path, knowledge: Knowledge, seed, out: Path, scena
         knowledge,
         out,
         "grasp-openness",
+        graph,
         digest,
         seed,
         records,
@@ -332,7 +336,6 @@ def run_openness(graph, graph_path, knowledge: Knowledge, seed, out: Path, scena
         [figure],
         paper_experiment=1,
         scenario=scenario,
-        graph_kind=graph.info.kind,
         source_grasps=len(sources),
         adopted_opening=adopted,
         metrics=metrics,
@@ -386,6 +389,7 @@ def run_methods(
         knowledge,
         out,
         "grasp",
+        graph,
         digest,
         seed,
         records,
@@ -394,7 +398,6 @@ def run_methods(
         figures,
         paper_experiment=2,
         scenario=scenario,
-        graph_kind=graph.info.kind,
         placements=n,
         opening=opening,
         methods=list(methods),

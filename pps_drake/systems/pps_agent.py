@@ -204,7 +204,7 @@ class PpsAgent(LeafSystem):
     def _calc_arm(self, context: Context, output: BasicVector) -> None:
         memory = self.memory(context)
         if memory.motion is None:
-            output.SetFromVector(self.graph.q[memory.node] if memory.q is None else memory.q)
+            output.SetFromVector(self._commanded(memory))
             return
         q0, q1, t0, duration = memory.motion
         s = np.clip((context.get_time() - t0) / duration, 0.0, 1.0)
@@ -213,6 +213,10 @@ class PpsAgent(LeafSystem):
     def _calc_status(self, context: Context, output: BasicVector) -> None:
         memory = self.memory(context)
         output.SetFromVector([memory.edges_done, memory.syncs, float(memory.done)])
+
+    def _commanded(self, memory: Memory) -> np.ndarray:
+        """Where the agent last sent its arm: its node, or ``memory.q`` when off the nodes."""
+        return self.graph.q[memory.node] if memory.q is None else memory.q
 
     # ----------------------------------------------------------------- decisions
     def _update(self, context: Context, state: State) -> None:
@@ -233,7 +237,7 @@ class PpsAgent(LeafSystem):
     def _do(self, step: tuple, memory: Memory, context: Context, t: float) -> bool:
         kind = step[0]
         if kind in ("move", "move_q"):
-            q0 = self.graph.q[memory.node] if memory.q is None else memory.q
+            q0 = self._commanded(memory)
             q1 = self.graph.q[step[1]] if kind == "move" else np.asarray(step[1], float)
             duration = max(np.abs(q1 - q0).max() / JOINT_SPEED, MIN_MOVE)
             memory.motion = (q0, q1, t, duration)
@@ -340,7 +344,7 @@ class PpsAgent(LeafSystem):
         has closed (the reflex), is unseen, or is through the last goal; else move one
         eq.-4 step from the hand as seen and look again."""
         trace = memory.grasp.setdefault("servo", [])
-        q = self.graph.q[memory.node] if memory.q is None else memory.q
+        q = self._commanded(memory)
         opening = float(self._opening_measured.Eval(context)[0])
         goals = memory.servo_goals
         stop = None
