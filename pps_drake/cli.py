@@ -305,6 +305,7 @@ TRIALS = {  # experiments.run.DEFAULT_TRIALS and experiments.grasp's counts
     "grasp-reach": 300,
     "grasp-reach-grasps": 6,
     "grasp": 40,
+    "grasp-wrist": 60,
 }
 
 
@@ -389,21 +390,31 @@ def build_parser() -> argparse.ArgumentParser:
         description="Run them in order, each with the same --agent file. Reach paper: "
         "babble (Experiments 2-3) -> reach (Experiment 4) -> reach-avoid (Experiments 5-6). "
         "Grasp paper: grasp-reach (practice until 6 grasps) -> grasp-openness (Experiment 1) "
-        "-> grasp (Experiment 2). Rerunning the same command into the same --out resumes it "
+        "-> grasp (Experiment 2); grasp-wrist (ours: learning the wrist, before grasp --method "
+        "wrist) after grasp-openness. Rerunning the same command into the same --out resumes it "
         "where it stopped.",
     )
     experiment.add_argument(
         "name",
         metavar="NAME",
-        choices=["babble", "reach", "reach-avoid", "grasp-reach", "grasp-openness", "grasp"],
-        help="the experiment: babble, reach, reach-avoid, grasp-reach, grasp-openness or grasp",
+        choices=[
+            "babble",
+            "reach",
+            "reach-avoid",
+            "grasp-reach",
+            "grasp-openness",
+            "grasp-wrist",
+            "grasp",
+        ],
+        help="the experiment: babble, reach, reach-avoid, grasp-reach, grasp-openness, "
+        "grasp-wrist or grasp",
     )
     experiment.add_argument(
         "--scenario", help="built-in name or YAML file (default: grasp for grasp-*, else reach)"
     )
     experiment.add_argument(
         "--method",
-        choices=["baseline", "cosine", "cosine-jacobian", "cosine-servo", "all"],
+        choices=["baseline", "cosine", "cosine-jacobian", "cosine-servo", "wrist", "all"],
         default="all",
         help="grasp: the final-edge method(s) of Experiment 2",
     )
@@ -421,7 +432,8 @@ def build_parser() -> argparse.ArgumentParser:
         help=f"trials (default the paper's: babble {TRIALS['babble']} edges, reach "
         f"{TRIALS['reach']}, reach-avoid {TRIALS['reach-avoid']} environments of two trials, "
         f"grasp-reach until {TRIALS['grasp-reach-grasps']} grasps (at most "
-        f"{TRIALS['grasp-reach']}), grasp {TRIALS['grasp']} placements per method; "
+        f"{TRIALS['grasp-reach']}), grasp-wrist {TRIALS['grasp-wrist']}, "
+        f"grasp {TRIALS['grasp']} placements per method; "
         "grasp-openness takes none: it repeats the practice's grasps)",
     )
     experiment.add_argument(

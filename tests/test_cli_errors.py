@@ -323,6 +323,7 @@ def test_help_names_every_argument_and_its_defaults():
         grasp.PRACTICE_LIMIT,
     )
     assert cli.TRIALS["grasp-reach-grasps"] == grasp.SOURCE_GRASPS
+    assert cli.TRIALS["grasp-wrist"] == grasp.WRIST_PRACTICE
     helps = {}
     commands = ("sim", "build-graph", "experiment", "pool", "graph-info")
     results = _cli_all(*([c, "--help"] for c in commands))

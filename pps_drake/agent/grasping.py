@@ -18,7 +18,9 @@ from pps_drake.graph.pps_graph import PpsGraph
 from pps_drake.perception.masks import (
     gripper_segment,
     hand_centre,
+    opening_vector,
     seen_finger_vector,
+    valid_depth,
     without_depth_edges,
 )
 from pps_drake.planning.grasp import (
@@ -35,9 +37,11 @@ from pps_drake.planning.grasp import (
     servo_step,
     tip_points,
 )
+from pps_drake.planning.wrist import cross_angle, target_axis, wrist_joint
 
-METHODS = ("baseline", "cosine", "cosine-jacobian", "cosine-servo")
-"""§IV, eq. 3, eqs. 3–4, and ours: eq. 3's final edge, then eq. 4 closed on the hand as seen."""
+METHODS = ("baseline", "cosine", "cosine-jacobian", "cosine-servo", "wrist")
+"""§IV, eq. 3, eqs. 3–4, and ours: eq. 3's final edge, then eq. 4 closed on the hand as seen;
+the same with the wrist turned as learned from the agent's grasps (§V.A's third condition)."""
 
 # The closed-loop final move of ``cosine-servo`` (chosen on development seeds).
 SERVO_GAIN = 0.8  # share of the eq.-4 step taken before looking again
@@ -48,6 +52,9 @@ SERVO_CLOSED_BY = 0.25  # the reflex has closed the hand (a finger pressed on so
 SERVO_DONE = 2.0  # (u, v, d) distance, pixels: near enough
 SERVO_STALL = 3  # looks without coming nearer that end a phase of the servo
 SERVO_ASTRAY = 1.5  # times its first distance from the stand-off: the servo has gone astray
+# The wrist sweep of ``wrist`` at the stand-off: looks at these turns of the wrist joint.
+WRIST_SWEEP = tuple(np.radians(np.arange(0, 180, 30)))
+WRIST_JACOBIANS = 300  # nodes of N_J whose local models find the wrist joint
 
 
 @dataclass
@@ -75,6 +82,17 @@ class ServoLook:
     seen: np.ndarray
     error: float
     q_next: np.ndarray
+
+
+@dataclass
+class WristLook:
+    """One look of the wrist sweep: the line between the fingers at ``angle`` (rad, in the
+    plane across the fingers, ``planning.wrist``), seen ``weight`` pixels long, and the
+    finger vector (scaled (u, v, d)) that defines the plane."""
+
+    angle: float
+    weight: float
+    finger: np.ndarray
 
 
 @dataclass
@@ -119,6 +137,7 @@ class GraspPlanner:
         # the nodes where their Jacobian is defined (made on first use).
         self.tips = scaled(tip_points(centres, percepts.finger), self.k)
         self._n_j_tips: np.ndarray | None = None
+        self._wrist: int | None = None
         # The joint range the agent has experienced: its sampled nodes' extremes.
         self.lower, self.upper = graph.q.min(axis=0), graph.q.max(axis=0)
 
@@ -191,6 +210,46 @@ class GraspPlanner:
             self._n_j_tips = jacobian_nodes(self.graph.q, self.tips, self.neighbours, n)
         return self._n_j_tips
 
+    @property
+    def wrist(self) -> int:
+        """The wrist joint (``planning.wrist.wrist_joint``), from the tip centres' local
+        models at up to WRIST_JACOBIANS nodes of N_J spread evenly over it."""
+        if self._wrist is None:
+            nodes = self.n_j_tips
+            if not len(nodes):
+                raise ValueError("no node of the graph has a local model to find the wrist in")
+            spread = np.linspace(0, len(nodes) - 1, min(WRIST_JACOBIANS, len(nodes)))
+            pick = nodes[spread.astype(int)]
+            q = self.graph.q
+            self._wrist = wrist_joint(
+                [node_jacobian(q, self.tips, int(i), self._neighbours[int(i)]) for i in pick]
+            )
+        return self._wrist
+
+    def wrist_look(self, q: np.ndarray, rgb: np.ndarray, depth: np.ndarray) -> WristLook | None:
+        """Where the line between the fingers lies across them (``WristLook``); None when
+        the hand or a side of its fingers is unseen."""
+        node = self._nearest(self.n_j_tips, q)
+        gripper = gripper_segment(rgb)
+        depth = without_depth_edges(depth)
+        finger = seen_finger_vector(gripper, depth, self.percepts.finger[node])
+        if finger is None:
+            return None
+        opening = opening_vector(gripper, depth, finger)
+        if opening is None:
+            return None
+        finger, opening = scaled(finger, self.k), scaled(opening, self.k)
+        weight = float(np.linalg.norm(opening))
+        return WristLook(cross_angle(opening, finger), weight, finger)
+
+    def target_axis(self, target: TargetView, finger: np.ndarray) -> tuple[float, float] | None:
+        """The target's main axis across ``finger`` (``planning.wrist.target_axis``), from its
+        mask's pixels with valid depth."""
+        mask = target.mask & valid_depth(target.depth)
+        vs, us = np.nonzero(mask)
+        points = scaled(np.column_stack([us, vs, target.depth[vs, us]]), self.k)
+        return target_axis(points, finger)
+
     def _nearest(self, nodes: np.ndarray, q: np.ndarray) -> int:
         """The node of ``nodes`` nearest q in joint space."""
         return int(nodes[np.argmin(np.linalg.norm(self.graph.q[nodes] - q, axis=1))])
@@ -210,11 +269,13 @@ class GraspPlanner:
         rgb: np.ndarray,
         depth: np.ndarray,
         goal: np.ndarray,
+        frozen: int | None = None,
     ) -> ServoLook | None:
         """A look of the closed-loop final move (ours, beyond §V.D): where the hand's tip
         half is seen (scaled (u, v, d)), how far from ``goal``, and the next configuration.
         Ĵ is the tip centres' at the node of N_J nearest q; the hand's sense is taken from
-        that node's stored finger vector. None when the hand is unseen."""
+        that node's stored finger vector; the joint ``frozen`` does not move. None when the
+        hand is unseen."""
         nodes = self.n_j_tips
         if not len(nodes) or not np.all(np.isfinite(goal)):
             return None
@@ -227,6 +288,9 @@ class GraspPlanner:
             return None
         seen = scaled(tip_points(np.array(centre), finger), self.k)
         J = node_jacobian(self.graph.q, self.tips, node, self._neighbours[node])
+        if frozen is not None:
+            J = J.copy()
+            J[frozen] = 0.0  # a joint with no effect takes no share of the step
         q_next = servo_step(q, seen, goal, J, SERVO_GAIN, SERVO_CAP, self.lower, self.upper)
         return ServoLook(seen, float(np.linalg.norm(goal - seen)), q_next)
 

@@ -35,7 +35,8 @@ class Knowledge:
     # The grasp paper's camera and skills, kept apart from the reach paper's cameras:
     # "practice" (where grasp-reach practised and which trials grasped), "thresholds" (a_c
     # of its RGB-D camera, when the practice's IOUs told change from noise), "opening" (the
-    # adopted gripper opening, Experiment 1).
+    # adopted gripper opening, Experiment 1), "wrist" (the opening's learned offset to the
+    # target's axis, grasp-wrist).
     grasp: dict = field(default_factory=dict)
 
     def require(self, what: str, experiment: str, path: str | Path) -> None:
@@ -45,6 +46,7 @@ class Knowledge:
             "naive_bayes": self.naive_bayes is not None,
             "grasp_practice": "practice" in self.grasp,
             "grasp_opening": "opening" in self.grasp,
+            "grasp_wrist": "wrist" in self.grasp,
         }[what]
         if not have:
             first = {
@@ -52,6 +54,7 @@ class Knowledge:
                 "naive_bayes": "reach",
                 "grasp_practice": "grasp-reach",
                 "grasp_opening": "grasp-openness",
+                "grasp_wrist": "grasp-wrist",
             }[what]
             raise AgentFileError(
                 f"{path}: the agent has no {what.replace('_', ' ')} yet; "

@@ -7,6 +7,9 @@
 - ``grasp-openness`` (Experiment 1, Fig. 3): every trajectory that grasped in practice is
   repeated with the opening at 0, 5, ..., 100 %, target pose and trajectory fixed; the agent
   adopts the opening that repeated most of them (ties to the wider).
+- ``grasp-wrist`` (ours, beyond the paper: its third grasp condition, §V.A): the
+  ``wrist`` method's reaches with the opening turned to a random angle to the target's
+  axis; the agent adopts the angle its grasps came with.
 - ``grasp`` (Experiment 2, Figs. 4–5): 40 random placements, the same for every method,
   at the adopted opening.
 
@@ -37,6 +40,7 @@ from pps_drake.experiments.results import (
 )
 from pps_drake.graph.store import load_graph
 from pps_drake.learning.events import equal_z_threshold, persistent_change
+from pps_drake.planning.wrist import preferred_offset
 from pps_drake.scenario import ObjectPlacement
 from pps_drake.systems.pps_agent import Task
 
@@ -46,6 +50,8 @@ PRACTICE_LIMIT = 300  # trials of practice at most
 PRACTICE_BATCH = 10  # practice runs in batches; it stops after the batch with the 6th grasp
 OPENINGS = tuple(range(0, 101, 5))  # % (Fig. 3)
 PLACEMENTS = 40
+WRIST_PRACTICE = 60  # trials of the wrist practice
+WRIST_PLACEMENTS = 1000  # its placements' indices start here, apart from Experiment 2's
 MAX_TRIALS_PER_WORKER = 20  # trials a worker process runs before a fresh one takes over
 PAPER = {
     "grasp-reach": {"reach": 0.90, "grasp": 0.10, "palmar_bump": 0.0},
@@ -54,6 +60,8 @@ PAPER = {
     "cosine-jacobian": {"reach": 0.975, "grasp": 0.45, "palmar_bump": 0.225},
     # ours, beyond the paper: no number of its own
     "cosine-servo": {"reach": None, "grasp": None, "palmar_bump": None},
+    "wrist": {"reach": None, "grasp": None, "palmar_bump": None},
+    "grasp-wrist": {"reach": None, "grasp": None, "palmar_bump": None},
 }
 # Fig. 3: no grasp repeats below 70 % open, 17 % at 70 %, every one at 100 %.
 PAPER_OPENNESS = {70: 0.17, 100: 1.0} | {o: 0.0 for o in OPENINGS if o < 70}
@@ -339,6 +347,85 @@ def run_openness(graph, graph_path, knowledge: Knowledge, seed, out: Path, scena
         source_grasps=len(sources),
         adopted_opening=adopted,
         metrics=metrics,
+    )
+
+
+def _trial_seed(seed: int, t: int) -> int:
+    """The agent's own seed in trial t of a run of ``seed``: its choices differ by trial."""
+    return int(np.random.SeedSequence([seed, t]).generate_state(1)[0])
+
+
+def run_wrist_practice(
+    graph, graph_path, knowledge: Knowledge, trials, seed, out: Path, scenario, workers
+):
+    """grasp-wrist (ours): reaches of the ``wrist`` method at the adopted opening, the
+    opening turned to a random angle to the target's axis; the agent adopts the angle its
+    perceived grasps came with (``planning.wrist.preferred_offset``)."""
+    digest = graph.digest()
+    setting = grasp_setting(graph)
+    n = trials or WRIST_PRACTICE
+    opening = knowledge.grasp["opening"]
+    header = {"experiment": "grasp-wrist", "graph": digest, "seed": seed, "trials": n}
+    log = TrialLog(out / "trials.jsonl", header)
+    start, done_before = time.perf_counter(), len(log.records)
+    jobs = [
+        (
+            Task(
+                "grasp",
+                method="wrist",
+                opening=opening,
+                seed=_trial_seed(seed, t),
+                explore_wrist=True,
+            ),
+            _placement(seed, WRIST_PLACEMENTS + t, setting),
+            {},
+        )
+        for t in range(n)
+    ]
+    _run_trials(graph_path, knowledge, jobs, log, workers, "grasp-wrist practice")
+    records = log.records
+    offsets = [(r.get("wrist") or {}).get("offset") for r in records]
+    offsets = [np.nan if o is None else o for o in offsets]
+    grasped = [bool(r.get("perceived_grasp")) for r in records]
+    try:
+        offset, concentration, count = preferred_offset(offsets, grasped)
+        learned = {"offset": offset, "concentration": concentration, "grasps": count}
+        knowledge.grasp["wrist"] = learned | {"seed": seed, "graph": digest, "out": str(out)}
+    except ValueError as e:
+        learned = {"offset": None, "why": str(e)}
+    threshold = _threshold(knowledge, graph)
+    metrics = _rates(records, threshold, PAPER["grasp-wrist"])
+    figures = [
+        grasp_figures.wrist_offsets(records, learned["offset"], out / "fig_wrist.png"),
+        grasp_figures.placements(
+            graph, setting, {"wrist practice": records}, out / "fig_wrist_placements.png"
+        ),
+    ]
+    truth = [r["truth"].get("opening_to_short_side_deg") for r in records]
+    return _finish(
+        knowledge,
+        out,
+        "grasp-wrist",
+        graph,
+        digest,
+        seed,
+        records,
+        done_before,
+        start,
+        figures,
+        paper_experiment=None,
+        scenario=scenario,
+        opening=opening,
+        metrics=metrics,
+        wrist={
+            **learned,
+            "offset_deg": None if learned["offset"] is None else float(np.degrees(offset)),
+            "turned": int(np.isfinite(offsets).sum()),
+            "truth_opening_to_short_side_deg_of_grasps": [
+                t for t, r in zip(truth, records, strict=True) if r["truth"]["grasp"]
+            ],
+        },
+        placement_region=setting.region(),
     )
 
 

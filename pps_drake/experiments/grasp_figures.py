@@ -130,3 +130,36 @@ def cosines(records: list[dict], path: Path) -> Path:
     axes[0, 0].legend(fontsize=7)
     fig.suptitle("pairwise cosine similarities of the final edge (§V.B)")
     return _save(fig, path)
+
+
+def wrist_offsets(records: list[dict], learned: float | None, path: Path) -> Path:
+    """The wrist practice (ours): the share of grasps by the opening's perceived offset to
+    the target's axis, and that offset against the ground truth's angle between the opening
+    and the block's short side on arrival."""
+    rows = [r for r in records if (r.get("wrist") or {}).get("offset") is not None]
+    offsets = np.degrees([r["wrist"]["offset"] for r in rows])
+    grasped = np.array([r["truth"]["grasp"] for r in rows], bool)
+    fig, (left, right) = plt.subplots(1, 2, figsize=(11, 4))
+    bins = np.arange(0, 181, 15)
+    tried, _ = np.histogram(offsets, bins)
+    won, _ = np.histogram(offsets[grasped], bins)
+    share = np.where(tried > 0, won / np.maximum(tried, 1), np.nan)
+    left.bar(bins[:-1] + 7.5, share, width=14, color="tab:green")
+    for x, n in zip(bins[:-1] + 7.5, tried, strict=True):
+        left.text(x, 0.02, str(n), ha="center", fontsize=7)
+    if learned is not None:
+        left.axvline(np.degrees(learned), color="k", ls="--", label="learned offset")
+        left.legend(fontsize=8)
+    left.set(xlabel="opening to target axis, as perceived (deg)", ylabel="share grasped")
+    left.set_ylim(0, 1)
+    truth = [r["truth"].get("opening_to_short_side_deg") for r in rows]
+    truth = np.array([np.nan if t is None else t for t in truth])
+    for mask, colour, label in ((grasped, "tab:green", "grasp"), (~grasped, "tab:red", "other")):
+        right.scatter(offsets[mask], truth[mask], s=14, color=colour, label=label)
+    right.set(
+        xlabel="opening to target axis, as perceived (deg)",
+        ylabel="opening to the block's short side, truth (deg)",
+    )
+    right.legend(fontsize=8)
+    fig.suptitle("wrist practice: the third grasp condition (§V.A), ours")
+    return _save(fig, path)

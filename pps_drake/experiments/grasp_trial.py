@@ -181,6 +181,23 @@ def run_grasp_trial(
     return record
 
 
+def _wrist_truth(X_WG, X_WB) -> dict:
+    """The hand's pose against the block's on arrival: the angle (degrees, 0-90) between the
+    line of the fingers' opening (the gripper's y axis, along which they slide) and the
+    block's short side (its x axis), both seen from above, and the cosine of the fingers
+    with straight down (1: pointing down)."""
+    opening = X_WG.rotation().matrix()[:, 1]
+    short = X_WB.rotation().matrix()[:, 0]
+    a, b = opening[:2], short[:2]
+    norms = np.linalg.norm(a) * np.linalg.norm(b)
+    angle = np.degrees(np.arccos(min(1.0, abs(a @ b) / norms))) if norms > 0 else None
+    down = -float(X_WG.rotation().matrix()[2, 2])
+    return {
+        "opening_to_short_side_deg": None if angle is None else float(angle),
+        "fingers_down": down,
+    }
+
+
 def _judge(
     setting: GraspSetting, frames: dict, watcher: _Watcher, plan: dict | None, p_BC: np.ndarray
 ) -> dict:
@@ -219,6 +236,7 @@ def _judge(
         struck = not bool(setting.checker.edges_free(final, np.array([[0, 1]]))[0])
     moved_by_reach = bool(moved(X_start, X_arrived))
     return {
+        **_wrist_truth(X_WG_arrived, X_arrived),
         "planned": True,
         "moved": moved_by_reach,
         "grasp": grasp,

@@ -24,7 +24,7 @@ def _check_scenario(name: str, graph, graph_path) -> None:
         )
 
 
-GRASP_EXPERIMENTS = ("grasp-reach", "grasp-openness", "grasp")
+GRASP_EXPERIMENTS = ("grasp-reach", "grasp-openness", "grasp-wrist", "grasp")
 
 
 def _run_grasp(
@@ -41,7 +41,18 @@ def _run_grasp(
     if name == "grasp-openness":
         return grasp.run_openness(graph, graph_path, knowledge, seed, out, scenario, workers)
     knowledge.require("grasp_opening", name, agent_path)
-    methods = METHODS if method == "all" else (method,)
+    if name == "grasp-wrist":
+        return grasp.run_wrist_practice(
+            graph, graph_path, knowledge, trials, seed, out, scenario, workers
+        )
+    if method == "all":  # every method the agent can make: wrist once it has practised
+        methods = tuple(m for m in METHODS if m != "wrist" or "wrist" in knowledge.grasp)
+        if "wrist" not in methods:
+            print("grasp: the wrist method is left out until `experiment grasp-wrist` has run")
+    else:
+        if method == "wrist":
+            knowledge.require("grasp_wrist", name, agent_path)
+        methods = (method,)
     return grasp.run_methods(
         graph, graph_path, knowledge, trials, seed, out, scenario, workers, methods
     )

@@ -250,3 +250,32 @@ def seen_finger_vector(gripper: Mask, depth: np.ndarray, sense: np.ndarray) -> n
     points = np.column_stack([us, vs]).astype(float)
     axis = np.linalg.svd(points - points.mean(axis=0), full_matrices=False)[2][0]
     return _halves_vector(gripper, axis if axis @ sense >= 0 else -axis, depth)
+
+
+def opening_vector(gripper: Mask, depth: np.ndarray, finger: np.ndarray) -> np.ndarray | None:
+    """The line between the two fingers as the camera sees them, in (u, v, d) space: from
+    the centre of the tip half's pixels on one side of the fingers' image axis to the centre
+    of those on the other side, each with its mean valid depth (for the ``wrist`` method,
+    ours: the grasp paper's third condition, §V.A). ``finger`` is the hand's finger vector
+    (``finger_vector``), whose image part gives the axis and the tip half. Where the fingers
+    overlap in the image the vector is short: its length is the look's weight. None when a
+    side has no valid depth."""
+    d = depth[..., 0] if depth.ndim == 3 else depth
+    axis = np.asarray(finger, dtype=np.float64)[:2]
+    if not np.all(np.isfinite(axis)) or not np.any(axis):
+        return None
+    axis /= np.linalg.norm(axis)
+    vs, us = np.nonzero(gripper)
+    points = np.column_stack([us, vs]).astype(float)
+    tips = (points - points.mean(axis=0)) @ axis >= 0
+    points, vs, us = points[tips], vs[tips], us[tips]
+    if len(points) < 2:
+        return None
+    across = (points - points.mean(axis=0)) @ np.array([-axis[1], axis[0]])
+    valid = valid_depth(d)[vs, us]
+    ends = []
+    for side in (across < 0, across >= 0):
+        if not np.any(side & valid):
+            return None
+        ends.append(np.r_[points[side].mean(axis=0), d[vs[side & valid], us[side & valid]].mean()])
+    return ends[1] - ends[0]

@@ -39,6 +39,7 @@ from pps_drake.agent.grasping import (
     SERVO_STALL,
     SERVO_STANDOFF,
     SERVO_STEPS,
+    WRIST_SWEEP,
     GraspPlanner,
     TargetView,
     followed_hand,
@@ -59,7 +60,19 @@ from pps_drake.learning.events import is_bump
 from pps_drake.learning.features import d_vector, edge_features, synchronous_cover
 from pps_drake.perception.masks import connected_components, iou
 from pps_drake.planning.reach import best_trajectory, candidate_final_edges, shortest_reach
+from pps_drake.planning.wrist import fit_wrist_sweep, wrist_target
 
+GRASP_STEPS = (
+    "look_target",
+    "plan_grasp",
+    "servo",
+    "wrist_sweep",
+    "wrist_look",
+    "wrist_turn",
+    "look_retreat",
+    "release",
+    "look_end",
+)
 DECISION_PERIOD = 0.02  # s
 JOINT_SPEED = 0.5  # rad/s of the fastest joint: the speed at which the graph's videos were made
 MIN_MOVE = 0.3  # s
@@ -100,6 +113,9 @@ class Task:
     method: str = "baseline"
     opening: float = 1.0
     replay: dict | None = None
+    # ``wrist``: turn the opening to a random angle to the target's axis (the practice that
+    # learns the wrist) instead of the learned one.
+    explore_wrist: bool = False
 
 
 @dataclass
@@ -247,7 +263,7 @@ class PpsAgent(LeafSystem):
                 memory.q = q1
             memory.busy_until = t + duration + SETTLE
             return True
-        if kind in ("look_target", "plan_grasp", "servo", "look_retreat", "release", "look_end"):
+        if kind in GRASP_STEPS:
             return self._grasp_step(step, memory, context, t)
         if kind == "locate":
             q = self._position.Eval(context)
@@ -301,6 +317,16 @@ class PpsAgent(LeafSystem):
             self._plan_grasp(memory)
         elif kind == "servo":
             return self._servo(step[1], step[2], memory, context, rgb, depth)
+        elif kind == "wrist_sweep":
+            self._wrist_sweep(memory)
+        elif kind == "wrist_look":
+            look = self._planner.wrist_look(self._commanded(memory), rgb, depth)
+            row = {"turn": step[1]}
+            if look is not None:
+                row |= {"angle": look.angle, "weight": look.weight, "finger": look.finger.tolist()}
+            record["wrist"]["sweep"].append(row)
+        elif kind == "wrist_turn":
+            self._wrist_turn(step[1], memory)
         elif kind == "look_retreat":
             n_p = memory.node
             mask = object_after_move(rgb, stored.rgb[n_p], stored.gripper[n_p], CHANGE_THRESHOLD)
@@ -352,7 +378,8 @@ class PpsAgent(LeafSystem):
             stop = "hand closed"
         look = None
         if stop is None:
-            look = self._planner.servo(q, rgb, depth, goals[phase])
+            frozen = self._planner.wrist if self.task.method == "wrist" and phase else None
+            look = self._planner.servo(q, rgb, depth, goals[phase], frozen)
             if look is None:
                 stop = "hand unseen"
         if look is not None:
@@ -365,7 +392,10 @@ class PpsAgent(LeafSystem):
                 return False
             if look.error < SERVO_DONE or left <= 0 or _stalled(trace, phase):
                 if phase + 1 < len(goals):
-                    memory.queue[:0] = [("servo", SERVO_STEPS, phase + 1)]
+                    after = [("servo", SERVO_STEPS, phase + 1)]
+                    if self.task.method == "wrist" and phase == 0:
+                        after.insert(0, ("wrist_sweep",))
+                    memory.queue[:0] = after
                     return False
                 stop = "near" if look.error < SERVO_DONE else "looks"
         if stop:
@@ -374,6 +404,60 @@ class PpsAgent(LeafSystem):
             return False
         memory.queue[:0] = [("move_q", look.q_next), ("servo", left - 1, phase)]
         return False
+
+    def _wrist_sweep(self, memory: Memory) -> None:
+        """Queues the wrist sweep (``wrist``, ours): the wrist joint turned through
+        WRIST_SWEEP from where it is, towards the side its range allows, a look at each."""
+        q = self._commanded(memory).copy()
+        j = self._planner.wrist
+        sense = 1.0 if q[j] + max(WRIST_SWEEP) <= self._planner.upper[j] else -1.0
+        memory.grasp["wrist"] = {"joint": j, "start": float(q[j]), "sweep": []}
+        steps = []
+        for turn in WRIST_SWEEP:
+            q_turned = q.copy()
+            q_turned[j] += sense * turn
+            steps += [("move_q", q_turned), ("wrist_look", float(sense * turn))]
+        memory.queue[:0] = [*steps, ("wrist_turn", float(q[j]))]
+
+    def _wrist_turn(self, start: float, memory: Memory) -> None:
+        """Fits the sweep's model of the opening's angle, then turns the wrist so that the
+        opening lies at the learned offset to the target's axis (or, exploring, a random
+        one); the opening's offset it aimed at is recorded for learning."""
+        record = memory.grasp["wrist"]
+        looks = [r for r in record["sweep"] if "angle" in r]
+        try:
+            model = fit_wrist_sweep(
+                [r["turn"] for r in looks],
+                [r["angle"] for r in looks],
+                [r["weight"] for r in looks],
+            )
+        except ValueError as e:
+            record["skipped"] = str(e)
+            return
+        finger = np.array(max(looks, key=lambda r: r["weight"])["finger"])
+        axis = self._planner.target_axis(memory.target, finger)
+        if axis is None:
+            record["skipped"] = "the target has no visible axis"
+            return
+        if self.task.explore_wrist:
+            offset = float(memory.rng.uniform(0.0, np.pi))
+        else:
+            offset = float(self.knowledge.grasp["wrist"]["offset"])
+        turn = model.turn_for(axis[0] + offset)
+        q = self._commanded(memory).copy()
+        j = record["joint"]
+        lower, upper = self._planner.lower[j], self._planner.upper[j]
+        q[j] = wrist_target(start + turn, q[j], lower, upper)
+        record.update(
+            phase=model.phase,
+            sense=model.sense,
+            strength=model.strength,
+            target_axis=axis[0],
+            target_elongation=axis[1],
+            offset=offset,
+            joint_value=float(q[j]),
+        )
+        memory.queue[:0] = [("move_q", q)]
 
     def _plan_grasp(self, memory: Memory) -> None:
         """Plans (or takes the replayed trajectory), then queues the whole trial."""
@@ -402,8 +486,9 @@ class PpsAgent(LeafSystem):
         memory.opening = float(self.task.opening)
         moves = [("move", n) for n in path[1:]]
         final = ("move_q", np.asarray(q_final, float)) if q_final is not None else ("move", n_f)
-        # Without a local model anywhere (no node of N_J) cosine-servo makes eq. 3's move.
-        if self.task.method == "cosine-servo" and replay is None and len(self._planner.n_j_tips):
+        # Without a local model anywhere (no node of N_J) the servo makes eq. 3's move.
+        servoing = self.task.method in ("cosine-servo", "wrist")
+        if servoing and replay is None and len(self._planner.n_j_tips):
             n_p, c_t = path[-1], memory.target.centre
             memory.servo_goals = self._planner.servo_goals(n_p, c_t, SERVO_STANDOFF)
             final = ("servo", SERVO_STEPS, 0)

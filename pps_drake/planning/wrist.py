@@ -1,0 +1,140 @@
+"""The wrist, the grasp paper's third condition (§V.A, §VII), which the paper names and
+leaves unlearned; ours, beyond the paper (the ``wrist`` method).
+
+Angles live in the plane across the fingers: the plane of scaled (u, v, d) space
+(``planning.grasp.scaled``) perpendicular to the hand's finger vector v, with its first axis
+the image's u direction as seen in that plane. With the fingers pointing down this is the
+camera's view of the table plane. Lines have no sense, so angles are taken modulo π and
+averaged as doubled angles (a unit complex number e^{2iθ} per line).
+
+- ``cross_angle``: the angle of a vector, the line between the fingers, in that plane.
+- ``target_axis``: the main axis of the target's visible points in that plane.
+- ``fit_wrist_sweep``: from looks at several turns δ of the wrist joint, the model
+  θ(δ) = sense · δ + phase of the opening's angle (the wrist turns the hand about its
+  fingers, one radian of the plane per radian of the joint).
+- ``wrist_joint``: the joint the agent turns, the one of its local Jacobians' rows that
+  moves the hand's image position least (a roll about the fingers hardly moves them).
+- ``preferred_offset``: the opening's angle to the target's axis that came with its grasps.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+
+def _wrap(angle: float | np.ndarray) -> float | np.ndarray:
+    """Angle of a line, in [0, π)."""
+    return np.mod(angle, np.pi)
+
+
+def cross_basis(finger: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Unit axes (e1, e2) of the plane across the unit ``finger`` direction (scaled
+    (u, v, d)): e1 the image's u axis less its part along the fingers, e2 = v × e1. Raises
+    ValueError when the fingers point along u or are not finite."""
+    f = np.asarray(finger, dtype=np.float64)
+    norm = float(np.linalg.norm(f))
+    if not np.isfinite(norm) or norm == 0:
+        raise ValueError(f"finger vector {f} has no direction")
+    f = f / norm
+    e1 = np.array([1.0, 0.0, 0.0]) - f[0] * f
+    if np.linalg.norm(e1) < 1e-6:
+        raise ValueError(f"finger vector {f} points along the image's u axis")
+    e1 /= np.linalg.norm(e1)
+    return e1, np.cross(f, e1)
+
+
+def cross_angle(vector: np.ndarray, finger: np.ndarray) -> float:
+    """The angle in [0, π) of the line along ``vector`` in the plane across ``finger``."""
+    e1, e2 = cross_basis(finger)
+    v = np.asarray(vector, dtype=np.float64)
+    return float(_wrap(np.arctan2(v @ e2, v @ e1)))
+
+
+def target_axis(points: np.ndarray, finger: np.ndarray) -> tuple[float, float] | None:
+    """The main axis of the target's (N, 3) visible points (scaled (u, v, d)) in the plane
+    across ``finger``: its angle in [0, π) and its elongation (the ratio of the larger to the
+    smaller variance, 1 for a round target). None for fewer than 3 finite points."""
+    p = np.asarray(points, dtype=np.float64)
+    p = p[np.all(np.isfinite(p), axis=1)]
+    if len(p) < 3:
+        return None
+    e1, e2 = cross_basis(finger)
+    flat = (p - p.mean(axis=0)) @ np.column_stack([e1, e2])
+    variances, axes = np.linalg.eigh(np.cov(flat.T))
+    major = axes[:, 1]
+    elongation = float(variances[1] / variances[0]) if variances[0] > 0 else float("inf")
+    return float(_wrap(np.arctan2(major[1], major[0]))), elongation
+
+
+@dataclass(frozen=True)
+class WristModel:
+    """θ(δ) = sense · δ + phase (mod π): the opening's angle across the fingers after the
+    wrist joint turns by δ from where the sweep began. ``strength`` in [0, 1] is how well the
+    looks agree with it (the weighted mean resultant length of the doubled residuals)."""
+
+    phase: float
+    sense: int
+    strength: float
+
+    def angle(self, turn: float) -> float:
+        return float(_wrap(self.sense * turn + self.phase))
+
+    def turn_for(self, angle: float) -> float:
+        """The turn δ in [0, π) that brings the opening to ``angle``."""
+        return float(_wrap(self.sense * (angle - self.phase)))
+
+
+def fit_wrist_sweep(turns, angles, weights) -> WristModel:
+    """The sense (±1) and phase of θ(δ) that best fit looks at wrist turns δ_k where the
+    opening was seen at angle θ_k with weight w_k (the seen opening's length: short where
+    the fingers overlap in the image), by circular regression of doubled angles: for each
+    sense s, R_s = Σ w_k e^{2i(θ_k − s δ_k)}; the sense of the larger |R_s| and
+    phase = arg(R_s) / 2. Raises ValueError with fewer than 3 looks of positive weight."""
+    turns, angles, weights = (np.asarray(a, dtype=np.float64) for a in (turns, angles, weights))
+    good = np.isfinite(turns) & np.isfinite(angles) & np.isfinite(weights) & (weights > 0)
+    if good.sum() < 3:
+        raise ValueError(f"{int(good.sum())} usable looks of the wrist sweep, need 3")
+    turns, angles, weights = turns[good], angles[good], weights[good]
+    fits = []
+    for sense in (1, -1):
+        resultant = np.sum(weights * np.exp(2j * (angles - sense * turns)))
+        fits.append((abs(resultant), sense, resultant))
+    length, sense, resultant = max(fits, key=lambda f: f[0])
+    phase = float(_wrap(np.angle(resultant) / 2))
+    return WristModel(phase, sense, float(length / weights.sum()))
+
+
+def preferred_offset(offsets, grasped) -> tuple[float, float, int]:
+    """The angle in [0, π) of the opening to the target's axis that the grasps came with:
+    half the argument of Σ e^{2iΔ} over the trials that grasped, its concentration in [0, 1]
+    (1: every grasp at the same offset) and the number of grasps. Raises ValueError when no
+    trial grasped."""
+    offsets = np.asarray(offsets, dtype=np.float64)
+    grasped = np.asarray(grasped, dtype=bool) & np.isfinite(offsets)
+    n = int(grasped.sum())
+    if n == 0:
+        raise ValueError("no grasp to learn the wrist from")
+    resultant = np.mean(np.exp(2j * offsets[grasped]))
+    return float(_wrap(np.angle(resultant) / 2)), float(abs(resultant)), n
+
+
+def wrist_joint(jacobians: list[np.ndarray]) -> int:
+    """The joint whose row of the local Jacobians Ĵ (7×3, §V.C) is smallest in median norm:
+    the one that turns the hand about its fingers, barely moving where it is seen. Raises
+    ValueError for no Jacobian."""
+    if not jacobians:
+        raise ValueError("no local Jacobian to find the wrist in")
+    norms = np.array([np.linalg.norm(J, axis=1) for J in jacobians])
+    return int(np.argmin(np.median(norms, axis=0)))
+
+
+def wrist_target(value: float, near: float, lower: float, upper: float) -> float:
+    """The joint value value + nπ nearest ``near`` within [lower, upper] (the opening is a
+    line: it repeats every π turn); the nearer limit when none lies within."""
+    candidates = value + np.pi * np.arange(-4, 5)
+    inside = candidates[(candidates >= lower) & (candidates <= upper)]
+    if len(inside) == 0:
+        return float(np.clip(value, lower, upper))
+    return float(inside[np.argmin(np.abs(inside - near))])
