@@ -76,16 +76,23 @@ def test_the_sweep_model_finds_sense_and_phase_through_noise_and_overlapping_fin
         w.fit_wrist_sweep([0, 1, 2], [0.1, 0.2, np.nan], [1, 1, 0])
 
 
-def test_the_preferred_offset_is_the_grasps_mean_line():
-    offsets = np.array([0.05, np.pi - 0.05, 0.1, np.pi - 0.1, 1.5, 1.6, 0.8])
-    grasped = np.array([1, 1, 1, 1, 0, 0, 0], bool)
-    offset, concentration, n = w.preferred_offset(offsets, grasped)
-    assert n == 4 and min(offset, np.pi - offset) < 1e-9  # across the wrap, not π/2
-    assert concentration > 0.95
-    offset, concentration, _ = w.preferred_offset([1.0, 1.0 + np.pi / 2], [1, 1])
-    assert concentration == pytest.approx(0.0, abs=1e-12)  # opposite lines: no preference
+def test_the_preferred_offset_is_where_grasps_were_most_often():
+    rng = np.random.default_rng(3)
+    tried = rng.uniform(0, np.pi, 400)
+    # Grasps most often near 10° (across the wrap from 170°), a few anywhere.
+    near = np.abs(np.angle(np.exp(2j * (tried - np.radians(10))))) / 2 < np.radians(12)
+    grasped = near & (rng.uniform(size=400) < 0.7) | (rng.uniform(size=400) < 0.05)
+    offset, rate, n = w.preferred_offset(tried, grasped)
+    assert n == grasped.sum()
+    assert abs(np.degrees(np.angle(np.exp(2j * (offset - np.radians(10))))) / 2) < 6
+    assert 0.3 < rate < 0.9  # smoothed: below the 0.7 within the peak
+    # Trials that grasped only because they were tried often do not make the preference.
+    crowded = np.r_[np.full(50, 1.0), np.full(4, 2.0)]
+    won = np.r_[np.arange(50) < 10, np.ones(4, bool)]
+    assert w.preferred_offset(crowded, won)[0] == pytest.approx(2.0, abs=np.radians(8))
+    assert w.preferred_offset(np.r_[crowded, np.nan], np.r_[won, True])[2] == 14
     with pytest.raises(ValueError, match="no grasp"):
-        w.preferred_offset(offsets, np.zeros(7, bool))
+        w.preferred_offset(tried, np.zeros(400, bool))
     with pytest.raises(ValueError, match="no grasp"):
         w.preferred_offset([np.nan], [True])
 

@@ -9,7 +9,7 @@
   adopts the opening that repeated most of them (ties to the wider).
 - ``grasp-wrist`` (ours, beyond the paper: its third grasp condition, §V.A): the
   ``wrist`` method's reaches with the opening turned to a random angle to the target's
-  axis; the agent adopts the angle its grasps came with.
+  axis; the agent adopts the angle at which it grasped most often.
 - ``grasp`` (Experiment 2, Figs. 4–5): 40 random placements, the same for every method,
   at the adopted opening.
 
@@ -359,8 +359,8 @@ def run_wrist_practice(
     graph, graph_path, knowledge: Knowledge, trials, seed, out: Path, scenario, workers
 ):
     """grasp-wrist (ours): reaches of the ``wrist`` method at the adopted opening, the
-    opening turned to a random angle to the target's axis; the agent adopts the angle its
-    perceived grasps came with (``planning.wrist.preferred_offset``)."""
+    opening turned to a random angle to the target's axis; the agent adopts the angle at
+    which it perceived grasps most often (``planning.wrist.preferred_offset``)."""
     digest = graph.digest()
     setting = grasp_setting(graph)
     n = trials or WRIST_PRACTICE
@@ -388,8 +388,8 @@ def run_wrist_practice(
     offsets = [np.nan if o is None else o for o in offsets]
     grasped = [bool(r.get("perceived_grasp")) for r in records]
     try:
-        offset, concentration, count = preferred_offset(offsets, grasped)
-        learned = {"offset": offset, "concentration": concentration, "grasps": count}
+        offset, rate, count = preferred_offset(offsets, grasped)
+        learned = {"offset": offset, "smoothed_grasp_rate": rate, "grasps": count}
         knowledge.grasp["wrist"] = learned | {"seed": seed, "graph": digest, "out": str(out)}
     except ValueError as e:
         learned = {"offset": None, "why": str(e)}

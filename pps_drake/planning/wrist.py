@@ -14,7 +14,7 @@ averaged as doubled angles (a unit complex number e^{2iθ} per line).
   fingers, one radian of the plane per radian of the joint).
 - ``wrist_joint``: the joint the agent turns, the one of its local Jacobians' rows that
   moves the hand's image position least (a roll about the fingers hardly moves them).
-- ``preferred_offset``: the opening's angle to the target's axis that came with its grasps.
+- ``preferred_offset``: the opening's angle to the target's axis at which it grasped most.
 """
 
 from __future__ import annotations
@@ -106,18 +106,34 @@ def fit_wrist_sweep(turns, angles, weights) -> WristModel:
     return WristModel(phase, sense, float(length / weights.sum()))
 
 
-def preferred_offset(offsets, grasped) -> tuple[float, float, int]:
-    """The angle in [0, π) of the opening to the target's axis that the grasps came with:
-    half the argument of Σ e^{2iΔ} over the trials that grasped, its concentration in [0, 1]
-    (1: every grasp at the same offset) and the number of grasps. Raises ValueError when no
-    trial grasped."""
+OFFSET_BANDWIDTH = np.radians(15.0)  # the smoothing of the grasp rate over offsets
+
+
+def preferred_offset(
+    offsets, grasped, bandwidth: float = OFFSET_BANDWIDTH
+) -> tuple[float, float, int]:
+    """The opening's offset to the target's axis (in [0, π)) where the trials grasped most
+    often, as Experiment 1 adopts the opening that repeated most grasps: the maximum over a
+    1° grid of the kernel-smoothed grasp rate (Σ_grasps K + r) / (Σ_trials K + 1), K =
+    exp(κ (cos 2(Δ − Δ_i) − 1)) with κ = 1 / (2 · bandwidth)² (a von Mises kernel on the
+    doubled angle), and one pseudo-trial at the overall grasp rate r, so that where few
+    trials were made the rate falls back to r instead of to that of the nearest few.
+    Returns the offset, its smoothed rate and the number of grasps; trials without an
+    offset are left out. Raises ValueError when no trial grasped."""
     offsets = np.asarray(offsets, dtype=np.float64)
-    grasped = np.asarray(grasped, dtype=bool) & np.isfinite(offsets)
+    grasped = np.asarray(grasped, dtype=bool)
+    tried = np.isfinite(offsets)
+    offsets, grasped = offsets[tried], grasped[tried]
     n = int(grasped.sum())
     if n == 0:
         raise ValueError("no grasp to learn the wrist from")
-    resultant = np.mean(np.exp(2j * offsets[grasped]))
-    return float(_wrap(np.angle(resultant) / 2)), float(abs(resultant)), n
+    grid = np.radians(np.arange(180.0))
+    kappa = 1.0 / (2.0 * bandwidth) ** 2
+    kernel = np.exp(kappa * (np.cos(2.0 * (grid[:, None] - offsets[None, :])) - 1.0))
+    overall = n / len(offsets)
+    rate = ((kernel * grasped).sum(axis=1) + overall) / (kernel.sum(axis=1) + 1.0)
+    best = int(np.argmax(rate))
+    return float(grid[best]), float(rate[best]), n
 
 
 def wrist_joint(jacobians: list[np.ndarray]) -> int:

@@ -56,6 +56,7 @@ from pps_drake.agent.perception import (
     track,
 )
 from pps_drake.graph.pps_graph import PpsGraph
+from pps_drake.learning.edge_index import EdgeIndex
 from pps_drake.learning.events import is_bump
 from pps_drake.learning.features import d_vector, edge_features, synchronous_cover
 from pps_drake.perception.masks import connected_components, iou
@@ -582,7 +583,7 @@ class PpsAgent(LeafSystem):
     def _plan(self, memory: Memory) -> None:
         """Chooses the reach trajectory from the current node (§II.F, eqs. 12–15)."""
         target, obstacles = memory.objects[0], memory.objects[1:]
-        features = [self._features(e, target) for e in range(self.graph.num_edges)]
+        features = EdgeIndex.of(self.graph).features(target)
         final = candidate_final_edges(features, self.knowledge.bump_table)
         cover = self._cover(final, target, features)
         model = self.knowledge.naive_bayes
@@ -634,15 +635,13 @@ class PpsAgent(LeafSystem):
         ``features``: the edges' feature sets for this object over the graph's cameras,
         when the caller has them already."""
         cameras = self.knowledge.cameras or self.cameras
+        index = EdgeIndex.of(self.graph)
         if features is None or set(cameras) != set(self.cameras):
-            features = [self._features(e, views, cameras) for e in range(self.graph.num_edges)]
+            features = index.features(views, cameras)
         table = self.knowledge.bump_table
-        rows = [
-            d_vector({c: self.graph.cameras[c].swept[e] for c in cameras}, views, cameras)
-            for e in range(self.graph.num_edges)
-        ]
-        priors = [table.prior(b) for b in features]
-        return model.p_bump(np.array(rows), np.array(priors, dtype=float))
+        rows = index.d_matrix(views, cameras)
+        priors = {b: table.prior(b) for b in set(features)}
+        return model.p_bump(rows, np.array([priors[b] for b in features], dtype=float))
 
 
 def _stalled(trace: list[dict], phase: int, looks: int = SERVO_STALL) -> bool:

@@ -1,0 +1,199 @@
+"""B and D (reach paper eqs. 9–10) of every edge of a graph for one object at once: the
+planning step's hot path, equal to ``learning.features``' per-edge definitions.
+
+An object silhouette is small and a swept region G(e_ij, c) large, so everything is read at
+the object's pixels: |O ∩ G| of every edge is one gather of G at O's pixels, B_c is that
+count > 0, and D_1–D_4 follow from the counts. D_5–D_7 (the smallest erosion squares that
+separate O from G) come from each mask's *erosion depth* f(p), the largest square whose
+erosion keeps pixel p (``erosion_depth``): eroding O, G or both by a square of side s leaves
+them meeting iff some pixel has f_O(p) ≥ s and G(p), G's f_G(p) ≥ s and O(p), or both, so
+the smallest separating side is one more than the largest such f. f_G is needed only at O's
+pixels and is computed on a window of G around O, widened where the window's edge could
+have cut it short.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+
+import cv2
+import numpy as np
+
+from pps_drake.learning.features import (
+    ARM_CONTACT,
+    COVER,
+    D_FEATURES,
+    NO_OVERLAP,
+    SYNCHRONOUS,
+    SYNCHRONOUS_COVER,
+    synchronous_cover,
+)
+
+MARGIN = 24  # px around an object's bounding box in which G's erosion depth is read
+
+
+def _chebyshev_radius(mask: np.ndarray) -> np.ndarray:
+    """L(p): the largest k with the square [p − k, p + k]² inside ``mask`` (outside the
+    array counts as outside the mask); −1 off the mask."""
+    padded = cv2.copyMakeBorder(mask.astype(np.uint8), 1, 1, 1, 1, cv2.BORDER_CONSTANT, value=0)
+    distance = cv2.distanceTransform(padded, cv2.DIST_C, 3)[1:-1, 1:-1]
+    return distance.astype(np.int32) - 1
+
+
+def erosion_depth(mask: np.ndarray) -> np.ndarray:
+    """f(p): the largest side s of a square whose erosion (cv2.erode's anchor: the window
+    [p − ⌊s/2⌋, p + s − 1 − ⌊s/2⌋]²) keeps pixel p; 0 off the mask. These windows nest as s
+    grows, so p survives every side up to f(p) and none beyond it. An odd side 2k + 1 fits
+    where the Chebyshev radius L(p) ≥ k; an even side 2k where the mask eroded by 2 (window
+    [p − 1, p]²) has radius ≥ k − 1 at p."""
+    mask = np.asarray(mask, dtype=bool)
+    odd = 2 * _chebyshev_radius(mask) + 1  # −1 off the mask
+    even = 2 * _chebyshev_radius(_shift_and(mask)) + 2  # 0 where no 2 x 2 window fits
+    return np.maximum(np.maximum(odd, even), 0).astype(np.int32)
+
+
+def _shift_and(mask: np.ndarray) -> np.ndarray:
+    """mask(p) & mask(p − (1, 0)) & mask(p − (0, 1)) & mask(p − (1, 1)) (rows, columns),
+    False where p − 1 leaves the array: the mask eroded by a 2 x 2 square."""
+    out = mask.copy()
+    out[0, :] = False
+    out[:, 0] = False
+    out[1:, 1:] &= mask[:-1, 1:] & mask[1:, :-1] & mask[:-1, :-1]
+    return out
+
+
+def separating_squares(
+    obj: np.ndarray, swept: np.ndarray, f_obj: np.ndarray, f_swept: np.ndarray
+) -> tuple[int, int, int]:
+    """D_5–D_7 of two meeting masks from their erosion depths (module docstring): the
+    smallest square sides that separate them eroding O, G or both."""
+    return (
+        int(f_obj[swept].max(initial=0)) + 1,
+        int(f_swept[obj].max(initial=0)) + 1,
+        int(np.minimum(f_obj, f_swept).max(initial=0)) + 1,
+    )
+
+
+class EdgeIndex:
+    """One graph's swept regions (and moments) ready for whole-graph B and D: |G| of every
+    edge per camera, computed once (``of`` keeps one per graph object)."""
+
+    def __init__(self, cameras: Mapping[str, object]):
+        self.swept = {c: p.swept for c, p in cameras.items()}
+        self.moments = {c: p.moments for c, p in cameras.items() if p.moments is not None}
+        self.arm = {c: p.arm_moments for c, p in cameras.items() if p.arm_moments is not None}
+        if len(self.moments) < len(cameras):
+            self.moments = None
+        if len(self.arm) < len(cameras):
+            self.arm = None
+        self.sizes = {c: s.reshape(len(s), -1).sum(axis=1) for c, s in self.swept.items()}
+        self.num_edges = len(next(iter(self.swept.values())))
+
+    @classmethod
+    def of(cls, graph) -> EdgeIndex:
+        index = graph.__dict__.get("_edge_index")
+        if index is None:
+            index = graph.__dict__["_edge_index"] = cls(graph.cameras)
+        return index
+
+    def overlaps(self, objects: Mapping[str, np.ndarray], camera: str) -> np.ndarray:
+        """|O ∩ G(e, c)| for every edge e: G gathered at O's pixels."""
+        obj = objects.get(camera)
+        if obj is None or not obj.any():
+            return np.zeros(self.num_edges, np.int64)
+        rows, cols = np.nonzero(obj)
+        return self.swept[camera][:, rows, cols].sum(axis=1)
+
+    def features(self, objects: Mapping[str, np.ndarray], cameras=None) -> list[frozenset[str]]:
+        """``learning.features.edge_features`` of every edge for one object, over
+        ``cameras`` (default all). Edges are grouped by which cameras their regions meet
+        the object in; only edges meeting it in two cameras or more need their moments."""
+        cameras = [c for c in (cameras or self.swept) if c in objects]
+        code = np.zeros(self.num_edges, np.int64)
+        for bit, c in enumerate(cameras):
+            code |= (self.overlaps(objects, c) > 0).astype(np.int64) << bit
+        arm = len(cameras)
+        if self.arm is not None:
+            code |= self._arm_contact(objects, cameras).astype(np.int64) << arm
+        sets = {}
+        for value in np.unique(code):
+            b = frozenset(c for bit, c in enumerate(cameras) if value >> bit & 1)
+            sets[int(value)] = b | {ARM_CONTACT} if value >> arm & 1 else b
+        out = [sets[value] for value in code.tolist()]
+        if self.moments is None:
+            return out
+        seen = np.array([bin(v & ((1 << arm) - 1)).count("1") for v in range(1 << arm)])
+        for e in np.flatnonzero(seen[code & ((1 << arm) - 1)] >= 2).tolist():
+            meeting = [c for c in out[e] if c in self.swept]
+            cover = synchronous_cover({c: self.moments[c][e] for c in meeting}, objects)
+            if cover >= COVER:
+                out[e] = out[e] | {SYNCHRONOUS, SYNCHRONOUS_COVER}
+            elif cover > 0:
+                out[e] = out[e] | {SYNCHRONOUS}
+        return out
+
+    def _arm_contact(self, objects: Mapping[str, np.ndarray], cameras) -> np.ndarray:
+        """``learning.features.arm_contact`` of every edge over ``cameras``."""
+        met, seen = None, 0
+        for c, obj in objects.items():
+            if c not in cameras or c not in self.arm or not obj.any():
+                continue
+            seen += 1
+            rows, cols = np.nonzero(obj)
+            parts = np.bitwise_or.reduce(self.arm[c][:, rows, cols], axis=1)
+            met = parts if met is None else met & parts
+        if seen < 2:
+            return np.zeros(self.num_edges, bool)
+        return met != 0
+
+    def d_matrix(self, objects: Mapping[str, np.ndarray], cameras: list[str]) -> np.ndarray:
+        """``learning.features.d_vector`` of every edge, one row per edge."""
+        out = np.tile(np.tile(NO_OVERLAP, len(cameras)), (self.num_edges, 1))
+        for k, c in enumerate(cameras):
+            obj = objects.get(c)
+            if obj is None or not obj.any():
+                continue
+            both = self.overlaps(objects, c)
+            hit = np.flatnonzero(both)
+            if not len(hit):
+                continue
+            n_obj, n_swept = int(obj.sum()), self.sizes[c][hit]
+            b = both[hit].astype(float)
+            block = out[hit, D_FEATURES * k : D_FEATURES * (k + 1)]
+            block[:, 0] = b
+            block[:, 1] = b / n_obj
+            block[:, 2] = b / n_swept
+            block[:, 3] = b / (n_obj + n_swept - b)
+            block[:, 4:] = self._squares(obj, c, hit)
+            out[hit, D_FEATURES * k : D_FEATURES * (k + 1)] = block
+        return out
+
+    def _squares(
+        self, obj: np.ndarray, camera: str, edges: np.ndarray, margin: int = MARGIN
+    ) -> np.ndarray:
+        """D_5–D_7 of ``edges`` (each meeting the object), read on a window of ``margin``
+        pixels around the object: all the edges' windows of G in one array, the windows
+        apart by rows and columns off every mask, so one distance transform serves all.
+        Edges where a square that fits G at the object could reach the window's edge (and
+        G go on beyond it) are read again on a window twice as wide."""
+        h, w = obj.shape
+        rows, cols = np.nonzero(obj)
+        r0, r1 = max(rows.min() - margin, 0), min(rows.max() + margin + 1, h)
+        c0, c1 = max(cols.min() - margin, 0), min(cols.max() + margin + 1, w)
+        o = obj[r0:r1, c0:c1]
+        f_o = erosion_depth(o)
+        k, wh, ww = len(edges), r1 - r0, c1 - c0
+        tiles = np.zeros((k, wh + 1, ww + 1), bool)
+        tiles[:, :wh, :ww] = self.swept[camera][edges, r0:r1, c0:c1]
+        f_g = erosion_depth(tiles.reshape(k * (wh + 1), ww + 1)).reshape(tiles.shape)
+        f_g, g = f_g[:, :wh, :ww], tiles[:, :wh, :ww]
+        at_object = f_g[:, o]
+        out = np.empty((k, 3))
+        out[:, 0] = np.where(g, f_o, 0).reshape(k, -1).max(axis=1) + 1
+        out[:, 1] = at_object.max(axis=1) + 1
+        out[:, 2] = np.minimum(at_object, f_o[o]).max(axis=1) + 1
+        inner = r0 > 0 or r1 < h or c0 > 0 or c1 < w
+        again = np.flatnonzero(at_object.max(axis=1) + 1 >= margin) if inner else []
+        if len(again):
+            out[again] = self._squares(obj, camera, edges[again], 2 * margin)
+        return out

@@ -1,0 +1,115 @@
+"""Whole-graph B and D (``learning.edge_index``) equal the per-edge definitions of
+``learning.features`` (reach paper eqs. 9–10), on hand-made masks and a real graph."""
+
+from __future__ import annotations
+
+import cv2
+import numpy as np
+import pytest
+
+from pps_drake.graph.pps_graph import CameraPercepts
+from pps_drake.graph.store import load_graph
+from pps_drake.learning.edge_index import EdgeIndex, erosion_depth, separating_squares
+from pps_drake.learning.features import d_features, d_vector, edge_features
+
+
+def _blobs(rng, shape, count, radius):
+    mask = np.zeros(shape, bool)
+    yy, xx = np.ogrid[: shape[0], : shape[1]]
+    for _ in range(count):
+        r, c = rng.integers(0, shape[0]), rng.integers(0, shape[1])
+        a, b = rng.uniform(1, radius, 2)
+        mask |= ((yy - r) / a) ** 2 + ((xx - c) / b) ** 2 <= 1
+    return mask
+
+
+def test_erosion_depth_is_every_square_erosion_at_once():
+    rng = np.random.default_rng(0)
+    for trial in range(30):
+        mask = _blobs(rng, (40, 50), rng.integers(1, 6), 14)
+        if trial % 5 == 0:
+            mask[:, :3] = True  # touching the border: outside counts as off the mask
+        depth = erosion_depth(mask)
+        for s in range(1, 30):
+            kernel = np.ones((s, s), np.uint8)
+            eroded = cv2.erode(
+                mask.astype(np.uint8), kernel, borderType=cv2.BORDER_CONSTANT, borderValue=0
+            ).astype(bool)
+            assert np.array_equal(eroded, depth >= s), (trial, s)
+
+
+def test_separating_squares_and_d_on_hand_made_masks():
+    rng = np.random.default_rng(1)
+    for _ in range(40):
+        obj = _blobs(rng, (30, 40), 1, 6)
+        swept = _blobs(rng, (30, 40), 3, 12)
+        if not np.any(obj & swept):
+            continue
+        squares = separating_squares(obj, swept, erosion_depth(obj), erosion_depth(swept))
+        assert squares == tuple(int(v) for v in d_features(obj, swept)[4:])
+
+
+def _index_of(masks):
+    e = len(masks)
+    shape = masks.shape[1:]
+    dummy = np.zeros((1, *shape), bool)
+    percepts = CameraPercepts(
+        rgb=np.zeros((1, *shape, 3), np.uint8), gripper=dummy, robot=dummy, swept=masks
+    )
+    return EdgeIndex({"c": percepts}), e
+
+
+def test_whole_graph_d_equals_per_edge_d_with_wide_swept_regions():
+    """Swept regions far larger than the object, so that G's erosion depth at the object
+    needs more than the first window around it."""
+    rng = np.random.default_rng(2)
+    masks = np.stack([_blobs(rng, (120, 160), 2, 60) for _ in range(25)])
+    masks[0] = True  # the whole image: deeper than any window
+    index, e = _index_of(masks)
+    for _ in range(5):
+        obj = {"c": _blobs(rng, (120, 160), 1, 5)}
+        fast = index.d_matrix(obj, ["c"])
+        slow = np.array([d_vector({"c": masks[k]}, obj, ["c"]) for k in range(e)])
+        assert np.array_equal(fast, slow)
+
+
+@pytest.fixture(scope="module")
+def graph(learning_graph_file):
+    return load_graph(learning_graph_file)
+
+
+def _disc_views(graph, node, radius):
+    views = {}
+    for c, percepts in graph.cameras.items():
+        mask = percepts.gripper[node].astype(bool)
+        disc = np.zeros_like(mask)
+        if mask.any():
+            rows, cols = np.nonzero(mask)
+            yy, xx = np.ogrid[: mask.shape[0], : mask.shape[1]]
+            disc = (yy - rows.mean()) ** 2 + (xx - cols.mean()) ** 2 <= radius**2
+        views[c] = disc
+    return views
+
+
+def test_whole_graph_b_and_d_equal_per_edge_on_a_real_graph(graph):
+    index = EdgeIndex.of(graph)
+    assert EdgeIndex.of(graph) is index
+    cameras = sorted(graph.cameras)
+    rng = np.random.default_rng(3)
+    met = 0
+    for node, radius in zip(
+        rng.choice(graph.num_nodes, 4, replace=False), (3, 4, 6, 9), strict=True
+    ):
+        views = _disc_views(graph, int(node), radius)
+        views[cameras[0]] = np.zeros_like(views[cameras[0]])  # one camera does not see it
+        fast_b = index.features(views)
+        fast_d = index.d_matrix(views, cameras)
+        for e in range(graph.num_edges):
+            p = {c: graph.cameras[c] for c in cameras}
+            swept = {c: p[c].swept[e] for c in cameras}
+            moments = {c: p[c].moments[e] for c in cameras} if index.moments else None
+            arm = {c: p[c].arm_moments[e] for c in cameras} if index.arm else None
+            assert fast_b[e] == edge_features(swept, moments, views, arm), e
+            assert np.array_equal(fast_d[e], d_vector(swept, views, cameras)), e
+        met += sum(bool(b) for b in fast_b)
+    assert met > 0  # some edges meet the stand-ins
