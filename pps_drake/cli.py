@@ -203,7 +203,8 @@ def _experiment(args: argparse.Namespace) -> int:
 
     grasp = args.name in GRASP_EXPERIMENTS
     scenario = args.scenario or ("grasp" if grasp else "reach")
-    workers = args.workers or (os.cpu_count() or 1 if grasp else 1)
+    parallel = grasp or args.name == "reach-avoid"  # independent trials
+    workers = args.workers or (os.cpu_count() or 1 if parallel else 1)
     summary = run_experiment(
         args.name,
         scenario,
@@ -421,8 +422,9 @@ def build_parser() -> argparse.ArgumentParser:
     experiment.add_argument(
         "--workers",
         type=_count,
-        help="processes for independent trials (grasp experiments; default one per core); "
-        "the reach paper's experiments run in order",
+        help="processes for independent trials (reach-avoid and the grasp experiments; "
+        "default one per core, the same log for any count); babble and reach learn from "
+        "trial to trial and run in order",
     )
     experiment.add_argument("--graph", required=True, help="graph file from build-graph")
     experiment.add_argument("--agent", required=True, help="agent file (JSON), read and extended")

@@ -56,21 +56,23 @@ def _index_of(masks):
     percepts = CameraPercepts(
         rgb=np.zeros((1, *shape, 3), np.uint8), gripper=dummy, robot=dummy, swept=masks
     )
-    return EdgeIndex({"c": percepts}), e
+    return EdgeIndex.from_cameras({"c": percepts}), e
 
 
 def test_whole_graph_d_equals_per_edge_d_with_wide_swept_regions():
     """Swept regions far larger than the object, so that G's erosion depth at the object
     needs more than the first window around it."""
     rng = np.random.default_rng(2)
-    masks = np.stack([_blobs(rng, (120, 160), 2, 60) for _ in range(25)])
-    masks[0] = True  # the whole image: deeper than any window
-    index, e = _index_of(masks)
-    for _ in range(5):
-        obj = {"c": _blobs(rng, (120, 160), 1, 5)}
-        fast = index.d_matrix(obj, ["c"])
-        slow = np.array([d_vector({"c": masks[k]}, obj, ["c"]) for k in range(e)])
-        assert np.array_equal(fast, slow)
+    for shape in ((120, 160), (37, 45)):  # rows of whole bytes and not
+        masks = np.stack([_blobs(rng, shape, 2, shape[0] // 2) for _ in range(25)])
+        masks[0] = True  # the whole image: deeper than any window
+        index, e = _index_of(masks)
+        assert np.array_equal(index.sizes["c"], masks.reshape(e, -1).sum(axis=1))
+        for _ in range(5):
+            obj = {"c": _blobs(rng, shape, 1, 5)}
+            fast = index.d_matrix(obj, ["c"])
+            slow = np.array([d_vector({"c": masks[k]}, obj, ["c"]) for k in range(e)])
+            assert np.array_equal(fast, slow)
 
 
 @pytest.fixture(scope="module")

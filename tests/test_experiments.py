@@ -170,24 +170,22 @@ def test_reach_and_reach_avoid_from_the_command_line(
     assert "agrees with the logged trial" in rerun.stdout
     assert json.loads((out / "rerun_1.json").read_text())["agrees"]
 
-    out = tmp_path / "avoid"
-    result = _experiment(
-        "reach-avoid",
-        "--scenario",
-        "reach",
-        "--graph",
-        str(learning_graph_file),
-        "--agent",
-        str(practised_agent),
-        "--trials",
-        "1",
-        "--seed",
-        "9",
-        "--out",
-        str(out),
-    )
-    assert result.returncode == 0, result.stderr
-    results = json.loads((out / "results.json").read_text())
+    # Reach-avoid's trials are independent: two worker processes and one give the same log
+    # and results (but for the wall-time rate).
+    runs = {}
+    for workers in ("2", "1"):
+        out = tmp_path / f"avoid{workers}"
+        result = _experiment(
+            "reach-avoid",
+            *("--scenario", "reach", "--graph", str(learning_graph_file)),
+            *("--agent", str(practised_agent), "--trials", "1", "--seed", "9"),
+            *("--workers", workers, "--out", str(out)),
+        )
+        assert result.returncode == 0, result.stderr
+        results = json.loads((out / "results.json").read_text())
+        results.pop("trials_per_minute")
+        runs[workers] = (results, (out / "trials.jsonl").read_text())
+    assert runs["2"] == runs["1"]
     _check_schema(results, "reach-avoid", ["reach", "avoid", "both"])
     assert results["trials"] == 2 and results["metrics"]["avoid"]["paper"] == 0.86
     assert (out / "fig9_reach_avoid.png").exists()
@@ -310,6 +308,14 @@ def test_grasp_experiments_from_the_command_line(grasp_chain_graph, tmp_path):
     ]
     knowledge.grasp["opening"] = 1.0  # as if Experiment 1 had adopted it
     save_knowledge(knowledge, agent)
+    result = _experiment("grasp", *common, "--method", "wrist", "--out", str(tmp_path / "w2"))
+    assert result.returncode == 2 and "grasp-wrist" in result.stderr  # not practised yet
+    # This three-node graph has no local models: no servo, no wrist sweep, nothing to learn.
+    result = _experiment("grasp-wrist", *common, "--trials", "1", "--out", str(tmp_path / "w"))
+    assert result.returncode == 0, result.stderr
+    wrist = json.loads((tmp_path / "w" / "results.json").read_text())["wrist"]
+    assert wrist["offset"] is None and wrist["turned"] == 0 and "no grasp" in wrist["why"]
+    assert "wrist" not in load_knowledge(agent).grasp
     out = tmp_path / "e2"
     result = _experiment("grasp", *common, "--trials", "1", "--out", str(out))
     assert result.returncode == 0, result.stderr

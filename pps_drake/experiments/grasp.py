@@ -20,17 +20,15 @@ the same for any number of workers.
 
 from __future__ import annotations
 
-import multiprocessing
 import time
-from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
 import numpy as np
-from tqdm import tqdm
 
 from pps_drake.agent.knowledge import AgentFileError, Knowledge
 from pps_drake.experiments import grasp_figures
 from pps_drake.experiments.grasp_trial import grasp_placement, grasp_setting, run_grasp_trial
+from pps_drake.experiments.parallel import run_jobs
 from pps_drake.experiments.results import (
     TrialLog,
     metric,
@@ -52,7 +50,6 @@ OPENINGS = tuple(range(0, 101, 5))  # % (Fig. 3)
 PLACEMENTS = 40
 WRIST_PRACTICE = 60  # trials of the wrist practice
 WRIST_PLACEMENTS = 1000  # its placements' indices start here, apart from Experiment 2's
-MAX_TRIALS_PER_WORKER = 20  # trials a worker process runs before a fresh one takes over
 PAPER = {
     "grasp-reach": {"reach": 0.90, "grasp": 0.10, "palmar_bump": 0.0},
     "baseline": {"reach": 0.90, "grasp": 0.10, "palmar_bump": 0.0},
@@ -76,12 +73,11 @@ def _init_worker(graph_path: str, knowledge: dict) -> None:
     _WORKER["knowledge"] = Knowledge.from_dict(knowledge)
 
 
-def _run_one(index: int, task: Task, placement: list[float]) -> tuple[int, dict]:
+def _run_one(task: Task, placement: list[float]) -> dict:
     x, y, yaw = placement
-    record = run_grasp_trial(
+    return run_grasp_trial(
         _WORKER["setting"], _WORKER["knowledge"], task, ObjectPlacement(x=x, y=y, yaw=yaw)
     )
-    return index, record
 
 
 def _run_trials(
@@ -92,47 +88,17 @@ def _run_trials(
     workers: int,
     desc: str,
 ) -> None:
-    """Runs ``jobs`` (task, placement, fields for the log) after the ones already in the log,
-    appending each record in order, whatever order the workers finish in."""
-    start = len(log.records)
-    todo = list(enumerate(jobs))[start:]
-    if not todo:
-        return
-    with tqdm(total=len(jobs), initial=start, desc=desc) as bar:
-        finished: dict[int, dict] = {}
-
-        def take(index: int, record: dict) -> None:
-            finished[index] = record
-            while len(log.records) in finished:
-                k = len(log.records)
-                log.append({"trial": k, **jobs[k][2], **finished.pop(k)})
-                bar.update()
-
-        if workers <= 1:
-            _init_worker(str(graph_path), knowledge.to_dict())
-            for index, (task, placement, _) in todo:
-                take(*_run_one(index, task, placement))
-            return
-        # A fresh pool for every few trials per worker: a trial's diagram leaves memory
-        # behind that a process does not give back (one worker of Experiment 1 grew to
-        # 12 GB in 37 trials), and max_tasks_per_child hangs the pool in Python 3.11.
-        context = multiprocessing.get_context("spawn")
-        size = MAX_TRIALS_PER_WORKER * workers
-        for first in range(0, len(todo), size):
-            with ProcessPoolExecutor(
-                workers,
-                context,
-                initializer=_init_worker,
-                initargs=(str(graph_path), knowledge.to_dict()),
-            ) as pool:
-                chunk = todo[first : first + size]
-                futures = [pool.submit(_run_one, i, task, p) for i, (task, p, _) in chunk]
-                try:
-                    for future in futures:
-                        take(*future.result())
-                except BaseException:
-                    pool.shutdown(wait=False, cancel_futures=True)
-                    raise
+    """Runs ``jobs`` (task, placement, fields for the log) after the ones already in the log
+    (``experiments.parallel.run_jobs``)."""
+    run_jobs(
+        [((task, placement), fields) for task, placement, fields in jobs],
+        log,
+        workers,
+        _init_worker,
+        (str(graph_path), knowledge.to_dict()),
+        _run_one,
+        desc,
+    )
 
 
 # ----------------------------------------------------------------- outcomes

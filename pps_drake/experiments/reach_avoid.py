@@ -6,7 +6,8 @@ obstacle). The target is shown to the agent alone at n_1, then the obstacle is p
 environment concurrently"). The agent plans T* = argmax P(Both Goals | T) (eq. 15) with its
 Naive Bayes model and traverses it. With the Learning Graph this is Experiment 5; with a
 Sampled PPS Graph, Experiment 6. The environments depend on the seed alone, so the two
-experiments with one seed use identical placements.
+experiments with one seed use identical placements. The agent does not learn between
+trials, so they run in ``workers`` processes (``experiments.parallel``) with the same log.
 """
 
 from __future__ import annotations
@@ -16,7 +17,6 @@ import time
 from pathlib import Path
 
 import numpy as np
-from tqdm import tqdm
 
 from pps_drake.agent.knowledge import Knowledge
 from pps_drake.experiments.common import (
@@ -27,10 +27,12 @@ from pps_drake.experiments.common import (
     setting_for,
 )
 from pps_drake.experiments.figures import rate_bars
+from pps_drake.experiments.parallel import run_jobs
 from pps_drake.experiments.reach import outcome
 from pps_drake.experiments.results import TrialLog, metric, rate_per_minute, write_results
 from pps_drake.experiments.world import TrialWorld
 from pps_drake.graph.pps_graph import PpsGraph
+from pps_drake.graph.store import load_graph
 from pps_drake.systems.pps_agent import Task
 
 PAPER = {
@@ -98,6 +100,25 @@ def trial(setting, graph: PpsGraph, knowledge: Knowledge, env: dict, e: int, rol
     }
 
 
+_WORKER: dict = {}
+
+
+def _init_worker(graph_path: str, knowledge: dict, seed: int, count: int) -> None:
+    graph = load_graph(graph_path, verify=False)
+    setting = setting_for(graph)
+    _WORKER.update(
+        graph=graph,
+        setting=setting,
+        knowledge=Knowledge.from_dict(knowledge),
+        environments=environments(setting, count, seed),
+    )
+
+
+def _run_one(e: int, role: int) -> dict:
+    w = _WORKER
+    return trial(w["setting"], w["graph"], w["knowledge"], w["environments"][e], e, role)
+
+
 def run(
     graph: PpsGraph,
     knowledge: Knowledge,
@@ -106,8 +127,11 @@ def run(
     out: Path,
     scenario_name: str,
     progress: bool = True,
+    graph_path: Path | None = None,
+    workers: int = 1,
 ) -> tuple[Knowledge, dict]:
-    """``trials`` is the number of environments (two trials each)."""
+    """``trials`` is the number of environments (two trials each); with ``workers`` > 1
+    (and the graph's ``graph_path``) they run in worker processes."""
     setting = setting_for(graph)
     header = {
         "experiment": "reach-avoid",
@@ -116,19 +140,25 @@ def run(
         "environments": trials,
     }
     log = TrialLog(out / "trials.jsonl", header)
-    envs = environments(setting, trials, seed)
     before_path = out / "agent_before.json"
     if not before_path.exists():
         out.mkdir(parents=True, exist_ok=True)
         before_path.write_text(json.dumps(knowledge.to_dict(), indent=1, sort_keys=True))
-    jobs = [(e, role) for e in range(trials) for role in (0, 1)]
+    jobs = [((e, role), {}) for e in range(trials) for role in (0, 1)]
     start, done_before = time.perf_counter(), len(log.records)
-    with tqdm(
-        total=len(jobs), initial=done_before, desc="reach-avoid trials", disable=not progress
-    ) as bar:
-        for e, role in jobs[done_before:]:
-            log.append(trial(setting, graph, knowledge, envs[e], e, role))
-            bar.update()
+    if workers > 1 and graph_path is None:
+        raise ValueError("reach-avoid in worker processes needs the graph's file")
+    if workers <= 1:  # this process, on the graph already loaded
+        _WORKER.update(
+            graph=graph,
+            setting=setting,
+            knowledge=knowledge,
+            environments=environments(setting, trials, seed),
+        )
+        init, init_args = (lambda: None), ()
+    else:
+        init, init_args = _init_worker, (str(graph_path), knowledge.to_dict(), seed, trials)
+    run_jobs(jobs, log, workers, init, init_args, _run_one, "reach-avoid trials", progress)
     minutes = (time.perf_counter() - start) / 60
     rate = rate_per_minute(len(log.records) - done_before, minutes)
     return finish(knowledge, log.records, graph, seed, out, scenario_name, rate)

@@ -121,7 +121,9 @@ def run_experiment(
 
         knowledge.require("thresholds", name, agent_path)
         knowledge.require("naive_bayes", name, agent_path)
-        knowledge, info = reach_avoid.run(graph, knowledge, trials, seed, out, scenario)
+        knowledge, info = reach_avoid.run(
+            graph, knowledge, trials, seed, out, scenario, graph_path=graph_path, workers=workers
+        )
     save_knowledge(knowledge, agent_path)
     return _summary(name, info)
 

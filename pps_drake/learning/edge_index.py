@@ -74,41 +74,70 @@ def separating_squares(
     )
 
 
-class EdgeIndex:
-    """One graph's swept regions (and moments) ready for whole-graph B and D: |G| of every
-    edge per camera, computed once (``of`` keeps one per graph object)."""
+_POPCOUNT = np.array([bin(v).count("1") for v in range(256)], np.int64)
 
-    def __init__(self, cameras: Mapping[str, object]):
-        self.swept = {c: p.swept for c, p in cameras.items()}
-        self.moments = {c: p.moments for c, p in cameras.items() if p.moments is not None}
-        self.arm = {c: p.arm_moments for c, p in cameras.items() if p.arm_moments is not None}
-        if len(self.moments) < len(cameras):
-            self.moments = None
-        if len(self.arm) < len(cameras):
-            self.arm = None
-        self.sizes = {c: s.reshape(len(s), -1).sum(axis=1) for c, s in self.swept.items()}
-        self.num_edges = len(next(iter(self.swept.values())))
+
+class EdgeIndex:
+    """One graph's swept regions ready for whole-graph B and D: per camera the regions
+    G(e_ij, c) bit-packed along image rows (8 pixels a byte, ``np.packbits``), |G| of every
+    edge, and the moments where the graph has them. ``of`` keeps one per graph object."""
+
+    def __init__(
+        self,
+        packed: Mapping[str, np.ndarray],
+        width: int,
+        moments: Mapping[str, np.ndarray] | None = None,
+        arm: Mapping[str, np.ndarray] | None = None,
+    ):
+        self.packed = dict(packed)
+        self.width = width
+        self.moments = dict(moments) if moments is not None else None
+        self.arm = dict(arm) if arm is not None else None
+        self.sizes = {c: _POPCOUNT[p].reshape(len(p), -1).sum(axis=1) for c, p in packed.items()}
+        self.num_edges = len(next(iter(self.packed.values())))
+
+    @classmethod
+    def from_cameras(cls, cameras: Mapping[str, object]) -> EdgeIndex:
+        """From a graph's CameraPercepts (``swept`` (E, H, W) bool, moments optional)."""
+        packed = {c: np.packbits(p.swept, axis=-1) for c, p in cameras.items()}
+        width = next(iter(cameras.values())).swept.shape[-1]
+        moments = {c: p.moments for c, p in cameras.items() if p.moments is not None}
+        arm = {c: p.arm_moments for c, p in cameras.items() if p.arm_moments is not None}
+        return cls(
+            packed,
+            width,
+            moments if len(moments) == len(cameras) else None,
+            arm if len(arm) == len(cameras) else None,
+        )
 
     @classmethod
     def of(cls, graph) -> EdgeIndex:
         index = graph.__dict__.get("_edge_index")
         if index is None:
-            index = graph.__dict__["_edge_index"] = cls(graph.cameras)
+            index = graph.__dict__["_edge_index"] = cls.from_cameras(graph.cameras)
         return index
 
     def overlaps(self, objects: Mapping[str, np.ndarray], camera: str) -> np.ndarray:
-        """|O ∩ G(e, c)| for every edge e: G gathered at O's pixels."""
+        """|O ∩ G(e, c)| for every edge e: G's bits gathered at O's pixels."""
         obj = objects.get(camera)
         if obj is None or not obj.any():
             return np.zeros(self.num_edges, np.int64)
         rows, cols = np.nonzero(obj)
-        return self.swept[camera][:, rows, cols].sum(axis=1)
+        bytes_ = self.packed[camera][:, rows, cols >> 3]
+        return ((bytes_ >> (7 - (cols & 7)).astype(np.uint8)) & 1).sum(axis=1, dtype=np.int64)
+
+    def window(self, camera: str, edges: np.ndarray, rows: slice, cols: slice) -> np.ndarray:
+        """G(e, c)[rows, cols] of ``edges``, unpacked: (len(edges), rows, cols) bool."""
+        first, last = cols.start >> 3, ((cols.stop - 1) >> 3) + 1
+        bits = np.unpackbits(self.packed[camera][edges, rows, first:last], axis=-1)
+        offset = cols.start - 8 * first
+        return bits[..., offset : offset + cols.stop - cols.start].astype(bool)
 
     def features(self, objects: Mapping[str, np.ndarray], cameras=None) -> list[frozenset[str]]:
         """``learning.features.edge_features`` of every edge for one object, over
         ``cameras`` (default all). Edges are grouped by which cameras their regions meet
         the object in; only edges meeting it in two cameras or more need their moments."""
-        cameras = [c for c in (cameras or self.swept) if c in objects]
+        cameras = [c for c in (cameras or self.packed) if c in objects]
         code = np.zeros(self.num_edges, np.int64)
         for bit, c in enumerate(cameras):
             code |= (self.overlaps(objects, c) > 0).astype(np.int64) << bit
@@ -124,7 +153,7 @@ class EdgeIndex:
             return out
         seen = np.array([bin(v & ((1 << arm) - 1)).count("1") for v in range(1 << arm)])
         for e in np.flatnonzero(seen[code & ((1 << arm) - 1)] >= 2).tolist():
-            meeting = [c for c in out[e] if c in self.swept]
+            meeting = [c for c in out[e] if c in self.packed]
             cover = synchronous_cover({c: self.moments[c][e] for c in meeting}, objects)
             if cover >= COVER:
                 out[e] = out[e] | {SYNCHRONOUS, SYNCHRONOUS_COVER}
@@ -184,7 +213,7 @@ class EdgeIndex:
         f_o = erosion_depth(o)
         k, wh, ww = len(edges), r1 - r0, c1 - c0
         tiles = np.zeros((k, wh + 1, ww + 1), bool)
-        tiles[:, :wh, :ww] = self.swept[camera][edges, r0:r1, c0:c1]
+        tiles[:, :wh, :ww] = self.window(camera, edges, slice(r0, r1), slice(c0, c1))
         f_g = erosion_depth(tiles.reshape(k * (wh + 1), ww + 1)).reshape(tiles.shape)
         f_g, g = f_g[:, :wh, :ww], tiles[:, :wh, :ww]
         at_object = f_g[:, o]
