@@ -306,7 +306,7 @@ TRIALS = {  # experiments.run.DEFAULT_TRIALS and experiments.grasp's counts
     "grasp-reach": 300,
     "grasp-reach-grasps": 6,
     "grasp": 40,
-    "grasp-wrist": 60,
+    "grasp-wrist": 10,
 }
 
 
@@ -434,7 +434,8 @@ def build_parser() -> argparse.ArgumentParser:
         help=f"trials (default the paper's: babble {TRIALS['babble']} edges, reach "
         f"{TRIALS['reach']}, reach-avoid {TRIALS['reach-avoid']} environments of two trials, "
         f"grasp-reach until {TRIALS['grasp-reach-grasps']} grasps (at most "
-        f"{TRIALS['grasp-reach']}), grasp-wrist {TRIALS['grasp-wrist']}, "
+        f"{TRIALS['grasp-reach']}), grasp-wrist {TRIALS['grasp-wrist']} placements at 12 "
+        "offsets each, "
         f"grasp {TRIALS['grasp']} placements per method; "
         "grasp-openness takes none: it repeats the practice's grasps)",
     )

@@ -115,3 +115,99 @@ def test_whole_graph_b_and_d_equal_per_edge_on_a_real_graph(graph):
             assert np.array_equal(fast_d[e], d_vector(swept, views, cameras)), e
         met += sum(bool(b) for b in fast_b)
     assert met > 0  # some edges meet the stand-ins
+
+
+def _reference_plan(graph, start, objects, table, model, cameras):
+    """T* (eq. 15) the straightforward way: every edge's B and D by the per-edge
+    definitions, the edge costs by math.log, Dijkstra over them, near-ties (within a
+    factor 0.9) to the final edge of most synchronous cover (the planner before the
+    whole-graph index)."""
+    import math
+
+    import networkx as nx
+
+    p = graph.cameras
+
+    def b_of(e, views):
+        swept = {c: p[c].swept[e] for c in cameras}
+        moments = (
+            {c: p[c].moments[e] for c in cameras} if p[cameras[0]].moments is not None else None
+        )
+        return edge_features(swept, moments, views, None)
+
+    def p_bump(views):
+        b = [b_of(e, views) for e in range(graph.num_edges)]
+        rows = [
+            d_vector({c: p[c].swept[e] for c in cameras}, views, cameras)
+            for e in range(graph.num_edges)
+        ]
+        return model.p_bump(np.array(rows), np.array([table.prior(x) for x in b])), b
+
+    p_t, b = p_bump(objects[0])
+    p_o, _ = p_bump(objects[1])
+    from pps_drake.planning.reach import candidate_final_edges
+
+    final = candidate_final_edges(b, table)
+    tiny = 1e-300
+    topology = nx.DiGraph()
+    for e, (i, j) in enumerate(graph.edges):
+        cost = -math.log(max(1 - p_t[e], tiny)) - math.log(max(1 - p_o[e], tiny))
+        topology.add_edge(int(i), int(j), e=e, cost=cost)
+    lengths, paths = nx.single_source_dijkstra(topology, start, weight="cost")
+    scored = [
+        (
+            lengths[int(graph.edges[e, 0])]
+            - math.log(max(p_t[e], tiny))
+            - math.log(max(1 - p_o[e], tiny)),
+            e,
+        )
+        for e in final
+        if int(graph.edges[e, 0]) in lengths
+    ]
+    if not scored:
+        return None, len(final)
+    cost = min(scored)[0]
+    if p[cameras[0]].moments is None:
+        return min(scored)[1], len(final)
+    from pps_drake.learning.features import synchronous_cover
+
+    def cover(e):
+        return synchronous_cover({c: p[c].moments[e] for c in cameras if c in b[e]}, objects[0])
+
+    near = [(c, e) for c, e in scored if c <= cost - math.log(0.9)]  # near-ties: most cover
+    return max(near, key=lambda s: (cover(s[1]), -s[0], -s[1]))[1], len(final)
+
+
+def test_plans_equal_the_straightforward_planner(graph):
+    """On the real graph, with a Naive Bayes model fitted to its own D rows, T*'s final edge
+    and E* are those of the per-edge planner for random stand-in objects."""
+    import networkx as nx
+
+    from pps_drake.learning.bump_table import BumpTable
+    from pps_drake.learning.naive_bayes import GaussianNaiveBayes
+    from pps_drake.planning.reach_avoid import plan_reach
+
+    cameras = sorted(graph.cameras)
+    index = EdgeIndex.of(graph)
+    rng = np.random.default_rng(4)
+    nodes = rng.integers(0, graph.num_nodes, 12)
+    radii = rng.integers(3, 9, 12)
+    views = [_disc_views(graph, int(n), int(r)) for n, r in zip(nodes, radii, strict=True)]
+    rows = np.concatenate([index.d_matrix(v, cameras) for v in views[:4]])
+    y = rows[:, 0::7].sum(axis=1) > 0  # stand-in labels: the edge met the object
+    model = GaussianNaiveBayes.fit(rows + rng.normal(0, 0.01, rows.shape), y)
+    table = BumpTable()
+    for v in views[:4]:
+        for e, b in enumerate(index.features(v)):
+            table.record(b, bool(b) and e % 3 == 0)
+    topology = graph.to_networkx()
+    compared = 0
+    for k in range(4, 12, 2):
+        objects = [views[k], views[k + 1]]
+        plan = plan_reach(index, topology, graph.edges, 0, objects, table, model, cameras)
+        final, candidates = _reference_plan(graph, 0, objects, table, model, cameras)
+        assert plan.info["candidates"] == candidates
+        assert (plan.trajectory[-1] if plan.trajectory else None) == final
+        compared += final is not None
+    assert compared >= 2
+    assert isinstance(topology, nx.DiGraph)

@@ -7,9 +7,10 @@
 - ``grasp-openness`` (Experiment 1, Fig. 3): every trajectory that grasped in practice is
   repeated with the opening at 0, 5, ..., 100 %, target pose and trajectory fixed; the agent
   adopts the opening that repeated most of them (ties to the wider).
-- ``grasp-wrist`` (ours, beyond the paper: its third grasp condition, §V.A): the
-  ``wrist`` method's reaches with the opening turned to a random angle to the target's
-  axis; the agent adopts the angle at which it grasped most often.
+- ``grasp-wrist`` (ours, beyond the paper: its third grasp condition, §V.A): as Experiment 1
+  repeats a trajectory at every opening, the ``wrist`` method's reach to each of
+  WRIST_PRACTICE placements is repeated with the opening turned to every offset 0, 15,
+  ..., 165° from the target's axis; the agent adopts the offset at which it grasped most.
 - ``grasp`` (Experiment 2, Figs. 4–5): 40 random placements, the same for every method,
   at the adopted opening.
 
@@ -48,7 +49,8 @@ PRACTICE_LIMIT = 300  # trials of practice at most
 PRACTICE_BATCH = 10  # practice runs in batches; it stops after the batch with the 6th grasp
 OPENINGS = tuple(range(0, 101, 5))  # % (Fig. 3)
 PLACEMENTS = 40
-WRIST_PRACTICE = 60  # trials of the wrist practice
+WRIST_PRACTICE = 10  # placements of the wrist practice, each at every offset
+WRIST_OFFSETS = tuple(range(0, 180, 15))  # degrees from the target's axis
 WRIST_PLACEMENTS = 1000  # its placements' indices start here, apart from Experiment 2's
 PAPER = {
     "grasp-reach": {"reach": 0.90, "grasp": 0.10, "palmar_bump": 0.0},
@@ -316,37 +318,33 @@ def run_openness(graph, graph_path, knowledge: Knowledge, seed, out: Path, scena
     )
 
 
-def _trial_seed(seed: int, t: int) -> int:
-    """The agent's own seed in trial t of a run of ``seed``: its choices differ by trial."""
-    return int(np.random.SeedSequence([seed, t]).generate_state(1)[0])
-
-
 def run_wrist_practice(
     graph, graph_path, knowledge: Knowledge, trials, seed, out: Path, scenario, workers
 ):
-    """grasp-wrist (ours): reaches of the ``wrist`` method at the adopted opening, the
-    opening turned to a random angle to the target's axis; the agent adopts the angle at
-    which it perceived grasps most often (``planning.wrist.preferred_offset``)."""
+    """grasp-wrist (ours): the ``wrist`` method's reach to each of ``trials`` placements at
+    the adopted opening, repeated at every offset of WRIST_OFFSETS; the agent adopts the
+    offset at which it perceived grasps most often (``planning.wrist.preferred_offset``)."""
     digest = graph.digest()
     setting = grasp_setting(graph)
     n = trials or WRIST_PRACTICE
     opening = knowledge.grasp["opening"]
-    header = {"experiment": "grasp-wrist", "graph": digest, "seed": seed, "trials": n}
+    header = {
+        "experiment": "grasp-wrist",
+        "graph": digest,
+        "seed": seed,
+        "placements": n,
+        "offsets": list(WRIST_OFFSETS),
+    }
     log = TrialLog(out / "trials.jsonl", header)
     start, done_before = time.perf_counter(), len(log.records)
     jobs = [
         (
-            Task(
-                "grasp",
-                method="wrist",
-                opening=opening,
-                seed=_trial_seed(seed, t),
-                explore_wrist=True,
-            ),
+            Task("grasp", method="wrist", opening=opening, seed=seed, wrist_offset=np.radians(o)),
             _placement(seed, WRIST_PLACEMENTS + t, setting),
-            {},
+            {"placement_index": t, "offset_deg": o},
         )
         for t in range(n)
+        for o in WRIST_OFFSETS
     ]
     _run_trials(graph_path, knowledge, jobs, log, workers, "grasp-wrist practice")
     records = log.records
@@ -414,8 +412,13 @@ def run_methods(
     log = TrialLog(out / "trials.jsonl", header)
     start, done_before = time.perf_counter(), len(log.records)
     placements = [_placement(seed, t, setting) for t in range(n)]
+    learned = (knowledge.grasp.get("wrist") or {}).get("offset")
     jobs = [
-        (Task("grasp", method=m, opening=opening, seed=seed), placements[t], {"placement_index": t})
+        (
+            Task("grasp", method=m, opening=opening, seed=seed, wrist_offset=learned),
+            placements[t],
+            {"placement_index": t},
+        )
         for m in methods
         for t in range(n)
     ]

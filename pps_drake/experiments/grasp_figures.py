@@ -140,9 +140,9 @@ def wrist_offsets(records: list[dict], learned: float | None, path: Path) -> Pat
     offsets = np.degrees([r["wrist"]["offset"] for r in rows])
     grasped = np.array([r["truth"]["grasp"] for r in rows], bool)
     fig, (left, right) = plt.subplots(1, 2, figsize=(11, 4))
-    bins = np.arange(0, 181, 15)
-    tried, _ = np.histogram(offsets, bins)
-    won, _ = np.histogram(offsets[grasped], bins)
+    bins = np.arange(-7.5, 180, 15)  # one per offset of the practice, centred on it
+    tried, _ = np.histogram(np.mod(offsets + 7.5, 180) - 7.5, bins)
+    won, _ = np.histogram(np.mod(offsets[grasped] + 7.5, 180) - 7.5, bins)
     share = np.where(tried > 0, won / np.maximum(tried, 1), np.nan)
     left.bar(bins[:-1] + 7.5, share, width=14, color="tab:green")
     for x, n in zip(bins[:-1] + 7.5, tried, strict=True):

@@ -85,20 +85,25 @@ def best_trajectory(
     P(Both | T), the one whose final edge scores highest is taken.
     """
     tiny = 1e-300
-
-    def avoid_cost(e: int) -> float:
-        return -sum(math.log(max(1.0 - p[e], tiny)) for p in p_obstacles)
-
-    weights = {
-        (int(i), int(j)): -math.log(max(1.0 - p_target[e], tiny)) + avoid_cost(e)
-        for e, (i, j) in enumerate(edges)
-    }
-    nx.set_edge_attributes(graph, weights, "cost")
+    p_target = np.asarray(
+        p_target if not isinstance(p_target, Mapping) else [p_target[e] for e in range(len(edges))],
+        dtype=float,
+    )
+    avoid = np.zeros(len(edges))
+    for p in p_obstacles:
+        p = p if not isinstance(p, Mapping) else [p[e] for e in range(len(edges))]
+        avoid -= np.log(np.maximum(1.0 - np.asarray(p, dtype=float), tiny))
+    before = -np.log(np.maximum(1.0 - p_target, tiny)) + avoid  # an edge before the last
+    log_p = np.log(np.maximum(p_target, tiny))  # the last edge costs −log p + avoid
+    heads, tails = edges[:, 0].tolist(), edges[:, 1].tolist()
+    nx.set_edge_attributes(
+        graph, dict(zip(zip(heads, tails, strict=True), before.tolist(), strict=True)), "cost"
+    )
     lengths, paths = nx.single_source_dijkstra(graph, start, weight="cost")
     scored = [
-        (lengths[int(edges[e, 0])] - math.log(max(p_target[e], tiny)) + avoid_cost(e), e)
+        (lengths[heads[e]] - float(log_p[e]) + float(avoid[e]), e)
         for e in sorted(final_edges)
-        if int(edges[e, 0]) in lengths
+        if heads[e] in lengths
     ]
     if not scored:
         return [], 0.0

@@ -58,9 +58,9 @@ from pps_drake.agent.perception import (
 from pps_drake.graph.pps_graph import PpsGraph
 from pps_drake.learning.edge_index import EdgeIndex
 from pps_drake.learning.events import is_bump
-from pps_drake.learning.features import d_vector, edge_features, synchronous_cover
+from pps_drake.learning.features import d_vector, edge_features
 from pps_drake.perception.masks import connected_components, iou
-from pps_drake.planning.reach import best_trajectory, candidate_final_edges, shortest_reach
+from pps_drake.planning.reach_avoid import plan_reach
 from pps_drake.planning.wrist import fit_wrist_sweep, wrist_target
 
 GRASP_STEPS = (
@@ -114,9 +114,9 @@ class Task:
     method: str = "baseline"
     opening: float = 1.0
     replay: dict | None = None
-    # ``wrist``: turn the opening to a random angle to the target's axis (the practice that
-    # learns the wrist) instead of the learned one.
-    explore_wrist: bool = False
+    # ``wrist``: the angle (rad, in [0, π)) the agent turns the opening to from the target's
+    # axis: the one it learned (grasp-wrist), or each in turn while it practises.
+    wrist_offset: float | None = None
 
 
 @dataclass
@@ -422,8 +422,7 @@ class PpsAgent(LeafSystem):
 
     def _wrist_turn(self, start: float, memory: Memory) -> None:
         """Fits the sweep's model of the opening's angle, then turns the wrist so that the
-        opening lies at the learned offset to the target's axis (or, exploring, a random
-        one); the opening's offset it aimed at is recorded for learning."""
+        opening lies at ``Task.wrist_offset`` to the target's axis."""
         record = memory.grasp["wrist"]
         looks = [r for r in record["sweep"] if "angle" in r]
         try:
@@ -440,10 +439,9 @@ class PpsAgent(LeafSystem):
         if axis is None:
             record["skipped"] = "the target has no visible axis"
             return
-        if self.task.explore_wrist:
-            offset = float(memory.rng.uniform(0.0, np.pi))
-        else:
-            offset = float(self.knowledge.grasp["wrist"]["offset"])
+        offset = self.task.wrist_offset
+        if offset is None:
+            raise ValueError("the wrist method needs Task.wrist_offset (learned by grasp-wrist)")
         turn = model.turn_for(axis[0] + offset)
         q = self._commanded(memory).copy()
         j = record["joint"]
@@ -581,67 +579,23 @@ class PpsAgent(LeafSystem):
 
     # ----------------------------------------------------------------- planning
     def _plan(self, memory: Memory) -> None:
-        """Chooses the reach trajectory from the current node (§II.F, eqs. 12–15)."""
-        target, obstacles = memory.objects[0], memory.objects[1:]
-        features = EdgeIndex.of(self.graph).features(target)
-        final = candidate_final_edges(features, self.knowledge.bump_table)
-        cover = self._cover(final, target, features)
-        model = self.knowledge.naive_bayes
-        if self.task.mode == "reach-avoid" and model is not None:
-            p_target = self._p_bump(target, model, features)
-            p_obstacles = [self._p_bump(views, model) for views in obstacles]
-            trajectory, p = best_trajectory(
-                self._topology,
-                memory.node,
-                final,
-                self.graph.edges,
-                p_target,
-                p_obstacles,
-                cover,
-            )
-            memory.plan_info = {"p_both": p}
-        else:
-            trajectory = shortest_reach(self._topology, memory.node, final, self.graph.edges)
-        last = trajectory[-1] if trajectory else None
-        memory.plan = trajectory
-        memory.plan_info = {
-            **memory.plan_info,
-            "candidates": len(final),
-            "final_features": sorted(features[last]) if last is not None else None,
-            "final_cover": cover[last] if cover is not None and last is not None else None,
-            "p_bump_given_b": self.knowledge.bump_table.p_bump_given_b(features[last])
-            if last is not None
-            else None,
-        }
-        for e in trajectory:
+        """Chooses the reach trajectory from the current node (§II.F, eqs. 12–15;
+        ``planning.reach_avoid.plan_reach``)."""
+        plan = plan_reach(
+            EdgeIndex.of(self.graph),
+            self._topology,
+            self.graph.edges,
+            memory.node,
+            memory.objects,
+            self.knowledge.bump_table,
+            self.knowledge.naive_bayes,
+            self.knowledge.cameras or self.cameras,
+            avoid=self.task.mode == "reach-avoid",
+        )
+        memory.plan = plan.trajectory
+        memory.plan_info = {**memory.plan_info, **plan.info}
+        for e in plan.trajectory:
             self._enqueue_edge(memory, e)
-
-    def _cover(self, edges, views: ObjectViews, features) -> dict[int, float] | None:
-        """The synchronous cover of the object by each of ``edges`` over the cameras of its
-        B (learning.features.synchronous_cover); None for a graph without moments."""
-        if not self._moments:
-            return None
-        return {
-            e: synchronous_cover(
-                {c: self.graph.cameras[c].moments[e] for c in self.cameras if c in features[e]},
-                views,
-            )
-            for e in edges
-        }
-
-    def _p_bump(self, views: ObjectViews, model, features=None) -> np.ndarray:
-        """P(Bump | D) for every edge and one object (eq. 11), with each edge's prior
-        P(Bump) taken from the P(Bump | B) table for its feature set B (§II.G).
-        ``features``: the edges' feature sets for this object over the graph's cameras,
-        when the caller has them already."""
-        cameras = self.knowledge.cameras or self.cameras
-        index = EdgeIndex.of(self.graph)
-        if features is None or set(cameras) != set(self.cameras):
-            features = index.features(views, cameras)
-        table = self.knowledge.bump_table
-        rows = index.d_matrix(views, cameras)
-        priors = {b: table.prior(b) for b in set(features)}
-        return model.p_bump(rows, np.array([priors[b] for b in features], dtype=float))
 
 
 def _stalled(trace: list[dict], phase: int, looks: int = SERVO_STALL) -> bool:
