@@ -94,6 +94,8 @@ def run_edges(world: TrialWorld, count: int | None = None) -> list[dict]:
                     "perceived_bump": record.bumped,
                     "moved": [bool(moved(before[n], after[n])) for n in world.names],
                     "poses_after": {n: pose_to_list(after[n]) for n in world.names},
+                    "t_start": record.t_start,  # simulated seconds
+                    "t_end": record.t_end,
                 }
             )
             before = after

@@ -25,6 +25,7 @@ experiment calls ``learn`` with the trial's records.
 
 from __future__ import annotations
 
+import copy
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -141,6 +142,18 @@ class Memory:
     target: TargetView | None = None
     servo_goals: list = field(default_factory=list)  # of the closed-loop final move
     grasp: dict = field(default_factory=dict)  # what a grasp trial planned and perceived
+
+    def __deepcopy__(self, memo) -> Memory:
+        """Drake copies the agent's state at every decision (``_update``), and a full deep
+        copy of a growing log was a seventh of a trial's time. The copy is one level deep:
+        its own lists, dicts and random generator, sharing what they hold (records, masks)
+        with the state it came from, which the simulator then discards."""
+        copied = copy.copy(self)
+        for name, value in vars(self).items():
+            if isinstance(value, list | dict):
+                setattr(copied, name, type(value)(value))
+        copied.rng = copy.deepcopy(self.rng, memo)
+        return copied
 
 
 class PpsAgent(LeafSystem):
