@@ -299,6 +299,7 @@ _non_negative = _whole(0, "a whole number of at least 0")
 # Defaults named in --help, kept here rather than imported (importing them would load the
 # renderer on every command); tests/test_cli_errors.py checks them against their sources.
 FRAME_STEP = 0.1  # graph.percepts.FRAME_STEP
+WRIST_OFFSETS = tuple(range(0, 180, 15))  # experiments.grasp.WRIST_OFFSETS
 TRIALS = {  # experiments.run.DEFAULT_TRIALS and experiments.grasp's counts
     "babble": 72,
     "reach": 100,
@@ -434,8 +435,8 @@ def build_parser() -> argparse.ArgumentParser:
         help=f"trials (default the paper's: babble {TRIALS['babble']} edges, reach "
         f"{TRIALS['reach']}, reach-avoid {TRIALS['reach-avoid']} environments of two trials, "
         f"grasp-reach until {TRIALS['grasp-reach-grasps']} grasps (at most "
-        f"{TRIALS['grasp-reach']}), grasp-wrist {TRIALS['grasp-wrist']} placements at 12 "
-        "offsets each, "
+        f"{TRIALS['grasp-reach']}), grasp-wrist {TRIALS['grasp-wrist']} placements at "
+        f"{len(WRIST_OFFSETS)} offsets each, "
         f"grasp {TRIALS['grasp']} placements per method; "
         "grasp-openness takes none: it repeats the practice's grasps)",
     )

@@ -324,6 +324,7 @@ def test_help_names_every_argument_and_its_defaults():
     )
     assert cli.TRIALS["grasp-reach-grasps"] == grasp.SOURCE_GRASPS
     assert cli.TRIALS["grasp-wrist"] == grasp.WRIST_PRACTICE
+    assert cli.WRIST_OFFSETS == grasp.WRIST_OFFSETS
     helps = {}
     commands = ("sim", "build-graph", "experiment", "pool", "graph-info")
     results = _cli_all(*([c, "--help"] for c in commands))
@@ -339,7 +340,8 @@ def test_help_names_every_argument_and_its_defaults():
     assert "NAME the experiment: babble" in experiment
     assert "--seed SEED seed of" in experiment
     assert "babble 72 edges, reach 100, reach-avoid 25 environments" in experiment
-    assert "grasp-reach until 6 grasps (at most 300), grasp 40 placements" in experiment
+    assert "grasp-reach until 6 grasps (at most 300), grasp-wrist 10 placements at 12" in experiment
+    assert "grasp 40 placements per method" in experiment
     assert "babble (Experiments 2-3) -> reach (Experiment 4) -> reach-avoid" in experiment
     assert "grasp-reach (practice until 6 grasps) -> grasp-openness" in experiment
     assert "Rerunning the same command into the same --out resumes it" in experiment

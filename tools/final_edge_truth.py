@@ -29,8 +29,10 @@ from pps_drake.experiments.common import setting_for
 from pps_drake.experiments.reach_avoid import environments, set_up
 from pps_drake.graph.store import load_graph
 from pps_drake.learning.bump_table import key
+from pps_drake.learning.edge_index import EdgeIndex
 from pps_drake.learning.features import SYNCHRONOUS, SYNCHRONOUS_COVER
 from pps_drake.planning.reach import candidate_final_edges
+from pps_drake.planning.reach_avoid import final_covers, p_bump_of_edges
 
 
 def trial_row(setting, graph, knowledge, env: dict, e: int, role: int, dump=None) -> dict:
@@ -39,7 +41,8 @@ def trial_row(setting, graph, knowledge, env: dict, e: int, role: int, dump=None
     world.simulator.AdvanceTo(world.context.get_time() + 0.05)  # the second look and plan
     memory = world.memory()
     views = memory.objects[0]
-    b = [world.agent._features(k, views) for k in range(graph.num_edges)]
+    index = EdgeIndex.of(graph)
+    b = index.features(views)
     e_star = candidate_final_edges(b, knowledge.bump_table)
     touching = edges_touching(setting.scenario, graph.q, graph.edges, target, p_target)
     synchronous = [k for k in e_star if SYNCHRONOUS in b[k]]
@@ -49,13 +52,14 @@ def trial_row(setting, graph, knowledge, env: dict, e: int, role: int, dump=None
     meets_obstacle = edges_touching(setting.scenario, graph.q, graph.edges, obstacle, p_obstacle)
     early = any(touching[k] for k in plan[:-1])
     if dump is not None and plan:
-        agent, model = world.agent, knowledge.naive_bayes
-        covers = agent._cover(range(graph.num_edges), views, b)
+        model, table = knowledge.naive_bayes, knowledge.bump_table
+        cameras = knowledge.cameras or sorted(graph.cameras)
+        covers = final_covers(index, range(graph.num_edges), views, b)
         dump.update(
             features=np.array([key(x) for x in b]),
             cover=np.array([covers[k] for k in range(graph.num_edges)] if covers else []),
-            p_target=agent._p_bump(views, model, b),
-            p_obstacle=agent._p_bump(memory.objects[1], model),
+            p_target=p_bump_of_edges(index, views, model, table, cameras, b),
+            p_obstacle=p_bump_of_edges(index, memory.objects[1], model, table, cameras),
             start=np.array(int(graph.edges[plan[0], 0])),
             plan=np.array(plan),
             touching=touching,
