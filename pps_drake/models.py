@@ -6,16 +6,17 @@ from pathlib import Path
 
 from pydrake.multibody.parsing import PackageMap
 
-MODELS_DIR = Path(__file__).resolve().parents[1] / "models"
+MODELS_DIR = Path(__file__).resolve().parent / "data"
 PACKAGE = "pps_drake"
 
 
 def models_dir() -> Path:
-    """The ``models/`` folder of the checkout (the project installs in editable mode)."""
+    """The package's model folder, ``pps_drake/data`` (package data: shipped in a wheel and
+    by ``pip install .``)."""
     if not (MODELS_DIR / "package.xml").is_file():
         raise FileNotFoundError(
-            f"pps_drake models not found at {MODELS_DIR}: install the project from its "
-            "checkout with `pip install -e .` as the README says"
+            f"pps_drake models not found at {MODELS_DIR}: the installation is incomplete; "
+            "reinstall the project (`pip install .` or `pip install -e .`)"
         )
     return MODELS_DIR
 

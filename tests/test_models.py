@@ -16,7 +16,7 @@ from pps_drake.workcell import ARM_JOINTS, FINGER_JOINTS, FINGER_TRAVEL
 
 REPO = Path(__file__).resolve().parents[1]
 REFERENCE = REPO.parent / "shared" / "reference" / "baxter_description"
-MODEL = REPO / "models" / "baxter" / "baxter.urdf"
+MODEL = REPO / "pps_drake" / "data" / "baxter" / "baxter.urdf"
 
 
 def _load_tool():
@@ -91,3 +91,25 @@ def test_srdf_filters_leave_random_configurations_collision_free():
     plant.SetPositions(plant_context, np.zeros(9))
     assert not scene_graph.get_query_output_port().Eval(sg_context).HasCollisions()
     assert isinstance(scene_graph, SceneGraph)
+
+
+def test_a_built_wheel_ships_the_models_and_scenarios(tmp_path):
+    """``pip install .`` (not editable) installs a wheel: it must hold every model file the
+    scenarios name (package://pps_drake/...) and the scenarios themselves."""
+    import subprocess
+    import sys
+    import zipfile
+
+    result = subprocess.run(
+        [sys.executable, "-m", "pip", "wheel", "--no-deps", "-q"]
+        + ["-w", str(tmp_path), str(REPO)],
+        capture_output=True,
+        text=True,
+    )
+    assert result.returncode == 0, result.stderr
+    (wheel,) = tmp_path.glob("pps_drake-*.whl")
+    names = set(zipfile.ZipFile(wheel).namelist())
+    data = REPO / "pps_drake" / "data"
+    shipped = {str(p.relative_to(REPO)) for p in data.rglob("*") if p.is_file()}
+    assert shipped and shipped <= names
+    assert {"pps_drake/scenarios/reach.yaml", "pps_drake/scenarios/grasp.yaml"} <= names

@@ -1,4 +1,4 @@
-"""Writes models/baxter/baxter.urdf from the public Baxter URDF and SRDF.
+"""Writes pps_drake/data/baxter/baxter.urdf from the public Baxter URDF and SRDF.
 
 The source (Rethink Robotics, BSD; the copy shipped in example-robot-data) gives the
 kinematics, joint limits, masses and the gripper's finger travel. Drake cannot read its
@@ -33,7 +33,7 @@ import numpy as np
 
 REPO = Path(__file__).resolve().parents[1]
 DEFAULT_REFERENCE = REPO.parent / "shared" / "reference" / "baxter_description"
-OUT = REPO / "models" / "baxter" / "baxter.urdf"
+OUT = REPO / "pps_drake" / "data" / "baxter" / "baxter.urdf"
 
 DRAKE_NS = "http://drake.mit.edu"
 ARM_JOINTS = [f"left_{j}" for j in ("s0", "s1", "e0", "e1", "w0", "w1", "w2")]

@@ -60,7 +60,7 @@ def grasp_setting(graph: PpsGraph) -> GraspSetting:
     tips = fingertip_positions(robot_plant(scenario), graph.q)
     x_table, y_table = scenario.table_position
     height = tips[:, 2] - scenario.table_top_height
-    # The table top is 0.7 x 1.1 m (models/table); keep 8 cm inside its edges.
+    # The table top is 0.7 x 1.1 m (pps_drake/data/table); keep 8 cm inside its edges.
     over = (np.abs(tips[:, 0] - x_table) < 0.27) & (np.abs(tips[:, 1] - y_table) < 0.47)
     near = over & (height > -0.02) & (height < NEAR_TABLE)
     if near.sum() < MIN_REGION_NODES:  # a small graph: its lowest nodes over the table

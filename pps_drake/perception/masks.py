@@ -146,7 +146,7 @@ def hand_centre(gripper: Mask, depth: np.ndarray) -> tuple[float, float, float] 
     return float(us.mean()), float(vs.mean()), float(values.mean())
 
 
-# The gripper's marker colour (magenta, models/baxter: MARKER_RGBA) in OpenCV HSV.
+# The gripper's marker colour (magenta, pps_drake/data/baxter: MARKER_RGBA) in OpenCV HSV.
 MARKER_HSV_LOW = (140, 120, 60)
 MARKER_HSV_HIGH = (165, 255, 255)
 
