@@ -26,6 +26,7 @@ from pathlib import Path
 import numpy as np
 
 from pps_drake.agent.knowledge import load_knowledge
+from pps_drake.experimenter import stand_in_views
 from pps_drake.experiments.common import setting_for
 from pps_drake.graph.pps_graph import PpsGraph
 from pps_drake.graph.store import load_graph
@@ -35,18 +36,8 @@ RADIUS = 4  # px: about the green cube's size in these cameras
 
 
 def disc_views(graph: PpsGraph, node: int) -> dict[str, np.ndarray]:
-    """A disc of RADIUS px at the centre of the gripper's mask at ``node``, per camera that
-    sees it there."""
-    views = {}
-    for c, percepts in graph.cameras.items():
-        mask = percepts.gripper[node].astype(bool)
-        disc = np.zeros_like(mask)
-        if mask.any():
-            rows, cols = np.nonzero(mask)
-            yy, xx = np.ogrid[: mask.shape[0], : mask.shape[1]]
-            disc = (yy - rows.mean()) ** 2 + (xx - cols.mean()) ** 2 <= RADIUS**2
-        views[c] = disc
-    return views
+    """A disc of RADIUS px where the gripper is seen at ``node`` (``stand_in_views``)."""
+    return stand_in_views(graph, node, RADIUS)
 
 
 def measure(graph: PpsGraph, agent: PpsAgent, home: int, plans: int, seed: int) -> dict:

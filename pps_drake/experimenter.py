@@ -139,3 +139,19 @@ def edges_clearance(
         path = q[i] + np.linspace(0.0, 1.0, steps + 1)[:, None] * (q[j] - q[i])
         result.append(checker.clearance(path, name, influence))
     return np.array(result)
+
+
+def stand_in_views(graph, node: int, radius: float = 4.0) -> dict[str, np.ndarray]:
+    """A stand-in object for planning benchmarks and tests: per camera that sees the gripper
+    at ``node``, a disc of ``radius`` px at the gripper mask's centre (4 px: about the green
+    cube's size in the reach cameras)."""
+    views = {}
+    for c, percepts in graph.cameras.items():
+        mask = percepts.gripper[node].astype(bool)
+        disc = np.zeros_like(mask)
+        if mask.any():
+            rows, cols = np.nonzero(mask)
+            yy, xx = np.ogrid[: mask.shape[0], : mask.shape[1]]
+            disc = (yy - rows.mean()) ** 2 + (xx - cols.mean()) ** 2 <= radius**2
+        views[c] = disc
+    return views

@@ -7,6 +7,7 @@ import cv2
 import numpy as np
 import pytest
 
+from pps_drake.experimenter import stand_in_views
 from pps_drake.graph.pps_graph import CameraPercepts
 from pps_drake.graph.store import load_graph
 from pps_drake.learning.edge_index import EdgeIndex, erosion_depth, separating_squares
@@ -80,19 +81,6 @@ def graph(learning_graph_file):
     return load_graph(learning_graph_file)
 
 
-def _disc_views(graph, node, radius):
-    views = {}
-    for c, percepts in graph.cameras.items():
-        mask = percepts.gripper[node].astype(bool)
-        disc = np.zeros_like(mask)
-        if mask.any():
-            rows, cols = np.nonzero(mask)
-            yy, xx = np.ogrid[: mask.shape[0], : mask.shape[1]]
-            disc = (yy - rows.mean()) ** 2 + (xx - cols.mean()) ** 2 <= radius**2
-        views[c] = disc
-    return views
-
-
 def test_whole_graph_b_and_d_equal_per_edge_on_a_real_graph(graph):
     index = EdgeIndex.of(graph)
     assert EdgeIndex.of(graph) is index
@@ -102,7 +90,7 @@ def test_whole_graph_b_and_d_equal_per_edge_on_a_real_graph(graph):
     for node, radius in zip(
         rng.choice(graph.num_nodes, 4, replace=False), (3, 4, 6, 9), strict=True
     ):
-        views = _disc_views(graph, int(node), radius)
+        views = stand_in_views(graph, int(node), radius)
         views[cameras[0]] = np.zeros_like(views[cameras[0]])  # one camera does not see it
         fast_b = index.features(views)
         fast_d = index.d_matrix(views, cameras)
@@ -192,7 +180,7 @@ def test_plans_equal_the_straightforward_planner(graph):
     rng = np.random.default_rng(4)
     nodes = rng.integers(0, graph.num_nodes, 12)
     radii = rng.integers(3, 9, 12)
-    views = [_disc_views(graph, int(n), int(r)) for n, r in zip(nodes, radii, strict=True)]
+    views = [stand_in_views(graph, int(n), int(r)) for n, r in zip(nodes, radii, strict=True)]
     rows = np.concatenate([index.d_matrix(v, cameras) for v in views[:4]])
     y = rows[:, 0::7].sum(axis=1) > 0  # stand-in labels: the edge met the object
     model = GaussianNaiveBayes.fit(rows + rng.normal(0, 0.01, rows.shape), y)

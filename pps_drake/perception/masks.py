@@ -222,20 +222,27 @@ def finger_vector(gripper: Mask, robot: Mask, depth: np.ndarray) -> np.ndarray |
     return None if axis is None else _halves_vector(gripper, axis, depth)
 
 
+def _sides_vector(
+    points: np.ndarray, vs: np.ndarray, us: np.ndarray, d: np.ndarray, side: np.ndarray
+) -> np.ndarray | None:
+    """From the (u, v, d) centre of the ``~side`` pixels to that of the ``side`` ones, each
+    with the mean valid depth of its pixels; None when a side has no valid depth."""
+    valid = valid_depth(d)[vs, us]
+    ends = []
+    for part in (~side, side):
+        if not np.any(part & valid):
+            return None
+        ends.append(np.r_[points[part].mean(axis=0), d[vs[part & valid], us[part & valid]].mean()])
+    return ends[1] - ends[0]
+
+
 def _halves_vector(gripper: Mask, axis: np.ndarray, depth: np.ndarray) -> np.ndarray | None:
     """From the wrist half's (u, v, d) centre to the tip half's, the gripper split at its
     centre across the unit image ``axis`` pointing to the tips (``finger_vector``)."""
     d = depth[..., 0] if depth.ndim == 3 else depth
     vs, us = np.nonzero(gripper)
     points = np.column_stack([us, vs]).astype(float)
-    along = (points - points.mean(axis=0)) @ axis
-    valid = valid_depth(d)[vs, us]
-    ends = []
-    for half in (along < 0, along >= 0):
-        if not np.any(half & valid):
-            return None
-        ends.append(np.r_[points[half].mean(axis=0), d[vs[half & valid], us[half & valid]].mean()])
-    return ends[1] - ends[0]
+    return _sides_vector(points, vs, us, d, (points - points.mean(axis=0)) @ axis >= 0)
 
 
 def seen_finger_vector(gripper: Mask, depth: np.ndarray, sense: np.ndarray) -> np.ndarray | None:
@@ -272,10 +279,4 @@ def opening_vector(gripper: Mask, depth: np.ndarray, finger: np.ndarray) -> np.n
     if len(points) < 2:
         return None
     across = (points - points.mean(axis=0)) @ np.array([-axis[1], axis[0]])
-    valid = valid_depth(d)[vs, us]
-    ends = []
-    for side in (across < 0, across >= 0):
-        if not np.any(side & valid):
-            return None
-        ends.append(np.r_[points[side].mean(axis=0), d[vs[side & valid], us[side & valid]].mean()])
-    return ends[1] - ends[0]
+    return _sides_vector(points, vs, us, d, across >= 0)
