@@ -10,7 +10,7 @@ must hold a Naive Bayes model (the agent after Experiment 4).
 
 Run by hand: ``python benchmarks/bench_planning.py --graph G.h5 --agent A.json [--plans N]
 [--json FILE]``. Prints seconds per plan (the first plan on a graph, which also indexes its
-swept regions, timed apart) and the peak memory the plans allocate (tracemalloc, beyond
+swept regions, timed apart) and the peak memory a plan allocates (tracemalloc, beyond
 the loaded graph); ``--json`` writes them as ``seconds_per_plan``, ``first_plan_seconds``
 and ``peak_bytes``.
 """
@@ -42,7 +42,7 @@ def disc_views(graph: PpsGraph, node: int) -> dict[str, np.ndarray]:
 
 def measure(graph: PpsGraph, agent: PpsAgent, home: int, plans: int, seed: int) -> dict:
     """Times ``plans`` reach-avoid plans at ``home`` after a first one, with random stand-in
-    objects (``disc_views``), and the peak memory all of them allocate."""
+    objects (``disc_views``), and the peak memory one more plan allocates."""
     rng = np.random.default_rng(seed)
     seen = [
         n for n in range(graph.num_nodes) if all(p.gripper[n].any() for p in graph.cameras.values())
@@ -56,10 +56,11 @@ def measure(graph: PpsGraph, agent: PpsAgent, home: int, plans: int, seed: int) 
         agent._plan(memory)
         return time.perf_counter() - start, len(memory.plan)
 
-    tracemalloc.start()
+    first, _ = plan()
+    timed = [plan() for _ in range(plans)]
+    tracemalloc.start()  # apart from the timed plans: tracing slows every allocation
     try:
-        first, _ = plan()
-        timed = [plan() for _ in range(plans)]
+        plan()
         peak = tracemalloc.get_traced_memory()[1]
     finally:
         tracemalloc.stop()

@@ -6,13 +6,13 @@ Experiment 6's trials per minute, with the machine they ran on.
 
 - Build: the reach scenario's sampled graph of 1001 nodes, seed 1, one worker per core:
   hand-in-view with exact swept regions (``build_seconds_1001``); with ``--quick`` uniform
-  sampling with hull regions instead, reported as ``build`` only.
+  sampling with hull regions instead, reported as ``build`` only; ``--graph`` skips it.
 - Plans (``plan_seconds``, ``plan_peak_bytes``): ``planning.reach_avoid.plan_reach`` at the
   home node with stand-in objects (discs where the gripper is seen at random nodes,
   ``bench_planning.disc_views``). 1001 nodes is the graph just built; larger graphs are
   synthetic, k copies of its edges and swept regions with every other edge's head moved to
-  the next copy, so the copies make one graph. Peak memory is what the plans allocate
-  (tracemalloc), beside the graph and its index.
+  the next copy, so the copies make one graph. Peak memory is what one plan allocates
+  (tracemalloc, on a plan apart from the timed ones), beside the graph and its index.
 - Trials (``sim_realtime``, ``exp6_trials_per_minute``): Experiment 6 on the graph just
   built (seed 9), one process for the simulated-time rate, one worker per core for the
   trial rate. The agent is ``--agent`` (default: the agent file of the reach paper's
@@ -115,19 +115,23 @@ def plans(graph, knowledge, copies: int, count: int, seed: int = 0) -> dict:
     ]
     model = knowledge.naive_bayes
     cameras = knowledge.cameras or sorted(graph.cameras)
-    times = []
-    tracemalloc.start()
+
+    def plan() -> float:
+        target, obstacle = rng.choice(seen, 2, replace=False)
+        objects = [disc_views(graph, target), disc_views(graph, obstacle)]
+        start = time.perf_counter()
+        plan_reach(index, topology, edges, home, objects, knowledge.bump_table, model, cameras)
+        return time.perf_counter() - start
+
+    plan()  # warms caches up; not timed
+    times = [plan() for _ in range(count)]
+    tracemalloc.start()  # apart from the timed plans: tracing slows every allocation
     try:
-        for _ in range(count + 1):  # the first one warms caches up and is not timed
-            target, obstacle = rng.choice(seen, 2, replace=False)
-            objects = [disc_views(graph, target), disc_views(graph, obstacle)]
-            start = time.perf_counter()
-            plan_reach(index, topology, edges, home, objects, knowledge.bump_table, model, cameras)
-            times.append(time.perf_counter() - start)
+        plan()
         peak = tracemalloc.get_traced_memory()[1]
     finally:
         tracemalloc.stop()
-    return {"nodes": nodes, "edges": len(edges), "seconds": float(np.mean(times[1:])), "peak": peak}
+    return {"nodes": nodes, "edges": len(edges), "seconds": float(np.mean(times)), "peak": peak}
 
 
 def trials(graph, graph_path: Path, knowledge, work: Path, environments: int) -> dict:
@@ -167,16 +171,22 @@ def main() -> None:
     parser.add_argument("--work", type=Path, default=Path("benchmark-work"), help="scratch folder")
     parser.add_argument("--agent", type=Path, default=AGENT, help="an agent after Experiment 4")
     parser.add_argument("--plans", type=int, default=10, help="plans timed at each size")
+    parser.add_argument(
+        "--graph", type=Path, help="time plans and trials on this 1001-node graph, no build"
+    )
     args = parser.parse_args()
     args.work.mkdir(parents=True, exist_ok=True)
     knowledge = load_knowledge(args.agent)
     knowledge.require("naive_bayes", "the benchmark's plans", args.agent)
 
-    graph_path, built = build(args.work, args.quick)
+    if args.graph:
+        graph_path, built = args.graph, None
+    else:
+        graph_path, built = build(args.work, args.quick)
     graph = load_graph(graph_path)
     growth = [plans(graph, knowledge, k, args.plans) for k in SIZES]
     rates = trials(graph, graph_path, knowledge, args.work, 2 if args.quick else 10)
-    exact = built["sampling"] == "hand-in-view" and built["swept"] == "exact"
+    exact = built is not None and built["sampling"] == "hand-in-view" and built["swept"] == "exact"
     result = {
         "quick": args.quick,
         "machine": _machine(),
@@ -189,10 +199,11 @@ def main() -> None:
     }
     args.json.write_text(json.dumps(result, indent=2) + "\n")
     print(f"machine: {result['machine']}")
-    print(
-        f"build  {built['nodes']} nodes, {built['sampling']}, {built['swept']} swept regions: "
-        f"{built['seconds'] / 60:.1f} min on {built['workers']} workers"
-    )
+    if built is not None:
+        print(
+            f"build  {built['nodes']} nodes, {built['sampling']}, {built['swept']} swept "
+            f"regions: {built['seconds'] / 60:.1f} min on {built['workers']} workers"
+        )
     print(f"{'nodes':>7} {'edges':>8} {'ms per plan':>12} {'peak MiB':>9}")
     for g in growth:
         ms, mib = 1000 * g["seconds"], g["peak"] / 2**20

@@ -19,9 +19,10 @@ def candidate_final_edges(features: Sequence[frozenset], table: BumpTable) -> li
     """E*: the edges whose feature set B has the highest P(Bump | B); while that set is
     empty, edges with B of progressively lower P(Bump | B) are included (§II.F). Feature
     sets never seen yet count as P = 0, after every seen one."""
+    keys = {b: key(b) for b in set(features)}  # few distinct sets among many edges
     by_key: dict[str, list[int]] = {}
     for e, b in enumerate(features):
-        by_key.setdefault(key(b), []).append(e)
+        by_key.setdefault(keys[b], []).append(e)
     order = [k for k, _ in table.ranked() if k in by_key]
     order += sorted(k for k in by_key if k not in table.moves)
     return sorted(by_key[order[0]]) if order else []
