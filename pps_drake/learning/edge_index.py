@@ -26,7 +26,6 @@ from pps_drake.learning.features import (
     NO_OVERLAP,
     SYNCHRONOUS,
     SYNCHRONOUS_COVER,
-    synchronous_cover,
 )
 
 MARGIN = 24  # px around an object's bounding box in which G's erosion depth is read
@@ -151,15 +150,37 @@ class EdgeIndex:
         out = [sets[value] for value in code.tolist()]
         if self.moments is None:
             return out
-        seen = np.array([bin(v & ((1 << arm) - 1)).count("1") for v in range(1 << arm)])
-        for e in np.flatnonzero(seen[code & ((1 << arm) - 1)] >= 2).tolist():
-            meeting = [c for c in out[e] if c in self.packed]
-            cover = synchronous_cover({c: self.moments[c][e] for c in meeting}, objects)
+        mask = (1 << arm) - 1
+        seen = np.array([bin(v).count("1") for v in range(1 << arm)])
+        several = np.flatnonzero(seen[code & mask] >= 2)
+        if not len(several):
+            return out
+        covers = self._covers(objects, cameras, several, code[several])
+        for e, cover in zip(several.tolist(), covers.tolist(), strict=True):
             if cover >= COVER:
                 out[e] = out[e] | {SYNCHRONOUS, SYNCHRONOUS_COVER}
             elif cover > 0:
                 out[e] = out[e] | {SYNCHRONOUS}
         return out
+
+    def _covers(
+        self, objects: Mapping[str, np.ndarray], cameras: list[str], edges: np.ndarray, code
+    ) -> np.ndarray:
+        """``learning.features.synchronous_cover`` of ``edges`` over the cameras of their B
+        (bit k of ``code`` for ``cameras[k]``): per camera the share of the object's pixels
+        with each moment's bit set, the least over B's cameras, the most over moments."""
+        least = None
+        for bit, c in enumerate(cameras):
+            if not objects[c].any():  # then never in B
+                continue
+            rows, cols = np.nonzero(objects[c])
+            codes = self.moments[c][edges[:, None], rows[None, :], cols[None, :]]  # (K, n)
+            width = 8 * codes.dtype.itemsize
+            bits = (codes[:, :, None] >> np.arange(width, dtype=codes.dtype)) & 1
+            share = bits.mean(axis=1)  # (K, moments)
+            share[(code >> bit & 1) == 0] = np.inf  # a camera outside B does not count
+            least = share if least is None else np.minimum(least, share)
+        return least.max(axis=1)
 
     def _arm_contact(self, objects: Mapping[str, np.ndarray], cameras) -> np.ndarray:
         """``learning.features.arm_contact`` of every edge over ``cameras``."""
