@@ -29,20 +29,16 @@ import json
 import os
 import platform
 import time
-import tracemalloc
 from pathlib import Path
 
-import networkx as nx
 import numpy as np
-from bench_planning import disc_views
+from bench_planning import measure
 
 from pps_drake.agent.knowledge import load_knowledge
 from pps_drake.experiments import reach_avoid
-from pps_drake.experiments.common import setting_for
 from pps_drake.graph.build import BuildSettings, build_graph
 from pps_drake.graph.store import load_graph
 from pps_drake.learning.edge_index import EdgeIndex
-from pps_drake.planning.reach_avoid import plan_reach
 from pps_drake.scenario import LoadScenario
 
 AGENT = (
@@ -103,35 +99,15 @@ def synthetic(index: EdgeIndex, edges: np.ndarray, nodes: int, copies: int):
 
 
 def plans(graph, knowledge, copies: int, count: int, seed: int = 0) -> dict:
-    base = EdgeIndex.of(graph)
-    index, edges, nodes = synthetic(base, graph.edges, graph.num_nodes, copies)
-    topology = nx.DiGraph()
-    topology.add_nodes_from(range(nodes))
-    topology.add_edges_from((int(i), int(j), {"e": e}) for e, (i, j) in enumerate(edges))
-    home = setting_for(graph).home
-    rng = np.random.default_rng(seed)
-    seen = [
-        n for n in range(graph.num_nodes) if all(p.gripper[n].any() for p in graph.cameras.values())
-    ]
-    model = knowledge.naive_bayes
-    cameras = knowledge.cameras or sorted(graph.cameras)
-
-    def plan() -> float:
-        target, obstacle = rng.choice(seen, 2, replace=False)
-        objects = [disc_views(graph, target), disc_views(graph, obstacle)]
-        start = time.perf_counter()
-        plan_reach(index, topology, edges, home, objects, knowledge.bump_table, model, cameras)
-        return time.perf_counter() - start
-
-    plan()  # warms caches up; not timed
-    times = [plan() for _ in range(count)]
-    tracemalloc.start()  # apart from the timed plans: tracing slows every allocation
-    try:
-        plan()
-        peak = tracemalloc.get_traced_memory()[1]
-    finally:
-        tracemalloc.stop()
-    return {"nodes": nodes, "edges": len(edges), "seconds": float(np.mean(times)), "peak": peak}
+    """``bench_planning.measure`` in ``copies`` copies of the graph (``synthetic``)."""
+    index, edges, nodes = synthetic(EdgeIndex.of(graph), graph.edges, graph.num_nodes, copies)
+    result = measure(graph, knowledge, count, seed, index, edges, nodes)
+    return {
+        "nodes": nodes,
+        "edges": len(edges),
+        "seconds": result["seconds_per_plan"],
+        "peak": result["peak_bytes"],
+    }
 
 
 def trials(graph, graph_path: Path, knowledge, work: Path, environments: int) -> dict:

@@ -229,10 +229,7 @@ class GraspPlanner:
     def wrist_look(self, q: np.ndarray, rgb: np.ndarray, depth: np.ndarray) -> WristLook | None:
         """Where the line between the fingers lies across them (``WristLook``); None when
         the hand or a side of its fingers is unseen."""
-        node = self._nearest(self.n_j_tips, q)
-        gripper = gripper_segment(rgb)
-        depth = without_depth_edges(depth)
-        finger = seen_finger_vector(gripper, depth, self.percepts.finger[node])
+        node, gripper, depth, finger = self._seen_hand(q, rgb, depth)
         if finger is None:
             return None
         opening = opening_vector(gripper, depth, finger)
@@ -241,6 +238,15 @@ class GraspPlanner:
         finger, opening = scaled(finger, self.k), scaled(opening, self.k)
         weight = float(np.linalg.norm(opening))
         return WristLook(cross_angle(opening, finger), weight, finger)
+
+    def _seen_hand(self, q: np.ndarray, rgb: np.ndarray, depth: np.ndarray):
+        """The node of N_J (tips) nearest q, the gripper segment, the depth read off
+        silhouette edges, and the seen finger vector, its sense that node's (None if
+        unseen)."""
+        node = self._nearest(self.n_j_tips, q)
+        gripper = gripper_segment(rgb)
+        depth = without_depth_edges(depth)
+        return node, gripper, depth, seen_finger_vector(gripper, depth, self.percepts.finger[node])
 
     def target_axis(self, target: TargetView, finger: np.ndarray) -> tuple[float, float] | None:
         """The target's main axis across ``finger`` (``planning.wrist.target_axis``), from its
@@ -276,14 +282,10 @@ class GraspPlanner:
         Ĵ is the tip centres' at the node of N_J nearest q; the hand's sense is taken from
         that node's stored finger vector; the joint ``frozen`` does not move. None when the
         hand is unseen."""
-        nodes = self.n_j_tips
-        if not len(nodes) or not np.all(np.isfinite(goal)):
+        if not len(self.n_j_tips) or not np.all(np.isfinite(goal)):
             return None
-        node = self._nearest(nodes, q)
-        gripper = gripper_segment(rgb)
-        depth = without_depth_edges(depth)
+        node, gripper, depth, finger = self._seen_hand(q, rgb, depth)
         centre = hand_centre(gripper, depth)
-        finger = seen_finger_vector(gripper, depth, self.percepts.finger[node])
         if centre is None or finger is None:
             return None
         seen = scaled(tip_points(np.array(centre), finger), self.k)
