@@ -156,6 +156,8 @@ def _graph_info(args: argparse.Namespace) -> int:
                 f"  sampling       {s['drawn']} drawn, {s['collision_free']} collision free, "
                 f"{s['kept']} kept ({100 * share:.1f}% of the free)"
             )
+            if "near" in s:
+                print(f"  near surface   {s['near']} of the kept see the hand near a surface")
         degrees = ", ".join(f"{d}: {n}" for d, n in enumerate(info["degree_histogram"]) if n)
         print(f"  degrees        {degrees}")
         if "n_j" in info:
@@ -362,9 +364,10 @@ def build_parser() -> argparse.ArgumentParser:
     )
     build.add_argument(
         "--sampling",
-        choices=["uniform", "hand-in-view", "hand-in-every-view"],
-        help="uniform within the joint limits, or only where some camera (every camera) "
-        "sees the gripper (default: the scenario's)",
+        choices=["uniform", "hand-in-view", "hand-in-every-view", "hand-near-surface"],
+        help="uniform within the joint limits; only where some camera (every camera) sees "
+        "the gripper; or, past a third of the nodes, mostly where a depth camera sees the "
+        "gripper near the surface beneath it (default: the scenario's)",
     )
     build.add_argument(
         "--arm-moments",

@@ -93,7 +93,7 @@ class GraphDefaults:
     k: int = 5  # nearest neighbours per node (reach paper §II.A)
     # rad; > 0 joins the nodes closer than this instead of the k nearest (grasp paper §II.A)
     radius: float = 0.0
-    sampling: str = "uniform"  # "uniform", "hand-in-view" or "hand-in-every-view"
+    sampling: str = "uniform"  # one of graph.build.SAMPLING
     swept: str = "exact"  # "exact", "hull" or "none" (a graph planned from node percepts alone)
 
 

@@ -21,11 +21,23 @@ from pps_drake.experimenter import (
     robot_plant,
 )
 from pps_drake.graph import learning_graph
-from pps_drake.graph.build import HAND_IN_VIEW_PIXELS, BuildError, BuildSettings, build_graph
+from pps_drake.graph.build import (
+    HAND_IN_VIEW_PIXELS,
+    NEAR_SURFACE,
+    BuildError,
+    BuildSettings,
+    build_graph,
+)
 from pps_drake.graph.percepts import PerceptRenderer, VideoRecorder, kinematic_swept
-from pps_drake.graph.sampling import FeasibilityChecker
+from pps_drake.graph.sampling import FeasibilityChecker, sample_near_surface
 from pps_drake.graph.store import GraphFileError, load_graph
-from pps_drake.perception.masks import background_image, swept_hull, without_gripper
+from pps_drake.perception.masks import (
+    background_depth,
+    background_image,
+    surface_gap,
+    swept_hull,
+    without_gripper,
+)
 from pps_drake.scenario import LoadScenario, ObjectPlacement
 
 
@@ -210,6 +222,46 @@ def test_hand_in_view_sampling_keeps_nodes_where_cameras_see_the_gripper(samplin
         BuildSettings(sampling="anywhere").check()
     with pytest.raises(BuildError, match="arm_moments needs swept 'exact'"):
         BuildSettings(swept="hull", arm_moments=True).check()
+
+
+def test_near_surface_sampling_babbles_on_where_the_hand_met_a_surface():
+    """After the uniform third, every node is drawn around one kept where the hand was near
+    a surface and is near one itself; the same seed gives the same nodes. A stand-in percept
+    (the elbow bent past 2.3 rad, about one uniform draw in eight) takes the camera's place."""
+    checker = FeasibilityChecker(LoadScenario("grasp"))
+
+    def look(candidates, first):
+        return np.ones(len(candidates), bool), candidates[:, 3] > 2.3
+
+    def sample(seed):
+        stats = {}
+        q = sample_near_surface(checker, 30, np.random.default_rng(seed), look, 1 / 3, 0.3, stats)
+        return q, stats
+
+    q, stats = sample(4)
+    assert q.shape == (30, 7) and checker.configs_free(q).all()
+    assert (q[10:, 3] > 2.3).all() and stats["near"] == int((q[:, 3] > 2.3).sum())
+    assert stats["kept"] == 30 and stats["drawn"] > stats["collision_free"] >= 30
+    assert np.array_equal(sample(4)[0], q) and not np.array_equal(sample(5)[0], q)
+
+
+def test_a_grasp_graph_sampled_near_surfaces_sees_its_hand_near_the_table(tmp_path):
+    out = tmp_path / "near.h5"
+    settings = BuildSettings(
+        nodes=9, seed=2, radius=1.65, swept="none", sampling="hand-near-surface"
+    )
+    build_graph(LoadScenario("grasp"), settings, out, progress=False, jobs=1)
+    graph = load_graph(out)
+    percepts = graph.cameras["camera0"]
+    assert graph.info.sampled["kept"] == 9 and graph.info.sampled["near"] >= 6
+    # The nodes' own views (other image noise than the sampling's) agree on most.
+    behind = background_depth(percepts.depth)
+    views = zip(percepts.gripper, percepts.depth, strict=True)
+    gaps = [surface_gap(g, d, behind) for g, d in views]
+    assert sum(gap < NEAR_SURFACE for gap in gaps[3:]) >= 5
+    with pytest.raises(BuildError, match="needs a depth camera"):
+        reach = BuildSettings(nodes=4, k=2, swept="none", sampling="hand-near-surface")
+        build_graph(LoadScenario("reach"), reach, tmp_path / "reach.h5", progress=False, jobs=1)
 
 
 def test_a_video_keeps_the_arm_moments_when_given_the_background(learning_graph_file):

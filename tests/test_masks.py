@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 
 from pps_drake.perception.masks import (
+    background_depth,
     colour_mask,
     connected_components,
     depth_range,
@@ -11,6 +12,7 @@ from pps_drake.perception.masks import (
     hand_centre,
     iou,
     match_objects,
+    surface_gap,
     swept_hull,
     swept_union,
 )
@@ -210,3 +212,29 @@ def test_depth_is_read_off_silhouette_edges():
     assert depth_range(clean, gripper)[1] < 0.92
     stacked = without_depth_edges(np.stack([depth, depth]))
     assert np.array_equal(np.isnan(stacked[1]), np.isnan(clean))
+
+
+def test_surface_gap_is_the_depth_step_beneath_the_hand():
+    # A hand 1.00 m away whose lowest row meets a table 1.05 m away under it.
+    depth = np.full((40, 50), 1.05, np.float32)
+    gripper = np.zeros((40, 50), bool)
+    gripper[10:20, 20:30] = True
+    depth[gripper] = 1.0
+    background = np.full_like(depth, 1.05)
+    assert surface_gap(gripper, depth, background) == pytest.approx(0.05, abs=1e-6)
+    # Held high: the surface under it in the image lies 0.8 m behind it.
+    far = np.where(gripper, 1.0, 1.8).astype(np.float32)
+    assert surface_gap(gripper, far, np.full_like(far, 1.8)) == pytest.approx(0.8, abs=1e-6)
+    # The arm under the hand is not the surface: those columns do not count, and with none
+    # left, the hand is not near a surface.
+    arm = depth.copy()
+    arm[20:30, 20:25] = 1.01
+    assert surface_gap(gripper, arm, background) == pytest.approx(0.05, abs=1e-6)
+    arm[20:30, 20:30] = 1.01
+    assert surface_gap(gripper, arm, background) == float("inf")
+    assert surface_gap(np.zeros_like(gripper), depth, background) == float("inf")
+    # The background is the farthest return over views; no return anywhere stays inf.
+    views = np.stack([arm, depth, background, np.zeros_like(depth)])
+    views[:, 0, 0] = 0.0
+    behind = background_depth(views)
+    assert np.allclose(behind.ravel()[1:], 1.05) and behind[0, 0] == np.inf

@@ -31,13 +31,16 @@ from pps_drake.graph.sampling import (
     drop_colliding_edges,
     knn_edges,
     radius_edges,
+    sample_near_surface,
     sample_nodes,
 )
 from pps_drake.graph.store import save_graph
 from pps_drake.perception.masks import (
+    background_depth,
     background_image,
     finger_vector,
     robot_segments,
+    surface_gap,
     swept_hull,
     without_depth_edges,
     without_gripper,
@@ -46,7 +49,16 @@ from pps_drake.scenario import DumpScenario, Scenario
 
 # Time stamps (s) at which items are rendered: they fix each item's image noise.
 NODE_TIME = 1.0
-SAMPLING = ("uniform", "hand-in-view", "hand-in-every-view")
+SAMPLING = ("uniform", "hand-in-view", "hand-in-every-view", "hand-near-surface")
+# "hand-near-surface": the share of nodes drawn uniformly (kept where the hand is in view)
+# before babbling goes on around the nodes where the hand is seen near a surface, the
+# normal step (rad per joint) of those draws, and the surface gap (m) that counts as near.
+NEAR_EXPLORE = 1 / 3
+NEAR_SIGMA = 0.3
+NEAR_SURFACE = 0.2
+# What a sampled graph records of its sampling (GraphInfo.sampled); "near" for
+# hand-near-surface only.
+SAMPLED_COUNTS = ("drawn", "collision_free", "kept", "near")
 SWEPT_FORMAT = "moments"  # what a checkpoint's swept items hold (CameraPercepts.moments)
 HAND_IN_VIEW_PIXELS = 20
 CANDIDATE_TIME_BASE = 1.0e8  # time stamps of candidate views, after every other item's
@@ -74,7 +86,9 @@ class BuildSettings:
     seed: int = 0
     # "uniform" (Experiment 1); "hand-in-view": a sample is kept only where the agent sees
     # its own gripper in at least one camera (G(I) of HAND_IN_VIEW_PIXELS or more);
-    # "hand-in-every-view": only where it sees it in every camera.
+    # "hand-in-every-view": only where it sees it in every camera; "hand-near-surface":
+    # most nodes where a depth camera sees the hand near the surface beneath it
+    # (sample_near_surface, perception.masks.surface_gap).
     sampling: str = "uniform"
     # Also keep the moments of the rest of the robot (CameraPercepts.arm_moments), from
     # which the agent adds learning.features.ARM_CONTACT to its feature sets.
@@ -252,6 +266,48 @@ def _hand_in_view(scenario_yaml: str, every: bool, jobs: int, progress: bool):
     return keep
 
 
+def _hand_near_surface(scenario_yaml: str, depth_cameras: list[str], jobs: int, progress: bool):
+    """``look`` for sample_near_surface: whether the gripper is seen in some camera, and
+    whether some depth camera sees it within NEAR_SURFACE of the surface beneath it. The
+    surfaces' depth is the farthest each pixel returned over the first candidates looked at."""
+    background: dict[str, np.ndarray] = {}
+
+    def look(candidates: np.ndarray, first: int) -> tuple[np.ndarray, np.ndarray]:
+        seen = np.zeros(len(candidates), bool)
+        views: list[dict] = [{} for _ in candidates]
+
+        def store(i, arrays):
+            views[i] = arrays
+            masks = [m for key, m in arrays.items() if "/" not in key]
+            seen[i] = max(int(m.sum()) for m in masks) >= HAND_IN_VIEW_PIXELS
+            bar.update()
+
+        tasks = [
+            (i, q, CANDIDATE_TIME_BASE + CANDIDATE_TIME * (first + i))
+            for i, q in enumerate(candidates)
+        ]
+        with _bar(len(tasks), 0, "hand near a surface?", progress) as bar:
+            workers.run(workers.surface_task, tasks, store, scenario_yaml, jobs)
+        for camera in depth_cameras:
+            if camera not in background:
+                background[camera] = background_depth(
+                    np.array([v[f"{camera}/depth"] for v in views])
+                )
+        near = np.array(
+            [
+                any(
+                    surface_gap(v[c], v[f"{c}/depth"], background[c]) < NEAR_SURFACE
+                    for c in depth_cameras
+                )
+                for v in views
+            ],
+            bool,
+        )
+        return seen, near & seen
+
+    return look
+
+
 def _nodes_and_edges(
     scenario: Scenario, settings: BuildSettings, checkpoint: Checkpoint, jobs: int, progress: bool
 ):
@@ -265,16 +321,28 @@ def _nodes_and_edges(
         q, edges = learning_graph.load()
     else:
         checker = FeasibilityChecker(scenario)
-        keep = None
-        if settings.sampling != "uniform":
-            every = settings.sampling == "hand-in-every-view"
-            keep = _hand_in_view(DumpScenario(scenario), every, jobs, progress)
         stats: dict = {}
         rng = np.random.default_rng(settings.seed)
-        q = sample_nodes(checker, settings.nodes, rng, keep, stats)
+        if settings.sampling == "hand-near-surface":
+            depth_cameras = [name for name, c in scenario.cameras.items() if c.depth]
+            if not depth_cameras:
+                raise BuildError(
+                    "sampling 'hand-near-surface' needs a depth camera; the scenario's "
+                    f"cameras {sorted(scenario.cameras)} have none"
+                )
+            look = _hand_near_surface(DumpScenario(scenario), depth_cameras, jobs, progress)
+            q = sample_near_surface(
+                checker, settings.nodes, rng, look, NEAR_EXPLORE, NEAR_SIGMA, stats
+            )
+        else:
+            keep = None
+            if settings.sampling != "uniform":
+                every = settings.sampling == "hand-in-every-view"
+                keep = _hand_in_view(DumpScenario(scenario), every, jobs, progress)
+            q = sample_nodes(checker, settings.nodes, rng, keep, stats)
         edges = radius_edges(q, settings.radius) if settings.radius else knn_edges(q, settings.k)
         edges, dropped = drop_colliding_edges(checker, q, edges)
-        sampled = np.array([stats["drawn"], stats["collision_free"], stats["kept"]])
+        sampled = np.array([stats[key] for key in SAMPLED_COUNTS if key in stats])
     checkpoint.put("graph", 0, q=q, edges=edges, dropped=np.array(dropped), sampled=sampled)
     return q, edges, dropped, sampled
 
@@ -384,7 +452,7 @@ def build_graph(
         settings=asdict(settings),
         versions=_versions(),
         dropped_edges=dropped,
-        sampled=dict(zip(("drawn", "collision_free", "kept"), map(int, sampled), strict=True))
+        sampled=dict(zip(SAMPLED_COUNTS, map(int, sampled), strict=False))
         if sampled is not None
         else {},
     )

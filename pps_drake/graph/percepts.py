@@ -105,6 +105,16 @@ class PerceptRenderer:
         self._pose(q, time)
         return {camera: gripper_segment(self.rgb(camera)) for camera in self.cameras}
 
+    def gripper_and_depth(self, q: np.ndarray, time: float) -> dict[str, np.ndarray]:
+        """G(I) in every camera, and each depth camera's depth image (``{camera}/depth``),
+        with the arm at q."""
+        arrays = self.gripper_masks(q, time)
+        for camera in self.cameras:
+            if self.scenario.cameras[camera].depth:
+                port = self.workcell.GetOutputPort(f"{camera}.depth_image")
+                arrays[f"{camera}/depth"] = np.array(port.Eval(self.context).data[..., 0])
+        return arrays
+
     def frame_masks(
         self, q: np.ndarray, time: float, background: dict[str, np.ndarray]
     ) -> tuple[dict[str, np.ndarray], dict[str, np.ndarray]]:

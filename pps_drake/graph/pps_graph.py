@@ -65,7 +65,8 @@ class GraphInfo:
     versions: dict = field(default_factory=dict)
     # Edges that the k-nearest-neighbour rule proposed but the collision checker rejected.
     dropped_edges: int = 0
-    # Joint vectors drawn, collision free among them, and kept by the sampling rule.
+    # Joint vectors drawn, collision free among them, and kept by the sampling rule (and,
+    # for hand-near-surface, kept where the hand is seen near a surface).
     sampled: dict = field(default_factory=dict)
 
 

@@ -107,6 +107,51 @@ def sample_nodes(
     return np.array(kept[:count])
 
 
+def sample_near_surface(
+    checker: FeasibilityChecker,
+    count: int,
+    rng: np.random.Generator,
+    look: Callable[[np.ndarray, int], tuple[np.ndarray, np.ndarray]],
+    explore: float,
+    sigma: float,
+    stats: dict | None = None,
+) -> np.ndarray:
+    """``count`` collision-free joint vectors where the agent sees its hand, most of them
+    where it sees its hand near a surface. ``look(candidates, first_index)`` gives, per
+    candidate, whether the hand is in view and whether it is near a surface. The first
+    ``explore`` share of the nodes are uniform draws kept where the hand is in view (as
+    ``sample_nodes``); the rest are drawn around nodes already kept near a surface (each
+    joint moved by a normal step of ``sigma`` rad, clipped to its limits) and kept where the
+    hand is near a surface too: babbling goes on where the hand met the world. Deterministic
+    in the generator and ``look``. ``stats`` receives the numbers drawn, collision free,
+    kept, and kept near a surface."""
+    first = max(1, int(round(explore * count)))
+    kept: list[np.ndarray] = []
+    near: list[np.ndarray] = []
+    drawn = collision_free = 0
+    while len(kept) < count:
+        exploring = len(kept) < first
+        wanted = (first if exploring else count) - len(kept)
+        if exploring or not near:  # uniform draws until some node is seen near a surface
+            batch = rng.uniform(checker.lower, checker.upper, size=(max(64, 2 * wanted), ARM_DOF))
+        else:
+            seeds = np.array(near)[rng.integers(len(near), size=max(64, 2 * wanted))]
+            batch = np.clip(
+                seeds + rng.normal(0.0, sigma, size=seeds.shape), checker.lower, checker.upper
+            )
+        free = batch[checker.configs_free(batch)]
+        if len(free):
+            seen, close = look(free, drawn)
+            take = np.flatnonzero(seen if exploring else seen & close)[:wanted]
+            kept.extend(free[take])
+            near.extend(free[take[close[take]]])
+        collision_free += len(free)
+        drawn += len(batch)
+    if stats is not None:
+        stats.update(drawn=drawn, collision_free=collision_free, kept=count, near=len(near))
+    return np.array(kept)
+
+
 def knn_edges(q: np.ndarray, k: int) -> np.ndarray:
     """Each node joined to its k nearest neighbours in joint space, made symmetric (§II.A):
     directed edges (i, j), sorted."""

@@ -45,6 +45,11 @@ def gripper_task(i: int, q: np.ndarray, time: float) -> tuple[int, dict[str, np.
     return i, _STATE["renderer"].gripper_masks(q, time)
 
 
+def surface_task(i: int, q: np.ndarray, time: float) -> tuple[int, dict[str, np.ndarray]]:
+    """G(I) in every camera at q, and each depth camera's depth image as ``{camera}/depth``."""
+    return i, _STATE["renderer"].gripper_and_depth(q, time)
+
+
 def pair_task(
     e, q_i, q_j, g_i, g_j, time, frame_step, arm=None
 ) -> tuple[int, dict[str, np.ndarray]]:

@@ -146,6 +146,43 @@ def hand_centre(gripper: Mask, depth: np.ndarray) -> tuple[float, float, float] 
     return float(us.mean()), float(vs.mean()), float(values.mean())
 
 
+def background_depth(depths: np.ndarray) -> np.ndarray:
+    """The depth of what lies behind the robot: the farthest depth each pixel returned over
+    many views of the object-free workcell at different arm configurations (the arm is
+    always in front of the table and the room); ``inf`` where no view returned a range."""
+    d = np.where(np.isfinite(depths) & (depths > 0), depths, -np.inf).max(axis=0)
+    return np.where(np.isfinite(d), d, np.inf).astype(np.float32)
+
+
+SURFACE_BELOW = 2  # rows under the gripper's lowest pixel where the surface beneath is read
+SURFACE_MARGIN = 0.02  # m in front of the background that marks the robot, not the surface
+
+
+def surface_gap(
+    gripper: Mask, depth: np.ndarray, background: np.ndarray, below: int = SURFACE_BELOW
+) -> float:
+    """How far (m of depth) the hand is seen in front of the surface beneath it: over the
+    gripper segment's image columns, the median step from the depth of its lowest pixel to
+    the depth ``below`` rows under it, where that pixel shows the background (table or room,
+    not the robot). A hand resting on the table meets it with a small step; one held high
+    above it stands in front of surfaces far behind. ``inf`` where no column shows both."""
+    d = depth[..., 0] if depth.ndim == 3 else depth
+    columns = np.flatnonzero(gripper.any(axis=0))
+    if columns.size == 0:
+        return float("inf")
+    lowest = gripper.shape[0] - 1 - np.argmax(gripper[::-1, columns], axis=0)
+    under = lowest + below
+    inside = under < gripper.shape[0]
+    columns, lowest, under = columns[inside], lowest[inside], under[inside]
+    hand, surface = d[lowest, columns], d[under, columns]
+    shows_background = surface >= background[under, columns] - SURFACE_MARGIN
+    usable = shows_background & np.isfinite(hand) & np.isfinite(surface) & (hand > 0)
+    usable &= ~gripper[under, columns]
+    if not usable.any():
+        return float("inf")
+    return float(np.median(surface[usable] - hand[usable]))
+
+
 # The gripper's marker colour (magenta, pps_drake/data/baxter: MARKER_RGBA) in OpenCV HSV.
 MARKER_HSV_LOW = (140, 120, 60)
 MARKER_HSV_HIGH = (165, 255, 255)
