@@ -298,6 +298,29 @@ _count = _whole(1, "a whole number of at least 1")
 _non_negative = _whole(0, "a whole number of at least 0")
 
 
+def _seed_list(text: str) -> list[int]:
+    """An argparse type: seeds separated by commas, each a whole number of at least 0,
+    none twice."""
+    seeds = [_non_negative(part.strip()) for part in text.split(",")]
+    if len(set(seeds)) != len(seeds):
+        raise argparse.ArgumentTypeError(f"a seed is given twice in {text}")
+    return seeds
+
+
+def _reproduce(args: argparse.Namespace) -> int:
+    from pps_drake.reproduce import FULL, PAPERS, QUICK, reproduce
+
+    out = _output_folder(args.out)
+    papers = PAPERS if args.paper == "both" else (args.paper,)
+    scale = QUICK if args.quick else FULL
+    try:
+        report = reproduce(out, papers, args.seeds, scale, args.workers)
+    except ValueError as e:  # a folder of another run's settings
+        raise UsageError(str(e)) from None
+    print(f"report: {report} and {report.with_suffix('.html')}")
+    return 0
+
+
 # Defaults named in --help, kept here rather than imported (importing them would load the
 # renderer on every command); tests/test_cli_errors.py checks them against their sources.
 FRAME_STEP = 0.1  # graph.percepts.FRAME_STEP
@@ -467,6 +490,38 @@ def build_parser() -> argparse.ArgumentParser:
         "which are otherwise refused",
     )
     pool.set_defaults(run=_pool)
+
+    again = commands.add_parser(
+        "reproduce",
+        help="build the graphs and run every experiment of both papers into a report",
+        description="Builds each seed's graphs and runs every experiment of the chosen papers "
+        "in order (reach: Learning Graph, sampled graphs, babble, reach, reach-avoid in both "
+        "graphs; grasp: graph, grasp-reach, grasp-openness, grasp-wrist, grasp), each step a "
+        "pps-drake command in its own process, recorded in OUT/steps.json when finished. Run "
+        "it again with the same arguments to resume: finished steps are skipped, an "
+        "interrupted one resumes. Writes OUT/report.md and OUT/report.html (figures embedded).",
+    )
+    again.add_argument(
+        "--quick",
+        action="store_true",
+        help="smaller graphs and trial counts (stated at the top of the report)",
+    )
+    again.add_argument(
+        "--paper", choices=["reach", "grasp", "both"], default="both", help="(default both)"
+    )
+    again.add_argument(
+        "--seeds",
+        type=_seed_list,
+        default=[1],
+        help="seeds, comma-separated: each seeds its graphs and its experiments (default 1)",
+    )
+    again.add_argument(
+        "--workers",
+        type=_count,
+        help="processes for independent trials in each experiment (default one per core)",
+    )
+    again.add_argument("--out", required=True, help="folder of the run (created, or resumed)")
+    again.set_defaults(run=_reproduce)
 
     info = commands.add_parser("graph-info", help="describe a graph file")
     info.add_argument("file", help="graph file (.h5) from build-graph")

@@ -372,7 +372,7 @@ def graph_edge(edges, i, j) -> int:
 
 def test_the_grasp_scenario_builds_its_own_graph_by_default(tmp_path):
     """`build-graph --scenario grasp` with no other flags takes the scenario's graph
-    (radius edges, hand in view, no swept regions); flags override it."""
+    (radius edges, hand near surfaces, no swept regions); flags override it."""
     from pps_drake.graph.build import for_scenario
     from pps_drake.planning.grasp import jacobian_nodes
 
@@ -381,7 +381,7 @@ def test_the_grasp_scenario_builds_its_own_graph_by_default(tmp_path):
     assert (settings.nodes, settings.radius, settings.sampling, settings.swept) == (
         3000,
         1.65,
-        "hand-in-view",
+        "hand-near-surface",
         "none",
     )
     assert for_scenario(grasp, k=4).radius is None  # --k alone selects k nearest neighbours

@@ -193,3 +193,25 @@ def _check_shapes(graph: PpsGraph, path: Path) -> None:
                     f"{path}: cameras/{name}/{key} has shape {array.shape}, expected "
                     f"{percepts.swept.shape} like swept"
                 )
+
+
+def graph_summary(path: str | Path) -> dict:
+    """A graph file's kind, seed, settings, sampling counts, digest, node and edge counts,
+    read from its attributes and shapes without loading its arrays (for reports)."""
+    path = Path(path)
+    try:
+        with h5py.File(path, "r") as f:
+            if f.attrs.get("format") != FORMAT or not f.attrs.get("complete", False):
+                raise GraphFileError(f"{path}: not a finished pps_drake graph file")
+            return {
+                "kind": str(f.attrs["kind"]),
+                "seed": int(f.attrs["seed"]),
+                "settings": json.loads(f.attrs["settings"]),
+                "sampled": json.loads(f.attrs.get("sampled", "{}")),
+                "digest": str(f.attrs["digest"]),
+                "nodes": int(f["q"].shape[0]),
+                "edges": int(f["edges"].shape[0]),
+                "bytes": path.stat().st_size,
+            }
+    except (OSError, KeyError) as e:
+        raise GraphFileError(f"{path}: not a readable pps_drake graph file ({e})") from None

@@ -20,9 +20,11 @@ cameras:
       rotation: !Rpy {deg: [-121.17, -0.0, 129.5]}
 # The grasp paper's graph (§II.A, §V.C): about 3000 nodes, edges between nodes closer than a
 # radius (the paper gives none; 1.65 rad gives |N_J| near its 2720 of 3000), sampled where the
-# camera sees the gripper, no swept regions (the paper plans from node percepts alone).
+# camera sees the gripper and, past a third of the nodes, mostly around nodes where it sees
+# the gripper near the surface beneath it, no swept regions (the paper plans from node
+# percepts alone).
 graph:
   nodes: 3000
   radius: 1.65
-  sampling: hand-in-view
+  sampling: hand-near-surface
   swept: none

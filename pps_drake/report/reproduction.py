@@ -1,0 +1,330 @@
+"""The report of a ``pps-drake reproduce`` run: every experiment's numbers beside the
+papers', pooled over the seeds with 95% Wilson intervals and per seed, the graphs, the
+commands and their wall times, the machine, and how our method departs from the papers'.
+Written as Markdown (``report.md``, figures linked) and HTML (``report.html``, figures
+embedded, one file a browser opens)."""
+
+from __future__ import annotations
+
+import base64
+import html
+import json
+import os
+import platform
+import sys
+from dataclasses import dataclass, field
+from importlib import metadata
+from pathlib import Path
+
+from pps_drake.experiments.results import pool_results
+from pps_drake.graph.store import GraphFileError, graph_summary
+
+PACKAGES = ("pps_drake", "drake", "numpy", "scipy", "networkx", "opencv-python-headless")
+
+# Each experiment's folder name in a seed's folder, with its title.
+EXPERIMENTS = {
+    "reach": [
+        ("exp2_babble", "Experiments 2-3: babbling, perceived Bumps (reach paper §III)"),
+        ("exp4_reach", "Experiment 4: learning to reach (reach paper Fig. 7)"),
+        ("exp5_reach_avoid_learning", "Experiment 5: reach and avoid in the Learning Graph"),
+        ("exp6_reach_avoid_sampled", "Experiment 6: reach and avoid in our sampled graph"),
+        (
+            "exp6_reach_avoid_literal",
+            "Experiment 6 in the paper's literal graph (uniform sampling, hull swept regions)",
+        ),
+    ],
+    "grasp": [
+        ("practice", "Reach practice with the Palmar reflex (grasp paper §IV, §VI.A)"),
+        ("exp1", "Experiment 1: the open gripper (grasp paper Fig. 3)"),
+        ("wrist", "The wrist's practice (ours, beyond the paper)"),
+        ("exp2", "Experiment 2: choosing the final edge (grasp paper Figs. 4, 5)"),
+    ],
+}
+PAPER_TITLES = {
+    "reach": "Learning to reach (Juett & Kuipers, the reach paper)",
+    "grasp": "Learning to grasp (Juett & Kuipers, the grasp paper)",
+}
+
+DEPARTURES = [
+    "Drake's SceneGraphCollisionChecker replaces MoveIt in sampling the graphs; every edge's "
+    "interpolation is collision-checked, and colliding edges are dropped.",
+    "Our sampled reach graph keeps only configurations where some camera sees the gripper "
+    "(hand-in-view sampling); the paper sampled uniformly. Experiment 6 runs in the paper's "
+    "literal graph too (uniform, hull swept regions) where the run's scale has it.",
+    "Swept regions are rendered exactly along each move (frames 0.1 rad apart) and carry when "
+    "each pixel was covered (moments); the paper took the hull of the endpoints' masks.",
+    "The synchronous features: a move meets an object in two cameras or more only if it "
+    "covers the object in them at the same moment.",
+    "Naive Bayes's planning model is tempered (a temperature fitted by cross-validation).",
+    "The grasp graph is sampled where the depth camera sees the hand, and, past a third of its "
+    "nodes, mostly around nodes where it sees the hand near the surface beneath it "
+    "(hand-near-surface); the paper's graph came from the reach work's babbling.",
+    "cosine-servo (ours): eq. 4 closed on the hand as the camera sees it, in small steps.",
+    "wrist (ours): the third grasp condition of the grasp paper's §V.A, learned from the "
+    "agent's own grasps: the wrist turned so that the opening lies at a learned angle to the "
+    "block's main axis.",
+]
+
+
+@dataclass
+class Document:
+    """Headings, paragraphs, tables and figures, written out as Markdown or HTML."""
+
+    root: Path
+    blocks: list[tuple] = field(default_factory=list)
+
+    def heading(self, level: int, text: str) -> None:
+        self.blocks.append(("h", level, text))
+
+    def para(self, text: str) -> None:
+        self.blocks.append(("p", text))
+
+    def bullets(self, items: list[str]) -> None:
+        self.blocks.append(("ul", items))
+
+    def table(self, header: list[str], rows: list[list[str]]) -> None:
+        self.blocks.append(("table", header, rows))
+
+    def figure(self, path: Path, caption: str) -> None:
+        self.blocks.append(("img", path, caption))
+
+    def markdown(self) -> str:
+        out = []
+        for block in self.blocks:
+            kind = block[0]
+            if kind == "h":
+                out.append("#" * block[1] + " " + block[2])
+            elif kind == "p":
+                out.append(block[1])
+            elif kind == "ul":
+                out.append("\n".join(f"- {item}" for item in block[1]))
+            elif kind == "table":
+                header, rows = block[1], block[2]
+                lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+                lines += ["| " + " | ".join(row) + " |" for row in rows]
+                out.append("\n".join(lines))
+            else:
+                relative = os.path.relpath(block[1], self.root)
+                out.append(f"![{block[2]}]({relative})")
+        return "\n\n".join(out) + "\n"
+
+    def html(self, title: str) -> str:
+        out = [
+            "<!DOCTYPE html>",
+            f'<html><head><meta charset="utf-8"><title>{html.escape(title)}</title>',
+            "<style>body{font-family:sans-serif;max-width:70em;margin:2em auto;padding:0 1em}"
+            "table{border-collapse:collapse}td,th{border:1px solid #bbb;padding:2px 6px;"
+            "text-align:left}img{max-width:100%}figcaption{font-style:italic}</style>",
+            "</head><body>",
+        ]
+        for block in self.blocks:
+            kind = block[0]
+            if kind == "h":
+                out.append(f"<h{block[1]}>{html.escape(block[2])}</h{block[1]}>")
+            elif kind == "p":
+                out.append(f"<p>{html.escape(block[1])}</p>")
+            elif kind == "ul":
+                items = "".join(f"<li>{html.escape(i)}</li>" for i in block[1])
+                out.append(f"<ul>{items}</ul>")
+            elif kind == "table":
+                head = "".join(f"<th>{html.escape(h)}</th>" for h in block[1])
+                body = "".join(
+                    "<tr>" + "".join(f"<td>{html.escape(c)}</td>" for c in row) + "</tr>"
+                    for row in block[2]
+                )
+                out.append(f"<table><tr>{head}</tr>{body}</table>")
+            else:
+                data = base64.b64encode(Path(block[1]).read_bytes()).decode()
+                out.append(
+                    f'<figure><img alt="{html.escape(block[2])}" '
+                    f'src="data:image/png;base64,{data}"><figcaption>'
+                    f"{html.escape(block[2])}</figcaption></figure>"
+                )
+        out.append("</body></html>")
+        return "\n".join(out) + "\n"
+
+
+def _percent(rate: float | None) -> str:
+    return "–" if rate is None else f"{100 * rate:.1f}%"
+
+
+def _counted(entry: dict | None) -> str:
+    if entry is None:
+        return "–"
+    text = f"{entry['count']}/{entry['n']} = {_percent(entry['rate'])}"
+    if entry.get("ci95"):
+        low, high = entry["ci95"]
+        text += f" [{100 * low:.0f}, {100 * high:.0f}]"
+    return text
+
+
+def _seed_folders(root: Path, paper: str) -> list[tuple[int, Path]]:
+    folders = []
+    for path in sorted((root / paper).glob("seed*")):
+        if path.name[4:].isdigit():
+            folders.append((int(path.name[4:]), path))
+    return sorted(folders)
+
+
+def _results(folder: Path) -> dict | None:
+    path = folder / "results.json"
+    return json.loads(path.read_text()) if path.is_file() else None
+
+
+def _experiment_section(doc: Document, runs: list[tuple[int, Path, dict]], title: str) -> None:
+    doc.heading(3, title)
+    pooled = pool_results([(str(folder), data) for _, folder, data in runs], mixed_graphs=True)
+    seeds = [seed for seed, _, _ in runs]
+    header = ["metric", "paper", "ground truth, pooled [95%]", "as perceived, pooled"]
+    header += [f"seed {s}" for s in seeds] if len(seeds) > 1 else []
+    rows = []
+    for name, m in pooled["metrics"].items():
+        row = [name, _percent(m["paper"]), _counted(m["ground_truth"]), _counted(m["perceived"])]
+        if len(seeds) > 1:
+            row += [_percent(r["rate"]) for r in m["runs"].values()]
+        rows.append(row)
+    doc.table(header, rows)
+    trials = ", ".join(f"seed {seed}: {data['trials']}" for seed, _, data in runs)
+    doc.para(f"Trials: {trials}.")
+    _notes(doc, runs)
+    for seed, folder, data in runs:
+        for name in data.get("figures", []):
+            if (folder / name).is_file():
+                doc.figure(folder / name, f"seed {seed}: {name}")
+
+
+def _notes(doc: Document, runs: list[tuple[int, Path, dict]]) -> None:
+    """What an experiment learned beside its rates: Naive Bayes's accuracy beside the share
+    of the majority class, the adopted opening, the wrist's offset, the change threshold."""
+    notes = []
+    for seed, _, data in runs:
+        nb = data.get("naive_bayes")
+        if nb and nb.get("examples"):
+            n, positives = nb["examples"], nb["positives"]
+            majority = max(positives, n - positives) / n
+            notes.append(
+                f"seed {seed}: Naive Bayes cross-validated accuracy "
+                f"{_percent(nb['cross_validated_accuracy'])} against {_percent(majority)} for "
+                f"always the majority class ({n} examples)"
+            )
+        if "adopted_opening" in data:
+            notes.append(f"seed {seed}: adopted opening {data['adopted_opening']}%")
+        if "source_grasps" in data:
+            notes.append(f"seed {seed}: {data['source_grasps']} source grasps repeated")
+        if data.get("experiment") == "grasp-reach":
+            until = data.get("trials_until_six_grasps")
+            notes.append(
+                f"seed {seed}: six grasps after {until} trials"
+                if until
+                else f"seed {seed}: fewer than six grasps in {data['trials']} trials"
+            )
+        wrist = data.get("wrist")
+        if isinstance(wrist, dict) and "offset_deg" in wrist:
+            notes.append(
+                f"seed {seed}: adopted wrist offset {wrist['offset_deg']:.0f}° from the "
+                f"target's axis ({wrist['grasps']} grasps perceived in the practice)"
+            )
+        threshold = data.get("threshold")
+        if isinstance(threshold, dict) and "a" in threshold:
+            notes.append(f"seed {seed}: change threshold a = {threshold['a']} ({threshold['fit']})")
+    if notes:
+        doc.bullets(notes)
+
+
+def _graphs(doc: Document, root: Path) -> None:
+    rows = []
+    for path in sorted(root.glob("*/seed*/*.h5")):
+        try:
+            g = graph_summary(path)
+        except GraphFileError as e:
+            rows.append([str(path.relative_to(root)), "unreadable", str(e), "", "", ""])
+            continue
+        settings = ", ".join(f"{k} {v}" for k, v in sorted(g["settings"].items()))
+        rows.append(
+            [
+                str(path.relative_to(root)),
+                g["kind"],
+                settings,
+                str(g["nodes"]),
+                str(g["edges"]),
+                g["digest"][:12] + "…",
+            ]
+        )
+    if rows:
+        doc.heading(2, "Graphs")
+        doc.table(["file", "kind", "settings", "nodes", "directed edges", "digest"], rows)
+
+
+def _machine() -> list[str]:
+    memory = ""
+    try:
+        for line in Path("/proc/meminfo").read_text().splitlines():
+            if line.startswith("MemTotal"):
+                memory = f", {int(line.split()[1]) / 2**20:.0f} GiB"
+    except OSError:
+        pass
+    versions = []
+    for package in PACKAGES:
+        try:
+            versions.append(f"{package} {metadata.version(package)}")
+        except metadata.PackageNotFoundError:
+            versions.append(f"{package} (not installed)")
+    return [
+        f"machine: {platform.platform()}, {os.cpu_count()} cores{memory}",
+        f"Python {sys.version.split()[0]}; " + ", ".join(versions),
+    ]
+
+
+def _minutes(seconds: float) -> str:
+    return f"{seconds / 60:.1f} min"
+
+
+def write_report(root: Path, steps: list, log: dict, scale) -> Path:
+    """Writes ``report.md`` and ``report.html`` in ``root`` from its results; returns the
+    Markdown file's path."""
+    root = Path(root)
+    doc = Document(root)
+    doc.heading(1, "pps_drake: both papers reproduced")
+    settings = log["settings"]
+    done = [s for s in steps if log["steps"].get(s.key, {}).get("outcome") == "done"]
+    total = sum(log["steps"].get(s.key, {}).get("seconds", 0.0) for s in steps)
+    scale_text = (
+        "the papers' scale"
+        if scale.name == "full"
+        else f"{scale.name} scale, smaller than the papers' ({json.dumps(scale.counts())})"
+    )
+    doc.para(
+        f"Papers: {', '.join(settings['papers'])}; seeds {', '.join(map(str, settings['seeds']))}; "
+        f"{scale_text}. {len(done)} of {len(steps)} steps done; wall time {_minutes(total)}. "
+        "Ground truth comes from the simulated plant; as perceived is the agent's own "
+        "account from its cameras and joints. Pooled rates carry 95% Wilson intervals."
+    )
+    doc.bullets(_machine())
+    for paper in settings["papers"]:
+        doc.heading(2, PAPER_TITLES[paper])
+        folders = _seed_folders(root, paper)
+        for name, title in EXPERIMENTS[paper]:
+            runs = [
+                (seed, folder / name, data)
+                for seed, folder in folders
+                if (data := _results(folder / name)) is not None
+            ]
+            if runs:
+                _experiment_section(doc, runs, title)
+    _graphs(doc, root)
+    doc.heading(2, "How our method departs from the papers'")
+    doc.bullets(DEPARTURES)
+    doc.heading(2, "Steps")
+    rows = []
+    for step in steps:
+        entry = log["steps"].get(step.key, {})
+        outcome = entry.get("outcome", "not run")
+        if entry.get("note"):
+            outcome += f": {entry['note']}"
+        seconds = entry.get("seconds")
+        rows.append([step.command, outcome, "" if seconds is None else _minutes(seconds)])
+    doc.table(["command (in the run's folder)", "outcome", "wall time"], rows)
+    md = root / "report.md"
+    md.write_text(doc.markdown())
+    (root / "report.html").write_text(doc.html("pps_drake: both papers reproduced"))
+    return md

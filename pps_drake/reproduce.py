@@ -1,0 +1,444 @@
+"""``pps-drake reproduce``: both papers' graphs and experiments, in order, into one folder,
+then a report of our numbers beside the papers'.
+
+Each step is one ``pps-drake`` command, run in its own process (its log under ``logs/``).
+``steps.json`` records every finished step with its wall time; a step found there is not
+run again, and an interrupted one is rerun with the same command, which resumes it (an
+experiment from its trial log, a build from its checkpoint). Nothing finished is redone or
+lost, however the run was stopped.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import signal
+import subprocess
+import sys
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+
+PAPERS = ("reach", "grasp")
+STEPS_FILE = "steps.json"
+
+
+@dataclass(frozen=True)
+class Scale:
+    """Graph sizes and trial counts of a run; None keeps the paper's (the commands'
+    defaults). ``literal``: also build the reach paper's literal graph (uniform sampling,
+    hull swept regions) and run Experiment 6 in it beside ours."""
+
+    name: str
+    reach_nodes: int = 1001
+    reach_swept: str = "exact"
+    babble: int | None = None
+    reach: int | None = None
+    reach_avoid: int | None = None
+    grasp_nodes: int | None = None
+    grasp_reach: int | None = None
+    grasp_wrist: int | None = None
+    grasp: int | None = None
+    literal: bool = True
+
+    def counts(self) -> dict:
+        """What differs from the papers' scale, for the report's head."""
+        return {k: v for k, v in self.__dict__.items() if k != "name" and v != getattr(FULL, k)}
+
+
+FULL = Scale("full")
+QUICK = Scale(
+    "quick",
+    reach_nodes=150,
+    reach_swept="hull",
+    babble=24,
+    reach=12,
+    reach_avoid=3,
+    grasp_nodes=600,
+    grasp_reach=24,
+    grasp_wrist=1,
+    grasp=5,
+    literal=False,
+)
+
+
+@dataclass(frozen=True)
+class Step:
+    """One command of the chain. ``key``: its name, unique in the run (also its output's
+    folder or file, relative to the run's folder); ``args``: the ``pps-drake`` arguments, or
+    ("copy", source, destination) for a copy of an agent file."""
+
+    key: str
+    paper: str
+    seed: int
+    args: tuple[str, ...]
+    title: str = ""
+
+    @property
+    def command(self) -> str:
+        if self.args[0] == "copy":
+            return f"cp {self.args[1]} {self.args[2]}"
+        return "pps-drake " + " ".join(self.args)
+
+
+def _trials(count: int | None) -> tuple[str, ...]:
+    return () if count is None else ("--trials", str(count))
+
+
+def _workers(workers: int | None) -> tuple[str, ...]:
+    return () if workers is None else ("--workers", str(workers))
+
+
+def reach_steps(seed: int, scale: Scale, workers: int | None) -> list[Step]:
+    """The reach paper's chain for one seed (results/reach-paper's commands): the Learning
+    Graph, our sampled graph (hand in view), babbling (Experiments 2-3), reaching
+    (Experiment 4), reach-avoid in the Learning Graph (Experiment 5) and in the sampled
+    graph (Experiment 6), and with ``scale.literal`` Experiment 6 in the paper's literal
+    sampled graph too."""
+    d = f"reach/seed{seed}"
+    s = str(seed)
+    sampled = (
+        f"--nodes {scale.reach_nodes} --seed {s} --swept {scale.reach_swept} --sampling "
+        "hand-in-view"
+    ).split()
+    steps = [
+        Step(
+            f"{d}/learning.h5",
+            "reach",
+            seed,
+            (
+                "build-graph",
+                "--scenario",
+                "reach",
+                "--kind",
+                "learning",
+                "--seed",
+                s,
+                "--out",
+                f"{d}/learning.h5",
+            ),
+            "the Learning Graph",
+        ),
+        Step(
+            f"{d}/sampled_hv.h5",
+            "reach",
+            seed,
+            (
+                "build-graph",
+                "--scenario",
+                "reach",
+                "--kind",
+                "sampled",
+                *sampled,
+                "--out",
+                f"{d}/sampled_hv.h5",
+            ),
+            "our sampled graph (hand in view)",
+        ),
+    ]
+    if scale.literal:
+        steps.append(
+            Step(
+                f"{d}/sampled_literal.h5",
+                "reach",
+                seed,
+                (
+                    "build-graph",
+                    "--scenario",
+                    "reach",
+                    "--kind",
+                    "sampled",
+                    "--nodes",
+                    str(scale.reach_nodes),
+                    "--seed",
+                    s,
+                    "--swept",
+                    "hull",
+                    "--out",
+                    f"{d}/sampled_literal.h5",
+                ),
+                "the paper's literal graph (uniform, hull swept regions)",
+            )
+        )
+    agent = f"{d}/agent.json"
+
+    def experiment(name, graph, out, trials, agent_file=agent, extra=()):
+        return (
+            "experiment",
+            name,
+            "--scenario",
+            "reach",
+            "--graph",
+            f"{d}/{graph}",
+            "--agent",
+            agent_file,
+            "--seed",
+            s,
+            *_trials(trials),
+            *extra,
+            "--out",
+            f"{d}/{out}",
+        )
+
+    steps += [
+        Step(
+            f"{d}/exp2_babble",
+            "reach",
+            seed,
+            experiment("babble", "learning.h5", "exp2_babble", scale.babble),
+            "Experiments 2-3: babbling",
+        ),
+        Step(
+            f"{d}/exp4_reach",
+            "reach",
+            seed,
+            experiment("reach", "learning.h5", "exp4_reach", scale.reach),
+            "Experiment 4: learning to reach",
+        ),
+        Step(f"{d}/agent_exp6.json", "reach", seed, ("copy", agent, f"{d}/agent_exp6.json")),
+    ]
+    if scale.literal:
+        steps.append(
+            Step(
+                f"{d}/agent_exp6_literal.json",
+                "reach",
+                seed,
+                ("copy", agent, f"{d}/agent_exp6_literal.json"),
+            )
+        )
+    steps += [
+        Step(
+            f"{d}/exp5_reach_avoid_learning",
+            "reach",
+            seed,
+            experiment(
+                "reach-avoid",
+                "learning.h5",
+                "exp5_reach_avoid_learning",
+                scale.reach_avoid,
+                extra=_workers(workers),
+            ),
+            "Experiment 5: reach and avoid, Learning Graph",
+        ),
+        Step(
+            f"{d}/exp6_reach_avoid_sampled",
+            "reach",
+            seed,
+            experiment(
+                "reach-avoid",
+                "sampled_hv.h5",
+                "exp6_reach_avoid_sampled",
+                scale.reach_avoid,
+                f"{d}/agent_exp6.json",
+                _workers(workers),
+            ),
+            "Experiment 6: reach and avoid, our sampled graph",
+        ),
+    ]
+    if scale.literal:
+        steps.append(
+            Step(
+                f"{d}/exp6_reach_avoid_literal",
+                "reach",
+                seed,
+                experiment(
+                    "reach-avoid",
+                    "sampled_literal.h5",
+                    "exp6_reach_avoid_literal",
+                    scale.reach_avoid,
+                    f"{d}/agent_exp6_literal.json",
+                    _workers(workers),
+                ),
+                "Experiment 6: reach and avoid, the paper's literal graph",
+            )
+        )
+    return steps
+
+
+def grasp_steps(seed: int, scale: Scale, workers: int | None) -> list[Step]:
+    """The grasp paper's chain for one seed: the graph (the scenario's own settings), reach
+    practice with the reflex, Experiment 1 (openness), our wrist practice, and Experiment 2
+    with every method."""
+    d = f"grasp/seed{seed}"
+    s = str(seed)
+    nodes = () if scale.grasp_nodes is None else ("--nodes", str(scale.grasp_nodes))
+
+    def experiment(name, out, trials=None, extra=()):
+        return (
+            "experiment",
+            name,
+            "--scenario",
+            "grasp",
+            "--graph",
+            f"{d}/grasp.h5",
+            "--agent",
+            f"{d}/agent.json",
+            "--seed",
+            s,
+            *_trials(trials),
+            *_workers(workers),
+            *extra,
+            "--out",
+            f"{d}/{out}",
+        )
+
+    return [
+        Step(
+            f"{d}/grasp.h5",
+            "grasp",
+            seed,
+            (
+                "build-graph",
+                "--scenario",
+                "grasp",
+                "--kind",
+                "sampled",
+                *nodes,
+                "--seed",
+                s,
+                "--out",
+                f"{d}/grasp.h5",
+            ),
+            "the grasp graph",
+        ),
+        Step(
+            f"{d}/practice",
+            "grasp",
+            seed,
+            experiment("grasp-reach", "practice", scale.grasp_reach),
+            "reach practice with the reflex",
+        ),
+        Step(
+            f"{d}/exp1",
+            "grasp",
+            seed,
+            experiment("grasp-openness", "exp1"),
+            "Experiment 1: the open gripper",
+        ),
+        Step(
+            f"{d}/wrist",
+            "grasp",
+            seed,
+            experiment("grasp-wrist", "wrist", scale.grasp_wrist),
+            "the wrist's practice (ours)",
+        ),
+        Step(
+            f"{d}/exp2",
+            "grasp",
+            seed,
+            experiment("grasp", "exp2", scale.grasp),
+            "Experiment 2: choosing the final edge",
+        ),
+    ]
+
+
+def plan(papers: tuple[str, ...], seeds: list[int], scale: Scale, workers=None) -> list[Step]:
+    """Every step of the run, in the order they must run."""
+    makers = {"reach": reach_steps, "grasp": grasp_steps}
+    return [
+        step for paper in papers for seed in seeds for step in makers[paper](seed, scale, workers)
+    ]
+
+
+@dataclass
+class StepLog:
+    """``steps.json``: the run's settings and each step's outcome ("done" or "failed"), wall
+    seconds, command and, for a failure, the last lines of its log."""
+
+    path: Path
+    data: dict = field(default_factory=dict)
+
+    @classmethod
+    def open(cls, path: Path, settings: dict) -> StepLog:
+        if path.exists():
+            data = json.loads(path.read_text())
+            if data.get("settings") != settings:
+                raise ValueError(
+                    f"{path} belongs to a run with other settings ({data.get('settings')}); "
+                    f"give another --out, or the same settings ({settings}) to resume it"
+                )
+        else:
+            data = {"settings": settings, "steps": {}}
+        return cls(path, data)
+
+    def done(self, key: str) -> bool:
+        return self.data["steps"].get(key, {}).get("outcome") == "done"
+
+    def record(self, step: Step, outcome: str, seconds: float, note: str = "") -> None:
+        entry = {"outcome": outcome, "seconds": round(seconds, 1), "command": step.command}
+        if note:
+            entry["note"] = note
+        self.data["steps"][step.key] = entry
+        tmp = self.path.with_suffix(".tmp")
+        tmp.write_text(json.dumps(self.data, indent=1))
+        os.replace(tmp, self.path)
+
+
+def _end_with_parent() -> None:  # pragma: no cover - runs in the child before exec
+    """The step's process is killed when the reproduce process dies (Linux)."""
+    try:
+        import ctypes
+
+        ctypes.CDLL("libc.so.6", use_errno=True).prctl(1, signal.SIGKILL)  # PR_SET_PDEATHSIG
+    except OSError:
+        pass
+
+
+def run_step(step: Step, root: Path) -> tuple[str, str]:
+    """Runs one step in ``root``; returns (outcome, note)."""
+    if step.args[0] == "copy":
+        shutil.copyfile(root / step.args[1], root / step.args[2])
+        return "done", ""
+    args = list(step.args)
+    if args[0] == "build-graph" and (root / f"{step.key}.partial").exists():
+        args.append("--resume")
+    log_path = root / "logs" / (step.key.replace("/", "_") + ".log")
+    log_path.parent.mkdir(parents=True, exist_ok=True)
+    (root / step.key).parent.mkdir(parents=True, exist_ok=True)
+    with open(log_path, "a") as log:
+        log.write(f"$ pps-drake {' '.join(args)}\n")
+        log.flush()
+        result = subprocess.run(
+            [sys.executable, "-m", "pps_drake.cli", *args],
+            cwd=root,
+            stdout=log,
+            stderr=subprocess.STDOUT,
+            preexec_fn=_end_with_parent if sys.platform.startswith("linux") else None,
+        )
+    if result.returncode == 0:
+        return "done", ""
+    tail = [line for line in log_path.read_text().splitlines() if line.strip()][-3:]
+    return "failed", " / ".join(tail)[-400:]
+
+
+def reproduce(
+    out: Path,
+    papers: tuple[str, ...] = PAPERS,
+    seeds: list[int] = (1,),
+    scale: Scale = FULL,
+    workers: int | None = None,
+    say: Callable[[str], None] = print,
+) -> Path:
+    """Runs every step not yet done, then writes ``report.md`` and ``report.html``; returns
+    the report's path. A failed step is recorded with its log's last lines and the chain
+    goes on (the steps that need what it makes then fail naming it); the next run retries
+    it."""
+    from pps_drake.report.reproduction import write_report
+
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    settings = {"papers": list(papers), "seeds": list(seeds), "scale": scale.name}
+    log = StepLog.open(out / STEPS_FILE, settings)
+    steps = plan(papers, list(seeds), scale, workers)
+    for number, step in enumerate(steps, 1):
+        if log.done(step.key):
+            continue
+        say(f"[{number}/{len(steps)}] {step.command}")
+        start = time.monotonic()
+        outcome, note = run_step(step, out)
+        log.record(step, outcome, time.monotonic() - start, note)
+        if outcome != "done":
+            say(f"  failed: {note}")
+    return write_report(out, steps, log.data, scale)

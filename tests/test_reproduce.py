@@ -1,0 +1,108 @@
+"""`pps-drake reproduce`: the chain's order, its report, and a run killed part-way that
+finishes without redoing what it had finished."""
+
+import json
+import signal
+import subprocess
+import sys
+import time
+
+import pytest
+
+from pps_drake.reproduce import FULL, QUICK, STEPS_FILE, Scale, StepLog, plan, reproduce
+
+TINY_SETTINGS = dict(grasp_nodes=40, grasp_reach=2, grasp_wrist=1, grasp=1, literal=False)
+TINY = Scale("tiny", **TINY_SETTINGS)
+
+
+def test_each_paper_runs_in_the_order_of_its_prerequisites():
+    steps = plan(("reach", "grasp"), [3, 4], FULL)
+    keys = [s.key for s in steps]
+    assert keys[:3] == [
+        "reach/seed3/learning.h5",
+        "reach/seed3/sampled_hv.h5",
+        "reach/seed3/sampled_literal.h5",
+    ]
+    names = [s.args[1] for s in steps if s.args[0] == "experiment" and s.seed == 3]
+    assert names == [
+        "babble",
+        "reach",
+        "reach-avoid",
+        "reach-avoid",
+        "reach-avoid",
+        "grasp-reach",
+        "grasp-openness",
+        "grasp-wrist",
+        "grasp",
+    ]
+    # Experiment 6 starts from the agent as Experiment 4 left it, not as Experiment 5 did.
+    exp6 = next(s for s in steps if s.key == "reach/seed3/exp6_reach_avoid_sampled")
+    assert "reach/seed3/agent_exp6.json" in exp6.args
+    copy = keys.index("reach/seed3/agent_exp6.json")
+    assert (
+        keys.index("reach/seed3/exp4_reach")
+        < copy
+        < keys.index("reach/seed3/exp5_reach_avoid_learning")
+    )
+    assert all("--trials" not in s.args for s in steps)  # the papers' counts
+    assert len(keys) == len(set(keys)) and {s.seed for s in steps} == {3, 4}
+    quick = plan(("grasp",), [3], QUICK)
+    assert all(s.paper == "grasp" for s in quick)
+    assert all("--trials" in s.args for s in quick if s.args[1] in ("grasp-reach", "grasp"))
+    assert not any("literal" in s.key for s in plan(("reach",), [3], QUICK))
+
+
+def test_a_run_folder_refuses_other_settings(tmp_path):
+    log = StepLog.open(tmp_path / STEPS_FILE, {"papers": ["grasp"], "seeds": [1]})
+    step = plan(("grasp",), [1], TINY)[0]
+    log.record(step, "done", 1.0)
+    assert StepLog.open(tmp_path / STEPS_FILE, {"papers": ["grasp"], "seeds": [1]}).done(step.key)
+    with pytest.raises(ValueError, match="other settings"):
+        StepLog.open(tmp_path / STEPS_FILE, {"papers": ["grasp"], "seeds": [2]})
+
+
+def _steps(out):
+    path = out / STEPS_FILE
+    return json.loads(path.read_text())["steps"] if path.exists() else {}
+
+
+def test_a_killed_run_resumes_without_redoing_finished_steps(tmp_path):
+    out = tmp_path / "run"
+    script = (
+        "import json, sys; from pathlib import Path; "
+        "from pps_drake.reproduce import Scale, reproduce; "
+        "scale = Scale('tiny', **json.loads(sys.argv[2])); "
+        "reproduce(Path(sys.argv[1]), ('grasp',), [3], scale, workers=1)"
+    )
+    first = subprocess.Popen(
+        [sys.executable, "-c", script, str(out), json.dumps(TINY_SETTINGS)],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    )
+    deadline = time.monotonic() + 600
+    while "grasp/seed3/grasp.h5" not in _steps(out) and time.monotonic() < deadline:
+        assert first.poll() is None, "the run ended before its first step was recorded"
+        time.sleep(0.5)
+    time.sleep(3)  # into the practice's trials
+    first.send_signal(signal.SIGKILL)
+    first.wait()
+    before = _steps(out)
+    assert before["grasp/seed3/grasp.h5"]["outcome"] == "done"
+    graph = out / "grasp/seed3/grasp.h5"
+    built = graph.stat().st_mtime_ns
+
+    report = reproduce(out, ("grasp",), [3], TINY, workers=1, say=lambda _: None)
+    after = _steps(out)
+    assert graph.stat().st_mtime_ns == built  # not built again
+    assert after["grasp/seed3/grasp.h5"] == before["grasp/seed3/grasp.h5"]
+    assert after["grasp/seed3/practice"]["outcome"] == "done"
+    trials = (out / "grasp/seed3/practice/trials.jsonl").read_text().splitlines()
+    assert len(trials) == 1 + 2  # header and the two trials, none twice
+    # Every step has an outcome; one that failed names why (no grasp to repeat, say).
+    assert set(after) == {s.key for s in plan(("grasp",), [3], TINY)}
+    for entry in after.values():
+        assert entry["outcome"] == "done" or entry["note"]
+    text = report.read_text()
+    assert "Reach practice with the Palmar reflex" in text and "pps-drake build-graph" in text
+    html = report.with_suffix(".html").read_text()
+    assert html.startswith("<!DOCTYPE html>") and "data:image/png;base64," in html
