@@ -83,12 +83,17 @@ class Step:
         return "pps-drake " + " ".join(self.args)
 
 
-def _trials(count: int | None) -> tuple[str, ...]:
-    return () if count is None else ("--trials", str(count))
+# fmt: off
+def _trials(count: int | None) -> str:
+    return "" if count is None else f" --trials {count}"
 
 
-def _workers(workers: int | None) -> tuple[str, ...]:
-    return () if workers is None else ("--workers", str(workers))
+def _workers(workers: int | None) -> str:
+    return "" if workers is None else f" --workers {workers}"
+
+
+def _step(key: str, paper: str, seed: int, command: str, title: str = "") -> Step:
+    return Step(key, paper, seed, tuple(command.split()), title)
 
 
 def reach_steps(seed: int, scale: Scale, workers: int | None) -> list[Step]:
@@ -96,164 +101,60 @@ def reach_steps(seed: int, scale: Scale, workers: int | None) -> list[Step]:
     Graph, our sampled graph (hand in view), babbling (Experiments 2-3), reaching
     (Experiment 4), reach-avoid in the Learning Graph (Experiment 5) and in the sampled
     graph (Experiment 6), and with ``scale.literal`` Experiment 6 in the paper's literal
-    sampled graph too."""
+    sampled graph (uniform, hull swept regions) too. Experiment 6 starts from the agent as
+    Experiment 4 left it."""
     d = f"reach/seed{seed}"
-    s = str(seed)
-    sampled = (
-        f"--nodes {scale.reach_nodes} --seed {s} --swept {scale.reach_swept} --sampling "
-        "hand-in-view"
-    ).split()
-    steps = [
-        Step(
-            f"{d}/learning.h5",
-            "reach",
-            seed,
-            (
-                "build-graph",
-                "--scenario",
-                "reach",
-                "--kind",
-                "learning",
-                "--seed",
-                s,
-                "--out",
-                f"{d}/learning.h5",
-            ),
-            "the Learning Graph",
-        ),
-        Step(
-            f"{d}/sampled_hv.h5",
-            "reach",
-            seed,
-            (
-                "build-graph",
-                "--scenario",
-                "reach",
-                "--kind",
-                "sampled",
-                *sampled,
-                "--out",
-                f"{d}/sampled_hv.h5",
-            ),
-            "our sampled graph (hand in view)",
-        ),
-    ]
-    if scale.literal:
-        steps.append(
-            Step(
-                f"{d}/sampled_literal.h5",
-                "reach",
-                seed,
-                (
-                    "build-graph",
-                    "--scenario",
-                    "reach",
-                    "--kind",
-                    "sampled",
-                    "--nodes",
-                    str(scale.reach_nodes),
-                    "--seed",
-                    s,
-                    "--swept",
-                    "hull",
-                    "--out",
-                    f"{d}/sampled_literal.h5",
-                ),
-                "the paper's literal graph (uniform, hull swept regions)",
-            )
-        )
+    build = f"build-graph --scenario reach --seed {seed}"
+    sampled = f"{build} --kind sampled --nodes {scale.reach_nodes}"
     agent = f"{d}/agent.json"
 
-    def experiment(name, graph, out, trials, agent_file=agent, extra=()):
+    def experiment(name, graph, out, trials, agent_file=agent, parallel=False):
         return (
-            "experiment",
-            name,
-            "--scenario",
-            "reach",
-            "--graph",
-            f"{d}/{graph}",
-            "--agent",
-            agent_file,
-            "--seed",
-            s,
-            *_trials(trials),
-            *extra,
-            "--out",
-            f"{d}/{out}",
+            f"experiment {name} --scenario reach --graph {d}/{graph} --agent {agent_file} "
+            f"--seed {seed}{_trials(trials)}{_workers(workers) if parallel else ''} "
+            f"--out {d}/{out}"
         )
 
-    steps += [
-        Step(
-            f"{d}/exp2_babble",
-            "reach",
-            seed,
-            experiment("babble", "learning.h5", "exp2_babble", scale.babble),
-            "Experiments 2-3: babbling",
-        ),
-        Step(
-            f"{d}/exp4_reach",
-            "reach",
-            seed,
-            experiment("reach", "learning.h5", "exp4_reach", scale.reach),
-            "Experiment 4: learning to reach",
-        ),
-        Step(f"{d}/agent_exp6.json", "reach", seed, ("copy", agent, f"{d}/agent_exp6.json")),
+    literal = scale.literal
+    steps = [
+        _step(f"{d}/learning.h5", "reach", seed,
+              f"{build} --kind learning --out {d}/learning.h5", "the Learning Graph"),
+        _step(f"{d}/sampled_hv.h5", "reach", seed,
+              f"{sampled} --swept {scale.reach_swept} --sampling hand-in-view "
+              f"--out {d}/sampled_hv.h5", "our sampled graph (hand in view)"),
     ]
-    if scale.literal:
-        steps.append(
-            Step(
-                f"{d}/agent_exp6_literal.json",
-                "reach",
-                seed,
-                ("copy", agent, f"{d}/agent_exp6_literal.json"),
-            )
-        )
+    if literal:
+        steps.append(_step(f"{d}/sampled_literal.h5", "reach", seed,
+                           f"{sampled} --swept hull --out {d}/sampled_literal.h5",
+                           "the paper's literal graph (uniform, hull swept regions)"))
     steps += [
-        Step(
-            f"{d}/exp5_reach_avoid_learning",
-            "reach",
-            seed,
-            experiment(
-                "reach-avoid",
-                "learning.h5",
-                "exp5_reach_avoid_learning",
-                scale.reach_avoid,
-                extra=_workers(workers),
-            ),
-            "Experiment 5: reach and avoid, Learning Graph",
-        ),
-        Step(
-            f"{d}/exp6_reach_avoid_sampled",
-            "reach",
-            seed,
-            experiment(
-                "reach-avoid",
-                "sampled_hv.h5",
-                "exp6_reach_avoid_sampled",
-                scale.reach_avoid,
-                f"{d}/agent_exp6.json",
-                _workers(workers),
-            ),
-            "Experiment 6: reach and avoid, our sampled graph",
-        ),
+        _step(f"{d}/exp2_babble", "reach", seed,
+              experiment("babble", "learning.h5", "exp2_babble", scale.babble),
+              "Experiments 2-3: babbling"),
+        _step(f"{d}/exp4_reach", "reach", seed,
+              experiment("reach", "learning.h5", "exp4_reach", scale.reach),
+              "Experiment 4: learning to reach"),
+        _step(f"{d}/agent_exp6.json", "reach", seed, f"copy {agent} {d}/agent_exp6.json"),
     ]
-    if scale.literal:
-        steps.append(
-            Step(
-                f"{d}/exp6_reach_avoid_literal",
-                "reach",
-                seed,
-                experiment(
-                    "reach-avoid",
-                    "sampled_literal.h5",
-                    "exp6_reach_avoid_literal",
-                    scale.reach_avoid,
-                    f"{d}/agent_exp6_literal.json",
-                    _workers(workers),
-                ),
-                "Experiment 6: reach and avoid, the paper's literal graph",
-            )
-        )
+    if literal:
+        steps.append(_step(f"{d}/agent_exp6_literal.json", "reach", seed,
+                           f"copy {agent} {d}/agent_exp6_literal.json"))
+    steps += [
+        _step(f"{d}/exp5_reach_avoid_learning", "reach", seed,
+              experiment("reach-avoid", "learning.h5", "exp5_reach_avoid_learning",
+                         scale.reach_avoid, parallel=True),
+              "Experiment 5: reach and avoid, Learning Graph"),
+        _step(f"{d}/exp6_reach_avoid_sampled", "reach", seed,
+              experiment("reach-avoid", "sampled_hv.h5", "exp6_reach_avoid_sampled",
+                         scale.reach_avoid, f"{d}/agent_exp6.json", parallel=True),
+              "Experiment 6: reach and avoid, our sampled graph"),
+    ]
+    if literal:
+        steps.append(_step(f"{d}/exp6_reach_avoid_literal", "reach", seed,
+                           experiment("reach-avoid", "sampled_literal.h5",
+                                      "exp6_reach_avoid_literal", scale.reach_avoid,
+                                      f"{d}/agent_exp6_literal.json", parallel=True),
+                           "Experiment 6: reach and avoid, the paper's literal graph"))
     return steps
 
 
@@ -262,76 +163,30 @@ def grasp_steps(seed: int, scale: Scale, workers: int | None) -> list[Step]:
     practice with the reflex, Experiment 1 (openness), our wrist practice, and Experiment 2
     with every method."""
     d = f"grasp/seed{seed}"
-    s = str(seed)
-    nodes = () if scale.grasp_nodes is None else ("--nodes", str(scale.grasp_nodes))
+    nodes = "" if scale.grasp_nodes is None else f" --nodes {scale.grasp_nodes}"
 
-    def experiment(name, out, trials=None, extra=()):
+    def experiment(name, out, trials=None):
         return (
-            "experiment",
-            name,
-            "--scenario",
-            "grasp",
-            "--graph",
-            f"{d}/grasp.h5",
-            "--agent",
-            f"{d}/agent.json",
-            "--seed",
-            s,
-            *_trials(trials),
-            *_workers(workers),
-            *extra,
-            "--out",
-            f"{d}/{out}",
+            f"experiment {name} --scenario grasp --graph {d}/grasp.h5 --agent {d}/agent.json "
+            f"--seed {seed}{_trials(trials)}{_workers(workers)} --out {d}/{out}"
         )
 
     return [
-        Step(
-            f"{d}/grasp.h5",
-            "grasp",
-            seed,
-            (
-                "build-graph",
-                "--scenario",
-                "grasp",
-                "--kind",
-                "sampled",
-                *nodes,
-                "--seed",
-                s,
-                "--out",
-                f"{d}/grasp.h5",
-            ),
-            "the grasp graph",
-        ),
-        Step(
-            f"{d}/practice",
-            "grasp",
-            seed,
-            experiment("grasp-reach", "practice", scale.grasp_reach),
-            "reach practice with the reflex",
-        ),
-        Step(
-            f"{d}/exp1",
-            "grasp",
-            seed,
-            experiment("grasp-openness", "exp1"),
-            "Experiment 1: the open gripper",
-        ),
-        Step(
-            f"{d}/wrist",
-            "grasp",
-            seed,
-            experiment("grasp-wrist", "wrist", scale.grasp_wrist),
-            "the wrist's practice (ours)",
-        ),
-        Step(
-            f"{d}/exp2",
-            "grasp",
-            seed,
-            experiment("grasp", "exp2", scale.grasp),
-            "Experiment 2: choosing the final edge",
-        ),
+        _step(f"{d}/grasp.h5", "grasp", seed,
+              f"build-graph --scenario grasp --kind sampled{nodes} --seed {seed} "
+              f"--out {d}/grasp.h5", "the grasp graph"),
+        _step(f"{d}/practice", "grasp", seed,
+              experiment("grasp-reach", "practice", scale.grasp_reach),
+              "reach practice with the reflex"),
+        _step(f"{d}/exp1", "grasp", seed, experiment("grasp-openness", "exp1"),
+              "Experiment 1: the open gripper"),
+        _step(f"{d}/wrist", "grasp", seed,
+              experiment("grasp-wrist", "wrist", scale.grasp_wrist),
+              "the wrist's practice (ours)"),
+        _step(f"{d}/exp2", "grasp", seed, experiment("grasp", "exp2", scale.grasp),
+              "Experiment 2: choosing the final edge"),
     ]
+# fmt: on
 
 
 def plan(papers: tuple[str, ...], seeds: list[int], scale: Scale, workers=None) -> list[Step]:

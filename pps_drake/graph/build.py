@@ -242,6 +242,23 @@ def _open_checkpoint(out: Path, resume: bool, identity: dict) -> Checkpoint:
     return checkpoint
 
 
+def _candidate_views(function, candidates, first, scenario_yaml, jobs, progress, desc):
+    """``function``'s arrays for every candidate, each rendered at its own time stamp
+    (``first`` numbers the candidates across batches)."""
+    views: list[dict] = [{} for _ in candidates]
+
+    def store(i, arrays):
+        views[i] = arrays
+        bar.update()
+
+    tasks = [
+        (i, q, CANDIDATE_TIME_BASE + CANDIDATE_TIME * (first + i)) for i, q in enumerate(candidates)
+    ]
+    with _bar(len(tasks), 0, desc, progress) as bar:
+        workers.run(function, tasks, store, scenario_yaml, jobs)
+    return views
+
+
 def _hand_in_view(scenario_yaml: str, every: bool, jobs: int, progress: bool):
     """``keep`` for sample_nodes: whether the gripper is seen in some camera (in every
     camera, with ``every``) at each candidate (the agent's own segmentation of its cameras'
@@ -249,19 +266,11 @@ def _hand_in_view(scenario_yaml: str, every: bool, jobs: int, progress: bool):
     seen_in = min if every else max
 
     def keep(candidates: np.ndarray, first: int) -> np.ndarray:
-        seen = np.zeros(len(candidates), bool)
-
-        def store(i, masks):
-            seen[i] = seen_in(int(m.sum()) for m in masks.values()) >= HAND_IN_VIEW_PIXELS
-            bar.update()
-
-        tasks = [
-            (i, q, CANDIDATE_TIME_BASE + CANDIDATE_TIME * (first + i))
-            for i, q in enumerate(candidates)
-        ]
-        with _bar(len(tasks), 0, "hand in view?", progress) as bar:
-            workers.run(workers.gripper_task, tasks, store, scenario_yaml, jobs)
-        return seen
+        views = _candidate_views(
+            workers.gripper_task, candidates, first, scenario_yaml, jobs, progress, "hand in view?"
+        )
+        pixels = [seen_in(int(m.sum()) for m in masks.values()) for masks in views]
+        return np.array(pixels, int) >= HAND_IN_VIEW_PIXELS
 
     return keep
 
@@ -273,37 +282,30 @@ def _hand_near_surface(scenario_yaml: str, depth_cameras: list[str], jobs: int, 
     background: dict[str, np.ndarray] = {}
 
     def look(candidates: np.ndarray, first: int) -> tuple[np.ndarray, np.ndarray]:
-        seen = np.zeros(len(candidates), bool)
-        views: list[dict] = [{} for _ in candidates]
-
-        def store(i, arrays):
-            views[i] = arrays
-            masks = [m for key, m in arrays.items() if "/" not in key]
-            seen[i] = max(int(m.sum()) for m in masks) >= HAND_IN_VIEW_PIXELS
-            bar.update()
-
-        tasks = [
-            (i, q, CANDIDATE_TIME_BASE + CANDIDATE_TIME * (first + i))
-            for i, q in enumerate(candidates)
-        ]
-        with _bar(len(tasks), 0, "hand near a surface?", progress) as bar:
-            workers.run(workers.surface_task, tasks, store, scenario_yaml, jobs)
+        views = _candidate_views(
+            workers.surface_task,
+            candidates,
+            first,
+            scenario_yaml,
+            jobs,
+            progress,
+            "hand near a surface?",
+        )
         for camera in depth_cameras:
             if camera not in background:
                 background[camera] = background_depth(
                     np.array([v[f"{camera}/depth"] for v in views])
                 )
-        near = np.array(
-            [
-                any(
-                    surface_gap(v[c], v[f"{c}/depth"], background[c]) < NEAR_SURFACE
-                    for c in depth_cameras
-                )
-                for v in views
-            ],
-            bool,
-        )
-        return seen, near & seen
+        pixels = [max(int(m.sum()) for k, m in v.items() if "/" not in k) for v in views]
+        seen = np.array(pixels, int) >= HAND_IN_VIEW_PIXELS
+        near = [
+            any(
+                surface_gap(v[c], v[f"{c}/depth"], background[c]) < NEAR_SURFACE
+                for c in depth_cameras
+            )
+            for v in views
+        ]
+        return seen, np.array(near, bool) & seen
 
     return look
 
