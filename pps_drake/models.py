@@ -28,10 +28,13 @@ def add_package(package_map: PackageMap) -> None:
 
 
 def resolve_model_url(url: str) -> Path:
-    """The file a model URL names: ``package://pps_drake/...`` or a plain path."""
+    """The file a model URL names: ``package://pps_drake/...``, ``file:///absolute/path`` (a
+    user's own model) or a plain path."""
     prefix = f"package://{PACKAGE}/"
     if url.startswith(prefix):
         return models_dir() / url[len(prefix) :]
+    if url.startswith("file://"):
+        return Path(url[len("file://") :])
     if url.startswith("package://"):
         raise ValueError(f"{url!r} is not in package {PACKAGE!r} (no other packages are available)")
     return Path(url)

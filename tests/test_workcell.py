@@ -62,24 +62,24 @@ def _body_labels(plant, instance_name):
 
 
 @pytest.mark.parametrize("name", ["reach", "grasp"])
-def test_every_camera_sees_the_arm_and_the_object(name):
+def test_every_camera_sees_the_arm_and_the_objects(name):
     scenario = LoadScenario(name)
     workcell, simulator = _simulator(scenario)
     simulator.AdvanceTo(0.1)
     plant = GetPlant(workcell)
     context = simulator.get_context()
     arm = _body_labels(plant, ROBOT)
-    (object_name,) = scenario.objects
-    thing = _body_labels(plant, object_name)
-    for camera in scenario.cameras:
-        rgb = np.asarray(workcell.GetOutputPort(f"{camera}.rgb_image").Eval(context).data)
-        assert rgb.shape[:2] == (120, 160)
-        label = np.asarray(workcell.GetOutputPort(f"{camera}.label_image").Eval(context).data)[
-            ..., 0
-        ]
-        assert np.isin(label, list(arm)).sum() > 100, camera
-        assert np.isin(label, list(thing)).sum() > 20, camera
-        if scenario.cameras[camera].depth:
-            depth = np.asarray(workcell.GetOutputPort(f"{camera}.depth_image").Eval(context).data)
-            on_object = depth[..., 0][np.isin(label, list(thing))]
-            assert np.all(np.isfinite(on_object)) and 0.5 < np.median(on_object) < 2.5
+    for object_name in scenario.objects:
+        thing = _body_labels(plant, object_name)
+        for camera in scenario.cameras:
+            rgb = np.asarray(workcell.GetOutputPort(f"{camera}.rgb_image").Eval(context).data)
+            assert rgb.shape[:2] == (120, 160)
+            port = workcell.GetOutputPort(f"{camera}.label_image")
+            label = np.asarray(port.Eval(context).data)[..., 0]
+            assert np.isin(label, list(arm)).sum() > 100, camera
+            assert np.isin(label, list(thing)).sum() > 20, (camera, object_name)
+            if scenario.cameras[camera].depth:
+                port = workcell.GetOutputPort(f"{camera}.depth_image")
+                depth = np.asarray(port.Eval(context).data)
+                on_object = depth[..., 0][np.isin(label, list(thing))]
+                assert np.all(np.isfinite(on_object)) and 0.5 < np.median(on_object) < 2.5

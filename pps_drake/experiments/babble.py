@@ -21,7 +21,7 @@ from tqdm import tqdm
 
 from pps_drake.agent.knowledge import Knowledge
 from pps_drake.experiments.common import (
-    OBJECTS,
+    experiment_objects,
     fingertips_xy,
     random_placement,
     run_edges,
@@ -40,6 +40,7 @@ from pps_drake.experiments.world import TrialWorld
 from pps_drake.graph.pps_graph import PpsGraph
 from pps_drake.learning.bump_table import BumpTable, features_of
 from pps_drake.learning.events import equal_z_threshold, is_bump
+from pps_drake.scenario import LoadScenario
 from pps_drake.systems.pps_agent import Task
 
 PAPER_EDGES = 72
@@ -93,9 +94,10 @@ def run(
     scenario_name: str,
     progress: bool = True,
 ) -> tuple[Knowledge, dict]:
-    setting = setting_for(graph)
+    setting = setting_for(graph, LoadScenario(scenario_name))
     rng = np.random.default_rng(seed)
-    name = OBJECTS[int(rng.integers(len(OBJECTS)))]
+    objects = experiment_objects(setting)
+    name = objects[int(rng.integers(len(objects)))]
     header = {"experiment": "babble", "graph": graph.digest(), "seed": seed, "object": name}
     log = TrialLog(out / "trials.jsonl", header)
     start = len(log.records)

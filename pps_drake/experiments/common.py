@@ -3,18 +3,18 @@ Graph, running one edge traversal at a time with ground truth, and the agent fil
 
 from __future__ import annotations
 
+import copy
 from dataclasses import dataclass
 
 import numpy as np
 
 from pps_drake.experimenter import fingertip_positions, robot_plant, touches_robot
-from pps_drake.experiments.results import pose_to_list
+from pps_drake.experiments.results import ExperimentError, pose_to_list
 from pps_drake.experiments.world import TrialWorld, moved
 from pps_drake.graph import learning_graph
 from pps_drake.graph.pps_graph import PpsGraph
 from pps_drake.scenario import LoadScenarioText, ObjectPlacement, Scenario
 
-OBJECTS = ("yellow_cylinder", "red_block", "blue_tall_block", "green_cube")
 KEEP_CLEAR = 0.08  # m: a new placement keeps this far (horizontally) from the fingertips
 EDGE_TIMEOUT = 30.0  # s of simulated time for one edge traversal
 
@@ -30,10 +30,14 @@ class Setting:
     home: int  # start node n_1
 
 
-def setting_for(graph: PpsGraph) -> Setting:
+def setting_for(graph: PpsGraph, scenario: Scenario | None = None) -> Setting:
     """The grid "enclosed by the projection of the Learning Graph onto the table's surface"
-    (§II.F) is where objects go, whichever graph the agent uses."""
-    scenario = LoadScenarioText(graph.info.scenario_yaml, source="graph file scenario")
+    (§II.F) is where objects go, whichever graph the agent uses. The objects are those of
+    ``scenario`` (the experiment's), else of the scenario the graph was built in."""
+    built = LoadScenarioText(graph.info.scenario_yaml, source="graph file scenario")
+    if scenario is not None:
+        built.objects = copy.deepcopy(scenario.objects)
+    scenario = built
     plant = robot_plant(scenario)
     q_learning, _ = learning_graph.load()
     tips = fingertip_positions(plant, q_learning)[:, :2]
@@ -43,6 +47,18 @@ def setting_for(graph: PpsGraph) -> Setting:
         # n_1 of a sampled graph: the node nearest the Learning Graph's n_1 in joint space.
         home = int(np.argmin(np.linalg.norm(graph.q - q_learning[0], axis=1)))
     return Setting(scenario, graph, tips.min(axis=0), tips.max(axis=0), home)
+
+
+def experiment_objects(setting: Setting, least: int = 1) -> tuple[str, ...]:
+    """The names of the objects the experiment places, in the scenario's order; at least
+    ``least`` of them."""
+    names = tuple(setting.scenario.objects)
+    if len(names) < least:
+        raise ExperimentError(
+            f"the scenario has {len(names)} object(s) {list(names)}; this experiment places "
+            f"{least} at once: list them under 'objects' in the scenario file"
+        )
+    return names
 
 
 def random_placement(
@@ -61,7 +77,9 @@ def random_placement(
         x, y = rng.uniform(setting.lower, setting.upper)
         if any(np.hypot(x - p[0], y - p[1]) <= KEEP_CLEAR for p in avoid):
             continue
-        placement = ObjectPlacement(x=float(x), y=float(y), yaw=float(rng.uniform(0, 2 * np.pi)))
+        yaw = float(rng.uniform(0, 2 * np.pi))
+        model = setting.scenario.objects[name].model if name in setting.scenario.objects else ""
+        placement = ObjectPlacement(x=float(x), y=float(y), yaw=yaw, model=model)
         if name is None or not touches_robot(setting.scenario, q, name, placement):
             return placement
     raise RuntimeError("no clear placement found")

@@ -40,7 +40,7 @@ from pps_drake.experiments.results import (
 from pps_drake.graph.store import load_graph
 from pps_drake.learning.events import equal_z_threshold, persistent_change
 from pps_drake.planning.wrist import preferred_offset
-from pps_drake.scenario import ObjectPlacement
+from pps_drake.scenario import LoadScenario, ObjectPlacement
 from pps_drake.systems.pps_agent import Task
 
 PRACTICE_OPENING = 1.0
@@ -69,9 +69,10 @@ _WORKER: dict = {}
 
 
 # ----------------------------------------------------------------- running trials
-def _init_worker(graph_path: str, knowledge: dict) -> None:
+def _init_worker(graph_path: str, knowledge: dict, scenario: str) -> None:
     graph = load_graph(graph_path, verify=False)
-    _WORKER["setting"] = grasp_setting(graph)
+    # By name or file, as the parent read it: the objects keep the file's order.
+    _WORKER["setting"] = grasp_setting(graph, LoadScenario(scenario))
     _WORKER["knowledge"] = Knowledge.from_dict(knowledge)
 
 
@@ -89,15 +90,16 @@ def _run_trials(
     log: TrialLog,
     workers: int,
     desc: str,
+    scenario: str,
 ) -> None:
     """Runs ``jobs`` (task, placement, fields for the log) after the ones already in the log
-    (``experiments.parallel.run_jobs``)."""
+    (``experiments.parallel.run_jobs``), in the objects of ``scenario`` (name or file)."""
     run_jobs(
         [((task, placement), fields) for task, placement, fields in jobs],
         log,
         workers,
         _init_worker,
-        (str(graph_path), knowledge.to_dict()),
+        (str(graph_path), knowledge.to_dict(), scenario),
         _run_one,
         desc,
     )
@@ -188,7 +190,7 @@ def run_practice(
 ):
     """grasp-reach: practice until SOURCE_GRASPS perceived grasps (``trials`` caps it)."""
     digest = graph.digest()
-    setting = grasp_setting(graph)
+    setting = grasp_setting(graph, LoadScenario(scenario))
     limit = trials or PRACTICE_LIMIT
     header = {"experiment": "grasp-reach", "graph": digest, "seed": seed, "limit": limit}
     log = TrialLog(out / "trials.jsonl", header)
@@ -201,7 +203,7 @@ def run_practice(
     while len(log.records) < limit and (trials or grasps() < SOURCE_GRASPS):
         n = min(limit, len(log.records) + PRACTICE_BATCH) if not trials else limit
         jobs = [(task, _placement(seed, t, setting), {}) for t in range(n)]
-        _run_trials(graph_path, knowledge, jobs, log, workers, "grasp-reach practice")
+        _run_trials(graph_path, knowledge, jobs, log, workers, "grasp-reach practice", scenario)
     records = log.records
     a, fit = _practice_threshold(records)
     camera = sorted(graph.cameras)[0]
@@ -285,7 +287,7 @@ def run_openness(graph, graph_path, knowledge: Knowledge, seed, out: Path, scena
             jobs.append(
                 (task, source["placement"], {"source": source["trial"], "opening_percent": opening})
             )
-    _run_trials(graph_path, knowledge, jobs, log, workers, "grasp-openness")
+    _run_trials(graph_path, knowledge, jobs, log, workers, "grasp-openness", scenario)
     records = log.records
     threshold = _threshold(knowledge, graph)
     metrics, curve = {}, {}
@@ -325,7 +327,7 @@ def run_wrist_practice(
     the adopted opening, repeated at every offset of WRIST_OFFSETS; the agent adopts the
     offset at which it perceived grasps most often (``planning.wrist.preferred_offset``)."""
     digest = graph.digest()
-    setting = grasp_setting(graph)
+    setting = grasp_setting(graph, LoadScenario(scenario))
     n = trials or WRIST_PRACTICE
     opening = knowledge.grasp["opening"]
     header = {
@@ -346,7 +348,7 @@ def run_wrist_practice(
         for t in range(n)
         for o in WRIST_OFFSETS
     ]
-    _run_trials(graph_path, knowledge, jobs, log, workers, "grasp-wrist practice")
+    _run_trials(graph_path, knowledge, jobs, log, workers, "grasp-wrist practice", scenario)
     records = log.records
     offsets = [(r.get("wrist") or {}).get("offset") for r in records]
     offsets = [np.nan if o is None else o for o in offsets]
@@ -398,7 +400,7 @@ def run_methods(
 ):
     """Experiment 2: the same placements for every method at the adopted opening."""
     digest = graph.digest()
-    setting = grasp_setting(graph)
+    setting = grasp_setting(graph, LoadScenario(scenario))
     n = trials or PLACEMENTS
     opening = knowledge.grasp["opening"]
     header = {
@@ -422,7 +424,7 @@ def run_methods(
         for m in methods
         for t in range(n)
     ]
-    _run_trials(graph_path, knowledge, jobs, log, workers, "grasp methods")
+    _run_trials(graph_path, knowledge, jobs, log, workers, "grasp methods", scenario)
     records = log.records
     threshold = _threshold(knowledge, graph)
     by_method = {m: [r for r in records if r["method"] == m] for m in methods}

@@ -8,6 +8,7 @@ followed the hand through the retreat, and whether an off-graph final move struc
 
 from __future__ import annotations
 
+import copy
 from dataclasses import dataclass
 
 import numpy as np
@@ -16,14 +17,14 @@ from pydrake.systems.framework import EventStatus
 
 from pps_drake.agent.knowledge import Knowledge
 from pps_drake.experimenter import fingertip_positions, robot_plant, touches_robot
-from pps_drake.experiments.results import pose_to_list
+from pps_drake.experiments.results import ExperimentError, pose_to_list
 from pps_drake.experiments.world import TrialWorld, moved
 from pps_drake.graph.pps_graph import PpsGraph
 from pps_drake.graph.sampling import FeasibilityChecker
 from pps_drake.scenario import LoadScenarioText, ObjectPlacement, Scenario
 from pps_drake.systems.pps_agent import Task
 
-TARGET = "red_block"  # the paper's block with a main axis (4.5 x 7.5 x 6 cm)
+TARGET = "red_block"  # the grasp scenario's target: the paper's block with a main axis
 HELD_TOLERANCE = 0.03  # m: a held object's centre keeps its place in the hand through the retreat
 FOLLOW_FRACTION = 0.5  # ... and moves at least this share of the hand's displacement
 NEAR_TABLE = 0.10  # m: nodes whose fingertips are this near the table top make the region
@@ -42,6 +43,7 @@ class GraspSetting:
     lower: np.ndarray  # (x, y) m
     upper: np.ndarray
     checker: FeasibilityChecker
+    target: str = TARGET  # the object the trials place: the scenario's first
 
     def region(self) -> dict:
         return {
@@ -50,12 +52,20 @@ class GraspSetting:
         }
 
 
-def grasp_setting(graph: PpsGraph) -> GraspSetting:
+def grasp_setting(graph: PpsGraph, objects_from: Scenario | None = None) -> GraspSetting:
     """Home is the node nearest the scenario's initial arm configuration. Targets go on the
     table where the graph's hand reaches: the 10th-90th percentiles of (x, y) of the nodes
     whose fingertips are within NEAR_TABLE above the table top (experimenter's kinematics;
-    at least the MIN_REGION_NODES lowest over the table)."""
+    at least the MIN_REGION_NODES lowest over the table). The target is the first object of
+    ``objects_from`` (the experiment's scenario), else of the scenario the graph was built in."""
     scenario = LoadScenarioText(graph.info.scenario_yaml, source="graph file scenario")
+    if objects_from is not None:
+        scenario.objects = copy.deepcopy(objects_from.objects)
+    if not scenario.objects:
+        raise ExperimentError(
+            "the scenario has no objects; the grasp experiments place its first, the target"
+        )
+    target = next(iter(scenario.objects))
     home = int(np.argmin(np.linalg.norm(graph.q - np.array(scenario.initial_arm_position), axis=1)))
     tips = fingertip_positions(robot_plant(scenario), graph.q)
     x_table, y_table = scenario.table_position
@@ -70,7 +80,7 @@ def grasp_setting(graph: PpsGraph) -> GraspSetting:
         raise ValueError("the graph's hand never comes over the table: no placement region")
     lower = np.percentile(tips[near, :2], 10, axis=0)
     upper = np.percentile(tips[near, :2], 90, axis=0)
-    return GraspSetting(scenario, graph, home, lower, upper, FeasibilityChecker(scenario))
+    return GraspSetting(scenario, graph, home, lower, upper, FeasibilityChecker(scenario), target)
 
 
 def grasp_placement(setting: GraspSetting, rng: np.random.Generator) -> ObjectPlacement:
@@ -78,8 +88,10 @@ def grasp_placement(setting: GraspSetting, rng: np.random.Generator) -> ObjectPl
     q = setting.graph.q[setting.home]
     for _ in range(1000):
         x, y = rng.uniform(setting.lower, setting.upper)
-        placement = ObjectPlacement(x=float(x), y=float(y), yaw=float(rng.uniform(0, 2 * np.pi)))
-        if not touches_robot(setting.scenario, q, TARGET, placement):
+        yaw = float(rng.uniform(0, 2 * np.pi))
+        model = setting.scenario.objects[setting.target].model
+        placement = ObjectPlacement(x=float(x), y=float(y), yaw=yaw, model=model)
+        if not touches_robot(setting.scenario, q, setting.target, placement):
             return placement
     raise RuntimeError("no clear placement found")
 
@@ -87,7 +99,7 @@ def grasp_placement(setting: GraspSetting, rng: np.random.Generator) -> ObjectPl
 class _Watcher:
     """Follows the reflex through a trial: when it closes, what crosses the beam."""
 
-    def __init__(self, world: TrialWorld):
+    def __init__(self, world: TrialWorld, target: str):
         workcell = world.workcell
         self.world = world
         self.reflex = workcell.GetSubsystemByName("palmar_reflex")
@@ -96,12 +108,12 @@ class _Watcher:
         plant = world.plant
         inspector = workcell.GetSubsystemByName("scene_graph").model_inspector()
         self.names = {}
-        for name in ("table", TARGET):
+        for name in ("table", target):
             for body in plant.GetBodyIndices(plant.GetModelInstanceByName(name)):
                 frame = plant.GetBodyFrameIdOrThrow(body)
                 for geometry in inspector.GetGeometries(frame, Role.kProximity):
                     self.names[geometry] = name
-                    if name == TARGET:
+                    if name == target:
                         # The target's centre in its body frame (its collision box's centre).
                         self.p_BC = inspector.GetPoseInFrame(geometry).translation()
         self.closures: list[dict] = []
@@ -145,17 +157,20 @@ def run_grasp_trial(
 ) -> dict:
     """One trial with the target at ``placement``; returns what the agent planned and
     perceived beside the ground truth."""
+    target = setting.target
+    model = setting.scenario.objects[target].model
+    placement = ObjectPlacement(placement.x, placement.y, placement.yaw, model or placement.model)
     world = TrialWorld(
-        setting.scenario, setting.graph, knowledge, task, {TARGET: placement}, setting.home
+        setting.scenario, setting.graph, knowledge, task, {target: placement}, setting.home
     )
-    watcher = _Watcher(world)
+    watcher = _Watcher(world, target)
     gripper = world.plant.GetBodyByName("left_gripper")
     frames = {}
 
     def snapshot(phase: str) -> None:
         context = world.plant_context
         frames[phase] = (
-            world.poses()[TARGET],
+            world.poses()[target],
             world.plant.EvalBodyPoseInWorld(context, gripper),
             watcher.closed(),
         )
@@ -228,7 +243,7 @@ def _judge(
     grasp = bool(
         closed_at_retreat and held < HELD_TOLERANCE and object_shift >= FOLLOW_FRACTION * hand_shift
     )
-    by_target = any(TARGET in c["by"] for c in watcher.closures)
+    by_target = any(setting.target in c["by"] for c in watcher.closures)
     struck = False
     if plan.get("q_final") is not None:
         q = setting.graph.q

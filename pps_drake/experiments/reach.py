@@ -21,7 +21,7 @@ from tqdm import tqdm
 
 from pps_drake.agent.knowledge import Knowledge
 from pps_drake.experiments.common import (
-    OBJECTS,
+    experiment_objects,
     fingertips_xy,
     random_placement,
     run_edges,
@@ -38,6 +38,7 @@ from pps_drake.learning.naive_bayes import (
     fit_temperature,
     held_out_log_ratios,
 )
+from pps_drake.scenario import LoadScenario
 from pps_drake.systems.pps_agent import Task
 
 PAPER = {"full": 0.65, "partial": 0.08, "either": 0.73, "nb_accuracy": 0.81}
@@ -62,9 +63,10 @@ def _learn_from_trial(knowledge: Knowledge, record: dict, k: int = 0) -> None:
 def trial(setting, graph: PpsGraph, knowledge: Knowledge, seed: int, trials: int, t: int) -> dict:
     """Trial t of a batch: its object (a seeded order, 25 of each in 100) and placement come
     from the seed alone; the agent plans from n_1 with ``knowledge`` and reaches."""
-    order = np.random.default_rng(seed).permutation(np.arange(trials) % len(OBJECTS))
+    objects = experiment_objects(setting)
+    order = np.random.default_rng(seed).permutation(np.arange(trials) % len(objects))
     rng = np.random.default_rng([seed, t])
-    name = OBJECTS[order[t]]
+    name = objects[order[t]]
     placement = random_placement(setting, rng, [fingertips_xy(setting, setting.home)], name)
     world = TrialWorld(
         setting.scenario, graph, knowledge, Task("reach", 1), {name: placement}, setting.home
@@ -105,7 +107,7 @@ def run(
     scenario_name: str,
     progress: bool = True,
 ) -> tuple[Knowledge, dict]:
-    setting = setting_for(graph)
+    setting = setting_for(graph, LoadScenario(scenario_name))
     header = {"experiment": "reach", "graph": graph.digest(), "seed": seed, "trials": trials}
     before_path = out / "agent_before.json"
     if before_path.exists():

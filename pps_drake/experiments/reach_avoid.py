@@ -20,7 +20,7 @@ import numpy as np
 
 from pps_drake.agent.knowledge import Knowledge
 from pps_drake.experiments.common import (
-    OBJECTS,
+    experiment_objects,
     fingertips_xy,
     random_placement,
     run_edges,
@@ -33,6 +33,7 @@ from pps_drake.experiments.results import TrialLog, metric, rate_per_minute, wri
 from pps_drake.experiments.world import TrialWorld
 from pps_drake.graph.pps_graph import PpsGraph
 from pps_drake.graph.store import load_graph
+from pps_drake.scenario import LoadScenario
 from pps_drake.systems.pps_agent import Task
 
 PAPER = {
@@ -45,15 +46,16 @@ MIN_APART = 0.10  # m between the two objects' centres
 def environments(setting, count: int, seed: int) -> list[dict]:
     """The seeded environments: two different objects and their placements."""
     home_tips = fingertips_xy(setting, setting.home)
+    objects = experiment_objects(setting, least=2)
     result = []
     for e in range(count):
         rng = np.random.default_rng([seed, 5, e])
-        a, b = rng.choice(len(OBJECTS), 2, replace=False)
-        pa = random_placement(setting, rng, [home_tips], OBJECTS[a])
-        pb = random_placement(setting, rng, [home_tips, (pa.x, pa.y)], OBJECTS[b])
+        a, b = rng.choice(len(objects), 2, replace=False)
+        pa = random_placement(setting, rng, [home_tips], objects[a])
+        pb = random_placement(setting, rng, [home_tips, (pa.x, pa.y)], objects[b])
         while np.hypot(pa.x - pb.x, pa.y - pb.y) < MIN_APART:
-            pb = random_placement(setting, rng, [home_tips, (pa.x, pa.y)], OBJECTS[b])
-        result.append({"objects": [OBJECTS[a], OBJECTS[b]], "placements": [pa, pb]})
+            pb = random_placement(setting, rng, [home_tips, (pa.x, pa.y)], objects[b])
+        result.append({"objects": [objects[a], objects[b]], "placements": [pa, pb]})
     return result
 
 
@@ -103,9 +105,10 @@ def trial(setting, graph: PpsGraph, knowledge: Knowledge, env: dict, e: int, rol
 _WORKER: dict = {}
 
 
-def _init_worker(graph_path: str, knowledge: dict, seed: int, count: int) -> None:
+def _init_worker(graph_path: str, knowledge: dict, seed: int, count: int, scenario: str) -> None:
     graph = load_graph(graph_path, verify=False)
-    setting = setting_for(graph)
+    # By name or file, as the parent read it: the objects keep the file's order.
+    setting = setting_for(graph, LoadScenario(scenario))
     _WORKER.update(
         graph=graph,
         setting=setting,
@@ -132,7 +135,8 @@ def run(
 ) -> tuple[Knowledge, dict]:
     """``trials`` is the number of environments (two trials each); with ``workers`` > 1
     (and the graph's ``graph_path``) they run in worker processes."""
-    setting = setting_for(graph)
+    scenario = LoadScenario(scenario_name)
+    setting = setting_for(graph, scenario)
     header = {
         "experiment": "reach-avoid",
         "graph": graph.digest(),
@@ -157,7 +161,8 @@ def run(
         )
         init, init_args = (lambda: None), ()
     else:
-        init, init_args = _init_worker, (str(graph_path), knowledge.to_dict(), seed, trials)
+        init = _init_worker
+        init_args = (str(graph_path), knowledge.to_dict(), seed, trials, scenario_name)
     run_jobs(jobs, log, workers, init, init_args, _run_one, "reach-avoid trials", progress)
     minutes = (time.perf_counter() - start) / 60
     rate = rate_per_minute(len(log.records) - done_before, minutes)

@@ -15,6 +15,7 @@ from pps_drake.agent.knowledge import AgentFileError, Knowledge
 from pps_drake.experiments.common import setting_for
 from pps_drake.experiments.results import ExperimentError, read_log, write_json
 from pps_drake.graph.pps_graph import PpsGraph
+from pps_drake.scenario import Scenario
 
 
 def _log(out: Path) -> tuple[dict, list[dict]]:
@@ -27,8 +28,11 @@ def _log(out: Path) -> tuple[dict, list[dict]]:
     return lines[0]["header"], lines[1:]
 
 
-def rerun(name: str, graph: PpsGraph, out: Path, index: int) -> tuple[Path, bool]:
-    """Re-runs trial ``index``; returns (path of the new record, outcomes agree)."""
+def rerun(
+    name: str, graph: PpsGraph, out: Path, index: int, scenario: Scenario | None = None
+) -> tuple[Path, bool]:
+    """Re-runs trial ``index`` (its objects those of ``scenario``, else of the graph's);
+    returns (path of the new record, outcomes agree)."""
     header, records = _log(out)
     if header.get("graph") != graph.digest():
         raise AgentFileError(
@@ -36,7 +40,7 @@ def rerun(name: str, graph: PpsGraph, out: Path, index: int) -> tuple[Path, bool
         )
     if not 0 <= index < len(records):
         raise AgentFileError(f"{out}/trials.jsonl has trials 0..{len(records) - 1}, not {index}")
-    setting = setting_for(graph)
+    setting = setting_for(graph, scenario)
     seed = header["seed"]
     if name == "babble":
         from pps_drake.experiments import babble

@@ -103,7 +103,7 @@ def run_experiment(
     if rerun is not None:
         from pps_drake.experiments.rerun import rerun as rerun_trial
 
-        path, agree = rerun_trial(name, graph, out, rerun)
+        path, agree = rerun_trial(name, graph, out, rerun, LoadScenario(scenario))
         verdict = "agrees with" if agree else "differs from"
         return [f"{name}: trial {rerun} re-run into {path}; it {verdict} the logged trial"]
     trials = trials or DEFAULT_TRIALS[name]

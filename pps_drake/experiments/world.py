@@ -5,6 +5,7 @@ truth). The agent itself only receives images and joint angles."""
 from __future__ import annotations
 
 import copy
+import dataclasses
 
 import numpy as np
 from pydrake.math import RigidTransform, RollPitchYaw
@@ -42,9 +43,16 @@ class TrialWorld:
         start_node: int,
     ):
         scenario = copy.deepcopy(scenario)
+        # Each object's model is the scenario's (a user's own, say), unless a placement names one.
+        models = {name: p.model for name, p in scenario.objects.items()}
+        off_stage = [
+            ObjectPlacement(x=OFF_STAGE[0], y=OFF_STAGE[1] + 0.3 * k) for k in range(len(objects))
+        ]
         scenario.objects = {
-            name: placement or ObjectPlacement(x=OFF_STAGE[0], y=OFF_STAGE[1] + 0.3 * k)
-            for k, (name, placement) in enumerate(objects.items())
+            name: dataclasses.replace(
+                placement or off, model=(placement and placement.model) or models.get(name, "")
+            )
+            for (name, placement), off in zip(objects.items(), off_stage, strict=True)
         }
         self.scenario = scenario
         builder = DiagramBuilder()

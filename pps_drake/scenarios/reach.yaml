@@ -1,8 +1,13 @@
 # The reach paper (Juett & Kuipers, "Learning to Reach by Building a Representation of
 # Peri-Personal Space"): three fixed RGB cameras (160x120) looking at the workspace from
 # different sides. The agent is not given their poses (§I.D).
+# The objects the experiments place (in this order; a model of a user's own with `model:`),
+# standing here for `pps-drake sim`.
 objects:
   yellow_cylinder: {x: 0.66, y: 0.30, yaw: 0.0}
+  red_block: {x: 0.80, y: 0.62, yaw: 0.5}
+  blue_tall_block: {x: 0.92, y: 0.30, yaw: 0.0}
+  green_cube: {x: 0.78, y: 0.45, yaw: 0.3}
 cameras:
   camera0:
     name: camera0
