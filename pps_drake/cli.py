@@ -318,6 +318,11 @@ def _reproduce(args: argparse.Namespace) -> int:
     except ValueError as e:  # a folder of another run's settings
         raise UsageError(str(e)) from None
     print(f"report: {report} and {report.with_suffix('.html')}")
+    steps = json.loads((out / "steps.json").read_text())["steps"]
+    failed = [key for key, entry in steps.items() if entry["outcome"] != "done"]
+    if failed:
+        print(f"{len(failed)} step(s) failed: {', '.join(failed)}; rerun to retry them")
+        return 1
     return 0
 
 

@@ -326,7 +326,7 @@ def test_help_names_every_argument_and_its_defaults():
     assert cli.TRIALS["grasp-wrist"] == grasp.WRIST_PRACTICE
     assert cli.WRIST_OFFSETS == grasp.WRIST_OFFSETS
     helps = {}
-    commands = ("sim", "build-graph", "experiment", "pool", "graph-info")
+    commands = ("sim", "build-graph", "experiment", "pool", "graph-info", "reproduce")
     results = _cli_all(*([c, "--help"] for c in commands))
     for command, result in zip(commands, results, strict=True):
         assert result.returncode == 0, result.stderr
@@ -346,3 +346,10 @@ def test_help_names_every_argument_and_its_defaults():
     assert "grasp-reach (practice until 6 grasps) -> grasp-openness" in experiment
     assert "Rerunning the same command into the same --out resumes it" in experiment
     assert "file graph file (.h5) from build-graph" in helps["graph-info"]
+    again = helps["reproduce"]
+    assert "--paper {reach,grasp,both} (default both)" in again
+    assert "--seeds SEEDS seeds, comma-separated" in again and "(default 1)" in again
+    assert "Run it again with the same arguments to resume" in again
+    bad = _cli_all(["reproduce", "--seeds", "1,1", "--out", "x"], ["reproduce", "--seeds", "a"])
+    assert all(r.returncode == 2 for r in bad)
+    assert "a seed is given twice in 1,1" in bad[0].stderr and "got a" in bad[1].stderr
