@@ -25,7 +25,7 @@ import numpy as np
 
 from pps_drake.agent.knowledge import Knowledge
 from pps_drake.experiments.babble import trial
-from pps_drake.experiments.common import OBJECTS, setting_for
+from pps_drake.experiments.common import experiment_objects, setting_for
 from pps_drake.graph.build import BuildSettings, build_graph
 from pps_drake.graph.store import load_graph
 from pps_drake.learning.events import equal_z_threshold, is_bump
@@ -80,9 +80,10 @@ def main() -> int:
             path = Path(scratch) / "learning.h5"
             build_graph(LoadScenario("reach"), BuildSettings(kind="learning"), path, progress=False)
         graph = load_graph(path)
-    setting = setting_for(graph)
+    setting = setting_for(graph, LoadScenario("reach"))
     knowledge = Knowledge(cameras=sorted(graph.cameras))
-    name = OBJECTS[int(np.random.default_rng(args.seed).integers(len(OBJECTS)))]
+    objects = experiment_objects(setting)
+    name = objects[int(np.random.default_rng(args.seed).integers(len(objects)))]
     records, failures, reports = [], [], []
     previous = None
     start = time.perf_counter()

@@ -308,14 +308,14 @@ def _seed_list(text: str) -> list[int]:
 
 
 def _reproduce(args: argparse.Namespace) -> int:
-    from pps_drake.reproduce import FULL, PAPERS, QUICK, reproduce
+    from pps_drake.reproduce import FULL, PAPERS, QUICK, ReproduceError, reproduce
 
     out = _output_folder(args.out)
     papers = PAPERS if args.paper == "both" else (args.paper,)
     scale = QUICK if args.quick else FULL
     try:
         report = reproduce(out, papers, args.seeds, scale, args.workers)
-    except ValueError as e:  # a folder of another run's settings
+    except ReproduceError as e:  # a folder of another run's settings
         raise UsageError(str(e)) from None
     print(f"report: {report} and {report.with_suffix('.html')}")
     steps = json.loads((out / "steps.json").read_text())["steps"]

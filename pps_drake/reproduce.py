@@ -21,8 +21,14 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from pps_drake.graph.store import GraphFileError, graph_summary
+
 PAPERS = ("reach", "grasp")
 STEPS_FILE = "steps.json"
+
+
+class ReproduceError(ValueError):
+    """A run folder that cannot be resumed with these settings."""
 
 
 @dataclass(frozen=True)
@@ -210,7 +216,7 @@ class StepLog:
         if path.exists():
             data = json.loads(path.read_text())
             if data.get("settings") != settings:
-                raise ValueError(
+                raise ReproduceError(
                     f"{path} belongs to a run with other settings ({data.get('settings')}); "
                     f"give another --out, or the same settings ({settings}) to resume it"
                 )
@@ -244,11 +250,21 @@ def _end_with_parent() -> None:  # pragma: no cover - runs in the child before e
 def run_step(step: Step, root: Path) -> tuple[str, str]:
     """Runs one step in ``root``; returns (outcome, note)."""
     if step.args[0] == "copy":
-        shutil.copyfile(root / step.args[1], root / step.args[2])
+        try:
+            shutil.copyfile(root / step.args[1], root / step.args[2])
+        except OSError as e:
+            return "failed", str(e)
         return "done", ""
     args = list(step.args)
-    if args[0] == "build-graph" and (root / f"{step.key}.partial").exists():
-        args.append("--resume")
+    if args[0] == "build-graph":
+        if (root / f"{step.key}.partial").exists():
+            args.append("--resume")
+        elif (root / step.key).exists():  # finished, but stopped before it was recorded
+            try:
+                graph_summary(root / step.key)
+                return "done", ""
+            except GraphFileError:
+                pass
     log_path = root / "logs" / (step.key.replace("/", "_") + ".log")
     log_path.parent.mkdir(parents=True, exist_ok=True)
     (root / step.key).parent.mkdir(parents=True, exist_ok=True)
@@ -277,9 +293,9 @@ def reproduce(
     say: Callable[[str], None] = print,
 ) -> Path:
     """Runs every step not yet done, then writes ``report.md`` and ``report.html``; returns
-    the report's path. A failed step is recorded with its log's last lines and the chain
-    goes on (the steps that need what it makes then fail naming it); the next run retries
-    it."""
+    the report's path. A failed step is recorded with its log's last lines; the rest of its
+    paper's chain for that seed waits ("blocked"), the other chains go on, and the next run
+    retries them."""
     from pps_drake.report.reproduction import write_report
 
     out = Path(out)
@@ -287,13 +303,19 @@ def reproduce(
     settings = {"papers": list(papers), "seeds": list(seeds), "scale": scale.name}
     log = StepLog.open(out / STEPS_FILE, settings)
     steps = plan(papers, list(seeds), scale, workers)
+    stopped: dict[tuple[str, int], str] = {}  # chains with a step not done: the first such
     for number, step in enumerate(steps, 1):
+        chain = (step.paper, step.seed)
         if log.done(step.key):
+            continue
+        if chain in stopped:  # it needs what the step before made; retried on the next run
+            log.record(step, "blocked", 0.0, f"waits for {stopped[chain]}")
             continue
         say(f"[{number}/{len(steps)}] {step.command}")
         start = time.monotonic()
         outcome, note = run_step(step, out)
         log.record(step, outcome, time.monotonic() - start, note)
         if outcome != "done":
+            stopped[chain] = step.key
             say(f"  failed: {note}")
     return write_report(out, steps, log.data, scale)

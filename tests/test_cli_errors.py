@@ -93,11 +93,12 @@ def _babble(graph, agent, out, *more):
 def _babble_log(graph_path, out, seed, edges, torn=""):
     """A babble log as a run of ``edges`` edges at ``seed`` leaves it (the records made
     up: no object ever moves), with ``torn`` appended as an unfinished last line."""
-    from pps_drake.experiments.common import OBJECTS
     from pps_drake.graph.store import load_graph
+    from pps_drake.scenario import LoadScenario
 
     graph = load_graph(graph_path)
-    name = OBJECTS[int(np.random.default_rng(seed).integers(len(OBJECTS)))]
+    objects = list(LoadScenario("reach").objects)  # the babble's choice among them
+    name = objects[int(np.random.default_rng(seed).integers(len(objects)))]
     header = {"experiment": "babble", "graph": graph.digest(), "seed": seed, "object": name}
     lines = [{"header": header}]
     for t in range(edges):

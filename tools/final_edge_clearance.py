@@ -24,7 +24,7 @@ from pps_drake.experimenter import edges_clearance
 from pps_drake.experiments.common import setting_for
 from pps_drake.graph.store import load_graph
 from pps_drake.learning.features import SYNCHRONOUS, SYNCHRONOUS_COVER
-from pps_drake.scenario import ObjectPlacement, Scenario
+from pps_drake.scenario import LoadScenario, ObjectPlacement, Scenario
 
 
 def pixel_size(scenario: Scenario, p_WO) -> dict[str, float]:
@@ -69,12 +69,13 @@ def main() -> None:
     lines = [json.loads(line) for line in open(args.trials) if line.strip()]
     if lines[0]["header"]["graph"] != graph.digest():
         raise SystemExit(f"{args.trials} was run in another graph than {args.graph}")
-    scenario = setting_for(graph).scenario
+    scenario = setting_for(graph, LoadScenario("reach")).scenario
     hits, kinds, by_object = [], collections.Counter(), collections.Counter()
     for record in lines[1:]:
         target = record["target"]
         x, y, yaw = record["placements"][target]
-        placement = ObjectPlacement(x=x, y=y, yaw=yaw)
+        model = scenario.objects[target].model if target in scenario.objects else ""
+        placement = ObjectPlacement(x=x, y=y, yaw=yaw, model=model)
         clearance = None
         if record["plan"]:
             final = graph.edges[record["plan"][-1]]

@@ -33,6 +33,7 @@ from pps_drake.learning.edge_index import EdgeIndex
 from pps_drake.learning.features import SYNCHRONOUS, SYNCHRONOUS_COVER
 from pps_drake.planning.reach import candidate_final_edges
 from pps_drake.planning.reach_avoid import final_covers, p_bump_of_edges
+from pps_drake.scenario import LoadScenario
 
 
 def trial_row(setting, graph, knowledge, env: dict, e: int, role: int, dump=None) -> dict:
@@ -98,7 +99,7 @@ def main() -> None:
     args = parser.parse_args()
     graph = load_graph(args.graph)
     knowledge = load_knowledge(args.agent)
-    setting = setting_for(graph)
+    setting = setting_for(graph, LoadScenario("reach"))  # the reach scenario's objects, in order
     rows, arrays = [], {"graph": np.array(graph.digest())}
     for e, env in enumerate(environments(setting, args.environments, args.seed)):
         for role in (0, 1):

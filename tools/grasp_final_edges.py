@@ -20,22 +20,22 @@ import logging
 import numpy as np
 
 from pps_drake.experimenter import edges_clearance
-from pps_drake.experiments.grasp_trial import TARGET
 from pps_drake.experiments.results import read_trials
 from pps_drake.graph.store import load_graph
-from pps_drake.scenario import LoadScenarioText, ObjectPlacement
+from pps_drake.scenario import LoadScenario, LoadScenarioText, ObjectPlacement
 
 
-def final_clearance(scenario, q: np.ndarray, record: dict) -> float | None:
-    """Signed distance (m) between the arm and the block along the trial's final move."""
+def final_clearance(scenario, q: np.ndarray, record: dict, target: str) -> float | None:
+    """Signed distance (m) between the arm and the target along the trial's final move."""
     plan = record.get("plan")
     if not plan:
         return None
     q_p = q[plan["path"][-1]]
     q_f = np.array(plan["q_final"]) if plan.get("q_final") is not None else q[plan["n_f"]]
-    placement = ObjectPlacement(*record["placement"])
+    entry = scenario.objects.get(target)
+    placement = ObjectPlacement(*record["placement"], model=entry.model if entry else "")
     moves = np.array([q_p, q_f])
-    return float(edges_clearance(scenario, moves, np.array([[0, 1]]), TARGET, placement)[0])
+    return float(edges_clearance(scenario, moves, np.array([[0, 1]]), target, placement)[0])
 
 
 def kind(record: dict, clearance: float | None, near: float) -> str:
@@ -58,14 +58,19 @@ def main() -> None:
     parser.add_argument("--trials", required=True, help="trials.jsonl of a grasp experiment")
     parser.add_argument("--graph", required=True, help="the graph file the trials used")
     parser.add_argument("--near", type=float, default=0.02, help="m (default 0.02)")
+    parser.add_argument(
+        "--scenario", default="grasp", help="the trials' scenario: its first object is the target"
+    )
     args = parser.parse_args()
     logging.getLogger("drake").setLevel(logging.WARNING)
     graph = load_graph(args.graph, verify=False)
     scenario = LoadScenarioText(graph.info.scenario_yaml, source=f"{args.graph} scenario")
+    scenario.objects = LoadScenario(args.scenario).objects
+    target = next(iter(scenario.objects))
     counts: dict[str, collections.Counter] = collections.defaultdict(collections.Counter)
     clearances = collections.defaultdict(list)
     for record in read_trials(args.trials):
-        clearance = final_clearance(scenario, graph.q, record)
+        clearance = final_clearance(scenario, graph.q, record, target)
         method = record.get("method", "baseline")
         if "opening_percent" in record:
             method = f"{record['opening_percent']}% open"

@@ -19,7 +19,7 @@ import numpy as np
 from pps_drake.experiments.common import setting_for
 from pps_drake.experiments.reach_avoid import environments
 from pps_drake.graph.store import load_graph
-from pps_drake.scenario import ARM_DOF
+from pps_drake.scenario import ARM_DOF, LoadScenario
 from pps_drake.workcell import ROBOT, FixDefaultCommands, GetPlant, MakeWorkcell, finger_positions
 
 ARM_RAISED = np.array([0.8, -1.5, 0.0, 0.0, 0.0, 0.0, 0.0])  # above the cameras' views
@@ -57,7 +57,7 @@ def main() -> None:
     parser.add_argument("--environments", type=int, default=25)
     args = parser.parse_args()
     graph = load_graph(args.graph)
-    setting = setting_for(graph)
+    setting = setting_for(graph, LoadScenario("reach"))  # the reach scenario's objects, in order
     q_start = graph.q[setting.home]
     flagged = 0
     for e, env in enumerate(environments(setting, args.environments, args.seed)):

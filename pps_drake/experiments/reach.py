@@ -28,7 +28,13 @@ from pps_drake.experiments.common import (
     setting_for,
 )
 from pps_drake.experiments.figures import figure_6, rate_bars
-from pps_drake.experiments.results import TrialLog, metric, rate_per_minute, write_results
+from pps_drake.experiments.results import (
+    TrialLog,
+    metric,
+    rate_per_minute,
+    write_json,
+    write_results,
+)
 from pps_drake.experiments.world import TrialWorld
 from pps_drake.graph.pps_graph import PpsGraph
 from pps_drake.learning.bump_table import BumpTable
@@ -114,7 +120,7 @@ def run(
         knowledge = Knowledge.from_dict(json.loads(before_path.read_text()), before_path)
     else:
         out.mkdir(parents=True, exist_ok=True)
-        before_path.write_text(json.dumps(knowledge.to_dict(), indent=1, sort_keys=True))
+        write_json(before_path, knowledge.to_dict())
     log = TrialLog(out / "trials.jsonl", header)
     for record in log.records:
         _learn_from_trial(knowledge, record)

@@ -12,7 +12,6 @@ trials, so they run in ``workers`` processes (``experiments.parallel``) with the
 
 from __future__ import annotations
 
-import json
 import time
 from pathlib import Path
 
@@ -29,7 +28,13 @@ from pps_drake.experiments.common import (
 from pps_drake.experiments.figures import rate_bars
 from pps_drake.experiments.parallel import run_jobs
 from pps_drake.experiments.reach import outcome
-from pps_drake.experiments.results import TrialLog, metric, rate_per_minute, write_results
+from pps_drake.experiments.results import (
+    TrialLog,
+    metric,
+    rate_per_minute,
+    write_json,
+    write_results,
+)
 from pps_drake.experiments.world import TrialWorld
 from pps_drake.graph.pps_graph import PpsGraph
 from pps_drake.graph.store import load_graph
@@ -147,7 +152,7 @@ def run(
     before_path = out / "agent_before.json"
     if not before_path.exists():
         out.mkdir(parents=True, exist_ok=True)
-        before_path.write_text(json.dumps(knowledge.to_dict(), indent=1, sort_keys=True))
+        write_json(before_path, knowledge.to_dict())
     jobs = [((e, role), {}) for e in range(trials) for role in (0, 1)]
     start, done_before = time.perf_counter(), len(log.records)
     if workers > 1 and graph_path is None:

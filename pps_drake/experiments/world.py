@@ -108,8 +108,9 @@ class TrialWorld:
 
     def set_pose(self, name: str, X_WO: RigidTransform) -> None:
         """Puts an object at pose X_WO, at rest."""
-        self.plant.SetFreeBodyPose(self.plant_context, self.plant.GetBodyByName(name), X_WO)
         instance = self.plant.GetModelInstanceByName(name)
+        body = self.plant.get_body(self.plant.GetBodyIndices(instance)[0])  # its one link
+        self.plant.SetFreeBodyPose(self.plant_context, body, X_WO)
         self.plant.SetVelocities(self.plant_context, instance, np.zeros(6))
 
     def place(self, name: str, placement: ObjectPlacement | None) -> None:

@@ -333,9 +333,12 @@ def _nodes_and_edges(
                     f"cameras {sorted(scenario.cameras)} have none"
                 )
             look = _hand_near_surface(DumpScenario(scenario), depth_cameras, jobs, progress)
-            q = sample_near_surface(
-                checker, settings.nodes, rng, look, NEAR_EXPLORE, NEAR_SIGMA, stats
-            )
+            try:
+                q = sample_near_surface(
+                    checker, settings.nodes, rng, look, NEAR_EXPLORE, NEAR_SIGMA, stats
+                )
+            except ValueError as e:
+                raise BuildError(f"sampling 'hand-near-surface': {e}") from None
         else:
             keep = None
             if settings.sampling != "uniform":

@@ -20,6 +20,7 @@ from pps_drake.scenario import ARM_DOF, Scenario
 from pps_drake.workcell import ROBOT, WorkcellDirectives, finger_positions
 
 EDGE_STEP = 0.05  # rad between configurations checked along an edge
+MAX_DRAWS_PER_NODE = 500  # sample_near_surface gives up past this many draws per node
 
 
 class FeasibilityChecker:
@@ -130,6 +131,11 @@ def sample_near_surface(
     near: list[np.ndarray] = []
     drawn = collision_free = 0
     while len(kept) < count:
+        if drawn > MAX_DRAWS_PER_NODE * count:
+            raise ValueError(
+                f"{drawn} draws kept {len(kept)} of {count} nodes ({len(near)} near a surface); "
+                "the camera rarely sees the hand near a surface in this workcell"
+            )
         exploring = len(kept) < first
         wanted = (first if exploring else count) - len(kept)
         if exploring or not near:  # uniform draws until some node is seen near a surface

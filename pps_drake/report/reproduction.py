@@ -101,7 +101,9 @@ class Document:
             elif kind == "table":
                 header, rows = block[1], block[2]
                 lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
-                lines += ["| " + " | ".join(row) + " |" for row in rows]
+                lines += [
+                    "| " + " | ".join(c.replace("|", "\\|") for c in row) + " |" for row in rows
+                ]
                 out.append("\n".join(lines))
             else:
                 relative = os.path.relpath(block[1], self.root)
@@ -173,7 +175,13 @@ def _results(folder: Path) -> dict | None:
 
 def _experiment_section(doc: Document, runs: list[tuple[int, Path, dict]], title: str) -> None:
     doc.heading(3, title)
-    pooled = pool_results([(str(folder), data) for _, folder, data in runs], mixed_graphs=True)
+    # Pool the metrics every run has (seeds whose agents learned different methods differ).
+    shared = set.intersection(*(set(data["metrics"]) for _, _, data in runs))
+    same = [
+        (str(folder), data | {"metrics": {k: v for k, v in data["metrics"].items() if k in shared}})
+        for _, folder, data in runs
+    ]
+    pooled = pool_results(same, mixed_graphs=True)
     seeds = [seed for seed, _, _ in runs]
     header = ["metric", "paper", "ground truth, pooled [95%]", "as perceived, pooled"]
     header += [f"seed {s}" for s in seeds] if len(seeds) > 1 else []
@@ -219,11 +227,13 @@ def _notes(doc: Document, runs: list[tuple[int, Path, dict]]) -> None:
                 else f"seed {seed}: fewer than six grasps in {data['trials']} trials"
             )
         wrist = data.get("wrist")
-        if isinstance(wrist, dict) and "offset_deg" in wrist:
+        if isinstance(wrist, dict) and wrist.get("offset_deg") is not None:
             notes.append(
                 f"seed {seed}: adopted wrist offset {wrist['offset_deg']:.0f}° from the "
-                f"target's axis ({wrist['grasps']} grasps perceived in the practice)"
+                f"target's axis ({wrist.get('grasps')} grasps perceived in the practice)"
             )
+        elif isinstance(wrist, dict):
+            notes.append(f"seed {seed}: no wrist offset adopted ({wrist.get('why', '')})")
         threshold = data.get("threshold")
         if isinstance(threshold, dict) and "a" in threshold:
             notes.append(f"seed {seed}: change threshold a = {threshold['a']} ({threshold['fit']})")
