@@ -6,8 +6,6 @@ recording the Learning Graph's poses). The PPS agent never uses any of this.
 
 from __future__ import annotations
 
-import copy
-
 import numpy as np
 from pydrake.math import RigidTransform
 from pydrake.multibody.inverse_kinematics import InverseKinematics
@@ -17,7 +15,7 @@ from pydrake.solvers import Solve
 
 from pps_drake import models
 from pps_drake.graph.sampling import EDGE_STEP, FeasibilityChecker
-from pps_drake.scenario import ARM_DOF, Scenario
+from pps_drake.scenario import ARM_DOF, Scenario, with_objects
 from pps_drake.workcell import finger_positions
 
 FINGERTIP_FRAME = "left_gripper"  # at the fingertips, on the gripper's axis
@@ -89,8 +87,7 @@ def gripper_down_at(
 def _checker_with(scenario: Scenario, name: str, placement, edge_step: float = EDGE_STEP):
     """The collision checker of the robot, table and room with object ``name`` alone, welded
     at ``placement``."""
-    one = copy.deepcopy(scenario)
-    one.objects = {name: placement}
+    one = with_objects(scenario, {name: placement})
     return FeasibilityChecker(one, edge_step, objects_welded=True)
 
 

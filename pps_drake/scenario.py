@@ -11,6 +11,7 @@ the PPS agent never reads them.
 
 # No "from __future__ import annotations": yaml_load_typed reads real field types.
 
+import copy
 import dataclasses
 import typing
 from dataclasses import dataclass, field
@@ -294,6 +295,18 @@ def ValidateScenario(scenario: Scenario, source: str = "scenario") -> None:
 
 def default_object_model(name: str) -> str:
     return f"package://pps_drake/objects/{name}.sdf"
+
+
+def with_objects(scenario: Scenario, placements: dict[str, ObjectPlacement]) -> Scenario:
+    """A copy of ``scenario`` holding only ``placements``; each object keeps the model the
+    scenario gives it (a user's own, say) unless its placement names one."""
+    out = copy.deepcopy(scenario)
+    models = {name: p.model for name, p in scenario.objects.items()}
+    out.objects = {
+        name: dataclasses.replace(p, model=p.model or models.get(name, ""))
+        for name, p in placements.items()
+    }
+    return out
 
 
 def _check_model(url: str, key: str, source: str) -> None:

@@ -54,6 +54,24 @@ def _run(*args, cwd):
     return result.stdout
 
 
+def _experiment(name, scenario, graph, out, cwd, *more):
+    """``pps-drake experiment NAME`` in the user's scenario with a fresh agent file."""
+    _run(
+        "experiment",
+        name,
+        "--scenario",
+        scenario,
+        "--graph",
+        graph,
+        "--agent",
+        "agent.json",
+        *more,
+        "--out",
+        out,
+        cwd=cwd,
+    )
+
+
 def _box(tmp_path, x=0.7, y=0.4):
     return ObjectPlacement(x=x, y=y, yaw=0.2, model=f"file://{tmp_path}/orange_box.sdf")
 
@@ -73,28 +91,21 @@ def test_the_grasp_chain_places_the_users_object_seen_by_moved_cameras(tmp_path)
         graph,
         cwd=tmp_path,
     )
-    _run(
-        "experiment",
+    _experiment(
         "grasp-reach",
-        "--scenario",
         scenario,
-        "--graph",
         graph,
-        "--agent",
-        "agent.json",
+        "practice",
+        tmp_path,
         "--trials",
         3,
         "--workers",
         1,
         "--seed",
         1,
-        "--out",
-        "practice",
-        cwd=tmp_path,
     )
     records = [json.loads(line) for line in (tmp_path / "practice/trials.jsonl").open()][1:]
     assert len(records) == 3
-    # The box stood where it was placed and the experimenter judged it from the plant.
     for record in records:
         assert record["target_pixels"] > 20  # the agent saw it by change from the empty table
         if "pose_start" in record["truth"]:  # the experimenter judged the box from the plant
@@ -114,22 +125,6 @@ def test_the_reach_experiments_take_their_objects_from_the_scenario(tmp_path):
     _run("build-graph", "--scenario", scenario, "--kind", "learning", "--out", graph, cwd=tmp_path)
     setting = setting_for(load_graph(graph), LoadScenario(scenario))
     assert set(experiment_objects(setting, least=2)) == {"orange_box", "green_cube"}
-    _run(
-        "experiment",
-        "babble",
-        "--scenario",
-        scenario,
-        "--graph",
-        graph,
-        "--agent",
-        "agent.json",
-        "--trials",
-        2,
-        "--seed",
-        0,
-        "--out",
-        "babble",
-        cwd=tmp_path,
-    )
+    _experiment("babble", scenario, graph, "babble", tmp_path, "--trials", 2, "--seed", 0)
     lines = (tmp_path / "babble/trials.jsonl").read_text().splitlines()
     assert json.loads(lines[0])["header"]["object"] in objects and len(lines) == 3

@@ -74,8 +74,7 @@ def main() -> None:
     for record in lines[1:]:
         target = record["target"]
         x, y, yaw = record["placements"][target]
-        model = scenario.objects[target].model if target in scenario.objects else ""
-        placement = ObjectPlacement(x=x, y=y, yaw=yaw, model=model)
+        placement = ObjectPlacement(x=x, y=y, yaw=yaw)
         clearance = None
         if record["plan"]:
             final = graph.edges[record["plan"][-1]]

@@ -32,8 +32,7 @@ def final_clearance(scenario, q: np.ndarray, record: dict, target: str) -> float
         return None
     q_p = q[plan["path"][-1]]
     q_f = np.array(plan["q_final"]) if plan.get("q_final") is not None else q[plan["n_f"]]
-    entry = scenario.objects.get(target)
-    placement = ObjectPlacement(*record["placement"], model=entry.model if entry else "")
+    placement = ObjectPlacement(*record["placement"])
     moves = np.array([q_p, q_f])
     return float(edges_clearance(scenario, moves, np.array([[0, 1]]), target, placement)[0])
 

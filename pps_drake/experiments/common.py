@@ -77,9 +77,7 @@ def random_placement(
         x, y = rng.uniform(setting.lower, setting.upper)
         if any(np.hypot(x - p[0], y - p[1]) <= KEEP_CLEAR for p in avoid):
             continue
-        yaw = float(rng.uniform(0, 2 * np.pi))
-        model = setting.scenario.objects[name].model if name in setting.scenario.objects else ""
-        placement = ObjectPlacement(x=float(x), y=float(y), yaw=yaw, model=model)
+        placement = ObjectPlacement(x=float(x), y=float(y), yaw=float(rng.uniform(0, 2 * np.pi)))
         if name is None or not touches_robot(setting.scenario, q, name, placement):
             return placement
     raise RuntimeError("no clear placement found")

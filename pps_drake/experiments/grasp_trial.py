@@ -88,10 +88,7 @@ def grasp_placement(setting: GraspSetting, rng: np.random.Generator) -> ObjectPl
     q = setting.graph.q[setting.home]
     for _ in range(1000):
         x, y = rng.uniform(setting.lower, setting.upper)
-        yaw = float(rng.uniform(0, 2 * np.pi))
-        entry = setting.scenario.objects.get(setting.target)
-        model = entry.model if entry else ""
-        placement = ObjectPlacement(x=float(x), y=float(y), yaw=yaw, model=model)
+        placement = ObjectPlacement(x=float(x), y=float(y), yaw=float(rng.uniform(0, 2 * np.pi)))
         if not touches_robot(setting.scenario, q, setting.target, placement):
             return placement
     raise RuntimeError("no clear placement found")
@@ -159,9 +156,6 @@ def run_grasp_trial(
     """One trial with the target at ``placement``; returns what the agent planned and
     perceived beside the ground truth."""
     target = setting.target
-    entry = setting.scenario.objects.get(target)
-    model = placement.model or (entry.model if entry else "")
-    placement = ObjectPlacement(placement.x, placement.y, placement.yaw, model)
     world = TrialWorld(
         setting.scenario, setting.graph, knowledge, task, {target: placement}, setting.home
     )

@@ -4,9 +4,6 @@ truth). The agent itself only receives images and joint angles."""
 
 from __future__ import annotations
 
-import copy
-import dataclasses
-
 import numpy as np
 from pydrake.math import RigidTransform, RollPitchYaw
 from pydrake.systems.analysis import Simulator
@@ -15,7 +12,7 @@ from pydrake.systems.framework import DiagramBuilder, EventStatus
 from pps_drake.agent.knowledge import Knowledge
 from pps_drake.graph.pps_graph import PpsGraph
 from pps_drake.ground_truth import ObjectPoses, PoseChange
-from pps_drake.scenario import ObjectPlacement, Scenario
+from pps_drake.scenario import ObjectPlacement, Scenario, with_objects
 from pps_drake.systems.pps_agent import PpsAgent, Task
 from pps_drake.workcell import ROBOT, GetPlant, MakeWorkcell, finger_positions
 
@@ -42,18 +39,13 @@ class TrialWorld:
         objects: dict[str, ObjectPlacement | None],
         start_node: int,
     ):
-        scenario = copy.deepcopy(scenario)
-        # Each object's model is the scenario's (a user's own, say), unless a placement names one.
-        models = {name: p.model for name, p in scenario.objects.items()}
-        off_stage = [
-            ObjectPlacement(x=OFF_STAGE[0], y=OFF_STAGE[1] + 0.3 * k) for k in range(len(objects))
-        ]
-        scenario.objects = {
-            name: dataclasses.replace(
-                placement or off, model=(placement and placement.model) or models.get(name, "")
-            )
-            for (name, placement), off in zip(objects.items(), off_stage, strict=True)
-        }
+        scenario = with_objects(
+            scenario,
+            {
+                name: placement or ObjectPlacement(x=OFF_STAGE[0], y=OFF_STAGE[1] + 0.3 * k)
+                for k, (name, placement) in enumerate(objects.items())
+            },
+        )
         self.scenario = scenario
         builder = DiagramBuilder()
         self.workcell = builder.AddNamedSystem("workcell", MakeWorkcell(scenario))
