@@ -28,6 +28,20 @@ def _log(out: Path) -> tuple[dict, list[dict]]:
     return lines[0]["header"], lines[1:]
 
 
+RERUNNABLE = ("babble", "reach", "reach-avoid")
+
+
+def logged_experiment(out: Path) -> str:
+    """The experiment whose trial log is in ``out``, one that can be re-run."""
+    name = _log(out)[0].get("experiment")
+    if name not in RERUNNABLE:
+        raise ExperimentError(
+            f"{out}/trials.jsonl is a log of {name!r}; trials can be run again from logs of "
+            f"{', '.join(RERUNNABLE)}"
+        )
+    return name
+
+
 def rerun(
     name: str, graph: PpsGraph, out: Path, index: int, scenario: Scenario | None = None
 ) -> tuple[Path, bool]:

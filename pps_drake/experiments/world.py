@@ -4,10 +4,16 @@ truth). The agent itself only receives images and joint angles."""
 
 from __future__ import annotations
 
+import dataclasses
+from collections.abc import Iterator
+from contextlib import contextmanager
+
 import numpy as np
+from pydrake.geometry import Meshcat
 from pydrake.math import RigidTransform, RollPitchYaw
 from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder, EventStatus
+from pydrake.visualization import VisualizationConfig
 
 from pps_drake.agent.knowledge import Knowledge
 from pps_drake.graph.pps_graph import PpsGraph
@@ -20,6 +26,31 @@ from pps_drake.workcell import ROBOT, GetPlant, MakeWorkcell, finger_positions
 MOVED_DISTANCE = 0.01  # m
 MOVED_ANGLE = np.radians(8.0)
 OFF_STAGE = (3.2, -1.3)  # (x, y) on the floor, behind or beside every camera's view
+
+
+# A watched trial draws its scene only (no proximity, contact or inertia layers) at 30 Hz.
+WATCHED = VisualizationConfig(
+    publish_period=1 / 30,
+    publish_proximity=False,
+    publish_contacts=False,
+    publish_inertia=False,
+    enable_alpha_sliders=False,
+)
+_watcher: list[Meshcat] = []
+
+
+@contextmanager
+def watched_in(meshcat: Meshcat) -> Iterator[Meshcat]:
+    """Every TrialWorld made inside the block draws its scene into ``meshcat`` and records
+    it as an animation (``pps-drake replay``); the block's end stops the recording and
+    publishes it. Only the experimenter watches: the agent's inputs are unchanged."""
+    _watcher.append(meshcat)
+    try:
+        yield meshcat
+    finally:
+        _watcher.pop()
+        meshcat.StopRecording()
+        meshcat.PublishRecording()
 
 
 def moved(X_before: RigidTransform, X_after: RigidTransform) -> bool:
@@ -46,9 +77,12 @@ class TrialWorld:
                 for k, (name, placement) in enumerate(objects.items())
             },
         )
+        meshcat = _watcher[-1] if _watcher else None
+        if meshcat is not None:
+            scenario = dataclasses.replace(scenario, visualization=WATCHED)
         self.scenario = scenario
         builder = DiagramBuilder()
-        self.workcell = builder.AddNamedSystem("workcell", MakeWorkcell(scenario))
+        self.workcell = builder.AddNamedSystem("workcell", MakeWorkcell(scenario, meshcat))
         self.agent = builder.AddNamedSystem("agent", PpsAgent(graph, knowledge, task))
         for camera in scenario.cameras:
             builder.Connect(
@@ -87,6 +121,8 @@ class TrialWorld:
         self.plant_context = self.plant.GetMyMutableContextFromRoot(self.context)
         self.names = list(objects)
         self._put_arm(graph.q[start_node])
+        if meshcat is not None:
+            meshcat.StartRecording(frames_per_second=30.0)
         self.simulator.Initialize()
 
     def _put_arm(self, q: np.ndarray) -> None:

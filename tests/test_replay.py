@@ -1,0 +1,81 @@
+"""``pps-drake replay``: a logged trial run again into an HTML recording that a real headless
+browser opens and draws (the robot, the marked path)."""
+
+import json
+import shutil
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+BROWSERS = ("chromium", "chromium-browser", "google-chrome")
+# A headless Chromium that neither calls home nor needs a GPU (WebGL on SwiftShader).
+HEADLESS = (
+    "--headless",
+    "--no-sandbox",
+    "--disable-gpu",
+    "--enable-unsafe-swiftshader",
+    "--disable-quic",
+    "--no-first-run",
+    "--disable-background-networking",
+    "--disable-component-update",
+    "--disable-sync",
+    "--window-size=640,480",
+    "--virtual-time-budget=1000",  # ms: the scene is loaded; SwiftShader draws slowly
+)
+
+
+def _cli(*args):
+    return subprocess.run(
+        [sys.executable, "-m", "pps_drake.cli", *map(str, args)],
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
+
+
+def _screenshot(html, png, profile):
+    browser = next((b for b in map(shutil.which, BROWSERS) if b), None)
+    if browser is None:
+        pytest.skip("no Chromium on this machine (Debian: apt install chromium)")
+    args = [browser, *HEADLESS, f"--user-data-dir={profile}", f"--screenshot={png}", html.as_uri()]
+    # Into a file: piped, helper processes left behind hold the pipe open; sent to /dev/null,
+    # this Chromium never finishes the page.
+    with open(png.with_suffix(".log"), "w") as log:
+        subprocess.run(args, stdout=log, stderr=subprocess.STDOUT, timeout=180)
+    assert png.is_file(), f"{browser} wrote no screenshot of {html}"
+    import cv2
+
+    return cv2.imread(str(png))[..., ::-1]  # RGB
+
+
+def test_a_logged_trial_replays_into_html_that_a_browser_draws(learning_graph_file, tmp_path):
+    out = tmp_path / "babble"
+    common = ("--scenario", "reach", "--graph", learning_graph_file)
+    result = _cli("experiment", "babble", *common, "--agent", tmp_path / "a.json",
+                  "--trials", 2, "--seed", 3, "--out", out)  # fmt: skip
+    assert result.returncode == 0, result.stderr
+    html = tmp_path / "replay" / "trial1.html"
+    result = _cli("replay", out, "--trial", 1, "--graph", learning_graph_file, "--html", html)
+    assert result.returncode == 0, result.stderr
+    assert "agrees with the logged trial" in result.stdout
+    assert json.loads((out / "rerun_1.json").read_text())["agrees"]
+    assert html.stat().st_size > 100_000  # the meshes and the recording are in the file
+
+    rgb = _screenshot(html, tmp_path / "shot.png", tmp_path / "profile").astype(int)
+    r, g, b = rgb[..., 0], rgb[..., 1], rgb[..., 2]
+    robot_red = (r > 150) & (g < 60) & (b < 60)  # Baxter's red links
+    orange = (r > 180) & (b < 80) & (g > 0.35 * r) & (g < 0.65 * r)  # the path's colour
+    assert robot_red.mean() > 0.005, "the robot does not appear"
+    assert np.count_nonzero(orange) >= 5, "the marked path does not appear"
+
+
+def test_replay_names_a_log_it_cannot_run_again(learning_graph_file, tmp_path):
+    out = tmp_path / "grasp"
+    out.mkdir()
+    (out / "trials.jsonl").write_text(json.dumps({"header": {"experiment": "grasp"}}) + "\n")
+    result = _cli("replay", out, "--trial", 0, "--graph", learning_graph_file,
+                  "--html", tmp_path / "x.html")  # fmt: skip
+    assert result.returncode == 2
+    assert "trials.jsonl is a log of 'grasp'" in result.stderr
