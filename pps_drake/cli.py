@@ -327,8 +327,8 @@ def _reproduce(args: argparse.Namespace) -> int:
     papers = PAPERS if args.paper == "both" else (args.paper,)
     scale = QUICK if args.quick else FULL
     try:
-        report = reproduce(out, papers, args.seeds, scale, args.workers)
-    except ReproduceError as e:  # a folder of another run's settings
+        report = reproduce(out, papers, args.seeds, scale, args.workers, engine=args.engine)
+    except ReproduceError as e:  # a folder of another run's settings, no Ray
         raise UsageError(str(e)) from None
     print(f"report: {report} and {report.with_suffix('.html')}")
     steps = json.loads((out / "steps.json").read_text())["steps"]
@@ -537,6 +537,14 @@ def build_parser() -> argparse.ArgumentParser:
         "--workers",
         type=_count,
         help="processes for independent trials in each experiment (default one per core)",
+    )
+    again.add_argument(
+        "--engine",
+        choices=["local", "ray"],
+        default="local",
+        help="local: the chains one after another on this machine (default); ray: every "
+        "chain (paper, seed) at once on the Ray cluster RAY_ADDRESS names, else Ray's local "
+        "mode (pip install -e '.[cluster]'; --out must be a folder every node sees)",
     )
     again.add_argument("--out", required=True, help="folder of the run (created, or resumed)")
     again.set_defaults(run=_reproduce)

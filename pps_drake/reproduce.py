@@ -284,6 +284,70 @@ def run_step(step: Step, root: Path) -> tuple[str, str]:
     return "failed", " / ".join(tail)[-400:]
 
 
+def timed_step(step: Step, root: Path) -> tuple[str, str, float]:
+    """``run_step`` and its wall seconds: what an engine's worker returns."""
+    start = time.monotonic()
+    outcome, note = run_step(step, Path(root))
+    return outcome, note, time.monotonic() - start
+
+
+ENGINES = ("local", "ray")
+
+
+class LocalEngine:
+    """Runs one step at a time, here (each step's trials still run in --workers processes)."""
+
+    slots = 1  # chains in flight
+
+    def __init__(self) -> None:
+        self._done: dict[int, tuple[str, str, float]] = {}
+
+    def submit(self, step: Step, root: Path, cpus: int) -> int:
+        handle = len(self._done)
+        self._done[handle] = timed_step(step, root)
+        return handle
+
+    def next_done(self, handles: list) -> tuple[object, tuple[str, str, float]]:
+        return handles[0], self._done.pop(handles[0])
+
+    def close(self) -> None:
+        pass
+
+
+class RayEngine:
+    """Sends steps to a Ray cluster (the one ``RAY_ADDRESS`` names, else Ray's local mode
+    on this machine): every chain (paper, seed) in flight at once, each step a task asking
+    for as many CPUs as it runs trial workers. The run's folder must be one path that every
+    node sees, with pps_drake installed on each."""
+
+    slots = 1 << 30  # Ray schedules the chains by the CPUs they ask for
+
+    def __init__(self) -> None:
+        try:
+            import ray
+        except ImportError as e:
+            raise ReproduceError(
+                "--engine ray needs Ray, an optional extra: pip install -e '.[cluster]'"
+            ) from e
+        self._ray = ray
+        self._started = not ray.is_initialized()
+        if self._started:
+            local = {} if os.environ.get("RAY_ADDRESS") else {"include_dashboard": False}
+            ray.init(log_to_driver=False, **local)
+        self._task = ray.remote(timed_step)
+
+    def submit(self, step: Step, root: Path, cpus: int):
+        return self._task.options(num_cpus=cpus).remote(step, str(root))
+
+    def next_done(self, handles: list) -> tuple[object, tuple[str, str, float]]:
+        (ready,), _ = self._ray.wait(handles, num_returns=1)
+        return ready, self._ray.get(ready)
+
+    def close(self) -> None:
+        if self._started:
+            self._ray.shutdown()
+
+
 def reproduce(
     out: Path,
     papers: tuple[str, ...] = PAPERS,
@@ -291,31 +355,56 @@ def reproduce(
     scale: Scale = FULL,
     workers: int | None = None,
     say: Callable[[str], None] = print,
+    engine: str = "local",
 ) -> Path:
     """Runs every step not yet done, then writes ``report.md`` and ``report.html``; returns
-    the report's path. A failed step is recorded with its log's last lines; the rest of its
-    paper's chain for that seed waits ("blocked"), the other chains go on, and the next run
-    retries them."""
+    the report's path. Each chain (a paper at a seed) runs its steps in order; ``engine``
+    "local" runs the chains one after another here, "ray" all at once on a Ray cluster
+    (``RayEngine``), with the same commands and so the same results. A failed step is
+    recorded with its log's last lines; the rest of its chain waits ("blocked"), the other
+    chains go on, and the next run retries them."""
     from pps_drake.report.reproduction import write_report
 
-    out = Path(out)
+    if engine not in ENGINES:
+        raise ReproduceError(f"engine {engine!r}: expected one of {', '.join(ENGINES)}")
+    out = Path(out).resolve()
     out.mkdir(parents=True, exist_ok=True)
     settings = {"papers": list(papers), "seeds": list(seeds), "scale": scale.name}
     log = StepLog.open(out / STEPS_FILE, settings)
     steps = plan(papers, list(seeds), scale, workers)
-    stopped: dict[tuple[str, int], str] = {}  # chains with a step not done: the first such
+    chains: dict[tuple[str, int], list[tuple[int, Step]]] = {}
     for number, step in enumerate(steps, 1):
-        chain = (step.paper, step.seed)
-        if log.done(step.key):
-            continue
-        if chain in stopped:  # it needs what the step before made; retried on the next run
-            log.record(step, "blocked", 0.0, f"waits for {stopped[chain]}")
-            continue
-        say(f"[{number}/{len(steps)}] {step.command}")
-        start = time.monotonic()
-        outcome, note = run_step(step, out)
-        log.record(step, outcome, time.monotonic() - start, note)
-        if outcome != "done":
-            stopped[chain] = step.key
+        chains.setdefault((step.paper, step.seed), []).append((number, step))
+    waiting = list(chains.values())  # each chain's steps still to look at, in order
+    cpus = workers or os.cpu_count() or 1
+    runner = LocalEngine() if engine == "local" else RayEngine()
+    running: dict = {}  # handle -> (step, the rest of its chain)
+
+    def start(chain: list[tuple[int, Step]]) -> None:
+        while chain:
+            number, step = chain.pop(0)
+            if log.done(step.key):
+                continue
+            say(f"[{number}/{len(steps)}] {step.command}")
+            running[runner.submit(step, out, cpus)] = (step, chain)
+            return
+
+    try:
+        while waiting or running:
+            while waiting and len(running) < runner.slots:
+                start(waiting.pop(0))
+            if not running:
+                continue
+            handle, (outcome, note, seconds) = runner.next_done(list(running))
+            step, rest = running.pop(handle)
+            log.record(step, outcome, seconds, note)
+            if outcome == "done":
+                waiting.insert(0, rest)  # the chain goes on before the next one starts
+                continue
             say(f"  failed: {note}")
+            for _, later in rest:  # they need what the failed step makes; retried next run
+                if not log.done(later.key):
+                    log.record(later, "blocked", 0.0, f"waits for {step.key}")
+    finally:
+        runner.close()
     return write_report(out, steps, log.data, scale)

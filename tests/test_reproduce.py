@@ -106,3 +106,26 @@ def test_a_killed_run_resumes_without_redoing_finished_steps(tmp_path):
     assert "Reach practice with the Palmar reflex" in text and "pps-drake build-graph" in text
     html = report.with_suffix(".html").read_text()
     assert html.startswith("<!DOCTYPE html>") and "data:image/png;base64," in html
+
+
+def test_the_ray_engine_gives_the_local_engines_results(tmp_path):
+    """Two seeds' chains: one after another locally, at once in Ray's local mode (one CPU
+    each). The logs carry the graphs' digests, so the graphs are compared too."""
+    pytest.importorskip("ray")
+    runs = {}
+    for engine in ("local", "ray"):
+        runs[engine] = tmp_path / engine
+        reproduce(runs[engine], ("grasp",), [3, 4], TINY, workers=1, say=lambda _: None,
+                  engine=engine)  # fmt: skip
+    outcomes = {e: {k: v["outcome"] for k, v in _steps(out).items()} for e, out in runs.items()}
+    assert outcomes["ray"] == outcomes["local"]
+    logs = sorted(p.relative_to(runs["local"]) for p in runs["local"].rglob("trials.jsonl"))
+    assert logs, "no experiment of the chain ran"
+    for name in logs:
+        assert (runs["ray"] / name).read_text() == (runs["local"] / name).read_text(), name
+        results = []
+        for out in runs.values():
+            data = json.loads((out / name.parent / "results.json").read_text())
+            data.pop("trials_per_minute")  # wall time
+            results.append(data)
+        assert results[0] == results[1], name
