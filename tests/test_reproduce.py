@@ -129,3 +129,24 @@ def test_the_ray_engine_gives_the_local_engines_results(tmp_path):
             data.pop("trials_per_minute")  # wall time
             results.append(data)
         assert results[0] == results[1], name
+
+
+def test_the_report_says_when_babbling_never_met_the_object(tmp_path):
+    """A babble whose moves never touched the object (chance, in a short run) learns its
+    thresholds from noise alone: the report says so instead of letting its rates stand."""
+    folder = tmp_path / "reach" / "seed5" / "exp2_babble"
+    folder.mkdir(parents=True)
+    count = {"count": 0, "n": 24, "rate": 0.0}
+    bump = {"ground_truth": count, "perceived": count, "paper": None}
+    results = {"experiment": "babble", "seed": 5, "trials": 24, "figures": [],
+               "metrics": {"bump": bump}}  # fmt: skip
+    (folder / "results.json").write_text(json.dumps(results))
+    steps = plan(("reach",), [5], QUICK)
+    log = {"settings": {"papers": ["reach"], "seeds": [5], "scale": "quick"}, "steps": {}}
+    from pps_drake.report.reproduction import write_report
+
+    text = write_report(tmp_path, steps, log, QUICK).read_text()
+    assert "seed 5: no move met the object in 24 babble moves" in text
+    results["metrics"]["bump"]["ground_truth"] = {"count": 3, "n": 24, "rate": 0.125}
+    (folder / "results.json").write_text(json.dumps(results))
+    assert "no move met" not in write_report(tmp_path, steps, log, QUICK).read_text()

@@ -234,6 +234,13 @@ def _notes(doc: Document, runs: list[tuple[int, Path, dict]]) -> None:
             )
         elif isinstance(wrist, dict):
             notes.append(f"seed {seed}: no wrist offset adopted ({wrist.get('why', '')})")
+        bumps = (data.get("metrics", {}).get("bump") or {}).get("ground_truth")
+        if data.get("experiment") == "babble" and bumps and bumps["count"] == 0:
+            notes.append(
+                f"seed {seed}: no move met the object in {bumps['n']} babble moves (ground "
+                "truth): the change thresholds split image noise, and what the agent learned "
+                "after them is noise too; babble longer (--trials) or at another seed"
+            )
         threshold = data.get("threshold")
         if isinstance(threshold, dict) and "a" in threshold:
             notes.append(f"seed {seed}: change threshold a = {threshold['a']} ({threshold['fit']})")
