@@ -308,12 +308,15 @@ def _seed_list(text: str) -> list[int]:
 
 
 def _replay(args: argparse.Namespace) -> int:
+    from pps_drake.agent.knowledge import load_knowledge
     from pps_drake.experiments.replay import replay
     from pps_drake.graph.store import load_graph
 
     html = _output_file(args.html, "--html", ".html")
     scenario = LoadScenario(args.scenario) if args.scenario else None
-    path, agree = replay(load_graph(args.graph), Path(args.dir), args.trial, html, scenario)
+    knowledge = load_knowledge(args.agent) if args.agent else None
+    graph = load_graph(args.graph)
+    path, agree = replay(graph, Path(args.dir), args.trial, html, scenario, knowledge)
     verdict = "agrees with" if agree else "differs from"
     print(f"trial {args.trial} re-run into {path}; it {verdict} the logged trial")
     print(f"recording: {html} (open it in a browser)")
@@ -552,15 +555,16 @@ def build_parser() -> argparse.ArgumentParser:
     see = commands.add_parser(
         "replay",
         help="run one logged trial again and save it as an HTML animation",
-        description="Runs trial N of the experiment logged in DIR (babble, reach or "
-        "reach-avoid) again, as --rerun does, with the scene recorded in Meshcat, the agent's "
-        "path (its nodes' fingertips) and the target marked, and saves the recording as one "
-        "HTML file that a browser plays offline.",
+        description="Runs trial N of the experiment logged in DIR (babble, reach, "
+        "reach-avoid, grasp-reach or grasp) again, as --rerun does, with the scene recorded "
+        "in Meshcat, the agent's path (its nodes' fingertips) and the target marked, and "
+        "saves the recording as one HTML file that a browser plays offline.",
     )
     see.add_argument("dir", help="the experiment's --out folder (holds trials.jsonl)")
     see.add_argument("--trial", type=_non_negative, required=True, metavar="N")
     see.add_argument("--graph", required=True, help="the graph file the experiment used")
     see.add_argument("--scenario", help="the experiment's scenario (default: the graph's)")
+    see.add_argument("--agent", help="the agent file a grasp log ran with (grasp only)")
     see.add_argument("--html", required=True, metavar="FILE", help="the recording to write")
     see.set_defaults(run=_replay)
 

@@ -331,3 +331,7 @@ def test_grasp_experiments_from_the_command_line(grasp_chain_graph, tmp_path):
     assert results["metrics"]["cosine-servo.grasp"]["paper"] is None  # ours: no paper number
     for figure in ("fig4_methods.png", "fig5_placements.png", "fig_cosines.png"):
         assert (out / figure).stat().st_size > 0
+    # A grasp trial runs again alone from its record and the agent file, with its outcome.
+    rerun = _experiment("grasp", *common, "--out", str(out), "--rerun", "0")
+    assert rerun.returncode == 0, rerun.stderr
+    assert "agrees with the logged trial" in rerun.stdout

@@ -72,10 +72,11 @@ def test_a_logged_trial_replays_into_html_that_a_browser_draws(learning_graph_fi
 
 
 def test_replay_names_a_log_it_cannot_run_again(learning_graph_file, tmp_path):
-    out = tmp_path / "grasp"
+    out = tmp_path / "openness"
     out.mkdir()
-    (out / "trials.jsonl").write_text(json.dumps({"header": {"experiment": "grasp"}}) + "\n")
+    header = {"header": {"experiment": "grasp-openness"}}  # each trial needs the practice's
+    (out / "trials.jsonl").write_text(json.dumps(header) + "\n")
     result = _cli("replay", out, "--trial", 0, "--graph", learning_graph_file,
                   "--html", tmp_path / "x.html")  # fmt: skip
     assert result.returncode == 2
-    assert "trials.jsonl is a log of 'grasp'" in result.stderr
+    assert "trials.jsonl is a log of 'grasp-openness'" in result.stderr

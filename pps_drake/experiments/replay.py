@@ -16,6 +16,7 @@ import numpy as np
 from pydrake.geometry import Meshcat, MeshcatParams, Rgba, Sphere
 from pydrake.math import RigidTransform
 
+from pps_drake.agent.knowledge import Knowledge
 from pps_drake.experimenter import fingertip_positions, robot_plant
 from pps_drake.experiments.rerun import logged_experiment, rerun
 from pps_drake.experiments.world import watched_in
@@ -29,10 +30,15 @@ MARKS = "/replay"  # the scene-tree folder of the marks
 
 def chosen_path(record: dict) -> list[int]:
     """The graph nodes the trial's agent moved through: the plan of a reach or reach-avoid
-    trial from its start, the edge of a babble move."""
+    trial from its start, the edge of a babble move, a grasp plan's path and n_f (eq. 4's
+    off-graph final configuration is not a node: the path ends at n_p then)."""
     if "edge" in record and "i" in record:
         return [int(record["i"]), int(record["j"])]
-    plan = [int(n) for n in record.get("plan") or []]
+    plan = record.get("plan") or []
+    if isinstance(plan, dict):  # a grasp trial's
+        n_f = plan.get("n_f") if plan.get("q_final") is None else None
+        return [int(n) for n in plan.get("path", [])] + ([int(n_f)] if n_f is not None else [])
+    plan = [int(n) for n in plan]
     start = record.get("start_node")
     if start is not None and (not plan or plan[0] != start):
         plan = [int(start), *plan]
@@ -83,14 +89,15 @@ def replay(
     index: int,
     html: Path,
     scenario: Scenario | None = None,
+    knowledge: Knowledge | None = None,
 ) -> tuple[Path, bool]:
     """Runs trial ``index`` of the log in ``out`` again, watched, and writes the recording
     with the marks to ``html``; returns (the re-run's record file, whether it agrees with
-    the logged trial)."""
+    the logged trial). ``knowledge``: the agent of a ``grasp`` log."""
     name = logged_experiment(out)
     meshcat = Meshcat(MeshcatParams(host="localhost"))
     with watched_in(meshcat):
-        path, agree = rerun(name, graph, out, index, scenario)
+        path, agree = rerun(name, graph, out, index, scenario, knowledge)
     record = json.loads(path.read_text())["record"]
     shown = scenario or LoadScenarioText(graph.info.scenario_yaml, source="graph file scenario")
     mark(meshcat, graph, shown, record)

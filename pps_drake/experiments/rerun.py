@@ -2,7 +2,9 @@
 
 The log holds everything a trial depends on: the seed and the trial's index fix its objects
 and placements; the agent file the batch started from (``agent_before.json``) and the
-records of the trials before it fix what the agent knew. The re-run's record is written to
+records of the trials before it fix what the agent knew. A grasp trial's record holds its
+placement, method and opening; Experiment 2's agent (its learned wrist offset) is the agent
+file given, the practice's a new one. The re-run's record is written to
 ``DIR/rerun_N.json`` beside the logged one, with whether the outcomes agree.
 """
 
@@ -28,7 +30,7 @@ def _log(out: Path) -> tuple[dict, list[dict]]:
     return lines[0]["header"], lines[1:]
 
 
-RERUNNABLE = ("babble", "reach", "reach-avoid")
+RERUNNABLE = ("babble", "reach", "reach-avoid", "grasp-reach", "grasp")
 
 
 def logged_experiment(out: Path) -> str:
@@ -43,19 +45,36 @@ def logged_experiment(out: Path) -> str:
 
 
 def rerun(
-    name: str, graph: PpsGraph, out: Path, index: int, scenario: Scenario | None = None
+    name: str,
+    graph: PpsGraph,
+    out: Path,
+    index: int,
+    scenario: Scenario | None = None,
+    knowledge: Knowledge | None = None,
 ) -> tuple[Path, bool]:
-    """Re-runs trial ``index`` (its objects those of ``scenario``, else of the graph's);
-    returns (path of the new record, outcomes agree)."""
+    """Re-runs trial ``index`` (its objects those of ``scenario``, else of the graph's;
+    ``knowledge``: the agent of a ``grasp`` log); returns (path of the new record, outcomes
+    agree)."""
     header, records = _log(out)
+    if name not in RERUNNABLE:
+        raise ExperimentError(
+            f"--rerun: trials of {name!r} cannot be run again alone; those of "
+            f"{', '.join(RERUNNABLE)} can"
+        )
+    if header.get("experiment", name) != name:
+        logged = header["experiment"]
+        raise ExperimentError(f"{out}/trials.jsonl is a log of {logged!r}, not {name!r}")
     if header.get("graph") != graph.digest():
         raise AgentFileError(
             f"{out}/trials.jsonl was run with another graph ({header.get('graph')})"
         )
     if not 0 <= index < len(records):
         raise AgentFileError(f"{out}/trials.jsonl has trials 0..{len(records) - 1}, not {index}")
-    setting = setting_for(graph, scenario)
     seed = header["seed"]
+    if name in ("grasp-reach", "grasp"):
+        record, keys = _grasp_trial(name, graph, records[index], seed, scenario, knowledge)
+        return _write(out, index, records[index], record, keys)
+    setting = setting_for(graph, scenario)
     if name == "babble":
         from pps_drake.experiments import babble
 
@@ -85,7 +104,35 @@ def rerun(
         e, role = divmod(index, 2)
         record = reach_avoid.trial(setting, graph, knowledge, env[e], e, role)
         keys = ("plan", "perceived", "ground_truth")
-    logged = json.loads(json.dumps(records[index]))
+    return _write(out, index, records[index], record, keys)
+
+
+def _grasp_trial(name, graph, logged: dict, seed: int, scenario, knowledge):
+    """A grasp trial again, from its record: the practice's with a new agent, Experiment
+    2's with ``knowledge`` (its learned wrist offset goes to every method, as in the run)."""
+    from pps_drake.experiments.grasp_trial import grasp_setting, run_grasp_trial
+    from pps_drake.scenario import ObjectPlacement
+    from pps_drake.systems.pps_agent import Task
+
+    if name == "grasp-reach":
+        knowledge = Knowledge(cameras=sorted(graph.cameras))
+    elif knowledge is None:
+        raise AgentFileError("re-running a grasp trial needs the agent file it ran with (--agent)")
+    learned = (knowledge.grasp.get("wrist") or {}).get("offset") if name == "grasp" else None
+    task = Task(
+        "grasp", method=logged["method"], opening=logged["opening"], seed=seed,
+        wrist_offset=learned,
+    )  # fmt: skip
+    x, y, yaw = logged["placement"]
+    record = run_grasp_trial(
+        grasp_setting(graph, scenario), knowledge, task, ObjectPlacement(x=x, y=y, yaw=yaw)
+    )
+    return record, ("plan", "truth", "perceived_grasp")
+
+
+def _write(out: Path, index: int, logged: dict, record: dict, keys) -> tuple[Path, bool]:
+    """``out/rerun_N.json``: the re-run's record, and whether it agrees on ``keys``."""
+    logged = json.loads(json.dumps(logged))
     fresh = json.loads(json.dumps(record, default=str))
     agree = all(logged.get(k) == fresh.get(k) for k in keys)
     path = write_json(

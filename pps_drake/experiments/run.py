@@ -84,6 +84,12 @@ def run_experiment(
     new_ok = name == "babble" or name in GRASP_EXPERIMENTS or rerun is not None
     knowledge = load_knowledge(agent_path, missing_ok=new_ok)
     knowledge.check_cameras(graph.cameras, graph_path, agent_path)
+    if rerun is not None:
+        from pps_drake.experiments.rerun import rerun as rerun_trial
+
+        path, agree = rerun_trial(name, graph, out, rerun, LoadScenario(scenario), knowledge)
+        verdict = "agrees with" if agree else "differs from"
+        return [f"{name}: trial {rerun} re-run into {path}; it {verdict} the logged trial"]
     if name in GRASP_EXPERIMENTS:
         knowledge, info = _run_grasp(
             name,
@@ -100,12 +106,6 @@ def run_experiment(
         )
         save_knowledge(knowledge, agent_path)
         return _summary(name, info)
-    if rerun is not None:
-        from pps_drake.experiments.rerun import rerun as rerun_trial
-
-        path, agree = rerun_trial(name, graph, out, rerun, LoadScenario(scenario))
-        verdict = "agrees with" if agree else "differs from"
-        return [f"{name}: trial {rerun} re-run into {path}; it {verdict} the logged trial"]
     trials = trials or DEFAULT_TRIALS[name]
     if name == "babble":
         from pps_drake.experiments import babble
