@@ -546,8 +546,8 @@ def build_parser() -> argparse.ArgumentParser:
         choices=["local", "ray"],
         default="local",
         help="local: the chains one after another on this machine (default); ray: every "
-        "chain (paper, seed) at once on the Ray cluster RAY_ADDRESS names, else Ray's local "
-        "mode (pip install -e '.[cluster]'; --out must be a folder every node sees)",
+        "chain (paper, seed) at once on the Ray cluster RAY_ADDRESS names, else on one Ray "
+        "starts here (pip install -e '.[cluster]'; --out must be a folder every node sees)",
     )
     again.add_argument("--out", required=True, help="folder of the run (created, or resumed)")
     again.set_defaults(run=_reproduce)

@@ -292,6 +292,17 @@ def timed_step(step: Step, root: Path) -> tuple[str, str, float]:
 
 
 ENGINES = ("local", "ray")
+SERIAL = ("babble", "reach")  # experiments whose trials learn from each other: one process
+
+
+def step_cpus(step: Step, workers: int | None) -> int:
+    """The CPUs a step keeps busy: one for a copy or a serial experiment, else its
+    --workers, or every core (a build's default --jobs, an experiment's default workers)."""
+    if step.args[0] == "copy" or (step.args[0] == "experiment" and step.args[1] in SERIAL):
+        return 1
+    if step.args[0] == "experiment" and workers:
+        return workers
+    return os.cpu_count() or 1
 
 
 class LocalEngine:
@@ -315,10 +326,10 @@ class LocalEngine:
 
 
 class RayEngine:
-    """Sends steps to a Ray cluster (the one ``RAY_ADDRESS`` names, else Ray's local mode
-    on this machine): every chain (paper, seed) in flight at once, each step a task asking
-    for as many CPUs as it runs trial workers. The run's folder must be one path that every
-    node sees, with pps_drake installed on each."""
+    """Sends steps to a Ray cluster (the one ``RAY_ADDRESS`` names, else one Ray starts on
+    this machine): every chain (paper, seed) in flight at once, each step a task asking for
+    the CPUs it keeps busy (``step_cpus``, at most the largest node's). The run's folder
+    must be one path that every node sees, with pps_drake installed on each."""
 
     slots = 1 << 30  # Ray schedules the chains by the CPUs they ask for
 
@@ -337,11 +348,19 @@ class RayEngine:
         self._task = ray.remote(timed_step)
 
     def submit(self, step: Step, root: Path, cpus: int):
-        return self._task.options(num_cpus=cpus).remote(step, str(root))
+        # No more than the largest node has, or Ray would hold the task back for ever.
+        largest = max(
+            (n["Resources"].get("CPU", 0) for n in self._ray.nodes() if n.get("Alive")),
+            default=1,
+        )
+        return self._task.options(num_cpus=max(1, min(cpus, largest))).remote(step, str(root))
 
     def next_done(self, handles: list) -> tuple[object, tuple[str, str, float]]:
         (ready,), _ = self._ray.wait(handles, num_returns=1)
-        return ready, self._ray.get(ready)
+        try:
+            return ready, self._ray.get(ready)
+        except Exception as e:  # a worker lost, a node gone: the step failed, the run goes on
+            return ready, ("failed", f"Ray: {type(e).__name__}: {e}"[-400:], 0.0)
 
     def close(self) -> None:
         if self._started:
@@ -368,7 +387,6 @@ def reproduce(
     if engine not in ENGINES:
         raise ReproduceError(f"engine {engine!r}: expected one of {', '.join(ENGINES)}")
     out = Path(out).resolve()
-    out.mkdir(parents=True, exist_ok=True)
     settings = {"papers": list(papers), "seeds": list(seeds), "scale": scale.name}
     log = StepLog.open(out / STEPS_FILE, settings)
     steps = plan(papers, list(seeds), scale, workers)
@@ -376,8 +394,8 @@ def reproduce(
     for number, step in enumerate(steps, 1):
         chains.setdefault((step.paper, step.seed), []).append((number, step))
     waiting = list(chains.values())  # each chain's steps still to look at, in order
-    cpus = workers or os.cpu_count() or 1
     runner = LocalEngine() if engine == "local" else RayEngine()
+    out.mkdir(parents=True, exist_ok=True)
     running: dict = {}  # handle -> (step, the rest of its chain)
 
     def start(chain: list[tuple[int, Step]]) -> None:
@@ -386,7 +404,7 @@ def reproduce(
             if log.done(step.key):
                 continue
             say(f"[{number}/{len(steps)}] {step.command}")
-            running[runner.submit(step, out, cpus)] = (step, chain)
+            running[runner.submit(step, out, step_cpus(step, workers))] = (step, chain)
             return
 
     try:

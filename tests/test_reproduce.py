@@ -109,8 +109,8 @@ def test_a_killed_run_resumes_without_redoing_finished_steps(tmp_path):
 
 
 def test_the_ray_engine_gives_the_local_engines_results(tmp_path):
-    """Two seeds' chains: one after another locally, at once in Ray's local mode (one CPU
-    each). The logs carry the graphs' digests, so the graphs are compared too."""
+    """Two seeds' grasp chains: one after another locally, at once in a Ray cluster started
+    on this machine. The logs carry the graphs' digests, so the graphs are compared too."""
     pytest.importorskip("ray")
     runs = {}
     for engine in ("local", "ray"):
@@ -119,6 +119,9 @@ def test_the_ray_engine_gives_the_local_engines_results(tmp_path):
                   engine=engine)  # fmt: skip
     outcomes = {e: {k: v["outcome"] for k, v in _steps(out).items()} for e, out in runs.items()}
     assert outcomes["ray"] == outcomes["local"]
+    for seed in (3, 4):  # the steps compared below ran (a tiny practice meets no grasp to repeat)
+        assert outcomes["local"][f"grasp/seed{seed}/grasp.h5"] == "done"
+        assert outcomes["local"][f"grasp/seed{seed}/practice"] == "done"
     logs = sorted(p.relative_to(runs["local"]) for p in runs["local"].rglob("trials.jsonl"))
     assert logs, "no experiment of the chain ran"
     for name in logs:
@@ -146,7 +149,7 @@ def test_the_report_says_when_babbling_never_met_the_object(tmp_path):
     from pps_drake.report.reproduction import write_report
 
     text = write_report(tmp_path, steps, log, QUICK).read_text()
-    assert "seed 5: no move met the object in 24 babble moves" in text
+    assert "seed 5: no move moved the object in 24 babble moves" in text
     results["metrics"]["bump"]["ground_truth"] = {"count": 3, "n": 24, "rate": 0.125}
     (folder / "results.json").write_text(json.dumps(results))
-    assert "no move met" not in write_report(tmp_path, steps, log, QUICK).read_text()
+    assert "no move moved" not in write_report(tmp_path, steps, log, QUICK).read_text()

@@ -189,6 +189,7 @@ def run_grasp_trial(
     record["placement"] = [placement.x, placement.y, placement.yaw]
     record["opening"] = task.opening
     record["method"] = task.method
+    record["wrist_offset"] = task.wrist_offset  # rad, learned or practised; None for none
     return record
 
 

@@ -108,8 +108,8 @@ def rerun(
 
 
 def _grasp_trial(name, graph, logged: dict, seed: int, scenario, knowledge):
-    """A grasp trial again, from its record: the practice's with a new agent, Experiment
-    2's with ``knowledge`` (its learned wrist offset goes to every method, as in the run)."""
+    """A grasp trial again, from its record (placement, method, opening, wrist offset): the
+    practice's with a new agent, Experiment 2's with ``knowledge``."""
     from pps_drake.experiments.grasp_trial import grasp_setting, run_grasp_trial
     from pps_drake.scenario import ObjectPlacement
     from pps_drake.systems.pps_agent import Task
@@ -118,10 +118,13 @@ def _grasp_trial(name, graph, logged: dict, seed: int, scenario, knowledge):
         knowledge = Knowledge(cameras=sorted(graph.cameras))
     elif knowledge is None:
         raise AgentFileError("re-running a grasp trial needs the agent file it ran with (--agent)")
-    learned = (knowledge.grasp.get("wrist") or {}).get("offset") if name == "grasp" else None
+    if "wrist_offset" in logged:  # the offset the trial ran with
+        offset = logged["wrist_offset"]
+    else:  # an older log: the agent file's, as Experiment 2 gave every method
+        offset = (knowledge.grasp.get("wrist") or {}).get("offset") if name == "grasp" else None
     task = Task(
         "grasp", method=logged["method"], opening=logged["opening"], seed=seed,
-        wrist_offset=learned,
+        wrist_offset=offset,
     )  # fmt: skip
     x, y, yaw = logged["placement"]
     record = run_grasp_trial(

@@ -81,7 +81,9 @@ def run_experiment(
     _check_scenario(scenario, graph, graph_path)
     # Babble and grasp-reach start an agent (the other grasp experiments then name
     # grasp-reach as the one to run first); reach and reach-avoid extend one.
+    # A re-run of Experiment 2's trial needs the agent it ran with; other re-runs make theirs.
     new_ok = name == "babble" or name in GRASP_EXPERIMENTS or rerun is not None
+    new_ok = new_ok and not (rerun is not None and name == "grasp")
     knowledge = load_knowledge(agent_path, missing_ok=new_ok)
     knowledge.check_cameras(graph.cameras, graph_path, agent_path)
     if rerun is not None:

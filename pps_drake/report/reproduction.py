@@ -237,7 +237,7 @@ def _notes(doc: Document, runs: list[tuple[int, Path, dict]]) -> None:
         bumps = (data.get("metrics", {}).get("bump") or {}).get("ground_truth")
         if data.get("experiment") == "babble" and bumps and bumps["count"] == 0:
             notes.append(
-                f"seed {seed}: no move met the object in {bumps['n']} babble moves (ground "
+                f"seed {seed}: no move moved the object in {bumps['n']} babble moves (ground "
                 "truth): the change thresholds split image noise, and what the agent learned "
                 "after them is noise too; babble longer (--trials) or at another seed"
             )
