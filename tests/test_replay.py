@@ -1,7 +1,9 @@
 """``pps-drake replay``: a logged trial run again into an HTML recording that a real headless
 browser opens and draws (the robot, the marked path)."""
 
+import base64
 import json
+import re
 import shutil
 import subprocess
 import sys
@@ -62,6 +64,11 @@ def test_a_logged_trial_replays_into_html_that_a_browser_draws(learning_graph_fi
     assert "agrees with the logged trial" in result.stdout
     assert json.loads((out / "rerun_1.json").read_text())["agrees"]
     assert html.stat().st_size > 100_000  # the meshes and the recording are in the file
+    # Meshcat's commands are embedded as base64 msgpack: one sets the animation, which an
+    # empty recording would leave at about 100 bytes; the trial's frames make it large.
+    blobs = map(base64.b64decode, re.findall(r"base64,([A-Za-z0-9+/=]+)", html.read_text()))
+    animation = [len(blob) for blob in blobs if b"set_animation" in blob]
+    assert animation and animation[0] > 50_000, f"no recorded frames ({animation} bytes)"
 
     rgb = _screenshot(html, tmp_path / "shot.png", tmp_path / "profile").astype(int)
     r, g, b = rgb[..., 0], rgb[..., 1], rgb[..., 2]
