@@ -21,6 +21,7 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from pps_drake.files import write_atomically
 from pps_drake.graph.store import GraphFileError, graph_summary
 
 PAPERS = ("reach", "grasp")
@@ -232,9 +233,7 @@ class StepLog:
         if note:
             entry["note"] = note
         self.data["steps"][step.key] = entry
-        tmp = self.path.with_suffix(".tmp")
-        tmp.write_text(json.dumps(self.data, indent=1))
-        os.replace(tmp, self.path)
+        write_atomically(self.path, json.dumps(self.data, indent=1))
 
 
 def _end_with_parent() -> None:  # pragma: no cover - runs in the child before exec

@@ -9,10 +9,10 @@ contribution is recorded with the experiment, seed and graph that produced it.
 from __future__ import annotations
 
 import json
-import os
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from pps_drake.files import write_atomically
 from pps_drake.learning.bump_table import BumpTable
 from pps_drake.learning.naive_bayes import GaussianNaiveBayes
 
@@ -197,8 +197,4 @@ def load_knowledge(path: str | Path, missing_ok: bool = False) -> Knowledge:
 
 def save_knowledge(knowledge: Knowledge, path: str | Path) -> None:
     """Writes the agent file atomically."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(path.name + ".tmp")
-    tmp.write_text(json.dumps(knowledge.to_dict(), indent=1, sort_keys=True))
-    os.replace(tmp, path)
+    write_atomically(Path(path), json.dumps(knowledge.to_dict(), indent=1, sort_keys=True))

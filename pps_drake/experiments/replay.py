@@ -20,6 +20,7 @@ from pps_drake.agent.knowledge import Knowledge
 from pps_drake.experimenter import fingertip_positions, robot_plant
 from pps_drake.experiments.rerun import logged_experiment, rerun
 from pps_drake.experiments.world import watched_in
+from pps_drake.files import write_atomically
 from pps_drake.graph.pps_graph import PpsGraph
 from pps_drake.scenario import LoadScenarioText, Scenario
 
@@ -101,8 +102,5 @@ def replay(
     record = json.loads(path.read_text())["record"]
     shown = scenario or LoadScenarioText(graph.info.scenario_yaml, source="graph file scenario")
     mark(meshcat, graph, shown, record)
-    html.parent.mkdir(parents=True, exist_ok=True)
-    tmp = html.with_name(html.name + ".tmp")
-    tmp.write_text(meshcat.StaticHtml())
-    tmp.replace(html)
+    write_atomically(html, meshcat.StaticHtml())
     return path, agree

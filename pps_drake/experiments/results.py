@@ -11,6 +11,8 @@ from pathlib import Path
 
 import numpy as np
 
+from pps_drake.files import write_atomically
+
 
 def metric(
     gt: int,
@@ -125,11 +127,7 @@ def rate_per_minute(done: int, minutes: float) -> float | None:
 
 def write_json(path: Path, data: dict) -> Path:
     """Writes JSON atomically (numpy values and sets made plain)."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(path.name + ".tmp")
-    tmp.write_text(json.dumps(data, indent=2, default=_plain))
-    os.replace(tmp, path)
-    return path
+    return write_atomically(path, json.dumps(data, indent=2, default=_plain))
 
 
 def write_results(out: Path, **fields) -> Path:
