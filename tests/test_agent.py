@@ -67,4 +67,4 @@ def test_a_grasp_agent_adds_depth_and_the_fingers_feel_only():
     graph = _chain_graph(scenario, [q_home, q_home + 0.1])
     agent = PpsAgent(graph, Knowledge(), Task("grasp"))
     expected = ["camera0.rgb_image", "camera0.depth_image", "position_measured"]
-    assert _inputs(agent) == sorted([*expected, "gripper_opening_measured"])
+    assert _inputs(agent) == sorted([*expected, "gripper_state"])

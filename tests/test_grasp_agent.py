@@ -4,6 +4,7 @@ detects from its images and lets go of, judged against the plant's ground truth.
 import numpy as np
 from helpers import PAD_CENTRE_BEHIND_TIP, gripper_down_at, robot_plant
 
+from pps_drake.agent.grasping import followed_hand
 from pps_drake.agent.knowledge import Knowledge
 from pps_drake.experiments.grasp_trial import TARGET, GraspSetting, run_grasp_trial
 from pps_drake.graph.percepts import PerceptRenderer
@@ -41,6 +42,28 @@ def _chain_graph(scenario, qs) -> PpsGraph:
     return PpsGraph(q=np.array(qs), edges=edges, cameras={"camera0": percepts}, info=info)
 
 
+def test_an_object_follows_the_hand_when_it_has_left_its_place_for_the_hand():
+    hand = np.zeros((40, 40), bool)
+    hand[5:15, 18:22] = True  # the fingers, 10 rows down from the top
+    hand_uv = np.array([20.0, 5.0])  # the hand's centre at n_p (u, v), above the fingers
+    target_uv = np.array([20.0, 30.0])  # where the block stood
+    held = np.zeros_like(hand)
+    held[16:21, 17:23] = True  # just below the fingertips, as near its old place as the hand
+    assert followed_hand(held, hand, hand_uv, target_uv) is True
+    edge = np.zeros_like(hand)
+    edge[0:2, 5:9] = True  # beside fingers that have left the image: nearer the hand's centre
+    assert followed_hand(edge, hand, hand_uv, target_uv) is True
+    knocked = np.zeros_like(hand)
+    knocked[28:33, 30:36] = True  # moved, but lies apart from the hand
+    assert followed_hand(knocked, hand, hand_uv, target_uv) is False
+    stayed = np.zeros_like(hand)
+    stayed[28:33, 17:24] = True  # where it stood
+    near = hand.copy()
+    near[15:27, 18:22] = True  # fingers reaching down to it
+    assert followed_hand(stayed, near, hand_uv, target_uv) is False
+    assert followed_hand(np.zeros_like(hand), hand, hand_uv, target_uv) is None  # unseen
+
+
 def test_a_reflex_grasp_is_perceived_from_images_and_let_go():
     scenario = LoadScenario("grasp")
     scenario.objects = {}
@@ -65,11 +88,14 @@ def test_a_reflex_grasp_is_perceived_from_images_and_let_go():
     assert truth["grasp"] and truth["reach"] and not truth["palmar_bump"]
     assert any(TARGET in c["by"] for c in truth["closures"])
     assert truth["object_shift"] > 0.5 * truth["hand_shift"] > 0.04
-    # The agent: its hand closed on something, and the object's mask followed the hand.
-    assert record["hand_closed"] and 0.3 < record["opening_measured"] < 0.95
+    # The agent: its reflex held the hand closed on something, and the object's mask
+    # followed the hand.
+    assert record["reflex_held"] and record["hand_closed"]
+    assert 0.3 < record["opening_measured"] < 0.95
     assert record["object_followed_hand"] and record["perceived_grasp"]
-    # Let go at n_p, it drops back to the table and stays there as the arm goes home.
-    assert abs(truth["pose_end"][2] - scenario.table_top_height) < 0.01
+    # Let go at n_p (14 cm up), it drops back onto the table, standing or on its side (its
+    # origin 0 or 2.25 cm above the top), and stays there as the arm goes home.
+    assert -0.01 < truth["pose_end"][2] - scenario.table_top_height < 0.03
     assert record["end_iou"] is not None
 
 
@@ -88,25 +114,22 @@ def test_a_reach_that_misses_the_block_is_no_grasp():
     record = run_grasp_trial(setting, Knowledge(), task, ObjectPlacement(*BLOCK_XY, 0.0))
     truth = record["truth"]
     assert not truth["grasp"] and not truth["reach"] and not truth["closures"]
-    assert not record["hand_closed"] and not record["perceived_grasp"]
+    assert not record["hand_closed"] and not record["reflex_held"]
+    assert not record["perceived_grasp"]
     assert record["end_iou"] > 0.8  # the block stands where it stood
 
 
 # A reach of a sampled grasp graph (seed 1, development) whose last move breaks the beam with
-# the block between the fingers and knocks it away: home, three nodes, the final node.
+# the block between the fingers and knocks it away: home, one node, the final node.
 PALMAR_BUMP_PATH = [
-    [-0.627648488388044, -1.008905686641599, -0.28932844463827534, 1.7378853858822618,
-     -0.15885532956966175, 1.6556743927464463, 0.2805622254228237],
-    [-1.0462820013006153, -0.4954131555360277, 0.03866986815801576, 1.1017131601629213,
-     0.6412686998238875, 1.2239313489283576, 0.7358922417390632],
-    [-0.6132701439713848, -0.3967503940704442, 0.20051058219593276, 0.8432276735890765,
-     1.6731313616387622, 0.17876220820088062, 0.6333802691580463],
-    [-0.7047046021882195, -0.18620899596608242, 0.290423057229221, 0.49781256588009,
-     1.4376636392780888, -0.4782138460816987, 0.2304945045759621],
-    [-1.0659538250854403, 0.007957929018679533, 0.4310339589091927, 0.37302483067654935,
-     2.765515066066799, -1.0051217012035794, 0.06303528190127716],
+    [0.12774826901336647, -0.32361026990779174, -0.4604615720809115, 1.4303575270884141,
+     -0.4450165549118351, 0.9695055522215944, -0.4805948432632776],
+    [0.07885811054039707, 0.004564832660004722, -0.7301127489841153, 1.704562420752446,
+     -1.337979325017342, 0.41480323540707614, -1.5278050606295996],
+    [0.666178237140077, -0.2151604155827091, -0.7711719143983493, 1.9477533922014834,
+     -1.721310040931892, -0.06252660872377669, -2.729377771789468],
 ]  # fmt: skip
-PALMAR_BUMP_BLOCK = (0.9677332485971197, 0.11970379445116013, 1.7786677579805537)
+PALMAR_BUMP_BLOCK = (0.6148750124176139, 0.4833992366087335, 6.177669108410802)
 
 
 def test_a_palmar_bump_is_told_from_a_grasp():
@@ -116,13 +139,13 @@ def test_a_palmar_bump_is_told_from_a_grasp():
     setting = GraspSetting(
         scenario, graph, 0, np.zeros(2), np.ones(2), FeasibilityChecker(scenario)
     )
-    task = Task("grasp", opening=1.0, replay={"path": [0, 1, 2, 3], "n_f": 4, "q_final": None})
+    task = Task("grasp", opening=1.0, replay={"path": [0, 1], "n_f": 2, "q_final": None})
     record = run_grasp_trial(setting, Knowledge(), task, ObjectPlacement(*PALMAR_BUMP_BLOCK))
     truth = record["truth"]
     # The block broke the beam and the reflex closed, but it did not stay in the hand.
     assert [c["by"] for c in truth["closures"]][:1] == [[TARGET]]
     assert truth["palmar_bump"] and truth["reach"] and not truth["grasp"]
     assert truth["held_shift"] > 0.1 and truth["object_shift"] < 0.5 * truth["hand_shift"]
-    # The agent felt its hand close, but saw the block stay behind: no grasp.
-    assert record["hand_closed"] and record["object_followed_hand"] is False
+    # The agent felt its reflex close the hand, but saw the block stay behind: no grasp.
+    assert record["reflex_held"] and record["object_followed_hand"] is False
     assert not record["perceived_grasp"]

@@ -53,6 +53,7 @@ SERVO_DONE = 2.0  # (u, v, d) distance, pixels: near enough
 SERVO_STALL = 3  # looks without coming nearer that end a phase of the servo
 SERVO_ASTRAY = 1.5  # times its first distance from the stand-off: the servo has gone astray
 # The wrist sweep of ``wrist`` at the stand-off: looks at these turns of the wrist joint.
+HAND_TOUCH_PX = 3  # an object this near the gripper's mask touches the hand (followed_hand)
 WRIST_SWEEP = tuple(np.radians(np.arange(0, 180, 30)))
 WRIST_JACOBIANS = 300  # nodes of N_J whose local models find the wrist joint
 
@@ -322,15 +323,30 @@ def object_after_move(
 
 
 def followed_hand(
-    mask: np.ndarray, hand_uv: np.ndarray, target_uv: np.ndarray, min_shift: float = 3.0
+    mask: np.ndarray,
+    hand: np.ndarray,
+    hand_uv: np.ndarray,
+    target_uv: np.ndarray,
+    min_shift: float = 3.0,
+    reach: int = HAND_TOUCH_PX,
 ) -> bool | None:
-    """Perceived grasp (§III, §V): after the hand moved away from the target, is the object's
-    mask nearer the hand's centre than the target's old centre? None when the two centres are
-    fewer than ``min_shift`` pixels apart (the look cannot tell) or the object is unseen."""
-    if not np.any(mask) or not np.all(np.isfinite(hand_uv)) or not np.all(np.isfinite(target_uv)):
-        return None
-    if np.linalg.norm(hand_uv - target_uv) < min_shift:
+    """Perceived grasp (§III, §V): after the hand moved away from the target, has the
+    object's mask left the target's old centre (by ``min_shift`` pixels or more) for the
+    hand: touching the gripper's mask as seen now (within ``reach`` pixels) or nearer the
+    hand's centre ``hand_uv`` than its old place? A block held in the fingers hangs beside
+    them, however far the hand's centre is, or lies towards the hand when the fingers leave
+    the image; one knocked away or left in place lies apart from them. None when the object
+    is unseen."""
+    if not np.any(mask) or not np.all(np.isfinite(target_uv)):
         return None
     vs, us = np.nonzero(mask)
     centre = np.array([us.mean(), vs.mean()])
+    if np.linalg.norm(centre - target_uv) < min_shift:
+        return False
+    size = 2 * reach + 1
+    near = cv2.dilate(hand.astype(np.uint8), np.ones((size, size), np.uint8)).astype(bool)
+    if np.any(mask & near):
+        return True
+    if not np.all(np.isfinite(hand_uv)):
+        return False
     return bool(np.linalg.norm(centre - hand_uv) < np.linalg.norm(centre - target_uv))

@@ -132,7 +132,11 @@ def _rates(records: list[dict], threshold: float | None, paper: dict) -> dict:
 
 
 def _practice_threshold(records: list[dict]) -> tuple[float | None, str]:
-    ious = np.array([r["end_iou"] for r in records if r.get("end_iou") is not None])
+    """a_c from the practice's IOUs (eq. 8's rule): the target before and after each reach,
+    and the two looks at it before each reach, which no move can have changed (they make
+    the unchanged cluster when most reaches move the target)."""
+    looks = [r.get(key) for r in records for key in ("end_iou", "start_iou")]
+    ious = np.array([v for v in looks if v is not None])
     try:
         a, low, high = equal_z_threshold(ious)
     except ValueError as e:

@@ -96,8 +96,8 @@ class TrialWorld:
             )
         if self.agent.depth_cameras:
             builder.Connect(
-                self.workcell.GetOutputPort("gripper.opening_measured"),
-                self.agent.GetInputPort("gripper_opening_measured"),
+                self.workcell.GetOutputPort("gripper.state"),
+                self.agent.GetInputPort("gripper_state"),
             )
         builder.Connect(
             self.workcell.GetOutputPort(f"{ROBOT}.position_measured"),

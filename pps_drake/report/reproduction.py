@@ -59,6 +59,11 @@ DEPARTURES = [
     "The grasp graph is sampled where the depth camera sees the hand, and, past a third of its "
     "nodes, mostly around nodes where it sees the hand near the surface beneath it "
     "(hand-near-surface); the paper's graph came from the reach work's babbling.",
+    "The grasp scenario's fingers press with the Baxter URDF's effort limit (a stiffer finger "
+    "gain than the reach scenario's), so that a block between them does not slide out as the "
+    "arm retreats.",
+    "A perceived grasp needs the Palmar reflex holding (the gripper's state) as well as the "
+    "object's mask gone from its place and touching the hand.",
     "cosine-servo (ours): eq. 4 closed on the hand as the camera sees it, in small steps.",
     "wrist (ours): the third grasp condition of the grasp paper's §V.A, learned from the "
     "agent's own grasps: the wrist turned so that the opening lies at a learned angle to the "

@@ -18,6 +18,11 @@ cameras:
     X_PB:
       translation: [1.40, 0.95, 1.40]
       rotation: !Rpy {deg: [-121.17, -0.0, 129.5]}
+# The fingers press with the URDF's effort limit (20 N each) on the red block's 4.5 cm side:
+# at the reach scenario's 400 N/m they press with about 6 N, and a block held that way slides
+# out of the hand as the arm retreats.
+arm_control:
+  finger_kp: 2000.0
 # The grasp paper's graph (§II.A, §V.C): about 3000 nodes, edges between nodes closer than a
 # radius (the paper gives none; 1.65 rad gives |N_J| near its 2720 of 3000), sampled where the
 # camera sees the gripper and, past a third of the nodes, mostly around nodes where it sees

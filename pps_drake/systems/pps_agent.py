@@ -1,18 +1,18 @@
 """The PPS agent as a Drake system (reach paper §I.C–D, §II.C–I).
 
 Inputs: every camera's colour image and the measured joint angles; with a graph of RGB-D
-percepts (the grasp paper) also the depth image and the measured gripper opening (the
-fingers' proprioception); nothing else. Outputs: the commanded arm configuration, which
-moves along PPS Graph edges by linear interpolation in joint space, the gripper opening and
-the ungrasp command, and a status vector [edges completed, sync points passed, done] by
-which an experiment follows the trial.
+percepts (the grasp paper) also the depth image and the gripper's state, its measured
+opening and whether its reflex holds it closed (the hand's proprioception); nothing else.
+Outputs: the commanded arm configuration, which moves along PPS Graph edges by linear
+interpolation in joint space, the gripper opening and the ungrasp command, and a status
+vector [edges completed, sync points passed, done] by which an experiment follows the trial.
 
 Grasp trials (``Task.mode == "grasp"``, grasp paper §IV–VI) move along the planned path
 once (no forward-back-forward), with the gripper at ``Task.opening``: look at the target
-from the start node, plan (``agent.grasping``), go to n_p and make the final move (for
+from the start node (twice), plan (``agent.grasping``), go to n_p and make the final move (for
 ``cosine-servo`` a closed loop of looks and small steps, ``_servo``), retreat to n_p and
-look whether the object followed the hand, let go (``ungrasp``) if it did or the hand has
-closed, go back along the path and look at the target again.
+look whether the object followed the hand in the reflex's grip, let go (``ungrasp``) if it
+did or the hand has closed, go back along the path and look at the target again.
 
 Every edge is traversed forward-back-forward (§II.C): the agent looks at n_i (O_k(n_i, c)),
 moves to n_j, back to n_i, looks again (O''_k(n_i, c)), and moves to n_j once more; a Bump
@@ -60,12 +60,13 @@ from pps_drake.graph.pps_graph import PpsGraph
 from pps_drake.learning.edge_index import EdgeIndex
 from pps_drake.learning.events import is_bump
 from pps_drake.learning.features import d_vector, edge_features
-from pps_drake.perception.masks import connected_components, iou
+from pps_drake.perception.masks import connected_components, gripper_segment, iou
 from pps_drake.planning.reach_avoid import plan_reach
 from pps_drake.planning.wrist import fit_wrist_sweep, wrist_target
 
 GRASP_STEPS = (
     "look_target",
+    "look_target_again",
     "plan_grasp",
     "servo",
     "wrist_sweep",
@@ -185,7 +186,8 @@ class PpsAgent(LeafSystem):
         }
         self._planner = None
         if self.depth_cameras:
-            self._opening_measured = self.DeclareVectorInputPort("gripper_opening_measured", 1)
+            # [measured opening in [0, 1], 1. while the Palmar reflex holds the hand closed]
+            self._gripper = self.DeclareVectorInputPort("gripper_state", 2)
             if task.mode == "grasp":
                 self._planner = GraspPlanner.of(graph, self.depth_cameras[0])
         memory = Memory(node=0, rng=np.random.default_rng(task.seed))
@@ -224,7 +226,7 @@ class PpsAgent(LeafSystem):
             "babble": [("look", "first")],
             "reach": [("look", "first"), ("plan",)],
             "reach-avoid": [("look", "first"), ("sync",), ("look", "all"), ("plan",)],
-            "grasp": [("look_target",), ("plan_grasp",)],
+            "grasp": [("look_target",), ("look_target_again",), ("plan_grasp",)],
         }
         if self.task.mode not in steps:
             raise ValueError(f"unknown task mode {self.task.mode!r}")
@@ -327,6 +329,14 @@ class PpsAgent(LeafSystem):
             record["start_node"] = memory.node
             record["target_pixels"] = int(mask.sum())
             record["target_centre"] = memory.target.centre.tolist()
+            memory.busy_until = t + DECISION_PERIOD  # the next look sees another frame
+            return True
+        elif kind == "look_target_again":
+            # Two looks at a target no move has touched: how much image noise alone changes
+            # its percept, the unchanged cluster of the practice's IOUs (grasp._threshold).
+            found = segment(rgb, stored.rgb[memory.node], 1)
+            before = memory.target.mask
+            record["start_iou"] = (iou(before, found[0]) or 0.0) if found and before.any() else None
         elif kind == "plan_grasp":
             self._plan_grasp(memory)
         elif kind == "servo":
@@ -345,25 +355,28 @@ class PpsAgent(LeafSystem):
             n_p = memory.node
             mask = object_after_move(rgb, stored.rgb[n_p], stored.gripper[n_p], CHANGE_THRESHOLD)
             parts = connected_components(mask, MIN_OBJECT_AREA)
-            opening = float(self._opening_measured.Eval(context)[0])
+            opening, held = (float(v) for v in self._gripper.Eval(context))
             record["opening_measured"] = opening
             record["hand_closed"] = opening < memory.opening - CLOSED_BY
-            # A grasp as the agent perceives it (§V): the object's mask moved with the hand
-            # instead of staying put. The hand's feel alone is no guide: a block can be
-            # carried wedged in fingers that never closed on it, and fingers pressed on a
-            # block that stays put read as closed.
+            record["reflex_held"] = held > 0.5
+            # A grasp as the agent perceives it (§V): the object's mask left its place for
+            # the hand, while the reflex holds the hand closed. Neither alone will
+            # do: a block pushed along by open fingers seems to follow; a hand that closed
+            # on nothing, or on a block that stays put, has closed. The measured opening is
+            # no guide to the reflex: it can fire on the retreat, the fingers still closing.
             followed = followed_hand(
                 parts[0] if parts else np.zeros(self._shape, bool),
+                gripper_segment(rgb),
                 stored.hand_centre[n_p][:2],
                 memory.target.centre[:2],
             )
             record["object_followed_hand"] = followed
-            record["perceived_grasp"] = bool(followed)
+            record["perceived_grasp"] = bool(followed) and record["reflex_held"]
             memory.syncs += 1  # the experimenter looks at the retreat
             memory.busy_until = t + DECISION_PERIOD
             return True
         elif kind == "release":
-            if step[1] and (record.get("hand_closed") or record.get("perceived_grasp")):
+            if step[1] and (record.get("hand_closed") or record.get("reflex_held")):
                 memory.ungrasp = 1.0
                 memory.busy_until = t + RELEASE
                 return True
@@ -385,7 +398,7 @@ class PpsAgent(LeafSystem):
         eq.-4 step from the hand as seen and look again."""
         trace = memory.grasp.setdefault("servo", [])
         q = self._commanded(memory)
-        opening = float(self._opening_measured.Eval(context)[0])
+        opening = float(self._gripper.Eval(context)[0])
         goals = memory.servo_goals
         stop = None
         if opening < memory.opening - SERVO_CLOSED_BY:
