@@ -218,6 +218,7 @@ def _experiment(args: argparse.Namespace) -> int:
         args.rerun,
         workers=workers,
         method=args.method,
+        synchronous=not args.without_synchronous,
     )
     minutes = (time.perf_counter() - start) / 60
     for line in summary:
@@ -473,6 +474,12 @@ def build_parser() -> argparse.ArgumentParser:
         help="processes for independent trials (reach-avoid and the grasp experiments; "
         "default one per core, the same log for any count); babble and reach learn from "
         "trial to trial and run in order",
+    )
+    experiment.add_argument(
+        "--without-synchronous",
+        action="store_true",
+        help="reach-avoid: plan without synchronous contact, in a graph with moments too "
+        "(an ablation; P(Bump | B) is then summed over the sets that differ only in it)",
     )
     experiment.add_argument("--graph", required=True, help="graph file from build-graph")
     experiment.add_argument("--agent", required=True, help="agent file (JSON), read and extended")

@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from pps_drake.agent.knowledge import Knowledge, load_knowledge, save_knowledge
+from pps_drake.learning.features import SYNCHRONOUS, SYNCHRONOUS_COVER
 
 
 def _experiment(*args):
@@ -189,6 +190,24 @@ def test_reach_and_reach_avoid_from_the_command_line(
     _check_schema(results, "reach-avoid", ["reach", "avoid", "both"])
     assert results["trials"] == 2 and results["metrics"]["avoid"]["paper"] == 0.86
     assert (out / "fig9_reach_avoid.png").exists()
+    # The ablation: the same trials planned without synchronous contact, which the log's
+    # header and results.json record; its plans' final feature sets have none (the agent's
+    # own do: this graph has the moments).
+    planned = [json.loads(x)["plan_info"] for x in runs["1"][1].splitlines()[1:]]
+    assert any(SYNCHRONOUS in info["final_features"] for info in planned)
+    out = tmp_path / "avoid_flat"
+    result = _experiment(
+        "reach-avoid",
+        *("--scenario", "reach", "--graph", str(learning_graph_file)),
+        *("--agent", str(practised_agent), "--trials", "1", "--seed", "9"),
+        *("--workers", "1", "--without-synchronous", "--out", str(out)),
+    )
+    assert result.returncode == 0, result.stderr
+    assert json.loads((out / "results.json").read_text())["synchronous"] is False
+    header, *records = (json.loads(x) for x in (out / "trials.jsonl").read_text().splitlines())
+    assert header["header"]["synchronous"] is False
+    for record in records:
+        assert not {SYNCHRONOUS, SYNCHRONOUS_COVER} & set(record["plan_info"]["final_features"])
 
 
 def test_planning_model_learns_from_every_move_of_the_practice():

@@ -17,6 +17,7 @@ from pps_drake.learning.features import (
     d_features,
     d_vector,
     edge_features,
+    features_without,
     intersection_features,
     synchronous_cover,
 )
@@ -256,6 +257,26 @@ def test_edge_features_add_synchronous_contact_to_b():
     features = [frozenset({"a", "b"}), frozenset({"a", "b", SYNCHRONOUS}), frozenset({"a"})]
     assert candidate_final_edges(features, table) == [1]
     assert candidate_final_edges(features[::2], table) == [0]
+
+
+def test_a_table_projected_onto_the_features_a_graph_has():
+    table = BumpTable()
+    for _ in range(3):
+        table.record({"a", "b", SYNCHRONOUS, SYNCHRONOUS_COVER}, True)
+    table.record({"a", "b", SYNCHRONOUS}, True)
+    for _ in range(4):
+        table.record({"a", "b"}, False)
+    table.record({"a"}, False)
+    assert table.projected(features_without(moments=True, arm=True)) is table
+    # A graph without moments cannot tell synchronous contact: its {a, b} is every move
+    # that met the object in both cameras.
+    flat = table.projected(features_without(moments=False, arm=True))
+    assert flat.moves == {"a+b": 8, "a": 1} and flat.bumps == {"a+b": 4, "a": 0}
+    assert flat.p_bump_given_b({"a", "b"}) == 0.5
+    assert table.p_bump_given_b({"a", "b"}) == 0.0  # what it would read unprojected
+    features = [frozenset({"a", "b"}), frozenset({"a"})]
+    assert candidate_final_edges(features, flat) == [0]
+    assert features_without(moments=True, arm=False) == {ARM_CONTACT}
 
 
 def test_arm_contact_needs_one_moment_in_two_cameras_or_more():

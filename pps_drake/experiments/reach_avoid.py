@@ -64,17 +64,18 @@ def environments(setting, count: int, seed: int) -> list[dict]:
     return result
 
 
-def set_up(setting, graph: PpsGraph, knowledge: Knowledge, env: dict, role: int):
+def set_up(setting, graph: PpsGraph, knowledge: Knowledge, env: dict, role: int, synchronous=True):
     """The trial's world up to the obstacle's placement: the agent has looked at the target
     alone at its sync point, and the obstacle now stands in place. Returns the world and
-    (target, obstacle, target placement, obstacle placement)."""
+    (target, obstacle, target placement, obstacle placement). ``synchronous``: whether the
+    agent uses synchronous contact (``Task.synchronous``)."""
     target, obstacle = env["objects"][role], env["objects"][1 - role]
     p_target, p_obstacle = env["placements"][role], env["placements"][1 - role]
     world = TrialWorld(
         setting.scenario,
         graph,
         knowledge,
-        Task("reach-avoid", 2),
+        Task("reach-avoid", 2, synchronous=synchronous),
         {target: p_target, obstacle: None},
         setting.home,
     )
@@ -85,9 +86,19 @@ def set_up(setting, graph: PpsGraph, knowledge: Knowledge, env: dict, role: int)
     return world, (target, obstacle, p_target, p_obstacle)
 
 
-def trial(setting, graph: PpsGraph, knowledge: Knowledge, env: dict, e: int, role: int) -> dict:
+def trial(
+    setting,
+    graph: PpsGraph,
+    knowledge: Knowledge,
+    env: dict,
+    e: int,
+    role: int,
+    synchronous: bool = True,
+) -> dict:
     """One trial: object ``role`` of environment e is the target, the other the obstacle."""
-    world, (target, obstacle, p_target, p_obstacle) = set_up(setting, graph, knowledge, env, role)
+    world, (target, obstacle, p_target, p_obstacle) = set_up(
+        setting, graph, knowledge, env, role, synchronous
+    )
     edges = run_edges(world, None)
     memory = world.memory()
     return {
@@ -110,7 +121,9 @@ def trial(setting, graph: PpsGraph, knowledge: Knowledge, env: dict, e: int, rol
 _WORKER: dict = {}
 
 
-def _init_worker(graph_path: str, knowledge: dict, seed: int, count: int, scenario: str) -> None:
+def _init_worker(
+    graph_path: str, knowledge: dict, seed: int, count: int, scenario: str, synchronous: bool
+) -> None:
     graph = load_graph(graph_path, verify=False)
     # By name or file, as the parent read it: the objects keep the file's order.
     setting = setting_for(graph, LoadScenario(scenario))
@@ -119,12 +132,14 @@ def _init_worker(graph_path: str, knowledge: dict, seed: int, count: int, scenar
         setting=setting,
         knowledge=Knowledge.from_dict(knowledge),
         environments=environments(setting, count, seed),
+        synchronous=synchronous,
     )
 
 
 def _run_one(e: int, role: int) -> dict:
     w = _WORKER
-    return trial(w["setting"], w["graph"], w["knowledge"], w["environments"][e], e, role)
+    env = w["environments"][e]
+    return trial(w["setting"], w["graph"], w["knowledge"], env, e, role, w["synchronous"])
 
 
 def run(
@@ -137,9 +152,11 @@ def run(
     progress: bool = True,
     graph_path: Path | None = None,
     workers: int = 1,
+    synchronous: bool = True,
 ) -> tuple[Knowledge, dict]:
     """``trials`` is the number of environments (two trials each); with ``workers`` > 1
-    (and the graph's ``graph_path``) they run in worker processes."""
+    (and the graph's ``graph_path``) they run in worker processes. ``synchronous`` off: the
+    agent plans without synchronous contact (an ablation; recorded in the log's header)."""
     scenario = LoadScenario(scenario_name)
     setting = setting_for(graph, scenario)
     header = {
@@ -148,6 +165,8 @@ def run(
         "seed": seed,
         "environments": trials,
     }
+    if not synchronous:
+        header["synchronous"] = False
     log = TrialLog(out / "trials.jsonl", header)
     before_path = out / "agent_before.json"
     if not before_path.exists():
@@ -163,15 +182,16 @@ def run(
             setting=setting,
             knowledge=knowledge,
             environments=environments(setting, trials, seed),
+            synchronous=synchronous,
         )
         init, init_args = (lambda: None), ()
     else:
         init = _init_worker
-        init_args = (str(graph_path), knowledge.to_dict(), seed, trials, scenario_name)
+        init_args = (str(graph_path), knowledge.to_dict(), seed, trials, scenario_name, synchronous)
     run_jobs(jobs, log, workers, init, init_args, _run_one, "reach-avoid trials", progress)
     minutes = (time.perf_counter() - start) / 60
     rate = rate_per_minute(len(log.records) - done_before, minutes)
-    return finish(knowledge, log.records, graph, seed, out, scenario_name, rate)
+    return finish(knowledge, log.records, graph, seed, out, scenario_name, rate, synchronous)
 
 
 def _judge(bumps: list[list[bool]]) -> dict[str, bool]:
@@ -182,7 +202,9 @@ def _judge(bumps: list[list[bool]]) -> dict[str, bool]:
     return {"reach": reach, "avoid": avoid, "both": reach and avoid}
 
 
-def finish(knowledge, records, graph, seed, out, scenario_name, trials_per_minute):
+def finish(
+    knowledge, records, graph, seed, out, scenario_name, trials_per_minute, synchronous=True
+):
     n = len(records)
     paper = PAPER[graph.info.kind]
     metrics = {
@@ -211,6 +233,7 @@ def finish(knowledge, records, graph, seed, out, scenario_name, trials_per_minut
         graph_kind=graph.info.kind,
         paper_experiment=number,
         metrics=metrics,
+        synchronous=synchronous,
         trials_per_minute=trials_per_minute,
         figures=[figure.name],
     )

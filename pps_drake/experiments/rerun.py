@@ -102,7 +102,8 @@ def rerun(
         knowledge = Knowledge.from_dict(json.loads(path.read_text()), path)
         env = reach_avoid.environments(setting, header["environments"], seed)
         e, role = divmod(index, 2)
-        record = reach_avoid.trial(setting, graph, knowledge, env[e], e, role)
+        synchronous = header.get("synchronous", True)
+        record = reach_avoid.trial(setting, graph, knowledge, env[e], e, role, synchronous)
         keys = ("plan", "perceived", "ground_truth")
     return _write(out, index, records[index], record, keys)
 

@@ -69,6 +69,7 @@ def run_experiment(
     rerun: int | None = None,
     workers: int = 1,
     method: str = "all",
+    synchronous: bool = True,
 ) -> list[str]:
     if trials is not None and trials < 1:
         raise ExperimentError(f"--trials {trials}: expected at least 1")
@@ -77,6 +78,8 @@ def run_experiment(
             "--trials does not apply to grasp-openness: it repeats each of the practice's "
             "grasps at every opening"
         )
+    if not synchronous and name != "reach-avoid":
+        raise ExperimentError(f"--without-synchronous applies to reach-avoid only, not {name}")
     graph = load_graph(graph_path)
     _check_scenario(scenario, graph, graph_path)
     # Babble and grasp-reach start an agent (the other grasp experiments then name
@@ -124,7 +127,15 @@ def run_experiment(
         knowledge.require("thresholds", name, agent_path)
         knowledge.require("naive_bayes", name, agent_path)
         knowledge, info = reach_avoid.run(
-            graph, knowledge, trials, seed, out, scenario, graph_path=graph_path, workers=workers
+            graph,
+            knowledge,
+            trials,
+            seed,
+            out,
+            scenario,
+            graph_path=graph_path,
+            workers=workers,
+            synchronous=synchronous,
         )
     save_knowledge(knowledge, agent_path)
     return _summary(name, info)

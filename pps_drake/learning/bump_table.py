@@ -59,6 +59,21 @@ class BumpTable:
         rows.sort(key=lambda r: (-succession(r[1], r[2]), -r[2], r[0]))
         return [(k, b / n) for k, b, n in rows]
 
+    def projected(self, dropped) -> BumpTable:
+        """The table over feature sets without the features ``dropped``: the counts of every
+        set that differs from another only in them, summed. It is what an agent that
+        cannot compute those features would have counted over the same moves (a graph
+        without moments has no synchronous contact). Itself when nothing is dropped."""
+        dropped = frozenset(dropped)
+        if not any(features_of(k) & dropped for k in self.moves):
+            return self
+        out = BumpTable()
+        for k, n in self.moves.items():
+            b = key(features_of(k) - dropped)
+            out.moves[b] = out.moves.get(b, 0) + n
+            out.bumps[b] = out.bumps.get(b, 0) + self.bumps.get(k, 0)
+        return out
+
     def to_dict(self) -> dict:
         return {
             "moves": dict(sorted(self.moves.items())),

@@ -116,6 +116,17 @@ class EdgeIndex:
             index = graph.__dict__["_edge_index"] = cls.from_cameras(graph.cameras)
         return index
 
+    def without_moments(self) -> EdgeIndex:
+        """The same regions with no moments: no synchronous features (an ablation)."""
+        if self.moments is None:
+            return self
+        index = self.__dict__.get("_without_moments")
+        if index is None:
+            index = self.__dict__["_without_moments"] = EdgeIndex(
+                self.packed, self.width, None, self.arm
+            )
+        return index
+
     def overlaps(self, objects: Mapping[str, np.ndarray], camera: str) -> np.ndarray:
         """|O ∩ G(e, c)| for every edge e: G's bits gathered at O's pixels."""
         obj = objects.get(camera)

@@ -20,6 +20,13 @@ COVER = 0.25  # fraction of the object's silhouette, in every camera at one mome
 ARM_CONTACT = "arm_contact"  # the rest of the arm meets the object at one moment
 
 
+def features_without(moments: bool, arm: bool) -> frozenset[str]:
+    """The features a graph cannot give its edges: synchronous contact and cover without
+    the gripper's moments, the arm's contact without the arm's."""
+    dropped = frozenset() if moments else frozenset({SYNCHRONOUS, SYNCHRONOUS_COVER})
+    return dropped if arm else dropped | {ARM_CONTACT}
+
+
 def intersection_features(
     swept: Mapping[str, np.ndarray], objects: Mapping[str, np.ndarray]
 ) -> frozenset[str]:

@@ -59,7 +59,7 @@ from pps_drake.agent.perception import (
 from pps_drake.graph.pps_graph import PpsGraph
 from pps_drake.learning.edge_index import EdgeIndex
 from pps_drake.learning.events import is_bump
-from pps_drake.learning.features import d_vector, edge_features
+from pps_drake.learning.features import d_vector, edge_features, features_without
 from pps_drake.perception.masks import connected_components, gripper_segment, iou
 from pps_drake.planning.reach_avoid import plan_reach
 from pps_drake.planning.wrist import fit_wrist_sweep, wrist_target
@@ -119,6 +119,9 @@ class Task:
     # ``wrist``: the angle (rad, in [0, π)) the agent turns the opening to from the target's
     # axis: the one it learned (grasp-wrist), or each in turn while it practises.
     wrist_offset: float | None = None
+    # Whether the agent uses synchronous contact where its graph has the moments for it
+    # (off: the ablation of the reach report).
+    synchronous: bool = True
 
 
 @dataclass
@@ -167,7 +170,9 @@ class PpsAgent(LeafSystem):
         self.cameras = sorted(graph.cameras)
         self._topology = graph.to_networkx() if task.mode != "grasp" else None
         self._shape = graph.cameras[self.cameras[0]].rgb.shape[1:3]
-        self._moments = all(graph.cameras[c].moments is not None for c in self.cameras)
+        self._moments = task.synchronous and all(
+            graph.cameras[c].moments is not None for c in self.cameras
+        )
         self._arm = all(graph.cameras[c].arm_moments is not None for c in self.cameras)
         h, w = self._shape
         self._images = {
@@ -607,13 +612,20 @@ class PpsAgent(LeafSystem):
     def _plan(self, memory: Memory) -> None:
         """Chooses the reach trajectory from the current node (§II.F, eqs. 12–15;
         ``planning.reach_avoid.plan_reach``)."""
+        index = EdgeIndex.of(self.graph)
+        if not self.task.synchronous:
+            index = index.without_moments()
+        # P(Bump | B) over the feature sets this graph gives its edges.
+        table = self.knowledge.bump_table.projected(
+            features_without(index.moments is not None, index.arm is not None)
+        )
         plan = plan_reach(
-            EdgeIndex.of(self.graph),
+            index,
             self._topology,
             self.graph.edges,
             memory.node,
             memory.objects,
-            self.knowledge.bump_table,
+            table,
             self.knowledge.naive_bayes,
             self.knowledge.cameras or self.cameras,
             avoid=self.task.mode == "reach-avoid",
