@@ -10,6 +10,7 @@ lost, however the run was stopped.
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import os
 import shutil
@@ -36,7 +37,8 @@ class ReproduceError(ValueError):
 class Scale:
     """Graph sizes and trial counts of a run; None keeps the paper's (the commands'
     defaults). ``literal``: also build the reach paper's literal graph (uniform sampling,
-    hull swept regions) and run Experiment 6 in it beside ours."""
+    hull swept regions) and run Experiment 6 in it beside ours; ``ablation``: and in the
+    graphs between the two (``ABLATION``)."""
 
     name: str
     reach_nodes: int = 1001
@@ -49,6 +51,7 @@ class Scale:
     grasp_wrist: int | None = None
     grasp: int | None = None
     literal: bool = True
+    ablation: bool = True
 
     def counts(self) -> dict:
         """What differs from the papers' scale, for the report's head."""
@@ -68,6 +71,7 @@ QUICK = Scale(
     grasp_wrist=1,
     grasp=5,
     literal=False,
+    ablation=False,
 )
 
 
@@ -103,37 +107,82 @@ def _step(key: str, paper: str, seed: int, command: str, title: str = "") -> Ste
     return Step(key, paper, seed, tuple(command.split()), title)
 
 
+@dataclass(frozen=True)
+class Exp6Graph:
+    """A sampled graph Experiment 6 runs in: its file, sampling and swept regions, the
+    experiment's folder and its copy of the agent in a seed's folder, whether the agent uses
+    synchronous contact there, and a title."""
+
+    graph: str
+    sampling: str
+    swept: str
+    out: str
+    agent: str
+    synchronous: bool = True
+    title: str = ""
+
+
+OURS = Exp6Graph("sampled_hv.h5", "hand-in-view", "exact", "exp6_reach_avoid_sampled",
+                 "agent_exp6.json", title="our sampled graph")
+LITERAL = Exp6Graph("sampled_literal.h5", "uniform", "hull", "exp6_reach_avoid_literal",
+                    "agent_exp6_literal.json",
+                    title="the paper's literal graph (uniform, hull swept regions)")
+
+
+def _ablation(graph, sampling, swept, name, synchronous, title) -> Exp6Graph:
+    out = f"exp6_ablation_{name}"
+    return Exp6Graph(graph, sampling, swept, out, f"agent_{out}.json", synchronous, title)
+
+
+# {uniform, hand-in-view} x {hull, exact}, exact ones with and without synchronous contact:
+# with OURS and LITERAL, what each of our departures adds (the report's ablation table).
+ABLATION = (
+    _ablation("sampled_uniform_exact.h5", "uniform", "exact", "uniform_exact", True,
+              "uniform, exact swept regions"),
+    _ablation("sampled_uniform_exact.h5", "uniform", "exact", "uniform_exact_nosync", False,
+              "uniform, exact swept regions, no synchronous contact"),
+    _ablation("sampled_hv_hull.h5", "hand-in-view", "hull", "hv_hull", True,
+              "hand in view, hull swept regions"),
+    _ablation("sampled_hv.h5", "hand-in-view", "exact", "hv_exact_nosync", False,
+              "hand in view, exact swept regions, no synchronous contact"),
+)
+
+
+def exp6_graphs(scale: Scale) -> list[Exp6Graph]:
+    """The graphs Experiment 6 runs in at ``scale``: ours (at the scale's swept regions),
+    the paper's literal one, and the ablation's."""
+    ours = dataclasses.replace(OURS, swept=scale.reach_swept)
+    return [ours] + [LITERAL] * scale.literal + list(ABLATION) * scale.ablation
+
+
 def reach_steps(seed: int, scale: Scale, workers: int | None) -> list[Step]:
     """The reach paper's chain for one seed (results/reach-paper's commands): the Learning
-    Graph, our sampled graph (hand in view), babbling (Experiments 2-3), reaching
-    (Experiment 4), reach-avoid in the Learning Graph (Experiment 5) and in the sampled
-    graph (Experiment 6), and with ``scale.literal`` Experiment 6 in the paper's literal
-    sampled graph (uniform, hull swept regions) too. Experiment 6 starts from the agent as
-    Experiment 4 left it."""
+    Graph, the sampled graphs (``exp6_graphs``: ours, hand in view, and at the papers' scale
+    the paper's literal one and the ablation's), babbling (Experiments 2-3), reaching
+    (Experiment 4), reach-avoid in the Learning Graph (Experiment 5) and in every sampled
+    graph (Experiment 6). Each Experiment 6 starts from the agent as Experiment 4 left it."""
     d = f"reach/seed{seed}"
     build = f"build-graph --scenario reach --seed {seed}"
-    sampled = f"{build} --kind sampled --nodes {scale.reach_nodes}"
     agent = f"{d}/agent.json"
 
-    def experiment(name, graph, out, trials, agent_file=agent, parallel=False):
+    def experiment(name, graph, out, trials, agent_file=agent, parallel=False, extra=""):
         return (
             f"experiment {name} --scenario reach --graph {d}/{graph} --agent {agent_file} "
-            f"--seed {seed}{_trials(trials)}{_workers(workers) if parallel else ''} "
+            f"--seed {seed}{_trials(trials)}{_workers(workers) if parallel else ''}{extra} "
             f"--out {d}/{out}"
         )
 
-    literal = scale.literal
+    graphs = exp6_graphs(scale)
     steps = [
         _step(f"{d}/learning.h5", "reach", seed,
               f"{build} --kind learning --out {d}/learning.h5", "the Learning Graph"),
-        _step(f"{d}/sampled_hv.h5", "reach", seed,
-              f"{sampled} --swept {scale.reach_swept} --sampling hand-in-view "
-              f"--out {d}/sampled_hv.h5", "our sampled graph (hand in view)"),
     ]
-    if literal:
-        steps.append(_step(f"{d}/sampled_literal.h5", "reach", seed,
-                           f"{sampled} --swept hull --out {d}/sampled_literal.h5",
-                           "the paper's literal graph (uniform, hull swept regions)"))
+    for g in {g.graph: g for g in graphs}.values():
+        sampling = " --sampling hand-in-view" if g.sampling == "hand-in-view" else ""
+        steps.append(_step(f"{d}/{g.graph}", "reach", seed,
+                           f"{build} --kind sampled --nodes {scale.reach_nodes} "
+                           f"--swept {g.swept}{sampling} --out {d}/{g.graph}",
+                           f"the sampled graph: {g.title}"))
     steps += [
         _step(f"{d}/exp2_babble", "reach", seed,
               experiment("babble", "learning.h5", "exp2_babble", scale.babble),
@@ -141,27 +190,19 @@ def reach_steps(seed: int, scale: Scale, workers: int | None) -> list[Step]:
         _step(f"{d}/exp4_reach", "reach", seed,
               experiment("reach", "learning.h5", "exp4_reach", scale.reach),
               "Experiment 4: learning to reach"),
-        _step(f"{d}/agent_exp6.json", "reach", seed, f"copy {agent} {d}/agent_exp6.json"),
     ]
-    if literal:
-        steps.append(_step(f"{d}/agent_exp6_literal.json", "reach", seed,
-                           f"copy {agent} {d}/agent_exp6_literal.json"))
-    steps += [
-        _step(f"{d}/exp5_reach_avoid_learning", "reach", seed,
-              experiment("reach-avoid", "learning.h5", "exp5_reach_avoid_learning",
-                         scale.reach_avoid, parallel=True),
-              "Experiment 5: reach and avoid, Learning Graph"),
-        _step(f"{d}/exp6_reach_avoid_sampled", "reach", seed,
-              experiment("reach-avoid", "sampled_hv.h5", "exp6_reach_avoid_sampled",
-                         scale.reach_avoid, f"{d}/agent_exp6.json", parallel=True),
-              "Experiment 6: reach and avoid, our sampled graph"),
-    ]
-    if literal:
-        steps.append(_step(f"{d}/exp6_reach_avoid_literal", "reach", seed,
-                           experiment("reach-avoid", "sampled_literal.h5",
-                                      "exp6_reach_avoid_literal", scale.reach_avoid,
-                                      f"{d}/agent_exp6_literal.json", parallel=True),
-                           "Experiment 6: reach and avoid, the paper's literal graph"))
+    steps += [_step(f"{d}/{g.agent}", "reach", seed, f"copy {agent} {d}/{g.agent}")
+              for g in graphs]
+    steps.append(_step(f"{d}/exp5_reach_avoid_learning", "reach", seed,
+                       experiment("reach-avoid", "learning.h5", "exp5_reach_avoid_learning",
+                                  scale.reach_avoid, parallel=True),
+                       "Experiment 5: reach and avoid, Learning Graph"))
+    for g in graphs:
+        extra = "" if g.synchronous else " --without-synchronous"
+        steps.append(_step(f"{d}/{g.out}", "reach", seed,
+                           experiment("reach-avoid", g.graph, g.out, scale.reach_avoid,
+                                      f"{d}/{g.agent}", parallel=True, extra=extra),
+                           f"Experiment 6: reach and avoid, {g.title}"))
     return steps
 
 

@@ -18,18 +18,18 @@ TINY = Scale("tiny", **TINY_SETTINGS)
 def test_each_paper_runs_in_the_order_of_its_prerequisites():
     steps = plan(("reach", "grasp"), [3, 4], FULL)
     keys = [s.key for s in steps]
-    assert keys[:3] == [
+    assert keys[:5] == [
         "reach/seed3/learning.h5",
         "reach/seed3/sampled_hv.h5",
         "reach/seed3/sampled_literal.h5",
+        "reach/seed3/sampled_uniform_exact.h5",
+        "reach/seed3/sampled_hv_hull.h5",
     ]
     names = [s.args[1] for s in steps if s.args[0] == "experiment" and s.seed == 3]
     assert names == [
         "babble",
         "reach",
-        "reach-avoid",
-        "reach-avoid",
-        "reach-avoid",
+        *["reach-avoid"] * 7,  # Experiment 5, and 6 in each of six sampled graphs
         "grasp-reach",
         "grasp-openness",
         "grasp-wrist",
@@ -49,7 +49,7 @@ def test_each_paper_runs_in_the_order_of_its_prerequisites():
     quick = plan(("grasp",), [3], QUICK)
     assert all(s.paper == "grasp" for s in quick)
     assert all("--trials" in s.args for s in quick if s.args[1] in ("grasp-reach", "grasp"))
-    assert not any("literal" in s.key for s in plan(("reach",), [3], QUICK))
+    assert not any("literal" in s.key or "ablation" in s.key for s in plan(("reach",), [3], QUICK))
 
 
 def test_a_run_folder_refuses_other_settings(tmp_path):
@@ -153,3 +153,40 @@ def test_the_report_says_when_babbling_never_met_the_object(tmp_path):
     results["metrics"]["bump"]["ground_truth"] = {"count": 3, "n": 24, "rate": 0.125}
     (folder / "results.json").write_text(json.dumps(results))
     assert "no move moved" not in write_report(tmp_path, steps, log, QUICK).read_text()
+
+
+def test_the_report_puts_experiment_6_of_every_sampled_graph_in_one_table(tmp_path):
+    from pps_drake.report.reproduction import write_report
+    from pps_drake.reproduce import exp6_graphs
+
+    graphs = exp6_graphs(FULL)
+    assert {(g.sampling, g.swept, g.synchronous) for g in graphs} == {
+        (sampling, swept, sync)
+        for sampling in ("uniform", "hand-in-view")
+        for swept, sync in (("hull", True), ("exact", True), ("exact", False))
+    }
+    nosync = [s for s in plan(("reach",), [5], FULL) if "--without-synchronous" in s.args]
+    assert len(nosync) == 2 and all(s.args[1] == "reach-avoid" for s in nosync)
+    for seed in (5, 6):
+        for k, g in enumerate(graphs):
+            folder = tmp_path / "reach" / f"seed{seed}" / g.out
+            folder.mkdir(parents=True)
+            rates = {m: {"count": k + 1, "n": 10, "rate": (k + 1) / 10} for m in METRICS}
+            metrics = {
+                m: {"ground_truth": r, "perceived": r, "paper": 0.9} for m, r in rates.items()
+            }
+            results = {"experiment": "reach-avoid", "paper_experiment": 6, "scenario": "reach",
+                       "seed": seed, "trials": 10, "figures": [], "metrics": metrics}  # fmt: skip
+            (folder / "results.json").write_text(json.dumps(results))
+    steps = plan(("reach",), [5, 6], FULL)
+    log = {"settings": {"papers": ["reach"], "seeds": [5, 6], "scale": "full"}, "steps": {}}
+    text = write_report(tmp_path, steps, log, FULL).read_text()
+    table = text.split("what each departure adds")[1].split("\n\n")[1].splitlines()
+    assert len(table) == 2 + len(graphs)  # header, rule, one row per graph
+    # Each row pools its graph's two seeds: graph k has k + 1 of 10 at each.
+    for k, row in enumerate(table[2:]):
+        assert f"{2 * (k + 1)}/20" in row
+    assert "| uniform | hull | no |" in text and "| hand-in-view | exact | yes |" in text
+
+
+METRICS = ("reach", "avoid", "both")

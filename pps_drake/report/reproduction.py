@@ -21,6 +21,7 @@ from pps_drake.graph.store import GraphFileError, graph_summary
 
 PACKAGES = ("pps_drake", "drake", "numpy", "scipy", "networkx", "opencv-python-headless")
 
+METRICS_6 = ("reach", "avoid", "both")
 # Each experiment's folder name in a seed's folder, with its title.
 EXPERIMENTS = {
     "reach": [
@@ -206,6 +207,37 @@ def _experiment_section(doc: Document, runs: list[tuple[int, Path, dict]], title
                 doc.figure(folder / name, f"seed {seed}: {name}")
 
 
+def _ablation(doc: Document, folders: list[tuple[int, Path]]) -> None:
+    """Experiment 6 in every sampled graph the run has (``reproduce.exp6_graphs``): what
+    each of our departures from the paper's literal graph adds, pooled over the seeds."""
+    from pps_drake.reproduce import FULL, exp6_graphs
+
+    rows = []
+    for g in exp6_graphs(FULL):
+        runs = [
+            (str(folder / g.out), data)
+            for _, folder in folders
+            if (data := _results(folder / g.out)) is not None
+        ]
+        if not runs:
+            continue
+        m = pool_results(runs)["metrics"]
+        sync = "yes" if g.synchronous and g.swept == "exact" else "no"
+        rows.append(
+            [g.sampling, g.swept, sync, *(_counted(m[k]["ground_truth"]) for k in METRICS_6)]
+        )
+    if len(rows) < 2:
+        return
+    doc.heading(3, "Experiment 6 in each sampled graph: what each departure adds")
+    header = ["sampling", "swept regions", "synchronous contact"]
+    doc.table(header + [f"{k}, ground truth [95%]" for k in METRICS_6], rows)
+    doc.para(
+        "The same agent (as Experiment 4 left it) and the same environments in every graph; "
+        "a graph without moments (hull swept regions) has no synchronous contact, and the "
+        "agent reads P(Bump | B) there over the sets that differ only in it, summed."
+    )
+
+
 def _notes(doc: Document, runs: list[tuple[int, Path, dict]]) -> None:
     """What an experiment learned beside its rates: Naive Bayes's accuracy beside the share
     of the majority class, the adopted opening, the wrist's offset, the change threshold."""
@@ -333,6 +365,8 @@ def write_report(root: Path, steps: list, log: dict, scale) -> Path:
             ]
             if runs:
                 _experiment_section(doc, runs, title)
+        if paper == "reach":
+            _ablation(doc, folders)
     _graphs(doc, root)
     doc.heading(2, "How our method departs from the papers'")
     doc.bullets(DEPARTURES)
