@@ -52,8 +52,8 @@ SERVO_CLOSED_BY = 0.25  # the reflex has closed the hand (a finger pressed on so
 SERVO_DONE = 2.0  # (u, v, d) distance, pixels: near enough
 SERVO_STALL = 3  # looks without coming nearer that end a phase of the servo
 SERVO_ASTRAY = 1.5  # times its first distance from the stand-off: the servo has gone astray
-# The wrist sweep of ``wrist`` at the stand-off: looks at these turns of the wrist joint.
 HAND_TOUCH_PX = 3  # an object this near the gripper's mask touches the hand (followed_hand)
+# The wrist sweep of ``wrist`` at the stand-off: looks at these turns of the wrist joint.
 WRIST_SWEEP = tuple(np.radians(np.arange(0, 180, 30)))
 WRIST_JACOBIANS = 300  # nodes of N_J whose local models find the wrist joint
 
