@@ -613,7 +613,7 @@ class PpsAgent(LeafSystem):
         """Chooses the reach trajectory from the current node (§II.F, eqs. 12–15;
         ``planning.reach_avoid.plan_reach``)."""
         index = EdgeIndex.of(self.graph)
-        if not self.task.synchronous:
+        if not self._moments:  # none in the graph, or the task turned them off
             index = index.without_moments()
         # P(Bump | B) over the feature sets this graph gives its edges.
         table = self.knowledge.bump_table.projected(
