@@ -76,6 +76,27 @@ def test_whole_graph_d_equals_per_edge_d_with_wide_swept_regions():
             assert np.array_equal(fast, slow)
 
 
+@pytest.mark.parametrize("margin", [1, 2, 3, 5])
+def test_whole_graph_d_is_exact_at_every_window_width(monkeypatch, margin):
+    """With first windows this narrow, squares of every size meet the window's edge, so
+    each edge is read again, some of them several times (the exactness bound of
+    ``EdgeIndex._squares``)."""
+    from pps_drake.learning import edge_index
+
+    monkeypatch.setattr(edge_index, "MARGIN", margin)
+    rng = np.random.default_rng(5)
+    shape = (48, 64)
+    masks = np.stack([_blobs(rng, shape, 2, 20) for _ in range(30)])
+    masks[1] = False
+    masks[1, 5:40, 10:45] = True  # a square whose side the windows must find exactly
+    index, e = _index_of(masks)
+    for _ in range(6):
+        obj = {"c": _blobs(rng, shape, 1, 4)}
+        fast = index.d_matrix(obj, ["c"])
+        slow = np.array([d_vector({"c": masks[k]}, obj, ["c"]) for k in range(e)])
+        assert np.array_equal(fast, slow)
+
+
 @pytest.fixture(scope="module")
 def graph(learning_graph_file):
     return load_graph(learning_graph_file)

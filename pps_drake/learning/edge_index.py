@@ -28,15 +28,23 @@ from pps_drake.learning.features import (
     SYNCHRONOUS_COVER,
 )
 
-MARGIN = 24  # px around an object's bounding box in which G's erosion depth is read
+MARGIN = 14  # px around an object's bounding box in which G's erosion depth is read
 
 
-def _chebyshev_radius(mask: np.ndarray) -> np.ndarray:
-    """L(p): the largest k with the square [p − k, p + k]² inside ``mask`` (outside the
-    array counts as outside the mask); −1 off the mask."""
-    padded = cv2.copyMakeBorder(mask.astype(np.uint8), 1, 1, 1, 1, cv2.BORDER_CONSTANT, value=0)
-    distance = cv2.distanceTransform(padded, cv2.DIST_C, 3)[1:-1, 1:-1]
-    return distance.astype(np.int32) - 1
+def _chebyshev_distance(mask: np.ndarray) -> np.ndarray:
+    """L(p) + 1 as float32, L(p) the largest k with the square [p − k, p + k]² inside
+    ``mask`` (outside the array counts as outside the mask); 0 off the mask."""
+    mask = np.asarray(mask)
+    mask = mask.view(np.uint8) if mask.dtype == bool else mask.astype(np.uint8)
+    padded = cv2.copyMakeBorder(mask, 1, 1, 1, 1, cv2.BORDER_CONSTANT, value=0)
+    return cv2.distanceTransform(padded, cv2.DIST_C, 3)[1:-1, 1:-1]
+
+
+def _depth(odd: np.ndarray, even: np.ndarray) -> np.ndarray:
+    """f = max(2L + 1, 2L' + 2, 0) from ``_chebyshev_distance`` of a mask (L + 1) and of the
+    mask eroded by 2 x 2 (L' + 1), any shape (``erosion_depth``)."""
+    f = np.maximum(2 * odd.astype(np.int32) - 1, 2 * even.astype(np.int32))
+    return np.maximum(f, 0)
 
 
 def erosion_depth(mask: np.ndarray) -> np.ndarray:
@@ -44,11 +52,9 @@ def erosion_depth(mask: np.ndarray) -> np.ndarray:
     [p − ⌊s/2⌋, p + s − 1 − ⌊s/2⌋]²) keeps pixel p; 0 off the mask. These windows nest as s
     grows, so p survives every side up to f(p) and none beyond it. An odd side 2k + 1 fits
     where the Chebyshev radius L(p) ≥ k; an even side 2k where the mask eroded by 2 (window
-    [p − 1, p]²) has radius ≥ k − 1 at p."""
+    [p − 1, p]²) has radius L'(p) ≥ k − 1."""
     mask = np.asarray(mask, dtype=bool)
-    odd = 2 * _chebyshev_radius(mask) + 1  # −1 off the mask
-    even = 2 * _chebyshev_radius(_shift_and(mask)) + 2  # 0 where no 2 x 2 window fits
-    return np.maximum(np.maximum(odd, even), 0).astype(np.int32)
+    return _depth(_chebyshev_distance(mask), _chebyshev_distance(_shift_and(mask)))
 
 
 def _shift_and(mask: np.ndarray) -> np.ndarray:
@@ -230,31 +236,39 @@ class EdgeIndex:
         return out
 
     def _squares(
-        self, obj: np.ndarray, camera: str, edges: np.ndarray, margin: int = MARGIN
+        self, obj: np.ndarray, camera: str, edges: np.ndarray, margin: int = 0
     ) -> np.ndarray:
         """D_5–D_7 of ``edges`` (each meeting the object), read on a window of ``margin``
-        pixels around the object: all the edges' windows of G in one array, the windows
-        apart by rows and columns off every mask, so one distance transform serves all.
-        Edges where a square that fits G at the object could reach the window's edge (and
-        G go on beyond it) are read again on a window twice as wide."""
+        (default MARGIN) pixels around the object: all the edges' windows of G in one array,
+        the windows apart by rows and columns off every mask, so that one distance transform
+        serves all, and G's erosion depth read at the object's pixels only.
+
+        A window cuts a square short only where it reaches the window's edge: the Chebyshev
+        radii L and L' (``erosion_depth``) of a pixel of O are exact while L ≤ margin − 1 and
+        L' ≤ margin − 2, which holds wherever f_G = max(2L + 1, 2L' + 2) ≤ 2 margin − 2.
+        Edges with a deeper f_G at the object are read again on a window twice as wide."""
+        margin = margin or MARGIN
         h, w = obj.shape
         rows, cols = np.nonzero(obj)
         r0, r1 = max(rows.min() - margin, 0), min(rows.max() + margin + 1, h)
         c0, c1 = max(cols.min() - margin, 0), min(cols.max() + margin + 1, w)
         o = obj[r0:r1, c0:c1]
-        f_o = erosion_depth(o)
+        f_o = erosion_depth(o)[o]  # (n,) at the object's pixels
         k, wh, ww = len(edges), r1 - r0, c1 - c0
-        tiles = np.zeros((k, wh + 1, ww + 1), bool)
+        tiles = np.zeros((k, wh + 1, ww + 1), np.uint8)
         tiles[:, :wh, :ww] = self.window(camera, edges, slice(r0, r1), slice(c0, c1))
-        f_g = erosion_depth(tiles.reshape(k * (wh + 1), ww + 1)).reshape(tiles.shape)
-        f_g, g = f_g[:, :wh, :ww], tiles[:, :wh, :ww]
-        at_object = f_g[:, o]
+        stacked = tiles.reshape(k * (wh + 1), ww + 1)
+        o_rows, o_cols = np.nonzero(o)
+        at = (np.arange(k)[:, None] * (wh + 1) + o_rows[None, :], o_cols[None, :])  # (k, n)
+        g_o = stacked[at].astype(bool)
+        odd = _chebyshev_distance(stacked)[at]
+        f_g = _depth(odd, _chebyshev_distance(_shift_and(stacked.view(bool)))[at])
         out = np.empty((k, 3))
-        out[:, 0] = np.where(g, f_o, 0).reshape(k, -1).max(axis=1) + 1
-        out[:, 1] = at_object.max(axis=1) + 1
-        out[:, 2] = np.minimum(at_object, f_o[o]).max(axis=1) + 1
+        out[:, 0] = np.where(g_o, f_o[None, :], 0).max(axis=1) + 1
+        out[:, 1] = f_g.max(axis=1) + 1
+        out[:, 2] = np.minimum(f_g, f_o[None, :]).max(axis=1) + 1
         inner = r0 > 0 or r1 < h or c0 > 0 or c1 < w
-        again = np.flatnonzero(at_object.max(axis=1) + 1 >= margin) if inner else []
+        again = np.flatnonzero(f_g.max(axis=1) > 2 * margin - 2) if inner else []
         if len(again):
             out[again] = self._squares(obj, camera, edges[again], 2 * margin)
         return out
