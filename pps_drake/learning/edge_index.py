@@ -47,6 +47,23 @@ def _depth(odd: np.ndarray, even: np.ndarray) -> np.ndarray:
     return np.maximum(f, 0)
 
 
+def _depth_at(mask: np.ndarray, at: tuple[np.ndarray, np.ndarray]) -> np.ndarray:
+    """``erosion_depth`` of the uint8 ``mask`` read at the pixels ``at`` (row and column
+    index arrays) alone, with one distance transform: f = 2L + 1, or 2L + 2 where the even
+    square [p − L − 1, p + L]² also lies inside the mask (then L' = L), which one
+    summed-area lookup per pixel tells."""
+    L = _chebyshev_distance(mask)[at].astype(np.int64) - 1
+    r, c = at[0] - L - 1, at[1] - L - 1
+    side = 2 * L + 2
+    inside = (r >= 0) & (c >= 0) & (L >= 0)
+    r, c = np.where(inside, r, 0), np.where(inside, c, 0)
+    r2, c2 = np.where(inside, r + side, 0), np.where(inside, c + side, 0)
+    area = cv2.integral(mask, sdepth=cv2.CV_32S)
+    ones = area[r2, c2] - area[r, c2] - area[r2, c] + area[r, c]
+    even = inside & (ones == side * side)
+    return np.maximum(2 * L + 1 + even, 0)
+
+
 def erosion_depth(mask: np.ndarray) -> np.ndarray:
     """f(p): the largest side s of a square whose erosion (cv2.erode's anchor: the window
     [p − ⌊s/2⌋, p + s − 1 − ⌊s/2⌋]²) keeps pixel p; 0 off the mask. These windows nest as s
@@ -261,8 +278,7 @@ class EdgeIndex:
         o_rows, o_cols = np.nonzero(o)
         at = (np.arange(k)[:, None] * (wh + 1) + o_rows[None, :], o_cols[None, :])  # (k, n)
         g_o = stacked[at].astype(bool)
-        odd = _chebyshev_distance(stacked)[at]
-        f_g = _depth(odd, _chebyshev_distance(_shift_and(stacked.view(bool)))[at])
+        f_g = _depth_at(stacked, at)
         out = np.empty((k, 3))
         out[:, 0] = np.where(g_o, f_o[None, :], 0).max(axis=1) + 1
         out[:, 1] = f_g.max(axis=1) + 1
