@@ -29,6 +29,7 @@ from pps_drake.learning.features import (
 )
 
 MARGIN = 14  # px around an object's bounding box in which G's erosion depth is read
+RECENT = 16  # objects whose overlaps an index keeps
 
 
 def _chebyshev_distance(mask: np.ndarray) -> np.ndarray:
@@ -117,6 +118,7 @@ class EdgeIndex:
         self.arm = dict(arm) if arm is not None else None
         self.sizes = {c: _POPCOUNT[p].reshape(len(p), -1).sum(axis=1) for c, p in packed.items()}
         self.num_edges = len(next(iter(self.packed.values())))
+        self._recent: dict[tuple, np.ndarray] = {}  # overlaps of the last few objects
 
     @classmethod
     def from_cameras(cls, cameras: Mapping[str, object]) -> EdgeIndex:
@@ -151,13 +153,28 @@ class EdgeIndex:
         return index
 
     def overlaps(self, objects: Mapping[str, np.ndarray], camera: str) -> np.ndarray:
-        """|O ∩ G(e, c)| for every edge e: G's bits gathered at O's pixels."""
+        """|O ∩ G(e, c)| for every edge e (read-only): G's bits gathered at O's pixels. A plan
+        asks for the same object's twice (B, then D), so the last few answers are kept."""
         obj = objects.get(camera)
         if obj is None or not obj.any():
             return np.zeros(self.num_edges, np.int64)
+        key = (camera, obj.shape, np.packbits(obj).tobytes())
+        if key not in self._recent:
+            if len(self._recent) >= RECENT:
+                self._recent.pop(next(iter(self._recent)))
+            self._recent[key] = self._overlaps(obj, camera)
+            self._recent[key].setflags(write=False)
+        return self._recent[key]
+
+    def _overlaps(self, obj: np.ndarray, camera: str) -> np.ndarray:
+        packed = self.packed[camera]
         rows, cols = np.nonzero(obj)
-        bytes_ = self.packed[camera][:, rows, cols >> 3]
-        return ((bytes_ >> (7 - (cols & 7)).astype(np.uint8)) & 1).sum(axis=1, dtype=np.int64)
+        # The bytes holding O's pixels, each once, and which of their bits are O's.
+        where, inverse = np.unique(rows * packed.shape[2] + (cols >> 3), return_inverse=True)
+        bits = np.zeros(len(where), np.uint8)
+        np.bitwise_or.at(bits, inverse, (128 >> (cols & 7)).astype(np.uint8))
+        met = packed.reshape(len(packed), -1)[:, where] & bits
+        return _POPCOUNT[met].sum(axis=1)
 
     def window(self, camera: str, edges: np.ndarray, rows: slice, cols: slice) -> np.ndarray:
         """G(e, c)[rows, cols] of ``edges``, unpacked: (len(edges), rows, cols) bool."""
