@@ -10,6 +10,8 @@ from pydrake.multibody.plant import MultibodyPlant
 from pydrake.multibody.tree import Body
 from pydrake.systems.framework import BasicVector, Context, LeafSystem
 
+NEAR_SLACK = 1e-6  # m added to the first look's reach, against rounding
+
 
 class BreakBeam(LeafSystem):
     """True when anything but the gripper itself crosses the segment between the fingertips.
@@ -62,6 +64,12 @@ class BreakBeam(LeafSystem):
         the first found. The experimenter uses it to tell what broke the beam."""
         found: set[GeometryId] = set()
         p_WE, p_WR = self.beam_endpoints(query)
+        # Signed distance is 1-Lipschitz: a geometry holding a point of the beam lies within
+        # half the beam's length of its middle. Most of the time nothing but the gripper does.
+        middle, half = (p_WE + p_WR) / 2, float(np.linalg.norm(p_WR - p_WE)) / 2
+        near = query.ComputeSignedDistanceToPoint(middle, threshold=half + NEAR_SLACK)
+        if all(hit.id_G in self._ignored for hit in near):
+            return found
         for s in self._fractions:
             p_WQ = p_WE + s * (p_WR - p_WE)
             for hit in query.ComputeSignedDistanceToPoint(p_WQ, threshold=0.0):
