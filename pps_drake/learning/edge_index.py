@@ -42,14 +42,14 @@ def _chebyshev_distance(mask: np.ndarray) -> np.ndarray:
 
 
 def _depth(odd: np.ndarray, even: np.ndarray) -> np.ndarray:
-    """f = max(2L + 1, 2L' + 2, 0) from ``_chebyshev_distance`` of a mask (L + 1) and of the
-    mask eroded by 2 x 2 (L' + 1), any shape (``erosion_depth``)."""
+    """f = max(2L + 1, 2L' + 2, 0) (``erosion_depth``) from ``odd`` = L + 1 and ``even`` =
+    L' + 1, the ``_chebyshev_distance`` of a mask and of the mask eroded by 2 x 2."""
     f = np.maximum(2 * odd.astype(np.int32) - 1, 2 * even.astype(np.int32))
     return np.maximum(f, 0)
 
 
 def _depth_at(mask: np.ndarray, at: tuple[np.ndarray, np.ndarray]) -> np.ndarray:
-    """``erosion_depth`` of the uint8 ``mask`` read at the pixels ``at`` (row and column
+    """``erosion_depth`` of ``mask`` (uint8, 0 or 1) read at the pixels ``at`` (row and column
     index arrays) alone, with one distance transform: f = 2L + 1, or 2L + 2 where the even
     square [p − L − 1, p + L]² also lies inside the mask (then L' = L), which one
     summed-area lookup per pixel tells."""
@@ -157,7 +157,9 @@ class EdgeIndex:
         asks for the same object's twice (B, then D), so the last few answers are kept."""
         obj = objects.get(camera)
         if obj is None or not obj.any():
-            return np.zeros(self.num_edges, np.int64)
+            none = np.zeros(self.num_edges, np.int64)
+            none.setflags(write=False)
+            return none
         key = (camera, obj.shape, np.packbits(obj).tobytes())
         if key not in self._recent:
             if len(self._recent) >= RECENT:
@@ -270,17 +272,19 @@ class EdgeIndex:
         return out
 
     def _squares(
-        self, obj: np.ndarray, camera: str, edges: np.ndarray, margin: int = 0
+        self, obj: np.ndarray, camera: str, edges: np.ndarray, margin: int | None = None
     ) -> np.ndarray:
         """D_5–D_7 of ``edges`` (each meeting the object), read on a window of ``margin``
         (default MARGIN) pixels around the object: all the edges' windows of G in one array,
         the windows apart by rows and columns off every mask, so that one distance transform
         serves all, and G's erosion depth read at the object's pixels only.
 
-        A window cuts a square short only where it reaches the window's edge: the Chebyshev
-        radii L and L' (``erosion_depth``) of a pixel of O are exact while L ≤ margin − 1 and
-        L' ≤ margin − 2, which holds wherever f_G = max(2L + 1, 2L' + 2) ≤ 2 margin − 2.
-        Edges with a deeper f_G at the object are read again on a window twice as wide."""
+        A window cuts a square short only where it reaches the window's edge, and never makes
+        one larger: every pixel of O lies at least ``margin`` inside the window (or the
+        image's own edge), so the windowed Chebyshev radius L (``erosion_depth``) is the
+        whole image's while it is at most margin − 1, and then so is L' ≤ L: the windowed
+        f_G = max(2L + 1, 2L' + 2) is exact wherever it is ≤ 2 margin. Edges with a deeper
+        f_G at the object are read again on a window twice as wide."""
         margin = margin or MARGIN
         h, w = obj.shape
         rows, cols = np.nonzero(obj)
@@ -292,8 +296,7 @@ class EdgeIndex:
         tiles = np.zeros((k, wh + 1, ww + 1), np.uint8)
         tiles[:, :wh, :ww] = self.window(camera, edges, slice(r0, r1), slice(c0, c1))
         stacked = tiles.reshape(k * (wh + 1), ww + 1)
-        o_rows, o_cols = np.nonzero(o)
-        at = (np.arange(k)[:, None] * (wh + 1) + o_rows[None, :], o_cols[None, :])  # (k, n)
+        at = (np.arange(k)[:, None] * (wh + 1) + (rows - r0)[None, :], (cols - c0)[None, :])
         g_o = stacked[at].astype(bool)
         f_g = _depth_at(stacked, at)
         out = np.empty((k, 3))
@@ -301,7 +304,7 @@ class EdgeIndex:
         out[:, 1] = f_g.max(axis=1) + 1
         out[:, 2] = np.minimum(f_g, f_o[None, :]).max(axis=1) + 1
         inner = r0 > 0 or r1 < h or c0 > 0 or c1 < w
-        again = np.flatnonzero(f_g.max(axis=1) > 2 * margin - 2) if inner else []
+        again = np.flatnonzero(f_g.max(axis=1) > 2 * margin) if inner else []
         if len(again):
             out[again] = self._squares(obj, camera, edges[again], 2 * margin)
         return out

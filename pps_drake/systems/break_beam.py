@@ -66,6 +66,8 @@ class BreakBeam(LeafSystem):
         p_WE, p_WR = self.beam_endpoints(query)
         # Signed distance is 1-Lipschitz: a geometry holding a point of the beam lies within
         # half the beam's length of its middle. Most of the time nothing but the gripper does.
+        # (Exact for the primitives the bundled models use; a mesh that is not watertight has
+        # no such bound.)
         middle, half = (p_WE + p_WR) / 2, float(np.linalg.norm(p_WR - p_WE)) / 2
         near = query.ComputeSignedDistanceToPoint(middle, threshold=half + NEAR_SLACK)
         if all(hit.id_G in self._ignored for hit in near):

@@ -125,7 +125,8 @@ class Task:
 
 
 def _copy_generator(rng: np.random.Generator) -> np.random.Generator:
-    """A generator in rng's state: the same draws, a quarter of copy.deepcopy's time."""
+    """A generator in rng's state: the same draws, a quarter of copy.deepcopy's time (its
+    seed sequence is not copied: the agent never spawns generators)."""
     bits = type(rng.bit_generator)(0)
     bits.state = rng.bit_generator.state
     return np.random.Generator(bits)
