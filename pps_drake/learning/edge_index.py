@@ -33,19 +33,10 @@ RECENT = 16  # objects whose overlaps an index keeps
 
 
 def _chebyshev_distance(mask: np.ndarray) -> np.ndarray:
-    """L(p) + 1 as float32, L(p) the largest k with the square [p − k, p + k]² inside
-    ``mask`` (outside the array counts as outside the mask); 0 off the mask."""
-    mask = np.asarray(mask)
-    mask = mask.view(np.uint8) if mask.dtype == bool else mask.astype(np.uint8)
+    """L(p) + 1 as float32 for a uint8 0/1 ``mask``, L(p) the largest k with the square
+    [p − k, p + k]² inside it (outside the array counts as outside the mask); 0 off it."""
     padded = cv2.copyMakeBorder(mask, 1, 1, 1, 1, cv2.BORDER_CONSTANT, value=0)
     return cv2.distanceTransform(padded, cv2.DIST_C, 3)[1:-1, 1:-1]
-
-
-def _depth(odd: np.ndarray, even: np.ndarray) -> np.ndarray:
-    """f = max(2L + 1, 2L' + 2, 0) (``erosion_depth``) from ``odd`` = L + 1 and ``even`` =
-    L' + 1, the ``_chebyshev_distance`` of a mask and of the mask eroded by 2 x 2."""
-    f = np.maximum(2 * odd.astype(np.int32) - 1, 2 * even.astype(np.int32))
-    return np.maximum(f, 0)
 
 
 def _depth_at(mask: np.ndarray, at: tuple[np.ndarray, np.ndarray]) -> np.ndarray:
@@ -54,11 +45,11 @@ def _depth_at(mask: np.ndarray, at: tuple[np.ndarray, np.ndarray]) -> np.ndarray
     square [p − L − 1, p + L]² also lies inside the mask (then L' = L), which one
     summed-area lookup per pixel tells."""
     L = _chebyshev_distance(mask)[at].astype(np.int64) - 1
-    r, c = at[0] - L - 1, at[1] - L - 1
     side = 2 * L + 2
-    inside = (r >= 0) & (c >= 0) & (L >= 0)
-    r, c = np.where(inside, r, 0), np.where(inside, c, 0)
-    r2, c2 = np.where(inside, r + side, 0), np.where(inside, c + side, 0)
+    top, left = at[0] - L - 1, at[1] - L - 1
+    inside = (top >= 0) & (left >= 0) & (L >= 0)
+    r, c = np.where(inside, top, 0), np.where(inside, left, 0)
+    r2, c2 = np.where(inside, top + side, 0), np.where(inside, left + side, 0)
     area = cv2.integral(mask, sdepth=cv2.CV_32S)
     ones = area[r2, c2] - area[r, c2] - area[r2, c] + area[r, c]
     even = inside & (ones == side * side)
@@ -69,20 +60,10 @@ def erosion_depth(mask: np.ndarray) -> np.ndarray:
     """f(p): the largest side s of a square whose erosion (cv2.erode's anchor: the window
     [p − ⌊s/2⌋, p + s − 1 − ⌊s/2⌋]²) keeps pixel p; 0 off the mask. These windows nest as s
     grows, so p survives every side up to f(p) and none beyond it. An odd side 2k + 1 fits
-    where the Chebyshev radius L(p) ≥ k; an even side 2k where the mask eroded by 2 (window
-    [p − 1, p]²) has radius L'(p) ≥ k − 1."""
-    mask = np.asarray(mask, dtype=bool)
-    return _depth(_chebyshev_distance(mask), _chebyshev_distance(_shift_and(mask)))
-
-
-def _shift_and(mask: np.ndarray) -> np.ndarray:
-    """mask(p) & mask(p − (1, 0)) & mask(p − (0, 1)) & mask(p − (1, 1)) (rows, columns),
-    False where p − 1 leaves the array: the mask eroded by a 2 x 2 square."""
-    out = mask.copy()
-    out[0, :] = False
-    out[:, 0] = False
-    out[1:, 1:] &= mask[:-1, 1:] & mask[1:, :-1] & mask[:-1, :-1]
-    return out
+    where the Chebyshev radius L(p) ≥ k; an even side 2k + 2 where also the square
+    [p − k − 1, p + k]² does (``_depth_at``)."""
+    mask = np.asarray(mask, dtype=bool).view(np.uint8)
+    return _depth_at(mask, tuple(np.indices(mask.shape))).astype(np.int32)
 
 
 def separating_squares(
