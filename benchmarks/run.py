@@ -28,6 +28,7 @@ import argparse
 import json
 import os
 import platform
+import shutil
 import time
 from pathlib import Path
 
@@ -112,14 +113,17 @@ def plans(graph, knowledge, copies: int, count: int, seed: int = 0) -> dict:
 
 def trials(graph, graph_path: Path, knowledge, work: Path, environments: int) -> dict:
     """Simulated seconds per wall second in one process, and trials per minute with one
-    worker per core (Experiment 6, seed 9)."""
+    worker per core (Experiment 6, seed 9). Each run starts afresh: an experiment resumes
+    the log it finds in its folder, and a resumed run would time nothing."""
     out = work / "exp6_one"
+    shutil.rmtree(out, ignore_errors=True)
     start = time.perf_counter()
     reach_avoid.run(graph, knowledge, 1, 9, out, "reach", progress=False)
     wall = time.perf_counter() - start
     records = [json.loads(x) for x in (out / "trials.jsonl").read_text().splitlines()[1:]]
     simulated = sum(max(e["t_end"] for e in r["edges"]) for r in records if r["edges"])
     out = work / "exp6_parallel"
+    shutil.rmtree(out, ignore_errors=True)
     start = time.perf_counter()
     reach_avoid.run(
         graph,

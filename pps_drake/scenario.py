@@ -112,11 +112,12 @@ class Scenario:
     objects: dict[str, ObjectPlacement] = field(default_factory=dict)
     cameras: dict[str, CameraConfig] = field(default_factory=dict)
     # SAP: the PD actuators and contact are solved implicitly and the convex formulation
-    # stays stable for stiff pushing and grasping at a 2 ms step; hydroelastic contact gives
-    # objects area contact on the table and between the finger pads.
+    # stays stable for stiff pushing and grasping at a 5 ms step (the Palmar reflex's period);
+    # hydroelastic contact gives objects area contact on the table and between the finger
+    # pads. A 2 ms step gave the same outcomes, 2.1 times slower (README, "Speed").
     plant_config: MultibodyPlantConfig = field(
         default_factory=lambda: MultibodyPlantConfig(
-            time_step=0.002,
+            time_step=0.005,
             discrete_contact_approximation="sap",
             contact_model="hydroelastic_with_fallback",
         )

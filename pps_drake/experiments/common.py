@@ -3,17 +3,16 @@ Graph, running one edge traversal at a time with ground truth, and the agent fil
 
 from __future__ import annotations
 
-import copy
 from dataclasses import dataclass
 
 import numpy as np
 
 from pps_drake.experimenter import fingertip_positions, robot_plant, touches_robot
 from pps_drake.experiments.results import ExperimentError, pose_to_list
-from pps_drake.experiments.world import TrialWorld, moved
+from pps_drake.experiments.world import TrialWorld, moved, trial_scenario
 from pps_drake.graph import learning_graph
 from pps_drake.graph.pps_graph import PpsGraph
-from pps_drake.scenario import LoadScenarioText, ObjectPlacement, Scenario
+from pps_drake.scenario import ObjectPlacement, Scenario
 
 KEEP_CLEAR = 0.08  # m: a new placement keeps this far (horizontally) from the fingertips
 EDGE_TIMEOUT = 30.0  # s of simulated time for one edge traversal
@@ -33,11 +32,9 @@ class Setting:
 def setting_for(graph: PpsGraph, scenario: Scenario | None = None) -> Setting:
     """The grid "enclosed by the projection of the Learning Graph onto the table's surface"
     (§II.F) is where objects go, whichever graph the agent uses. The objects are those of
-    ``scenario`` (the experiment's), else of the scenario the graph was built in."""
-    built = LoadScenarioText(graph.info.scenario_yaml, source="graph file scenario")
-    if scenario is not None:
-        built.objects = copy.deepcopy(scenario.objects)
-    scenario = built
+    ``scenario`` (the experiment's), else of the scenario the graph was built in; so is the
+    physics (``trial_scenario``)."""
+    scenario = trial_scenario(graph, scenario)
     plant = robot_plant(scenario)
     q_learning, _ = learning_graph.load()
     tips = fingertip_positions(plant, q_learning)[:, :2]

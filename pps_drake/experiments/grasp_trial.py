@@ -8,7 +8,6 @@ followed the hand through the retreat, and whether an off-graph final move struc
 
 from __future__ import annotations
 
-import copy
 from dataclasses import dataclass
 
 import numpy as np
@@ -18,10 +17,10 @@ from pydrake.systems.framework import EventStatus
 from pps_drake.agent.knowledge import Knowledge
 from pps_drake.experimenter import fingertip_positions, robot_plant, touches_robot
 from pps_drake.experiments.results import ExperimentError, pose_to_list
-from pps_drake.experiments.world import TrialWorld, moved
+from pps_drake.experiments.world import TrialWorld, moved, trial_scenario
 from pps_drake.graph.pps_graph import PpsGraph
 from pps_drake.graph.sampling import FeasibilityChecker
-from pps_drake.scenario import LoadScenarioText, ObjectPlacement, Scenario
+from pps_drake.scenario import ObjectPlacement, Scenario
 from pps_drake.systems.pps_agent import Task
 
 TARGET = "red_block"  # the grasp scenario's target: the paper's block with a main axis
@@ -57,10 +56,9 @@ def grasp_setting(graph: PpsGraph, objects_from: Scenario | None = None) -> Gras
     table where the graph's hand reaches: the 10th-90th percentiles of (x, y) of the nodes
     whose fingertips are within NEAR_TABLE above the table top (experimenter's kinematics;
     at least the MIN_REGION_NODES lowest over the table). The target is the first object of
-    ``objects_from`` (the experiment's scenario), else of the scenario the graph was built in."""
-    scenario = LoadScenarioText(graph.info.scenario_yaml, source="graph file scenario")
-    if objects_from is not None:
-        scenario.objects = copy.deepcopy(objects_from.objects)
+    ``objects_from`` (the experiment's scenario), else of the scenario the graph was built in;
+    so is the physics (``trial_scenario``)."""
+    scenario = trial_scenario(graph, objects_from)
     if not scenario.objects:
         raise ExperimentError(
             "the scenario has no objects; the grasp experiments place its first, the target"

@@ -4,6 +4,7 @@ truth). The agent itself only receives images and joint angles."""
 
 from __future__ import annotations
 
+import copy
 import dataclasses
 from collections.abc import Iterator
 from contextlib import contextmanager
@@ -18,7 +19,7 @@ from pydrake.visualization import VisualizationConfig
 from pps_drake.agent.knowledge import Knowledge
 from pps_drake.graph.pps_graph import PpsGraph
 from pps_drake.ground_truth import ObjectPoses, PoseChange
-from pps_drake.scenario import ObjectPlacement, Scenario, with_objects
+from pps_drake.scenario import LoadScenarioText, ObjectPlacement, Scenario, with_objects
 from pps_drake.systems.pps_agent import PpsAgent, Task
 from pps_drake.workcell import ROBOT, GetPlant, MakeWorkcell, finger_positions
 
@@ -56,6 +57,18 @@ def watched_in(meshcat: Meshcat) -> Iterator[Meshcat]:
 def moved(X_before: RigidTransform, X_after: RigidTransform) -> bool:
     distance, angle = PoseChange(X_before, X_after)
     return distance > MOVED_DISTANCE or angle > MOVED_ANGLE
+
+
+def trial_scenario(graph: PpsGraph, experiment: Scenario | None = None) -> Scenario:
+    """The workcell a trial runs in: the scenario the graph was built in (its robot and
+    cameras, which the graph's percepts depend on), with the objects and the physics
+    (``plant_config``) of ``experiment``, the experiment's scenario, when given. A sampled
+    graph is rendered kinematically, so it holds nothing of the physics it was built under."""
+    built = LoadScenarioText(graph.info.scenario_yaml, source="graph file scenario")
+    if experiment is not None:
+        built.objects = copy.deepcopy(experiment.objects)
+        built.plant_config = copy.deepcopy(experiment.plant_config)
+    return built
 
 
 class TrialWorld:
