@@ -21,15 +21,17 @@ port                       size   meaning
 ``query_object``                  SceneGraph's query object (collision checks, experimenter)
 ========================== ====== ==========================================================
 
-Cameras render only when one of their image ports is evaluated. Colour and depth images
-carry the scenario's ``image_noise``; label images are exact (they are for the experimenter).
+Cameras render only when one of their image ports is evaluated, from a SceneGraph of their
+own (``_add_render_scene``), so a plant step does not move the renderer's geometry; the
+plant's SceneGraph (``query_object``) has no renderer. Colour and depth images carry the
+scenario's ``image_noise``; label images are exact (they are for the experimenter).
 """
 
 from __future__ import annotations
 
 import numpy as np
 from pydrake.common.schema import Rotation, Transform
-from pydrake.geometry import MakeRenderEngineVtk, Meshcat, RenderEngineVtkParams, Role
+from pydrake.geometry import MakeRenderEngineVtk, Meshcat, RenderEngineVtkParams, Role, SceneGraph
 from pydrake.lcm import DrakeLcm
 from pydrake.math import RollPitchYaw
 from pydrake.multibody.parsing import (
@@ -50,6 +52,7 @@ from pydrake.systems.primitives import (
     PassThrough,
     StateInterpolatorWithDiscreteDerivative,
 )
+from pydrake.systems.rendering import MultibodyPositionToGeometryPose
 from pydrake.systems.sensors import RgbdSensor
 from pydrake.visualization import ApplyVisualizationConfig
 
@@ -153,14 +156,44 @@ def finger_positions(opening: float) -> np.ndarray:
     return np.array([FINGER_TRAVEL, -FINGER_TRAVEL]) * opening
 
 
-def _add_cameras(builder: DiagramBuilder, plant: MultibodyPlant, scene_graph, scenario: Scenario):
+def _add_render_scene(builder: DiagramBuilder, plant: MultibodyPlant, scenario: Scenario):
+    """A SceneGraph of the cameras' own, posed from the plant's state through a copy of the
+    plant that is never stepped.
+
+    SceneGraph moves every renderer's geometry whenever it updates poses, and the plant's
+    contact queries update them at every step: a renderer in the plant's SceneGraph costs
+    about 0.2-0.4 ms a step whether or not a camera looks. In a SceneGraph of their own the
+    cameras' geometry is posed only when an image is evaluated. The copy is parsed from the
+    same directives, so its bodies, geometries and render labels are the plant's.
+    """
+    scene_graph = builder.AddNamedSystem("render_scene_graph", SceneGraph())
+    mirror = MultibodyPlant(0.0)
+    mirror.RegisterAsSourceForSceneGraph(scene_graph)
+    parser = Parser(mirror)
+    models.add_package(parser.package_map())
+    ProcessModelDirectives(WorkcellDirectives(scenario), mirror, parser)
+    mirror.Finalize()
+    poses = builder.AddNamedSystem(
+        "render_poses", MultibodyPositionToGeometryPose(mirror, input_multibody_state=True)
+    )
+    builder.Connect(plant.get_state_output_port(), poses.get_input_port())
+    builder.Connect(
+        poses.get_output_port(), scene_graph.get_source_pose_port(mirror.get_source_id())
+    )
+    return scene_graph
+
+
+def _add_cameras(builder: DiagramBuilder, plant: MultibodyPlant, scenario: Scenario):
+    if not scenario.cameras:
+        return
+    scene_graph = _add_render_scene(builder, plant, scenario)
     for name, config in scenario.cameras.items():
         renderer = config.renderer_name
         if not scene_graph.HasRenderer(renderer):
             params = RenderEngineVtkParams(default_clear_color=config.background.rgba[:3])
             scene_graph.AddRenderer(renderer, MakeRenderEngineVtk(params))
         color_camera, depth_camera = config.MakeCameras()
-        parent = plant.GetBodyFrameIdOrThrow(plant.world_body().index())
+        parent = scene_graph.world_frame_id()
         X_PB = config.X_PB.GetDeterministicValue()
         sensor = builder.AddNamedSystem(
             f"{name}", RgbdSensor(parent, X_PB, color_camera, depth_camera)
@@ -268,7 +301,7 @@ def MakeWorkcell(scenario: Scenario, meshcat: Meshcat | None = None) -> Diagram:
     builder.ExportOutput(opening_measured.get_output_port(), "gripper.opening_measured")
     builder.ExportOutput(scene_graph.get_query_output_port(), "query_object")
 
-    _add_cameras(builder, plant, scene_graph, scenario)
+    _add_cameras(builder, plant, scenario)
     if meshcat is not None:
         buses = LcmBuses()
         buses.Add("default", DrakeLcm("memq://null"))

@@ -83,3 +83,26 @@ def test_every_camera_sees_the_arm_and_the_objects(name):
                 depth = np.asarray(port.Eval(context).data)
                 on_object = depth[..., 0][np.isin(label, list(thing))]
                 assert np.all(np.isfinite(on_object)) and 0.5 < np.median(on_object) < 2.5
+
+
+def test_the_cameras_render_from_their_own_scene_graph_posed_from_the_plant():
+    scenario = LoadScenario("reach")
+    workcell, simulator = _simulator(scenario)
+    assert workcell.GetSubsystemByName("scene_graph").RendererCount() == 0
+    assert workcell.GetSubsystemByName("render_scene_graph").RendererCount() == 1
+    plant = GetPlant(workcell)
+    context = simulator.get_mutable_context()
+    name = next(iter(scenario.objects))
+    thing = _body_labels(plant, name)
+    port = workcell.GetOutputPort("camera0.label_image")
+    seen = [np.isin(np.asarray(port.Eval(context).data)[..., 0], list(thing))]
+    plant_context = plant.GetMyMutableContextFromRoot(context)
+    body = plant.get_body(plant.GetBodyIndices(plant.GetModelInstanceByName(name))[0])
+    X_WB = plant.GetFreeBodyPose(plant_context, body)
+    X_WB.set_translation(X_WB.translation() + [0.0, 0.1, 0.0])
+    plant.SetFreeBodyPose(plant_context, body, X_WB)
+    simulator.AdvanceTo(context.get_time() + 0.05)
+    seen.append(np.isin(np.asarray(port.Eval(context).data)[..., 0], list(thing)))
+    assert seen[0].sum() > 20 and seen[1].sum() > 20
+    centres = [np.argwhere(mask).mean(axis=0) for mask in seen]
+    assert np.linalg.norm(centres[1] - centres[0]) > 5  # px: the object is drawn where it is
