@@ -112,12 +112,13 @@ class Scenario:
     objects: dict[str, ObjectPlacement] = field(default_factory=dict)
     cameras: dict[str, CameraConfig] = field(default_factory=dict)
     # SAP: the PD actuators and contact are solved implicitly and the convex formulation
-    # stays stable for stiff pushing and grasping at a 5 ms step (the Palmar reflex's period);
-    # hydroelastic contact gives objects area contact on the table and between the finger
-    # pads. A 2 ms step gave the same outcomes, 2.1 times slower (README, "Speed").
+    # stays stable for stiff pushing and grasping at a 2 ms step; hydroelastic contact gives
+    # objects area contact on the table and between the finger pads. A 5 ms step ran trials
+    # 2.1 times faster with the same outcomes in paired development trials, but one reach
+    # trial's plant state diverged (NaN) at 5 ms (README, "Speed").
     plant_config: MultibodyPlantConfig = field(
         default_factory=lambda: MultibodyPlantConfig(
-            time_step=0.005,
+            time_step=0.002,
             discrete_contact_approximation="sap",
             contact_model="hydroelastic_with_fallback",
         )
