@@ -114,7 +114,7 @@ class Scenario:
     # SAP: the PD actuators and contact are solved implicitly and the convex formulation
     # stays stable for stiff pushing and grasping at a 2 ms step; hydroelastic contact gives
     # objects area contact on the table and between the finger pads. A 5 ms step ran trials
-    # 2.1 times faster with the same outcomes in paired development trials, but one reach
+    # 2.1 times faster with the same ground truth in paired development trials, but one reach
     # trial's plant state diverged (NaN) at 5 ms (README, "Speed").
     plant_config: MultibodyPlantConfig = field(
         default_factory=lambda: MultibodyPlantConfig(

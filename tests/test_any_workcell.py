@@ -130,20 +130,21 @@ def test_the_reach_experiments_take_their_objects_from_the_scenario(tmp_path):
     assert json.loads(lines[0])["header"]["object"] in objects and len(lines) == 3
 
 
-def test_a_trial_takes_its_physics_from_the_experiment_and_its_cameras_from_the_graph(
-    learning_graph_file,
-):
+def test_a_trial_runs_in_the_graphs_workcell_with_the_experiments_objects(learning_graph_file):
     from pps_drake.experiments.grasp_trial import grasp_setting
     from pps_drake.workcell import GetPlant, MakeWorkcell
 
     graph = load_graph(learning_graph_file)
     built = LoadScenarioText(graph.info.scenario_yaml)
     experiment = LoadScenario(
-        "reach", "plant_config: {time_step: 0.003}\ncameras: {camera0: {width: 80, height: 60}}"
+        "reach",
+        "plant_config: {time_step: 0.003}\ncameras: {camera0: {width: 80, height: 60}}\n"
+        "objects: {green_cube: {x: 0.7, y: 0.4}}",
     )
     assert experiment.cameras["camera0"].width == 80 != built.cameras["camera0"].width
     for setting in (setting_for(graph, experiment), grasp_setting(graph, experiment)):
-        assert setting.scenario.plant_config.time_step == 0.003
+        assert setting.scenario.plant_config.time_step == built.plant_config.time_step != 0.003
         assert setting.scenario.cameras["camera0"].width == built.cameras["camera0"].width
-        assert GetPlant(MakeWorkcell(setting.scenario)).time_step() == 0.003
-    assert setting_for(graph).scenario.plant_config.time_step == built.plant_config.time_step
+        assert setting.scenario.objects == experiment.objects != built.objects
+        plant = GetPlant(MakeWorkcell(setting.scenario))
+        assert plant.time_step() == built.plant_config.time_step

@@ -32,8 +32,8 @@ class Setting:
 def setting_for(graph: PpsGraph, scenario: Scenario | None = None) -> Setting:
     """The grid "enclosed by the projection of the Learning Graph onto the table's surface"
     (§II.F) is where objects go, whichever graph the agent uses. The objects are those of
-    ``scenario`` (the experiment's), else of the scenario the graph was built in; so is the
-    physics (``trial_scenario``)."""
+    ``scenario`` (the experiment's), else of the scenario the graph was built in
+    (``trial_scenario``)."""
     scenario = trial_scenario(graph, scenario)
     plant = robot_plant(scenario)
     q_learning, _ = learning_graph.load()

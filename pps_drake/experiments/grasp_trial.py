@@ -56,8 +56,8 @@ def grasp_setting(graph: PpsGraph, objects_from: Scenario | None = None) -> Gras
     table where the graph's hand reaches: the 10th-90th percentiles of (x, y) of the nodes
     whose fingertips are within NEAR_TABLE above the table top (experimenter's kinematics;
     at least the MIN_REGION_NODES lowest over the table). The target is the first object of
-    ``objects_from`` (the experiment's scenario), else of the scenario the graph was built in;
-    so is the physics (``trial_scenario``)."""
+    ``objects_from`` (the experiment's scenario), else of the scenario the graph was built in
+    (``trial_scenario``)."""
     scenario = trial_scenario(graph, objects_from)
     if not scenario.objects:
         raise ExperimentError(

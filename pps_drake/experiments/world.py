@@ -60,14 +60,14 @@ def moved(X_before: RigidTransform, X_after: RigidTransform) -> bool:
 
 
 def trial_scenario(graph: PpsGraph, experiment: Scenario | None = None) -> Scenario:
-    """The workcell a trial runs in: the scenario the graph was built in (its robot and
-    cameras, which the graph's percepts depend on), with the objects and the physics
-    (``plant_config``) of ``experiment``, the experiment's scenario, when given. A sampled
-    graph is rendered kinematically, so it holds nothing of the physics it was built under."""
+    """The workcell a trial runs in: the scenario the graph was built in (its robot, cameras
+    and physics, which the graph's percepts and a Learning Graph's simulated videos depend
+    on), with the objects of ``experiment``, the experiment's scenario, when given. (The
+    command line refuses an experiment scenario that differs from the graph's in anything
+    else, ``experiments.run``.)"""
     built = LoadScenarioText(graph.info.scenario_yaml, source="graph file scenario")
     if experiment is not None:
         built.objects = copy.deepcopy(experiment.objects)
-        built.plant_config = copy.deepcopy(experiment.plant_config)
     return built
 
 
