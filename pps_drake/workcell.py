@@ -156,6 +156,13 @@ def finger_positions(opening: float) -> np.ndarray:
     return np.array([FINGER_TRAVEL, -FINGER_TRAVEL]) * opening
 
 
+def _add_models(plant: MultibodyPlant, scenario: Scenario) -> None:
+    """Parses the scenario's ``WorkcellDirectives`` into ``plant`` (not finalized)."""
+    parser = Parser(plant)
+    models.add_package(parser.package_map())
+    ProcessModelDirectives(WorkcellDirectives(scenario), plant, parser)
+
+
 def _add_render_scene(builder: DiagramBuilder, plant: MultibodyPlant, scenario: Scenario):
     """A SceneGraph of the cameras' own, posed from the plant's state through a copy of the
     plant that is never stepped.
@@ -169,9 +176,7 @@ def _add_render_scene(builder: DiagramBuilder, plant: MultibodyPlant, scenario: 
     scene_graph = builder.AddNamedSystem("render_scene_graph", SceneGraph())
     mirror = MultibodyPlant(0.0)
     mirror.RegisterAsSourceForSceneGraph(scene_graph)
-    parser = Parser(mirror)
-    models.add_package(parser.package_map())
-    ProcessModelDirectives(WorkcellDirectives(scenario), mirror, parser)
+    _add_models(mirror, scenario)
     mirror.Finalize()
     poses = builder.AddNamedSystem(
         "render_poses", MultibodyPositionToGeometryPose(mirror, input_multibody_state=True)
@@ -222,9 +227,7 @@ def MakeWorkcell(scenario: Scenario, meshcat: Meshcat | None = None) -> Diagram:
     """Builds the workcell diagram of ``scenario`` (see the module docstring for its ports)."""
     builder = DiagramBuilder()
     plant, scene_graph = AddMultibodyPlant(scenario.plant_config, builder)
-    parser = Parser(plant)
-    models.add_package(parser.package_map())
-    ProcessModelDirectives(WorkcellDirectives(scenario), plant, parser)
+    _add_models(plant, scenario)
     robot = plant.GetModelInstanceByName(ROBOT)
     _configure_robot(plant, robot, scenario)
     plant.Finalize()
