@@ -157,10 +157,11 @@ def exp6_graphs(scale: Scale) -> list[Exp6Graph]:
 
 def reach_steps(seed: int, scale: Scale, workers: int | None) -> list[Step]:
     """The reach paper's chain for one seed (results/reach-paper's commands): the Learning
-    Graph, the sampled graphs (``exp6_graphs``: ours, hand in view, and at the papers' scale
-    the paper's literal one and the ablation's), babbling (Experiments 2-3), reaching
-    (Experiment 4), reach-avoid in the Learning Graph (Experiment 5) and in every sampled
-    graph (Experiment 6). Each Experiment 6 starts from the agent as Experiment 4 left it."""
+    Graph, babbling (Experiments 2-3), reaching (Experiment 4), reach-avoid in the Learning
+    Graph (Experiment 5), then each sampled graph (``exp6_graphs``: ours, hand in view, and
+    at the papers' scale the paper's literal one and the ablation's) followed at once by the
+    Experiments 6 run in it, so that a run stopped between graphs needs none of them again.
+    Each Experiment 6 starts from the agent as Experiment 4 left it."""
     d = f"reach/seed{seed}"
     build = f"build-graph --scenario reach --seed {seed}"
     agent = f"{d}/agent.json"
@@ -176,14 +177,6 @@ def reach_steps(seed: int, scale: Scale, workers: int | None) -> list[Step]:
     steps = [
         _step(f"{d}/learning.h5", "reach", seed,
               f"{build} --kind learning --out {d}/learning.h5", "the Learning Graph"),
-    ]
-    for g in {g.graph: g for g in graphs}.values():
-        sampling = " --sampling hand-in-view" if g.sampling == "hand-in-view" else ""
-        steps.append(_step(f"{d}/{g.graph}", "reach", seed,
-                           f"{build} --kind sampled --nodes {scale.reach_nodes} "
-                           f"--swept {g.swept}{sampling} --out {d}/{g.graph}",
-                           f"the sampled graph: {g.title}"))
-    steps += [
         _step(f"{d}/exp2_babble", "reach", seed,
               experiment("babble", "learning.h5", "exp2_babble", scale.babble),
               "Experiments 2-3: babbling"),
@@ -197,12 +190,19 @@ def reach_steps(seed: int, scale: Scale, workers: int | None) -> list[Step]:
                        experiment("reach-avoid", "learning.h5", "exp5_reach_avoid_learning",
                                   scale.reach_avoid, parallel=True),
                        "Experiment 5: reach and avoid, Learning Graph"))
-    for g in graphs:
-        extra = "" if g.synchronous else " --without-synchronous"
-        steps.append(_step(f"{d}/{g.out}", "reach", seed,
-                           experiment("reach-avoid", g.graph, g.out, scale.reach_avoid,
-                                      f"{d}/{g.agent}", parallel=True, extra=extra),
-                           f"Experiment 6: reach and avoid, {g.title}"))
+    for file in dict.fromkeys(g.graph for g in graphs):  # each graph once, in order
+        first = next(g for g in graphs if g.graph == file)
+        sampling = " --sampling hand-in-view" if first.sampling == "hand-in-view" else ""
+        steps.append(_step(f"{d}/{file}", "reach", seed,
+                           f"{build} --kind sampled --nodes {scale.reach_nodes} "
+                           f"--swept {first.swept}{sampling} --out {d}/{file}",
+                           f"the sampled graph: {first.title}"))
+        for g in (g for g in graphs if g.graph == file):
+            extra = "" if g.synchronous else " --without-synchronous"
+            steps.append(_step(f"{d}/{g.out}", "reach", seed,
+                               experiment("reach-avoid", g.graph, g.out, scale.reach_avoid,
+                                          f"{d}/{g.agent}", parallel=True, extra=extra),
+                               f"Experiment 6: reach and avoid, {g.title}"))
     return steps
 
 
@@ -248,7 +248,8 @@ def plan(papers: tuple[str, ...], seeds: list[int], scale: Scale, workers=None) 
 @dataclass
 class StepLog:
     """``steps.json``: the run's settings and each step's outcome ("done" or "failed"), wall
-    seconds, command and, for a failure, the last lines of its log."""
+    seconds, command and, for a failure, the last lines of its log; for a graph, its summary
+    (``graph_summary``), so that the report and a rebuild can do without the file."""
 
     path: Path
     data: dict = field(default_factory=dict)
@@ -269,12 +270,26 @@ class StepLog:
     def done(self, key: str) -> bool:
         return self.data["steps"].get(key, {}).get("outcome") == "done"
 
-    def record(self, step: Step, outcome: str, seconds: float, note: str = "") -> None:
+    def record(
+        self, step: Step, outcome: str, seconds: float, note: str = "", graph: dict | None = None
+    ) -> None:
         entry = {"outcome": outcome, "seconds": round(seconds, 1), "command": step.command}
         if note:
             entry["note"] = note
+        if graph is not None:
+            entry["graph"] = graph
         self.data["steps"][step.key] = entry
         write_atomically(self.path, json.dumps(self.data, indent=1))
+
+
+def needed_again(step: Step, later: list[Step], root: Path) -> bool:
+    """Whether a finished graph must be built again: its file is gone (a run's folder keeps
+    results, not graphs) and a step still to run reads it."""
+    return (
+        step.args[0] == "build-graph"
+        and not (root / step.key).exists()
+        and any(step.key in s.args for s in later)
+    )
 
 
 def _end_with_parent() -> None:  # pragma: no cover - runs in the child before exec
@@ -441,7 +456,8 @@ def reproduce(
     def start(chain: list[tuple[int, Step]]) -> None:
         while chain:
             number, step = chain.pop(0)
-            if log.done(step.key):
+            later = [s for _, s in chain if not log.done(s.key)]
+            if log.done(step.key) and not needed_again(step, later, out):
                 continue
             say(f"[{number}/{len(steps)}] {step.command}")
             running[runner.submit(step, out, step_cpus(step, workers))] = (step, chain)
@@ -455,7 +471,19 @@ def reproduce(
                 continue
             handle, (outcome, note, seconds) = runner.next_done(list(running))
             step, rest = running.pop(handle)
-            log.record(step, outcome, seconds, note)
+            graph = None
+            if outcome == "done" and step.args[0] == "build-graph":
+                graph = graph_summary(out / step.key)
+                recorded = log.data["steps"].get(step.key, {}).get("graph")
+                if recorded and recorded["digest"] != graph["digest"]:
+                    note = (
+                        f"built again, {step.key} has digest {graph['digest']}, not the "
+                        f"{recorded['digest']} the run's results came from; move it aside"
+                    )
+                    outcome, graph = "failed", recorded
+                elif recorded:
+                    seconds = log.data["steps"][step.key]["seconds"]  # the first build's
+            log.record(step, outcome, seconds, note, graph)
             if outcome == "done":
                 waiting.insert(0, rest)  # the chain goes on before the next one starts
                 continue

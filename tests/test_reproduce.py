@@ -9,6 +9,7 @@ import time
 
 import pytest
 
+from pps_drake.report.reproduction import write_report
 from pps_drake.reproduce import FULL, QUICK, STEPS_FILE, Scale, StepLog, plan, reproduce
 
 TINY_SETTINGS = dict(grasp_nodes=40, grasp_reach=2, grasp_wrist=1, grasp=1, literal=False)
@@ -18,32 +19,25 @@ TINY = Scale("tiny", **TINY_SETTINGS)
 def test_each_paper_runs_in_the_order_of_its_prerequisites():
     steps = plan(("reach", "grasp"), [3, 4], FULL)
     keys = [s.key for s in steps]
-    assert keys[:5] == [
+    assert keys[:3] == [
         "reach/seed3/learning.h5",
+        "reach/seed3/exp2_babble",
+        "reach/seed3/exp4_reach",
+    ]
+    # Each sampled graph is built just before the Experiments 6 that run in it (a run
+    # stopped between graphs needs none of them again).
+    builds = [k for k in keys if k.startswith("reach/seed3/sampled")]
+    assert builds == [
         "reach/seed3/sampled_hv.h5",
         "reach/seed3/sampled_literal.h5",
         "reach/seed3/sampled_uniform_exact.h5",
         "reach/seed3/sampled_hv_hull.h5",
     ]
-    names = [s.args[1] for s in steps if s.args[0] == "experiment" and s.seed == 3]
-    assert names == [
-        "babble",
-        "reach",
-        *["reach-avoid"] * 7,  # Experiment 5, and 6 in each of six sampled graphs
-        "grasp-reach",
-        "grasp-openness",
-        "grasp-wrist",
-        "grasp",
-    ]
-    # Experiment 6 starts from the agent as Experiment 4 left it, not as Experiment 5 did.
-    exp6 = next(s for s in steps if s.key == "reach/seed3/exp6_reach_avoid_sampled")
-    assert "reach/seed3/agent_exp6.json" in exp6.args
-    copy = keys.index("reach/seed3/agent_exp6.json")
-    assert (
-        keys.index("reach/seed3/exp4_reach")
-        < copy
-        < keys.index("reach/seed3/exp5_reach_avoid_learning")
-    )
+    exp6 = [s for s in steps if s.seed == 3 and "exp6" in s.key and s.args[0] == "experiment"]
+    assert len(exp6) == 6
+    for s in exp6:
+        last_build = [k for k in keys[: keys.index(s.key)] if k in builds][-1]
+        assert s.args[s.args.index("--graph") + 1] == last_build
     assert all("--trials" not in s.args for s in steps)  # the papers' counts
     assert len(keys) == len(set(keys)) and {s.seed for s in steps} == {3, 4}
     quick = plan(("grasp",), [3], QUICK)
@@ -106,6 +100,23 @@ def test_a_killed_run_resumes_without_redoing_finished_steps(tmp_path):
     assert "Reach practice with the Palmar reflex" in text and "pps-drake build-graph" in text
     html = report.with_suffix(".html").read_text()
     assert html.startswith("<!DOCTYPE html>") and "data:image/png;base64," in html
+
+    # The folder without its graphs (as results/ keeps a run): a step still to run (exp2,
+    # here, and any that failed) that reads a missing graph has it built again, to the
+    # digest the run recorded; the report lists the graph from steps.json alone.
+    steps = json.loads((out / STEPS_FILE).read_text())
+    del steps["steps"]["grasp/seed3/exp2"]
+    (out / STEPS_FILE).write_text(json.dumps(steps))
+    graph.unlink()
+    reproduce(out, ("grasp",), [3], TINY, workers=1, say=lambda _: None)
+    again = _steps(out)
+    assert graph.exists() and again["grasp/seed3/grasp.h5"] == after["grasp/seed3/grasp.h5"]
+    assert "grasp/seed3/exp2" in again
+    graph.unlink()
+    report = write_report(
+        out, plan(("grasp",), [3], TINY), json.loads((out / STEPS_FILE).read_text()), TINY
+    )
+    assert again["grasp/seed3/grasp.h5"]["graph"]["digest"][:12] in report.read_text()
 
 
 def test_the_ray_engine_gives_the_local_engines_results(tmp_path):

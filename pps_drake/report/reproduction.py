@@ -285,24 +285,27 @@ def _notes(doc: Document, runs: list[tuple[int, Path, dict]]) -> None:
         doc.bullets(notes)
 
 
-def _graphs(doc: Document, root: Path) -> None:
+def _graphs(doc: Document, root: Path, log: dict) -> None:
+    """Each graph's summary: as its build recorded it (the file may be gone), else read
+    from a file in the run's folder."""
+    summaries: dict[str, dict | GraphFileError] = {
+        key: entry["graph"] for key, entry in log["steps"].items() if "graph" in entry
+    }
+    for path in root.glob("*/seed*/*.h5"):
+        key = str(path.relative_to(root))
+        if key not in summaries:
+            try:
+                summaries[key] = graph_summary(path)
+            except GraphFileError as e:
+                summaries[key] = e
     rows = []
-    for path in sorted(root.glob("*/seed*/*.h5")):
-        try:
-            g = graph_summary(path)
-        except GraphFileError as e:
-            rows.append([str(path.relative_to(root)), "unreadable", str(e), "", "", ""])
+    for key, g in sorted(summaries.items()):
+        if isinstance(g, GraphFileError):
+            rows.append([key, "unreadable", str(g), "", "", ""])
             continue
         settings = ", ".join(f"{k} {v}" for k, v in sorted(g["settings"].items()))
         rows.append(
-            [
-                str(path.relative_to(root)),
-                g["kind"],
-                settings,
-                str(g["nodes"]),
-                str(g["edges"]),
-                g["digest"][:12] + "…",
-            ]
+            [key, g["kind"], settings, str(g["nodes"]), str(g["edges"]), g["digest"][:12] + "…"]
         )
     if rows:
         doc.heading(2, "Graphs")
@@ -367,7 +370,7 @@ def write_report(root: Path, steps: list, log: dict, scale) -> Path:
                 _experiment_section(doc, runs, title)
         if paper == "reach":
             _ablation(doc, folders)
-    _graphs(doc, root)
+    _graphs(doc, root, log)
     doc.heading(2, "How our method departs from the papers'")
     doc.bullets(DEPARTURES)
     doc.heading(2, "Steps")
