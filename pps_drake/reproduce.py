@@ -156,12 +156,12 @@ def exp6_graphs(scale: Scale) -> list[Exp6Graph]:
 
 
 def reach_steps(seed: int, scale: Scale, workers: int | None) -> list[Step]:
-    """The reach paper's chain for one seed (results/reach-paper's commands): the Learning
-    Graph, babbling (Experiments 2-3), reaching (Experiment 4), reach-avoid in the Learning
-    Graph (Experiment 5), then each sampled graph (``exp6_graphs``: ours, hand in view, and
-    at the papers' scale the paper's literal one and the ablation's) followed at once by the
-    Experiments 6 run in it, so that a run stopped between graphs needs none of them again.
-    Each Experiment 6 starts from the agent as Experiment 4 left it."""
+    """The reach paper's chain for one seed: the Learning Graph, babbling (Experiments
+    2-3), reaching (Experiment 4), reach-avoid in the Learning Graph (Experiment 5), then
+    each sampled graph (``exp6_graphs``: ours, hand in view, and at the papers' scale the
+    paper's literal one and the ablation's) followed at once by the Experiments 6 run in it,
+    so that a run stopped between graphs needs none of them again. Each Experiment 6 starts
+    from the agent as Experiment 4 left it."""
     d = f"reach/seed{seed}"
     build = f"build-graph --scenario reach --seed {seed}"
     agent = f"{d}/agent.json"

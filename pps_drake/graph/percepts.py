@@ -27,7 +27,7 @@ from pps_drake.workcell import ROBOT, FixDefaultCommands, GetPlant, MakeWorkcell
 # Frames of the kinematic "video" are at most this far apart in joint space (rad); the
 # region between consecutive frames is filled by their convex hull. (The Learning Graph's
 # videos move at most 0.5/15 rad per frame in any joint.) Graph files whose settings name no
-# frame_step were built at 0.2 rad, which measured coarser: results/reach-paper/README.md.
+# frame_step were built at 0.2 rad, which measured coarser (results/NOTES.md).
 FRAME_STEP = 0.1
 MOMENTS = 16  # parts of a move told apart in CameraPercepts.moments (bits of a uint16)
 # Simulated videos (Learning Graph): joint-space speed of the commanded motion (rad/s),
