@@ -5,7 +5,10 @@ Each step is one ``pps-drake`` command, run in its own process (its log under ``
 ``steps.json`` records every finished step with its wall time; a step found there is not
 run again, and an interrupted one is rerun with the same command, which resumes it (an
 experiment from its trial log, a build from its checkpoint). Nothing finished is redone or
-lost, however the run was stopped.
+lost, however the run was stopped. The one exception is a graph whose file is gone (a run's
+folder can be kept without its graphs, as ``results/`` is): ``steps.json`` keeps its summary
+for the report, and it is built again, to the digest recorded, only when a step still to
+run reads it.
 """
 
 from __future__ import annotations
@@ -276,10 +279,33 @@ class StepLog:
         entry = {"outcome": outcome, "seconds": round(seconds, 1), "command": step.command}
         if note:
             entry["note"] = note
-        if graph is not None:
+        previous = self.data["steps"].get(step.key, {})
+        if "graph" in previous:  # built before: the run's results came from that graph
+            entry["seconds"], entry["graph"] = previous["seconds"], previous["graph"]
+        elif graph is not None:
             entry["graph"] = graph
         self.data["steps"][step.key] = entry
         write_atomically(self.path, json.dumps(self.data, indent=1))
+
+
+def built_graph(step: Step, root: Path, recorded: dict | None) -> tuple[str, str, dict | None]:
+    """A finished build's outcome, note and summary: "failed" if its file cannot be read,
+    or if it was built again to another digest than the one the run recorded."""
+    try:
+        graph = graph_summary(root / step.key)
+    except GraphFileError as e:
+        return "failed", str(e), None
+    if recorded and recorded["digest"] != graph["digest"]:
+        return (
+            "failed",
+            (
+                f"built again, {step.key} has digest {graph['digest']}, not the run's "
+                f"{recorded['digest']}: restore the graph the run's results came from, or start "
+                "a new run in another folder"
+            ),
+            None,
+        )
+    return "done", "", graph
 
 
 def needed_again(step: Step, later: list[Step], root: Path) -> bool:
@@ -457,6 +483,12 @@ def reproduce(
         while chain:
             number, step = chain.pop(0)
             later = [s for _, s in chain if not log.done(s.key)]
+            entry = log.data["steps"].get(step.key, {})
+            built = step.args[0] == "build-graph" and (out / step.key).exists()
+            if built and log.done(step.key) and "graph" not in entry:
+                _, _, graph = built_graph(step, out, None)  # a run from before summaries
+                if graph:
+                    log.record(step, "done", entry["seconds"], graph=graph)
             if log.done(step.key) and not needed_again(step, later, out):
                 continue
             say(f"[{number}/{len(steps)}] {step.command}")
@@ -473,16 +505,8 @@ def reproduce(
             step, rest = running.pop(handle)
             graph = None
             if outcome == "done" and step.args[0] == "build-graph":
-                graph = graph_summary(out / step.key)
                 recorded = log.data["steps"].get(step.key, {}).get("graph")
-                if recorded and recorded["digest"] != graph["digest"]:
-                    note = (
-                        f"built again, {step.key} has digest {graph['digest']}, not the "
-                        f"{recorded['digest']} the run's results came from; move it aside"
-                    )
-                    outcome, graph = "failed", recorded
-                elif recorded:
-                    seconds = log.data["steps"][step.key]["seconds"]  # the first build's
+                outcome, note, graph = built_graph(step, out, recorded)
             log.record(step, outcome, seconds, note, graph)
             if outcome == "done":
                 waiting.insert(0, rest)  # the chain goes on before the next one starts

@@ -38,6 +38,25 @@ def test_each_paper_runs_in_the_order_of_its_prerequisites():
     for s in exp6:
         last_build = [k for k in keys[: keys.index(s.key)] if k in builds][-1]
         assert s.args[s.args.index("--graph") + 1] == last_build
+    names = [s.args[1] for s in steps if s.args[0] == "experiment" and s.seed == 3]
+    assert names == [
+        "babble",
+        "reach",
+        *["reach-avoid"] * 7,  # Experiment 5, and 6 in each of six sampled graphs
+        "grasp-reach",
+        "grasp-openness",
+        "grasp-wrist",
+        "grasp",
+    ]
+    # Experiment 6 starts from the agent as Experiment 4 left it, not as Experiment 5 did.
+    ours = next(s for s in steps if s.key == "reach/seed3/exp6_reach_avoid_sampled")
+    assert "reach/seed3/agent_exp6.json" in ours.args
+    copy = keys.index("reach/seed3/agent_exp6.json")
+    assert (
+        keys.index("reach/seed3/exp4_reach")
+        < copy
+        < keys.index("reach/seed3/exp5_reach_avoid_learning")
+    )
     assert all("--trials" not in s.args for s in steps)  # the papers' counts
     assert len(keys) == len(set(keys)) and {s.seed for s in steps} == {3, 4}
     quick = plan(("grasp",), [3], QUICK)
@@ -101,22 +120,90 @@ def test_a_killed_run_resumes_without_redoing_finished_steps(tmp_path):
     html = report.with_suffix(".html").read_text()
     assert html.startswith("<!DOCTYPE html>") and "data:image/png;base64," in html
 
-    # The folder without its graphs (as results/ keeps a run): a step still to run (exp2,
-    # here, and any that failed) that reads a missing graph has it built again, to the
-    # digest the run recorded; the report lists the graph from steps.json alone.
+    # Kept without its graph (as results/ keeps a run), the folder still reports it.
+    graph.unlink()
     steps = json.loads((out / STEPS_FILE).read_text())
-    del steps["steps"]["grasp/seed3/exp2"]
+    report = write_report(out, plan(("grasp",), [3], TINY), steps, TINY)
+    assert after["grasp/seed3/grasp.h5"]["graph"]["digest"][:12] in report.read_text()
+
+
+class FakeSteps:
+    """Stands in for the steps' processes: a build writes a "graph" holding ``digest``,
+    anything else a folder; ``ran`` lists the steps run."""
+
+    def __init__(self, monkeypatch):
+        import pps_drake.reproduce as module
+
+        self.digest, self.fail, self.ran = "a" * 40, False, []
+        monkeypatch.setattr(module, "timed_step", self.run)
+        monkeypatch.setattr(module, "graph_summary", self.summary)
+
+    def run(self, step, root):
+        self.ran.append(step.key)
+        if self.fail:
+            return "failed", "killed", 1.0
+        if step.args[0] == "build-graph":
+            (root / step.key).parent.mkdir(parents=True, exist_ok=True)
+            (root / step.key).write_text(self.digest)
+        else:
+            (root / step.key).mkdir(parents=True, exist_ok=True)
+        return "done", "", 1.0
+
+    @staticmethod
+    def summary(path):
+        from pps_drake.graph.store import GraphFileError
+
+        if not path.exists():
+            raise GraphFileError(f"{path}: missing")
+        settings = {"kind": "sampled", "seed": 3, "settings": {}, "sampled": {}}
+        return {**settings, "digest": path.read_text(), "nodes": 1, "edges": 0, "bytes": 40}
+
+
+def test_a_run_kept_without_its_graphs_builds_one_again_only_for_a_step_that_reads_it(
+    tmp_path, monkeypatch
+):
+    fake = FakeSteps(monkeypatch)
+    out, key, last = tmp_path / "run", "grasp/seed3/grasp.h5", "grasp/seed3/exp2"
+
+    def run_again():
+        fake.ran.clear()
+        reproduce(out, ("grasp",), [3], TINY, workers=1, say=lambda _: None)
+        return _steps(out)
+
+    first = run_again()
+    assert fake.ran == [s.key for s in plan(("grasp",), [3], TINY)]
+    assert first[key]["graph"]["digest"] == "a" * 40
+    steps = json.loads((out / STEPS_FILE).read_text())
+    del steps["steps"][key]["graph"]  # a run from before graphs' summaries were kept
     (out / STEPS_FILE).write_text(json.dumps(steps))
-    graph.unlink()
-    reproduce(out, ("grasp",), [3], TINY, workers=1, say=lambda _: None)
-    again = _steps(out)
-    assert graph.exists() and again["grasp/seed3/grasp.h5"] == after["grasp/seed3/grasp.h5"]
-    assert "grasp/seed3/exp2" in again
-    graph.unlink()
-    report = write_report(
-        out, plan(("grasp",), [3], TINY), json.loads((out / STEPS_FILE).read_text()), TINY
-    )
-    assert again["grasp/seed3/grasp.h5"]["graph"]["digest"][:12] in report.read_text()
+    assert run_again() == first and fake.ran == []  # read from the file, not built
+    (out / key).unlink()
+    assert run_again() == first and fake.ran == []  # every reader done: nothing to build
+
+    def forget_last_step():
+        steps = json.loads((out / STEPS_FILE).read_text())
+        del steps["steps"][last]
+        (out / STEPS_FILE).write_text(json.dumps(steps))
+
+    forget_last_step()
+    assert run_again() == first and fake.ran == [key, last]  # built again, to the same digest
+
+    (out / key).unlink()
+    forget_last_step()
+    fake.fail = True  # the rebuild is killed: the graph's summary stays
+    again = run_again()
+    assert again[key]["outcome"] == "failed" and again[key]["graph"] == first[key]["graph"]
+    assert again[last]["outcome"] == "blocked"
+
+    fake.fail, fake.digest = False, "b" * 40  # built to another digest: refused
+    again = run_again()
+    assert again[key]["outcome"] == "failed" and "restore the graph" in again[key]["note"]
+    assert again[key]["graph"] == first[key]["graph"] and again[last]["outcome"] == "blocked"
+    assert fake.ran == [key]
+
+    fake.digest = "a" * 40  # the graph the results came from, restored
+    (out / key).write_text(fake.digest)
+    assert run_again() == first and fake.ran == [key, last]
 
 
 def test_the_ray_engine_gives_the_local_engines_results(tmp_path):
