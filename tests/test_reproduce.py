@@ -242,12 +242,15 @@ def test_the_report_says_when_babbling_never_met_the_object(tmp_path):
     results = {"experiment": "babble", "seed": 5, "trials": 24, "figures": [],
                "metrics": {"bump": bump}}  # fmt: skip
     (folder / "results.json").write_text(json.dumps(results))
-    steps = plan(("reach",), [5], QUICK)
-    log = {"settings": {"papers": ["reach"], "seeds": [5], "scale": "quick"}, "steps": {}}
+    steps = plan(("reach", "grasp"), [5], QUICK)
+    log = {"settings": {"papers": ["reach", "grasp"], "seeds": [5], "scale": "quick"}, "steps": {}}
     from pps_drake.report.reproduction import write_report
 
     text = write_report(tmp_path, steps, log, QUICK).read_text()
     assert "seed 5: no move moved the object in 24 babble moves" in text
+    grasp = text.split("Learning to grasp")[1]
+    assert grasp.split("\n\n")[1] == "No experiment of this paper has finished yet (Steps, below)."
+    assert "finished yet" not in text.split("Learning to grasp")[0]
     results["metrics"]["bump"]["ground_truth"] = {"count": 3, "n": 24, "rate": 0.125}
     (folder / "results.json").write_text(json.dumps(results))
     assert "no move moved" not in write_report(tmp_path, steps, log, QUICK).read_text()

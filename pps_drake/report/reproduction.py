@@ -360,6 +360,7 @@ def write_report(root: Path, steps: list, log: dict, scale) -> Path:
     for paper in settings["papers"]:
         doc.heading(2, PAPER_TITLES[paper])
         folders = _seed_folders(root, paper)
+        shown = 0
         for name, title in EXPERIMENTS[paper]:
             runs = [
                 (seed, folder / name, data)
@@ -368,6 +369,9 @@ def write_report(root: Path, steps: list, log: dict, scale) -> Path:
             ]
             if runs:
                 _experiment_section(doc, runs, title)
+                shown += 1
+        if not shown:
+            doc.para("No experiment of this paper has finished yet (Steps, below).")
         if paper == "reach":
             _ablation(doc, folders)
     _graphs(doc, root, log)
