@@ -193,14 +193,17 @@ def reach_steps(seed: int, scale: Scale, workers: int | None) -> list[Step]:
                        experiment("reach-avoid", "learning.h5", "exp5_reach_avoid_learning",
                                   scale.reach_avoid, parallel=True),
                        "Experiment 5: reach and avoid, Learning Graph"))
-    for file in dict.fromkeys(g.graph for g in graphs):  # each graph once, in order
-        first = next(g for g in graphs if g.graph == file)
+    by_file: dict[str, list[Exp6Graph]] = {}
+    for g in graphs:
+        by_file.setdefault(g.graph, []).append(g)
+    for file, runs in by_file.items():  # each graph once, in order, then its runs
+        first = runs[0]
         sampling = " --sampling hand-in-view" if first.sampling == "hand-in-view" else ""
         steps.append(_step(f"{d}/{file}", "reach", seed,
                            f"{build} --kind sampled --nodes {scale.reach_nodes} "
                            f"--swept {first.swept}{sampling} --out {d}/{file}",
                            f"the sampled graph: {first.title}"))
-        for g in (g for g in graphs if g.graph == file):
+        for g in runs:
             extra = "" if g.synchronous else " --without-synchronous"
             steps.append(_step(f"{d}/{g.out}", "reach", seed,
                                experiment("reach-avoid", g.graph, g.out, scale.reach_avoid,
