@@ -331,7 +331,9 @@ def _reproduce(args: argparse.Namespace) -> int:
     papers = PAPERS if args.paper == "both" else (args.paper,)
     scale = QUICK if args.quick else FULL
     try:
-        report = reproduce(out, papers, args.seeds, scale, args.workers, engine=args.engine)
+        report = reproduce(
+            out, papers, args.seeds, scale, args.workers, engine=args.engine, scenario=args.scenario
+        )
     except ReproduceError as e:  # a folder of another run's settings, no Ray
         raise UsageError(str(e)) from None
     print(f"report: {report} and {report.with_suffix('.html')}")
@@ -555,6 +557,13 @@ def build_parser() -> argparse.ArgumentParser:
         help="local: the chains one after another on this machine (default); ray: every "
         "chain (paper, seed) at once on the Ray cluster RAY_ADDRESS names, else on one Ray "
         "starts here (pip install -e '.[cluster]'; --out must be a folder every node sees)",
+    )
+    again.add_argument(
+        "--scenario",
+        type=Path,
+        metavar="FILE",
+        help="a workcell of your own (scenario YAML) for the one paper --paper names, in place "
+        "of its built-in scenario",
     )
     again.add_argument("--out", required=True, help="folder of the run (created, or resumed)")
     again.set_defaults(run=_reproduce)

@@ -16,6 +16,7 @@ from __future__ import annotations
 import dataclasses
 import json
 import os
+import shlex
 import shutil
 import signal
 import subprocess
@@ -27,6 +28,7 @@ from pathlib import Path
 
 from pps_drake.files import write_atomically
 from pps_drake.graph.store import GraphFileError, graph_summary
+from pps_drake.scenario import LoadScenario
 
 PAPERS = ("reach", "grasp")
 STEPS_FILE = "steps.json"
@@ -94,7 +96,7 @@ class Step:
     def command(self) -> str:
         if self.args[0] == "copy":
             return f"cp {self.args[1]} {self.args[2]}"
-        return "pps-drake " + " ".join(self.args)
+        return "pps-drake " + shlex.join(self.args)
 
 
 # fmt: off
@@ -107,7 +109,7 @@ def _workers(workers: int | None) -> str:
 
 
 def _step(key: str, paper: str, seed: int, command: str, title: str = "") -> Step:
-    return Step(key, paper, seed, tuple(command.split()), title)
+    return Step(key, paper, seed, tuple(shlex.split(command)), title)
 
 
 @dataclass(frozen=True)
@@ -158,20 +160,22 @@ def exp6_graphs(scale: Scale) -> list[Exp6Graph]:
     return [ours] + [LITERAL] * scale.literal + list(ABLATION) * scale.ablation
 
 
-def reach_steps(seed: int, scale: Scale, workers: int | None) -> list[Step]:
+def reach_steps(
+    seed: int, scale: Scale, workers: int | None, scenario: str = "reach"
+) -> list[Step]:
     """The reach paper's chain for one seed: the Learning Graph, babbling (Experiments
     2-3), reaching (Experiment 4), reach-avoid in the Learning Graph (Experiment 5), then
     each sampled graph (``exp6_graphs``: ours, hand in view, and at the papers' scale the
     paper's literal one and the ablation's) followed at once by the Experiments 6 run in it,
     so that a run stopped between graphs needs none of them again. Each Experiment 6 starts
-    from the agent as Experiment 4 left it."""
-    d = f"reach/seed{seed}"
-    build = f"build-graph --scenario reach --seed {seed}"
+    from the agent as Experiment 4 left it. ``scenario``: a built-in name or a YAML file."""
+    d, scenario = f"reach/seed{seed}", shlex.quote(scenario)
+    build = f"build-graph --scenario {scenario} --seed {seed}"
     agent = f"{d}/agent.json"
 
     def experiment(name, graph, out, trials, agent_file=agent, parallel=False, extra=""):
         return (
-            f"experiment {name} --scenario reach --graph {d}/{graph} --agent {agent_file} "
+            f"experiment {name} --scenario {scenario} --graph {d}/{graph} --agent {agent_file} "
             f"--seed {seed}{_trials(trials)}{_workers(workers) if parallel else ''}{extra} "
             f"--out {d}/{out}"
         )
@@ -212,22 +216,24 @@ def reach_steps(seed: int, scale: Scale, workers: int | None) -> list[Step]:
     return steps
 
 
-def grasp_steps(seed: int, scale: Scale, workers: int | None) -> list[Step]:
+def grasp_steps(
+    seed: int, scale: Scale, workers: int | None, scenario: str = "grasp"
+) -> list[Step]:
     """The grasp paper's chain for one seed: the graph (the scenario's own settings), reach
     practice with the reflex, Experiment 1 (openness), our wrist practice, and Experiment 2
-    with every method."""
-    d = f"grasp/seed{seed}"
+    with every method. ``scenario``: a built-in name or a YAML file."""
+    d, scenario = f"grasp/seed{seed}", shlex.quote(scenario)
     nodes = "" if scale.grasp_nodes is None else f" --nodes {scale.grasp_nodes}"
 
     def experiment(name, out, trials=None):
         return (
-            f"experiment {name} --scenario grasp --graph {d}/grasp.h5 --agent {d}/agent.json "
+            f"experiment {name} --scenario {scenario} --graph {d}/grasp.h5 --agent {d}/agent.json "
             f"--seed {seed}{_trials(trials)}{_workers(workers)} --out {d}/{out}"
         )
 
     return [
         _step(f"{d}/grasp.h5", "grasp", seed,
-              f"build-graph --scenario grasp --kind sampled{nodes} --seed {seed} "
+              f"build-graph --scenario {scenario} --kind sampled{nodes} --seed {seed} "
               f"--out {d}/grasp.h5", "the grasp graph"),
         _step(f"{d}/practice", "grasp", seed,
               experiment("grasp-reach", "practice", scale.grasp_reach),
@@ -243,11 +249,22 @@ def grasp_steps(seed: int, scale: Scale, workers: int | None) -> list[Step]:
 # fmt: on
 
 
-def plan(papers: tuple[str, ...], seeds: list[int], scale: Scale, workers=None) -> list[Step]:
-    """Every step of the run, in the order they must run."""
+def plan(
+    papers: tuple[str, ...], seeds: list[int], scale: Scale, workers=None, scenario=None
+) -> list[Step]:
+    """Every step of the run, in the order they must run; ``scenario`` (a YAML file, for a
+    single paper) replaces the paper's built-in scenario."""
+    if scenario is not None and len(papers) != 1:
+        raise ReproduceError(
+            f"--scenario {scenario}: a scenario is one paper's workcell; give --paper reach "
+            "or --paper grasp with it"
+        )
     makers = {"reach": reach_steps, "grasp": grasp_steps}
     return [
-        step for paper in papers for seed in seeds for step in makers[paper](seed, scale, workers)
+        step
+        for paper in papers
+        for seed in seeds
+        for step in makers[paper](seed, scale, workers, scenario or paper)
     ]
 
 
@@ -459,11 +476,13 @@ def reproduce(
     workers: int | None = None,
     say: Callable[[str], None] = print,
     engine: str = "local",
+    scenario: Path | None = None,
 ) -> Path:
     """Runs every step not yet done, then writes ``report.md`` and ``report.html``; returns
     the report's path. Each chain (a paper at a seed) runs its steps in order; ``engine``
     "local" runs the chains one after another here, "ray" all at once on a Ray cluster
-    (``RayEngine``), with the same commands and so the same results. A failed step is
+    (``RayEngine``), with the same commands and so the same results. ``scenario``, a
+    user's YAML file for a single paper, replaces its built-in workcell. A failed step is
     recorded with its log's last lines; the rest of its chain waits ("blocked"), the other
     chains go on, and the next run retries them."""
     from pps_drake.report.reproduction import write_report
@@ -472,8 +491,12 @@ def reproduce(
         raise ReproduceError(f"engine {engine!r}: expected one of {', '.join(ENGINES)}")
     out = Path(out).resolve()
     settings = {"papers": list(papers), "seeds": list(seeds), "scale": scale.name}
+    if scenario is not None:
+        scenario = Path(scenario).resolve()
+        LoadScenario(str(scenario))  # a bad file fails here, naming what is wrong
+        settings["scenario"] = str(scenario)
+    steps = plan(papers, list(seeds), scale, workers, settings.get("scenario"))
     log = StepLog.open(out / STEPS_FILE, settings)
-    steps = plan(papers, list(seeds), scale, workers)
     chains: dict[tuple[str, int], list[tuple[int, Step]]] = {}
     for number, step in enumerate(steps, 1):
         chains.setdefault((step.paper, step.seed), []).append((number, step))

@@ -291,3 +291,31 @@ def test_the_report_puts_experiment_6_of_every_sampled_graph_in_one_table(tmp_pa
 
 
 METRICS = ("reach", "avoid", "both")
+
+
+def test_a_users_workcell_runs_the_papers_chain_in_place_of_the_built_in_one(tmp_path, monkeypatch):
+    from pps_drake.scenario import DumpScenario, LoadScenario, ScenarioError
+
+    scenario = LoadScenario("grasp")
+    for camera in scenario.cameras.values():
+        camera.X_PB.translation = camera.X_PB.translation + [-0.05, 0.05, 0.0]
+    folder = tmp_path / "my cell"  # a space in the path, to be quoted in the commands
+    folder.mkdir()
+    (folder / "cell.yaml").write_text(DumpScenario(scenario))
+    fake, out = FakeSteps(monkeypatch), tmp_path / "run"
+    report = reproduce(out, ("grasp",), [3], TINY, 1, lambda _: None, scenario=folder / "cell.yaml")
+    steps = _steps(out)
+    assert fake.ran == [s.key for s in plan(("grasp",), [3], TINY)]
+    for entry in steps.values():
+        args = entry["command"].split(" ", 1)[1]
+        assert f"--scenario '{folder / 'cell.yaml'}'" in args and "--scenario grasp" not in args
+    settings = json.loads((out / STEPS_FILE).read_text())["settings"]
+    assert settings["scenario"] == str(folder / "cell.yaml")
+    assert f"Workcell: {folder / 'cell.yaml'}" in report.read_text()
+    with pytest.raises(ValueError, match="other settings"):  # the same folder, built-in cell
+        reproduce(out, ("grasp",), [3], TINY, 1, lambda _: None)
+    with pytest.raises(ValueError, match="--paper reach or --paper grasp"):
+        reproduce(tmp_path / "both", ("reach", "grasp"), [3], TINY, scenario=folder / "cell.yaml")
+    (folder / "bad.yaml").write_text("cameras: {camera0: {width: wide}}\n")
+    with pytest.raises(ScenarioError, match="bad.yaml"):
+        reproduce(tmp_path / "bad", ("grasp",), [3], TINY, scenario=folder / "bad.yaml")

@@ -12,6 +12,7 @@ Paired (``--paired FOLDER``, a finished chain): Experiment 5 (reach-avoid, envir
 ``--env-seed``) in that chain's Learning Graph with its agent, at each step. Only the plant
 step of the trials changes (the graph's percepts are the chain's), so trials pair up: it
 prints how many have the same plan and the same ground truth as at the first step.
+Each run needs a folder of its own: the tool refuses one that is not empty.
 
 Use development seeds only.
 
@@ -41,7 +42,8 @@ def _cpu_of_children() -> float:
 
 
 def _run(command: list[str], log: Path) -> tuple[float, str | None]:
-    """CPU seconds of ``pps-drake command``; the last line of its error output if it failed."""
+    """CPU seconds of ``pps-drake command`` and its workers (a lower bound if it failed:
+    workers it left behind are not counted); its exit status and last line if it failed."""
     before = _cpu_of_children()
     with log.open("w") as out:
         done = subprocess.run(
@@ -51,7 +53,7 @@ def _run(command: list[str], log: Path) -> tuple[float, str | None]:
     if done.returncode == 0:
         return cpu, None
     lines = [line for line in log.read_text().splitlines() if line.strip()]
-    return cpu, lines[-1] if lines else f"exit status {done.returncode}"
+    return cpu, f"exit status {done.returncode}: {lines[-1] if lines else ''}"
 
 
 def _count(results: Path, metric: str) -> str:
@@ -60,10 +62,21 @@ def _count(results: Path, metric: str) -> str:
     return f"{truth['count']}/{truth['n']} ({seen['count']})"
 
 
+def _fresh(out: Path) -> None:
+    """``out`` made empty: an experiment resumes the trial log and agent it finds."""
+    if out.exists() and any(out.iterdir()):
+        raise SystemExit(f"{out} is not empty: give another --out (a run there would resume)")
+    out.mkdir(parents=True, exist_ok=True)
+
+
+def _ms(step: float) -> float:
+    return round(step * 1000, 6)
+
+
 def study(step: float, seed: int, out: Path, overrides: str | None = None) -> dict:
     """One chain at plant step ``step`` (s) and ``seed``, in ``out``; ``overrides`` is YAML
     applied to the reach scenario first (e.g. other ``plant_config`` settings)."""
-    out.mkdir(parents=True, exist_ok=True)
+    _fresh(out)
     scenario = LoadScenario("reach", overrides=overrides)
     scenario.plant_config.time_step = step
     (out / "reach.yaml").write_text(DumpScenario(scenario))
@@ -74,7 +87,7 @@ def study(step: float, seed: int, out: Path, overrides: str | None = None) -> di
         "babble": ["experiment", "babble", *given, "--graph", graph, "--agent", agent],
         "reach": ["experiment", "reach", *given, "--graph", graph, "--agent", agent],
     }
-    row: dict = {"step_ms": step * 1000, "seed": seed, "set": overrides}
+    row: dict = {"step_ms": _ms(step), "seed": seed, "set": overrides}
     for name, command in commands.items():
         folder = ["--out", graph] if name == "graph" else ["--out", str(out / name)]
         cpu, error = _run([*command, "--seed", str(seed), *folder], out / f"{name}.log")
@@ -94,7 +107,7 @@ def _trials(folder: Path) -> dict[int, dict]:
 
 def paired(chain: Path, step: float, env_seed: int, out: Path) -> dict:
     """Experiment 5 in ``chain``'s Learning Graph with its agent, the trials at ``step``."""
-    out.mkdir(parents=True, exist_ok=True)
+    _fresh(out)
     graph = load_graph(chain / "learning.h5")
     scenario = LoadScenarioText(graph.info.scenario_yaml, source=f"{chain}/learning.h5")
     scenario.plant_config.time_step = step
@@ -106,7 +119,7 @@ def paired(chain: Path, step: float, env_seed: int, out: Path) -> dict:
     command += ["--graph", str(out / "learning.h5"), "--agent", str(out / "agent.json")]
     command += ["--seed", str(env_seed), "--out", str(out / "reach_avoid")]
     cpu, error = _run(command, out / "reach_avoid.log")
-    row: dict = {"step_ms": step * 1000, "env_seed": env_seed, "cpu_s": round(cpu, 1)}
+    row: dict = {"step_ms": _ms(step), "env_seed": env_seed, "cpu_s": round(cpu, 1)}
     if error is not None:
         row["error"] = error
         return row
@@ -116,39 +129,44 @@ def paired(chain: Path, step: float, env_seed: int, out: Path) -> dict:
 
 
 def compare(reference: dict[int, dict], trials: dict[int, dict]) -> dict:
-    """How many trials have the reference's plan, and its ground truth."""
+    """Of the trials both runs have, how many have the reference's plan and ground truth."""
+    both = sorted(reference.keys() & trials.keys())
     return {
-        "same_plan": sum(reference[t]["plan"] == r["plan"] for t, r in trials.items()),
+        "same_plan": sum(reference[t]["plan"] == trials[t]["plan"] for t in both),
         "same_ground_truth": sum(
-            reference[t]["ground_truth"] == r["ground_truth"] for t, r in trials.items()
+            reference[t]["ground_truth"] == trials[t]["ground_truth"] for t in both
         ),
-        "of": len(trials),
+        "of": len(both),
     }
 
 
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--steps", default="0.002,0.004,0.005", help="plant steps (s)")
-    parser.add_argument("--seeds", default="1", help="development seeds")
     parser.add_argument("--set", metavar="YAML", help="reach scenario overrides for every run")
     parser.add_argument("--paired", type=Path, metavar="FOLDER", help="a finished chain's folder")
     parser.add_argument("--env-seed", type=int, default=9, help="--paired: environments' seed")
+    parser.add_argument("--seeds", default="1", help="chains: development seeds")
     parser.add_argument("--out", type=Path, required=True)
     args = parser.parse_args()
-    if args.paired:
-        reference = None
-        for step in (float(s) for s in args.steps.split(",")):
-            out = args.out / f"paired_step{step * 1000:g}ms"
+    steps = [float(s) for s in args.steps.split(",")]
+    if args.paired is not None:
+        if args.set is not None:
+            parser.error("--set applies to chains; a paired run keeps the chain's scenario")
+        reference = None  # the first step's trials
+        for k, step in enumerate(steps):
+            out = args.out / f"paired_step{_ms(step):g}ms"
             row = paired(args.paired, step, args.env_seed, out)
             if "error" not in row:
                 trials = _trials(out / "reach_avoid")
-                reference = reference or trials
-                row.update(compare(reference, trials))
+                reference = trials if k == 0 else reference
+            if k > 0 and reference is not None and "error" not in row:
+                row.update(compare(reference, trials), reference_step_ms=_ms(steps[0]))
             print(json.dumps(row), flush=True)
         return 0
-    for step in (float(s) for s in args.steps.split(",")):
+    for step in steps:
         for seed in (int(s) for s in args.seeds.split(",")):
-            row = study(step, seed, args.out / f"step{step * 1000:g}ms_seed{seed}", args.set)
+            row = study(step, seed, args.out / f"step{_ms(step):g}ms_seed{seed}", args.set)
             print(json.dumps(row), flush=True)
     return 0
 

@@ -350,9 +350,15 @@ def write_report(root: Path, steps: list, log: dict, scale) -> Path:
         if scale.name == "full"
         else f"{scale.name} scale, smaller than the papers' ({json.dumps(scale.counts())})"
     )
+    workcell = (
+        f" Workcell: {settings['scenario']}, in place of the paper's built-in scenario."
+        if settings.get("scenario")
+        else ""
+    )
     doc.para(
         f"Papers: {', '.join(settings['papers'])}; seeds {', '.join(map(str, settings['seeds']))}; "
-        f"{scale_text}. {len(done)} of {len(steps)} steps done; wall time {_minutes(total)}. "
+        f"{scale_text}.{workcell} {len(done)} of {len(steps)} steps done; wall time "
+        f"{_minutes(total)}. "
         "Ground truth comes from the simulated plant; as perceived is the agent's own "
         "account from its cameras and joints. Pooled rates carry 95% Wilson intervals."
     )
