@@ -21,6 +21,7 @@ import shutil
 import signal
 import subprocess
 import sys
+import threading
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -385,11 +386,42 @@ def run_step(step: Step, root: Path) -> tuple[str, str]:
     return "failed", " / ".join(tail)[-400:]
 
 
+CLOCK_EVERY = 30.0  # s between saves of a running step's wall time
+
+
+def step_clock(step: Step, root: Path) -> Path:
+    """Where a step's wall time so far is kept while it runs, beside its log."""
+    return Path(root) / "logs" / (step.key.replace("/", "_") + ".seconds")
+
+
 def timed_step(step: Step, root: Path) -> tuple[str, str, float]:
-    """``run_step`` and its wall seconds: what an engine's worker returns."""
-    start = time.monotonic()
-    outcome, note = run_step(step, Path(root))
-    return outcome, note, time.monotonic() - start
+    """``run_step`` and its wall seconds over every attempt: what an engine's worker
+    returns. A running step saves its time so far every CLOCK_EVERY s (``step_clock``), so
+    a step killed and resumed counts its earlier attempts too, up to their last save."""
+    clock = step_clock(step, root)
+    try:
+        before = float(clock.read_text())
+    except (OSError, ValueError):
+        before = 0.0
+    start, stop = time.monotonic(), threading.Event()
+
+    def save() -> None:
+        while not stop.wait(CLOCK_EVERY):
+            write_atomically(clock, f"{before + time.monotonic() - start:.1f}")
+
+    saver = threading.Thread(target=save, daemon=True)
+    saver.start()
+    try:
+        outcome, note = run_step(step, Path(root))
+    finally:
+        stop.set()
+        saver.join()
+    seconds = before + time.monotonic() - start
+    if outcome == "done":
+        clock.unlink(missing_ok=True)
+    else:  # a retry adds to it: its trials resume from this attempt's
+        write_atomically(clock, f"{seconds:.1f}")
+    return outcome, note, seconds
 
 
 ENGINES = ("local", "ray")

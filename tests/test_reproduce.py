@@ -319,3 +319,26 @@ def test_a_users_workcell_runs_the_papers_chain_in_place_of_the_built_in_one(tmp
     (folder / "bad.yaml").write_text("cameras: {camera0: {width: wide}}\n")
     with pytest.raises(ScenarioError, match="bad.yaml"):
         reproduce(tmp_path / "bad", ("grasp",), [3], TINY, scenario=folder / "bad.yaml")
+
+
+def test_a_steps_wall_time_counts_the_attempts_before_it_was_killed(tmp_path, monkeypatch):
+    import pps_drake.reproduce as module
+
+    step = plan(("grasp",), [3], TINY)[-1]
+    clock, seen = module.step_clock(step, tmp_path), []
+    monkeypatch.setattr(module, "CLOCK_EVERY", 0.05)
+
+    def running(step, root, outcome="done"):
+        time.sleep(0.3)
+        seen.append(float(clock.read_text()))  # saved while it runs
+        return outcome, ""
+
+    monkeypatch.setattr(module, "run_step", running)
+    clock.parent.mkdir(parents=True)
+    clock.write_text("12.5")  # what a killed attempt saved last
+    outcome, _, seconds = module.timed_step(step, tmp_path)
+    assert outcome == "done" and 12.8 <= seconds < 14 and 12.5 < seen[0] <= seconds
+    assert not clock.exists()  # done: the next run of the step starts from nothing
+    monkeypatch.setattr(module, "run_step", lambda s, r: running(s, r, "failed"))
+    _, _, failed = module.timed_step(step, tmp_path)
+    assert 0.3 <= failed < 1.5 and float(clock.read_text()) == pytest.approx(failed, abs=0.1)
