@@ -9,9 +9,11 @@ up here). The agent learns from trial to trial, and one borderline Bump changes 
 a run, so chains at different steps are compared by their rates, not trial by trial.
 
 Paired (``--paired FOLDER``, a finished chain): Experiment 5 (reach-avoid, environments of
-``--env-seed``) in that chain's Learning Graph with its agent, at each step. Only the plant
-step of the trials changes (the graph's percepts are the chain's), so trials pair up: it
-prints how many have the same plan and the same ground truth as at the first step.
+``--env-seed``) in that chain's Learning Graph with its agent, at each step; or another
+experiment (``--experiment``, e.g. grasp-reach) in another graph and agent (``--graph``,
+``--agent``). Only the plant step of the trials changes (the graph's percepts stay), so
+trials pair up: it prints how many have the same plan and the same ground truth as at the
+first step.
 Each run needs a folder of its own: the tool refuses one that is not empty.
 
 Use development seeds only.
@@ -20,6 +22,8 @@ Use development seeds only.
         [--set "plant_config: {sap_near_rigid_threshold: 10.0}"]
     python tools/plant_step_study.py --paired /tmp/steps/step2ms_seed1 --steps 0.002,0.004
         --env-seed 9 --out /tmp/paired
+    python tools/plant_step_study.py --paired . --graph grasp.h5 --agent none.json
+        --experiment grasp-reach --trials 20 --env-seed 11 --steps 0.002,0.004 --out /tmp/pg
 """
 
 from __future__ import annotations
@@ -59,7 +63,7 @@ def _run(command: list[str], log: Path) -> tuple[float, str | None]:
 def _count(results: Path, metric: str) -> str:
     metrics = json.loads(results.read_text())["metrics"][metric]
     truth, seen = metrics["ground_truth"], metrics["perceived"]
-    return f"{truth['count']}/{truth['n']} ({seen['count']})"
+    return f"{truth['count']}/{truth['n']}" + (f" ({seen['count']})" if seen else "")
 
 
 def _fresh(out: Path) -> None:
@@ -105,27 +109,45 @@ def _trials(folder: Path) -> dict[int, dict]:
     return {record["trial"]: record for record in map(json.loads, lines)}
 
 
-def paired(chain: Path, step: float, env_seed: int, out: Path) -> dict:
-    """Experiment 5 in ``chain``'s Learning Graph with its agent, the trials at ``step``."""
+def paired(
+    graph_path: Path,
+    agent_path: Path,
+    step: float,
+    seed: int,
+    out: Path,
+    experiment: str = "reach-avoid",
+    trials: int | None = None,
+) -> dict:
+    """``experiment`` in the graph with the agent (a fresh one where ``agent_path`` does not
+    exist), its trials at ``step``: the graph's own scenario with only the plant step
+    changed."""
     _fresh(out)
-    graph = load_graph(chain / "learning.h5")
-    scenario = LoadScenarioText(graph.info.scenario_yaml, source=f"{chain}/learning.h5")
+    graph = load_graph(graph_path)
+    scenario = LoadScenarioText(graph.info.scenario_yaml, source=str(graph_path))
     scenario.plant_config.time_step = step
     graph.info.scenario_yaml = DumpScenario(scenario)
-    save_graph(graph, out / "learning.h5")
-    (out / "reach.yaml").write_text(graph.info.scenario_yaml)
-    shutil.copy(chain / "agent.json", out / "agent.json")
-    command = ["experiment", "reach-avoid", "--scenario", str(out / "reach.yaml")]
-    command += ["--graph", str(out / "learning.h5"), "--agent", str(out / "agent.json")]
-    command += ["--seed", str(env_seed), "--out", str(out / "reach_avoid")]
-    cpu, error = _run(command, out / "reach_avoid.log")
-    row: dict = {"step_ms": _ms(step), "env_seed": env_seed, "cpu_s": round(cpu, 1)}
+    save_graph(graph, out / "graph.h5")
+    (out / "scenario.yaml").write_text(graph.info.scenario_yaml)
+    if agent_path.exists():  # else a fresh agent
+        shutil.copy(agent_path, out / "agent.json")
+    command = ["experiment", experiment, "--scenario", str(out / "scenario.yaml")]
+    command += ["--graph", str(out / "graph.h5"), "--agent", str(out / "agent.json")]
+    command += ["--seed", str(seed), "--out", str(out / "trials")]
+    command += [] if trials is None else ["--trials", str(trials)]
+    cpu, error = _run(command, out / "trials.log")
+    row: dict = {"step_ms": _ms(step), "seed": seed, "cpu_s": round(cpu, 1)}
     if error is not None:
         row["error"] = error
         return row
-    for metric in ("reach", "avoid", "both"):
-        row[metric] = _count(out / "reach_avoid" / "results.json", metric)
+    metrics = json.loads((out / "trials" / "results.json").read_text())["metrics"]
+    for metric in metrics:
+        row[metric] = _count(out / "trials" / "results.json", metric)
     return row
+
+
+def _truth(record: dict):
+    """A trial record's ground truth (reach-avoid: ``ground_truth``; grasp: ``truth``)."""
+    return record.get("ground_truth", record.get("truth"))
 
 
 def compare(reference: dict[int, dict], trials: dict[int, dict]) -> dict:
@@ -133,9 +155,7 @@ def compare(reference: dict[int, dict], trials: dict[int, dict]) -> dict:
     both = sorted(reference.keys() & trials.keys())
     return {
         "same_plan": sum(reference[t]["plan"] == trials[t]["plan"] for t in both),
-        "same_ground_truth": sum(
-            reference[t]["ground_truth"] == trials[t]["ground_truth"] for t in both
-        ),
+        "same_ground_truth": sum(_truth(reference[t]) == _truth(trials[t]) for t in both),
         "of": len(both),
     }
 
@@ -145,7 +165,11 @@ def main() -> int:
     parser.add_argument("--steps", default="0.002,0.004,0.005", help="plant steps (s)")
     parser.add_argument("--set", metavar="YAML", help="reach scenario overrides for every run")
     parser.add_argument("--paired", type=Path, metavar="FOLDER", help="a finished chain's folder")
-    parser.add_argument("--env-seed", type=int, default=9, help="--paired: environments' seed")
+    parser.add_argument("--env-seed", type=int, default=9, help="--paired: the experiment's seed")
+    parser.add_argument("--experiment", default="reach-avoid", help="--paired: which one")
+    parser.add_argument("--graph", type=Path, help="--paired: this graph, not FOLDER's")
+    parser.add_argument("--agent", type=Path, help="--paired: this agent, not FOLDER's")
+    parser.add_argument("--trials", type=int, help="--paired: the experiment's trials")
     parser.add_argument("--seeds", default="1", help="chains: development seeds")
     parser.add_argument("--out", type=Path, required=True)
     args = parser.parse_args()
@@ -156,9 +180,11 @@ def main() -> int:
         reference = None  # the first step's trials
         for k, step in enumerate(steps):
             out = args.out / f"paired_step{_ms(step):g}ms"
-            row = paired(args.paired, step, args.env_seed, out)
+            graph = args.graph or args.paired / "learning.h5"
+            agent = args.agent or args.paired / "agent.json"
+            row = paired(graph, agent, step, args.env_seed, out, args.experiment, args.trials)
             if "error" not in row:
-                trials = _trials(out / "reach_avoid")
+                trials = _trials(out / "trials")
                 reference = trials if k == 0 else reference
             if k > 0 and reference is not None and "error" not in row:
                 row.update(compare(reference, trials), reference_step_ms=_ms(steps[0]))
