@@ -145,9 +145,11 @@ def paired(
     return row
 
 
-def _truth(record: dict):
-    """A trial record's ground truth (reach-avoid: ``ground_truth``; grasp: ``truth``)."""
-    return record.get("ground_truth", record.get("truth"))
+def _truth(record: dict) -> dict:
+    """A trial record's outcomes by ground truth, its true/false entries (reach-avoid:
+    ``ground_truth``; grasp: ``truth``, which also holds measured shifts and poses)."""
+    truth = record.get("ground_truth", record.get("truth"))
+    return {key: value for key, value in truth.items() if isinstance(value, bool)}
 
 
 def compare(reference: dict[int, dict], trials: dict[int, dict]) -> dict:
