@@ -349,6 +349,11 @@ def _end_with_parent() -> None:  # pragma: no cover - runs in the child before e
         pass
 
 
+def step_log(step: Step, root: Path) -> Path:
+    """The step's log, in the run's ``logs/`` folder."""
+    return Path(root) / "logs" / (step.key.replace("/", "_") + ".log")
+
+
 def run_step(step: Step, root: Path) -> tuple[str, str]:
     """Runs one step in ``root``; returns (outcome, note)."""
     if step.args[0] == "copy":
@@ -367,7 +372,7 @@ def run_step(step: Step, root: Path) -> tuple[str, str]:
                 return "done", ""
             except GraphFileError:
                 pass
-    log_path = root / "logs" / (step.key.replace("/", "_") + ".log")
+    log_path = step_log(step, root)
     log_path.parent.mkdir(parents=True, exist_ok=True)
     (root / step.key).parent.mkdir(parents=True, exist_ok=True)
     with open(log_path, "a") as log:
@@ -391,7 +396,7 @@ CLOCK_EVERY = 30.0  # s between saves of a running step's wall time
 
 def step_clock(step: Step, root: Path) -> Path:
     """Where a step's wall time so far is kept while it runs, beside its log."""
-    return Path(root) / "logs" / (step.key.replace("/", "_") + ".seconds")
+    return step_log(step, root).with_suffix(".seconds")
 
 
 def timed_step(step: Step, root: Path) -> tuple[str, str, float]:

@@ -60,10 +60,14 @@ def _run(command: list[str], log: Path) -> tuple[float, str | None]:
     return cpu, f"exit status {done.returncode}: {lines[-1] if lines else ''}"
 
 
-def _count(results: Path, metric: str) -> str:
-    metrics = json.loads(results.read_text())["metrics"][metric]
-    truth, seen = metrics["ground_truth"], metrics["perceived"]
-    return f"{truth['count']}/{truth['n']}" + (f" ({seen['count']})" if seen else "")
+def _counts(results: Path, names: list[str] | None = None) -> dict[str, str]:
+    """Each metric of a results.json (``names``, or all) as "true/n (perceived)"."""
+    metrics = json.loads(results.read_text())["metrics"]
+    counts = {}
+    for name in names or list(metrics):
+        truth, seen = metrics[name]["ground_truth"], metrics[name]["perceived"]
+        counts[name] = f"{truth['count']}/{truth['n']}" + (f" ({seen['count']})" if seen else "")
+    return counts
 
 
 def _fresh(out: Path) -> None:
@@ -99,8 +103,8 @@ def study(step: float, seed: int, out: Path, overrides: str | None = None) -> di
         if error is not None:
             row["error"] = f"{name}: {error}"
             return row
-    row["babble_bumps"] = _count(out / "babble" / "results.json", "bump")
-    row["reach_full"] = _count(out / "reach" / "results.json", "full")
+    row["babble_bumps"] = _counts(out / "babble" / "results.json", ["bump"])["bump"]
+    row["reach_full"] = _counts(out / "reach" / "results.json", ["full"])["full"]
     return row
 
 
@@ -139,10 +143,7 @@ def paired(
     if error is not None:
         row["error"] = error
         return row
-    metrics = json.loads((out / "trials" / "results.json").read_text())["metrics"]
-    for metric in metrics:
-        row[metric] = _count(out / "trials" / "results.json", metric)
-    return row
+    return row | _counts(out / "trials" / "results.json")
 
 
 def _truth(record: dict) -> dict:
@@ -179,17 +180,18 @@ def main() -> int:
     if args.paired is not None:
         if args.set is not None:
             parser.error("--set applies to chains; a paired run keeps the chain's scenario")
+        graph = args.graph or args.paired / "learning.h5"
+        agent = args.agent or args.paired / "agent.json"
         reference = None  # the first step's trials
         for k, step in enumerate(steps):
             out = args.out / f"paired_step{_ms(step):g}ms"
-            graph = args.graph or args.paired / "learning.h5"
-            agent = args.agent or args.paired / "agent.json"
             row = paired(graph, agent, step, args.env_seed, out, args.experiment, args.trials)
             if "error" not in row:
                 trials = _trials(out / "trials")
-                reference = trials if k == 0 else reference
-            if k > 0 and reference is not None and "error" not in row:
-                row.update(compare(reference, trials), reference_step_ms=_ms(steps[0]))
+                if k == 0:
+                    reference = trials
+                elif reference is not None:
+                    row.update(compare(reference, trials), reference_step_ms=_ms(steps[0]))
             print(json.dumps(row), flush=True)
         return 0
     for step in steps:
