@@ -6,7 +6,7 @@ import pytest
 from pps_drake.agent.knowledge import Knowledge
 from pps_drake.experimenter import fingertip_positions, robot_plant
 from pps_drake.experiments.common import run_edges, setting_for
-from pps_drake.experiments.world import TrialWorld
+from pps_drake.experiments.world import trial_world
 from pps_drake.graph.store import load_graph
 from pps_drake.scenario import ObjectPlacement
 from pps_drake.systems.pps_agent import Task
@@ -31,7 +31,7 @@ def test_agent_notices_the_bump_of_a_real_collision(graph):
     thresholds = {c: 0.8 for c in graph.cameras}
     knowledge = Knowledge(thresholds=thresholds, cameras=sorted(graph.cameras))
     task = Task("babble", 1, edges=(_edge(graph, 0, 1), _edge(graph, 1, 4), _edge(graph, 4, 5)))
-    world = TrialWorld(setting.scenario, graph, knowledge, task, {"blue_tall_block": block}, 0)
+    world = trial_world(setting.scenario, graph, knowledge, task, {"blue_tall_block": block}, 0)
     edges = run_edges(world, 3)
     far, _, hit = edges
     assert (hit["i"], hit["j"]) == (4, 5)

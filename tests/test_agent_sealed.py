@@ -12,7 +12,7 @@ from pps_drake.agent.knowledge import Knowledge
 from pps_drake.experimenter import fingertip_positions
 from pps_drake.experiments.common import run_edges, setting_for
 from pps_drake.experiments.grasp_trial import GraspSetting, run_grasp_trial
-from pps_drake.experiments.world import TrialWorld
+from pps_drake.experiments.world import trial_world
 from pps_drake.graph.sampling import FeasibilityChecker
 from pps_drake.graph.store import load_graph
 from pps_drake.scenario import LoadScenario, ObjectPlacement
@@ -43,7 +43,7 @@ def test_a_real_babble_trial_never_reads_the_scenario(learning_graph_file):
     block = ObjectPlacement(x=float(middle[0]), y=float(middle[1]), yaw=0.3)
     knowledge = Knowledge(thresholds={c: 0.8 for c in graph.cameras}, cameras=sorted(graph.cameras))
     task = Task("babble", 1, edges=(graph.edge_index(0, 1), graph.edge_index(4, 5)))
-    world = TrialWorld(
+    world = trial_world(
         setting.scenario, _trapped(graph), knowledge, task, {"blue_tall_block": block}, 0
     )
     far, hit = run_edges(world, 2)

@@ -6,8 +6,6 @@ import sys
 import time
 from pathlib import Path
 
-import pytest
-
 
 def _stat(pid: int) -> list[str] | None:
     try:
@@ -50,27 +48,3 @@ def test_a_killed_builds_workers_end_too(tmp_path):
     while any(_alive(w) for w in workers) and time.monotonic() < deadline:
         time.sleep(0.2)
     assert not [w for w in workers if _alive(w)], "workers outlived their killed parent"
-
-
-@pytest.mark.xfail(
-    strict=True,
-    reason="pydrake 1.51 keeps every diagram that holds a Python LeafSystem alive "
-    "(drake#24162): each trial's workcell stays in memory, about 17 MB per babble edge "
-    "(benchmarks/soak.py); the grasp experiments recycle their worker processes",
-)
-def test_a_diagram_with_a_python_system_is_freed():
-    import gc
-    import weakref
-
-    from pydrake.systems.framework import DiagramBuilder, LeafSystem
-
-    class Python(LeafSystem):
-        pass
-
-    builder = DiagramBuilder()
-    builder.AddSystem(Python())
-    diagram = builder.Build()
-    alive = weakref.ref(diagram)
-    del builder, diagram
-    gc.collect()
-    assert alive() is None

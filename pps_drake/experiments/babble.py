@@ -36,7 +36,7 @@ from pps_drake.experiments.results import (
     rate_per_minute,
     write_results,
 )
-from pps_drake.experiments.world import TrialWorld
+from pps_drake.experiments.world import trial_world
 from pps_drake.graph.pps_graph import PpsGraph
 from pps_drake.learning.bump_table import BumpTable, features_of
 from pps_drake.learning.events import equal_z_threshold, is_bump
@@ -59,7 +59,7 @@ def trial(
     object is stood up again at a new random place."""
     rng = np.random.default_rng([seed, t])
     node = previous["end_node"] if previous else setting.home
-    world = TrialWorld(
+    world = trial_world(
         setting.scenario,
         graph,
         Knowledge(cameras=list(knowledge.cameras)),

@@ -17,7 +17,7 @@ from pydrake.systems.framework import EventStatus
 from pps_drake.agent.knowledge import Knowledge
 from pps_drake.experimenter import fingertip_positions, robot_plant, touches_robot
 from pps_drake.experiments.results import ExperimentError, pose_to_list
-from pps_drake.experiments.world import TrialWorld, moved, trial_scenario
+from pps_drake.experiments.world import TrialWorld, moved, trial_scenario, trial_world
 from pps_drake.graph.pps_graph import PpsGraph
 from pps_drake.graph.sampling import FeasibilityChecker
 from pps_drake.scenario import ObjectPlacement, Scenario
@@ -154,7 +154,7 @@ def run_grasp_trial(
     """One trial with the target at ``placement``; returns what the agent planned and
     perceived beside the ground truth."""
     target = setting.target
-    world = TrialWorld(
+    world = trial_world(
         setting.scenario, setting.graph, knowledge, task, {target: placement}, setting.home
     )
     watcher = _Watcher(world, target)

@@ -4,8 +4,8 @@ An experiment whose trials do not depend on one another (the reach paper's Exper
 and 6, every grasp-paper experiment) lists them as jobs; ``run_jobs`` runs those its log
 does not hold yet, in ``workers`` processes (or in this one), and appends each record in job
 order whatever order they finish in, so the log is the same for any number of workers.
-Each worker builds its own diagrams from the graph file; ``init`` sets a worker up once
-(loading the graph), ``run_one`` runs one job there.
+Each worker loads the graph file once (``init``) and runs job after job (``run_one``) in one
+workcell of its own, reused from trial to trial (``experiments.world.trial_world``).
 """
 
 from __future__ import annotations
@@ -17,9 +17,6 @@ from concurrent.futures import ProcessPoolExecutor
 from tqdm import tqdm
 
 from pps_drake.experiments.results import TrialLog
-
-MAX_TRIALS_PER_WORKER = 20  # trials a worker process runs before a fresh one takes over
-
 
 def run_jobs(
     jobs: list[tuple[tuple, dict]],
@@ -53,21 +50,12 @@ def run_jobs(
             for index, (args, _) in todo:
                 take(index, run_one(*args))
             return
-        # A fresh pool for every few trials per worker: a trial's diagram leaves memory
-        # behind that a process does not give back (pydrake keeps every diagram holding a
-        # Python system; tests/test_processes.py), and max_tasks_per_child hangs the pool in
-        # Python 3.11.
         context = multiprocessing.get_context("spawn")
-        size = MAX_TRIALS_PER_WORKER * workers
-        for first in range(0, len(todo), size):
-            with ProcessPoolExecutor(
-                workers, context, initializer=init, initargs=init_args
-            ) as pool:
-                chunk = todo[first : first + size]
-                futures = [(index, pool.submit(run_one, *args)) for index, (args, _) in chunk]
-                try:
-                    for index, future in futures:
-                        take(index, future.result())
-                except BaseException:
-                    pool.shutdown(wait=False, cancel_futures=True)
-                    raise
+        with ProcessPoolExecutor(workers, context, initializer=init, initargs=init_args) as pool:
+            futures = [(index, pool.submit(run_one, *args)) for index, (args, _) in todo]
+            try:
+                for index, future in futures:
+                    take(index, future.result())
+            except BaseException:
+                pool.shutdown(wait=False, cancel_futures=True)
+                raise

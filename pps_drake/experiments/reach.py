@@ -35,7 +35,7 @@ from pps_drake.experiments.results import (
     write_json,
     write_results,
 )
-from pps_drake.experiments.world import TrialWorld
+from pps_drake.experiments.world import trial_world
 from pps_drake.graph.pps_graph import PpsGraph
 from pps_drake.learning.bump_table import BumpTable
 from pps_drake.learning.naive_bayes import (
@@ -74,7 +74,7 @@ def trial(setting, graph: PpsGraph, knowledge: Knowledge, seed: int, trials: int
     rng = np.random.default_rng([seed, t])
     name = objects[order[t]]
     placement = random_placement(setting, rng, [fingertips_xy(setting, setting.home)], name)
-    world = TrialWorld(
+    world = trial_world(
         setting.scenario, graph, knowledge, Task("reach", 1), {name: placement}, setting.home
     )
     edges = run_edges(world, None)

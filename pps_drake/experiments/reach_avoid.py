@@ -35,7 +35,7 @@ from pps_drake.experiments.results import (
     write_json,
     write_results,
 )
-from pps_drake.experiments.world import TrialWorld
+from pps_drake.experiments.world import trial_world
 from pps_drake.graph.pps_graph import PpsGraph
 from pps_drake.graph.store import load_graph
 from pps_drake.scenario import LoadScenario
@@ -71,7 +71,7 @@ def set_up(setting, graph: PpsGraph, knowledge: Knowledge, env: dict, role: int,
     agent uses synchronous contact (``Task.synchronous``)."""
     target, obstacle = env["objects"][role], env["objects"][1 - role]
     p_target, p_obstacle = env["placements"][role], env["placements"][1 - role]
-    world = TrialWorld(
+    world = trial_world(
         setting.scenario,
         graph,
         knowledge,

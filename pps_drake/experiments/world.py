@@ -19,7 +19,13 @@ from pydrake.visualization import VisualizationConfig
 from pps_drake.agent.knowledge import Knowledge
 from pps_drake.graph.pps_graph import PpsGraph
 from pps_drake.ground_truth import ObjectPoses, PoseChange
-from pps_drake.scenario import LoadScenarioText, ObjectPlacement, Scenario, with_objects
+from pps_drake.scenario import (
+    DumpScenario,
+    LoadScenarioText,
+    ObjectPlacement,
+    Scenario,
+    with_objects,
+)
 from pps_drake.systems.pps_agent import PpsAgent, Task
 from pps_drake.workcell import ROBOT, GetPlant, MakeWorkcell, finger_positions
 
@@ -72,71 +78,65 @@ def trial_scenario(graph: PpsGraph, experiment: Scenario | None = None) -> Scena
 
 
 class TrialWorld:
-    """The workcell with ``objects`` (name -> placement; ``None`` = off stage) and the agent."""
+    """The workcell with every object of ``scenario`` and the agent over ``graph``: one
+    diagram, built once, that runs trial after trial. ``start`` resets its context for the
+    next trial (time, plant, reflex, command path and agent as built, then the trial's
+    objects, arm and task), so a trial in a used world runs as in a new one
+    (``tests/test_reuse.py``); ``trial_world`` keeps one per process."""
 
-    def __init__(
+    def __init__(self, scenario: Scenario, graph: PpsGraph, meshcat: Meshcat | None = None):
+        self.names_built = list(scenario.objects)
+        scenario = with_objects(
+            scenario, {name: self._off_stage(name) for name in self.names_built}
+        )
+        if meshcat is not None:
+            scenario = dataclasses.replace(scenario, visualization=WATCHED)
+        self.scenario = scenario
+        self.graph = graph
+        self.meshcat = meshcat
+        builder = DiagramBuilder()
+        self.workcell = builder.AddNamedSystem("workcell", MakeWorkcell(scenario, meshcat))
+        self.agent = builder.AddNamedSystem("agent", PpsAgent(graph))
+        _connect_agent(builder, self.workcell, self.agent, scenario)
+        self.diagram = builder.Build()
+        self.simulator = Simulator(self.diagram)
+        self.context = self.simulator.get_mutable_context()
+        self._as_built = self.context.Clone()
+        self.plant = GetPlant(self.workcell)
+        self.plant_context = self.plant.GetMyMutableContextFromRoot(self.context)
+        self.names: list[str] = []
+
+    def start(
         self,
-        scenario: Scenario,
-        graph: PpsGraph,
         knowledge: Knowledge,
         task: Task,
         objects: dict[str, ObjectPlacement | None],
         start_node: int,
-    ):
-        scenario = with_objects(
-            scenario,
-            {
-                name: placement or ObjectPlacement(x=OFF_STAGE[0], y=OFF_STAGE[1] + 0.3 * k)
-                for k, (name, placement) in enumerate(objects.items())
-            },
-        )
-        meshcat = _watcher[-1] if _watcher else None
-        if meshcat is not None:
-            scenario = dataclasses.replace(scenario, visualization=WATCHED)
-        self.scenario = scenario
-        builder = DiagramBuilder()
-        self.workcell = builder.AddNamedSystem("workcell", MakeWorkcell(scenario, meshcat))
-        self.agent = builder.AddNamedSystem("agent", PpsAgent(graph, knowledge, task))
-        for camera in scenario.cameras:
-            builder.Connect(
-                self.workcell.GetOutputPort(f"{camera}.rgb_image"),
-                self.agent.GetInputPort(f"{camera}.rgb_image"),
+    ) -> TrialWorld:
+        """Sets the world up for a trial of ``task``: ``objects`` (name -> placement;
+        ``None`` = off stage; the world's others stay off stage too), the arm at
+        ``start_node``, time 0. Returns the world."""
+        missing = [name for name in objects if name not in self.names_built]
+        if missing:
+            raise ValueError(
+                f"the trial places {missing}, which this world was not built with "
+                f"(it has {self.names_built})"
             )
-        for camera in self.agent.depth_cameras:
-            builder.Connect(
-                self.workcell.GetOutputPort(f"{camera}.depth_image"),
-                self.agent.GetInputPort(f"{camera}.depth_image"),
-            )
-        if self.agent.depth_cameras:
-            builder.Connect(
-                self.workcell.GetOutputPort("gripper.state"),
-                self.agent.GetInputPort("gripper_state"),
-            )
-        builder.Connect(
-            self.workcell.GetOutputPort(f"{ROBOT}.position_measured"),
-            self.agent.GetInputPort("position_measured"),
-        )
-        builder.Connect(
-            self.agent.GetOutputPort("arm_position"),
-            self.workcell.GetInputPort(f"{ROBOT}.position"),
-        )
-        builder.Connect(
-            self.agent.GetOutputPort("gripper_opening"),
-            self.workcell.GetInputPort("gripper.opening"),
-        )
-        builder.Connect(
-            self.agent.GetOutputPort("ungrasp"), self.workcell.GetInputPort("gripper.ungrasp")
-        )
-        self.diagram = builder.Build()
-        self.simulator = Simulator(self.diagram)
-        self.context = self.simulator.get_mutable_context()
-        self.plant = GetPlant(self.workcell)
-        self.plant_context = self.plant.GetMyMutableContextFromRoot(self.context)
+        self.context.SetTimeStateAndParametersFrom(self._as_built)
+        self.agent.start(self.agent.GetMyMutableContextFromRoot(self.context), task, knowledge)
         self.names = list(objects)
-        self._put_arm(graph.q[start_node])
-        if meshcat is not None:
-            meshcat.StartRecording(frames_per_second=30.0)
+        for name in self.names_built:
+            self.place(name, objects.get(name))
+        self._put_arm(self.graph.q[start_node])
+        if self.meshcat is not None:
+            self.meshcat.StartRecording(frames_per_second=30.0)
         self.simulator.Initialize()
+        return self
+
+    def _off_stage(self, name: str) -> ObjectPlacement:
+        """Each object's own place on the floor, behind or beside every camera's view."""
+        k = self.names_built.index(name)
+        return ObjectPlacement(x=OFF_STAGE[0], y=OFF_STAGE[1] + 0.3 * k)
 
     def _put_arm(self, q: np.ndarray) -> None:
         robot = self.plant.GetModelInstanceByName(ROBOT)
@@ -155,9 +155,11 @@ class TrialWorld:
         self.plant.SetVelocities(self.plant_context, instance, np.zeros(6))
 
     def place(self, name: str, placement: ObjectPlacement | None) -> None:
-        """Stands an object upright on the table at ``placement`` (``None``: off stage)."""
-        placement = placement or ObjectPlacement(x=OFF_STAGE[0], y=OFF_STAGE[1])
-        z = self.scenario.table_top_height if placement.x < OFF_STAGE[0] else 0.0
+        """Stands an object upright on the table at ``placement`` (``None``: off stage, on
+        the floor)."""
+        z = self.scenario.table_top_height
+        if placement is None:
+            placement, z = self._off_stage(name), 0.0
         self.set_pose(
             name, RigidTransform(RollPitchYaw(0, 0, placement.yaw), [placement.x, placement.y, z])
         )
@@ -191,3 +193,65 @@ class TrialWorld:
 
     def memory(self):
         return self.agent.memory(self.agent.GetMyContextFromRoot(self.context))
+
+
+def _connect_agent(builder: DiagramBuilder, workcell, agent: PpsAgent, scenario: Scenario) -> None:
+    """The agent's senses (images, depth, joint angles, the hand's state) and commands."""
+    for camera in scenario.cameras:
+        builder.Connect(
+            workcell.GetOutputPort(f"{camera}.rgb_image"),
+            agent.GetInputPort(f"{camera}.rgb_image"),
+        )
+    for camera in agent.depth_cameras:
+        builder.Connect(
+            workcell.GetOutputPort(f"{camera}.depth_image"),
+            agent.GetInputPort(f"{camera}.depth_image"),
+        )
+    if agent.depth_cameras:
+        builder.Connect(
+            workcell.GetOutputPort("gripper.state"), agent.GetInputPort("gripper_state")
+        )
+    builder.Connect(
+        workcell.GetOutputPort(f"{ROBOT}.position_measured"),
+        agent.GetInputPort("position_measured"),
+    )
+    builder.Connect(agent.GetOutputPort("arm_position"), workcell.GetInputPort(f"{ROBOT}.position"))
+    builder.Connect(
+        agent.GetOutputPort("gripper_opening"), workcell.GetInputPort("gripper.opening")
+    )
+    builder.Connect(agent.GetOutputPort("ungrasp"), workcell.GetInputPort("gripper.ungrasp"))
+
+
+_reused: dict[str, object] = {}  # the process's world and what it was built for
+
+
+def drop_trial_world() -> None:
+    """Lets the process's reused world go (its memory with it); the next trial builds one."""
+    _reused.clear()
+
+
+def trial_world(
+    scenario: Scenario,
+    graph: PpsGraph,
+    knowledge: Knowledge,
+    task: Task,
+    objects: dict[str, ObjectPlacement | None],
+    start_node: int,
+) -> TrialWorld:
+    """The process's ``TrialWorld`` for ``scenario`` (with ``objects`` among its objects)
+    and ``graph``, started for a trial (``TrialWorld.start``). The world is built at the
+    first trial and reused while the scenario and graph stay the same; another scenario or
+    graph replaces it. A trial watched in Meshcat (``watched_in``) gets a world of its own."""
+    extra = {name: ObjectPlacement() for name in objects if name not in scenario.objects}
+    if extra:
+        scenario = with_objects(scenario, {**scenario.objects, **extra})
+    if _watcher:
+        world = TrialWorld(scenario, graph, _watcher[-1])
+    else:
+        key = DumpScenario(scenario)
+        world = _reused.get("world")
+        if world is None or _reused["key"] != key or world.graph is not graph:
+            drop_trial_world()  # the old world goes before the new one is built
+            world = TrialWorld(scenario, graph)
+            _reused.update(world=world, key=key)
+    return world.start(knowledge, task, objects, start_node)

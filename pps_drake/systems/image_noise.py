@@ -11,6 +11,7 @@ from pydrake.systems.framework import Context, LeafSystem
 from pydrake.systems.sensors import ImageDepth32F, ImageRgba8U
 
 from pps_drake.scenario import ImageNoiseConfig
+from pps_drake.systems.callbacks import weak
 
 
 class ImageNoise(LeafSystem):
@@ -28,14 +29,16 @@ class ImageNoise(LeafSystem):
             "rgb_image", _abstract(ImageRgba8U(width, height))
         )
         self.DeclareAbstractOutputPort(
-            "rgb_image", lambda: _abstract(ImageRgba8U(width, height)), self._calc_rgb
+            "rgb_image", lambda: _abstract(ImageRgba8U(width, height)), weak(self._calc_rgb)
         )
         if depth:
             self._depth_in = self.DeclareAbstractInputPort(
                 "depth_image", _abstract(ImageDepth32F(width, height))
             )
             self.DeclareAbstractOutputPort(
-                "depth_image", lambda: _abstract(ImageDepth32F(width, height)), self._calc_depth
+                "depth_image",
+                lambda: _abstract(ImageDepth32F(width, height)),
+                weak(self._calc_depth),
             )
 
     def _rng(self, context: Context, stream: int) -> np.random.Generator:

@@ -18,14 +18,17 @@ Every edge is traversed forward-back-forward (§II.C): the agent looks at n_i (O
 moves to n_j, back to n_i, looks again (O''_k(n_i, c)), and moves to n_j once more; a Bump
 is judged from the two looks at n_i (eq. 8).
 
-Its plan lives in abstract state and is advanced by a periodic update; what it has learned
-(``Knowledge``) and its graph are the system's own, read at planning time. Between trials an
-experiment calls ``learn`` with the trial's records.
+Its plan lives in abstract state (``Memory``) and is advanced by a periodic update. The
+graph is the system's own; the trial's ``Task`` and what the agent has learned so far
+(``Knowledge``, read at planning time) come with the state, so that one agent in one
+workcell runs trial after trial: ``start`` sets a context up for the next one. Between
+trials an experiment learns from the trial's records into the ``Knowledge`` it passes next.
 """
 
 from __future__ import annotations
 
 import copy
+import functools
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -154,6 +157,8 @@ class Memory:
     target: TargetView | None = None
     servo_goals: list = field(default_factory=list)  # of the closed-loop final move
     grasp: dict = field(default_factory=dict)  # what a grasp trial planned and perceived
+    task: Task = field(default_factory=Task)  # what the experimenter asks of this trial
+    knowledge: Knowledge = field(default_factory=Knowledge)  # what the agent has learned
 
     def __deepcopy__(self, memo) -> Memory:
         """Drake copies the agent's state at every decision (``_update``), and a full deep
@@ -169,18 +174,19 @@ class Memory:
 
 
 class PpsAgent(LeafSystem):
-    def __init__(self, graph: PpsGraph, knowledge: Knowledge, task: Task):
+    """The agent over ``graph``; ``knowledge`` and ``task`` are those of a context's default
+    state (``start`` gives a context others)."""
+
+    def __init__(
+        self, graph: PpsGraph, knowledge: Knowledge | None = None, task: Task | None = None
+    ):
         super().__init__()
         graph = graph.sealed()  # the agent's own part of the graph, no scenario
         self.graph = graph
-        self.knowledge = knowledge
-        self.task = task
         self.cameras = sorted(graph.cameras)
-        self._topology = graph.to_networkx() if task.mode != "grasp" else None
         self._shape = graph.cameras[self.cameras[0]].rgb.shape[1:3]
-        self._moments = task.synchronous and all(
-            graph.cameras[c].moments is not None for c in self.cameras
-        )
+        # Whether the graph has the moments of synchronous contact (a task may not use them).
+        self._moments = all(graph.cameras[c].moments is not None for c in self.cameras)
         self._arm = all(graph.cameras[c].arm_moments is not None for c in self.cameras)
         h, w = self._shape
         self._images = {
@@ -197,14 +203,10 @@ class PpsAgent(LeafSystem):
             )
             for c in self.depth_cameras
         }
-        self._planner = None
         if self.depth_cameras:
             # [measured opening in [0, 1], 1. while the Palmar reflex holds the hand closed]
             self._gripper = self.DeclareVectorInputPort("gripper_state", 2)
-            if task.mode == "grasp":
-                self._planner = GraspPlanner.of(graph, self.depth_cameras[0])
-        memory = Memory(node=0, rng=np.random.default_rng(task.seed))
-        memory.queue = self._opening_steps()
+        memory = self.initial_memory(task or Task(), knowledge or Knowledge())
         self._memory = self.DeclareAbstractState(AbstractValue.Make(memory))
         self.DeclarePeriodicUnrestrictedUpdateEvent(DECISION_PERIOD, 0.0, self._update)
         self.DeclareVectorOutputPort(
@@ -233,17 +235,41 @@ class PpsAgent(LeafSystem):
     def memory(self, context: Context) -> Memory:
         return context.get_abstract_state(self._memory).get_value()
 
-    def _opening_steps(self) -> list[tuple]:
-        """Find out where the arm is (proprioception), then look before acting."""
+    def initial_memory(self, task: Task, knowledge: Knowledge) -> Memory:
+        """The state a trial of ``task`` starts from: find out where the arm is
+        (proprioception), then look before acting."""
         steps = {
             "babble": [("look", "first")],
             "reach": [("look", "first"), ("plan",)],
             "reach-avoid": [("look", "first"), ("sync",), ("look", "all"), ("plan",)],
             "grasp": [("look_target",), ("look_target_again",), ("plan_grasp",)],
         }
-        if self.task.mode not in steps:
-            raise ValueError(f"unknown task mode {self.task.mode!r}")
-        return [("locate",), *steps[self.task.mode]]
+        if task.mode not in steps:
+            raise ValueError(f"unknown task mode {task.mode!r}")
+        if task.mode == "grasp" and not self.depth_cameras:
+            raise ValueError("a grasp task needs a graph of RGB-D percepts (a depth camera)")
+        memory = Memory(
+            node=0, rng=np.random.default_rng(task.seed), task=task, knowledge=knowledge
+        )
+        memory.queue = [("locate",), *steps[task.mode]]
+        return memory
+
+    def start(self, context: Context, task: Task, knowledge: Knowledge) -> None:
+        """Sets the agent's state in its ``context`` to the start of a trial of ``task`` with
+        ``knowledge``."""
+        context.get_mutable_abstract_state(self._memory).set_value(
+            self.initial_memory(task, knowledge)
+        )
+
+    @functools.cached_property
+    def _topology(self):
+        """The graph as networkx, for the reach planner."""
+        return self.graph.to_networkx()
+
+    @functools.cached_property
+    def _planner(self) -> GraspPlanner:
+        """The grasp planner over the first depth camera's percepts."""
+        return GraspPlanner.of(self.graph, self.depth_cameras[0])
 
     # ----------------------------------------------------------------- outputs
     def _calc_arm(self, context: Context, output: BasicVector) -> None:
@@ -270,7 +296,7 @@ class PpsAgent(LeafSystem):
         t = context.get_time()
         while t + 1e-9 >= memory.busy_until and not memory.done:
             if not memory.queue:
-                if self.task.mode == "babble":
+                if memory.task.mode == "babble":
                     self._enqueue_edge(memory, self._random_edge(memory))
                 else:
                     memory.done = True
@@ -418,7 +444,7 @@ class PpsAgent(LeafSystem):
             stop = "hand closed"
         look = None
         if stop is None:
-            frozen = self._planner.wrist if self.task.method == "wrist" and phase else None
+            frozen = self._planner.wrist if memory.task.method == "wrist" and phase else None
             look = self._planner.servo(q, rgb, depth, goals[phase], frozen)
             if look is None:
                 stop = "hand unseen"
@@ -433,7 +459,7 @@ class PpsAgent(LeafSystem):
             if look.error < SERVO_DONE or left <= 0 or _stalled(trace, phase):
                 if phase + 1 < len(goals):
                     after = [("servo", SERVO_STEPS, phase + 1)]
-                    if self.task.method == "wrist" and phase == 0:
+                    if memory.task.method == "wrist" and phase == 0:
                         after.insert(0, ("wrist_sweep",))
                     memory.queue[:0] = after
                     return False
@@ -478,7 +504,7 @@ class PpsAgent(LeafSystem):
         if axis is None:
             record["skipped"] = "the target has no visible axis"
             return
-        offset = self.task.wrist_offset
+        offset = memory.task.wrist_offset
         if offset is None:
             raise ValueError("the wrist method needs Task.wrist_offset (learned by grasp-wrist)")
         turn = model.turn_for(axis[0] + offset)
@@ -500,13 +526,13 @@ class PpsAgent(LeafSystem):
     def _plan_grasp(self, memory: Memory) -> None:
         """Plans (or takes the replayed trajectory), then queues the whole trial."""
         start = memory.node
-        replay = self.task.replay
+        replay = memory.task.replay
         if replay is not None:
             path, n_f = [int(n) for n in replay["path"]], replay.get("n_f")
             q_final = replay.get("q_final")
             info = {"replayed": True}
         else:
-            plan = self._planner.plan(start, memory.target, self.task.method)
+            plan = self._planner.plan(start, memory.target, memory.task.method)
             if plan is None:  # no candidate final node: the agent stays where it is
                 memory.grasp.update(
                     plan=None, hand_closed=False, object_followed_hand=None, perceived_grasp=False
@@ -521,11 +547,11 @@ class PpsAgent(LeafSystem):
             "q_final": None if q_final is None else [float(v) for v in q_final],
             **info,
         }
-        memory.opening = float(self.task.opening)
+        memory.opening = float(memory.task.opening)
         moves = [("move", n) for n in path[1:]]
         final = ("move_q", np.asarray(q_final, float)) if q_final is not None else ("move", n_f)
         # Without a local model anywhere (no node of N_J) the servo makes eq. 3's move.
-        servoing = self.task.method in ("cosine-servo", "wrist")
+        servoing = memory.task.method in ("cosine-servo", "wrist")
         if servoing and replay is None and len(self._planner.n_j_tips):
             n_p, c_t = path[-1], memory.target.centre
             memory.servo_goals = self._planner.servo_goals(n_p, c_t, SERVO_STANDOFF)
@@ -544,8 +570,8 @@ class PpsAgent(LeafSystem):
         ]
 
     def _random_edge(self, memory: Memory) -> int:
-        if self.task.edges:
-            return self.task.edges[memory.edges_done % len(self.task.edges)]
+        if memory.task.edges:
+            return memory.task.edges[memory.edges_done % len(memory.task.edges)]
         out = self.graph.out_edges(memory.node)
         return int(out[memory.rng.integers(len(out))])
 
@@ -565,7 +591,7 @@ class PpsAgent(LeafSystem):
     # ----------------------------------------------------------------- perception
     def _look(self, tag: str, memory: Memory, context: Context) -> None:
         """Segments the foreground objects at the current node and follows their identity."""
-        count = 1 if tag == "first" and self.task.mode == "reach-avoid" else self.task.objects
+        count = 1 if tag == "first" and memory.task.mode == "reach-avoid" else memory.task.objects
         # At the first look the objects are the largest components; afterwards every
         # component is a candidate, so that a small object is still followed when the arm's
         # own edges flicker into larger specks of change.
@@ -582,13 +608,13 @@ class PpsAgent(LeafSystem):
             # camera then cannot have come into view by the arm's moving away.
             memory.objects = track(previous, found, self._shape, appear=tag != "O''")
 
-    def _features(self, e: int, views: ObjectViews, cameras=None) -> frozenset[str]:
+    def _features(self, e: int, views: ObjectViews, task: Task) -> frozenset[str]:
         """The feature set of edge e and an object: B (eq. 9), synchronous contact and the
         arm's contact (learning.features.edge_features)."""
-        cameras = cameras or self.cameras
+        cameras = self.cameras
         swept = {c: self.graph.cameras[c].swept[e] for c in cameras}
         moments = arm = None
-        if self._moments:
+        if self._moments and task.synchronous:
             moments = {c: self.graph.cameras[c].moments[e] for c in cameras}
         if self._arm:
             arm = {c: self.graph.cameras[c].arm_moments[e] for c in cameras}
@@ -602,7 +628,7 @@ class PpsAgent(LeafSystem):
             edge=e,
             i=i,
             j=j,
-            features=[sorted(self._features(e, views)) for views in memory.objects],
+            features=[sorted(self._features(e, views, memory.task)) for views in memory.objects],
             d=[d_vector(swept, views, self.cameras).tolist() for views in memory.objects],
             ious=[],
             bumped=[],
@@ -614,17 +640,17 @@ class PpsAgent(LeafSystem):
         for before, after in zip(memory.edge_start, memory.objects, strict=True):
             ious = persistence_ious(before, after)
             record.ious.append(ious)
-            record.bumped.append(bool(is_bump(ious, self.knowledge.thresholds)))
+            record.bumped.append(bool(is_bump(ious, memory.knowledge.thresholds)))
 
     # ----------------------------------------------------------------- planning
     def _plan(self, memory: Memory) -> None:
         """Chooses the reach trajectory from the current node (§II.F, eqs. 12–15;
         ``planning.reach_avoid.plan_reach``)."""
         index = EdgeIndex.of(self.graph)
-        if not self._moments:  # none in the graph, or the task turned them off
+        if not (self._moments and memory.task.synchronous):  # none, or the task turned them off
             index = index.without_moments()
         # P(Bump | B) over the feature sets this graph gives its edges.
-        table = self.knowledge.bump_table.projected(
+        table = memory.knowledge.bump_table.projected(
             features_without(index.moments is not None, index.arm is not None)
         )
         plan = plan_reach(
@@ -634,9 +660,9 @@ class PpsAgent(LeafSystem):
             memory.node,
             memory.objects,
             table,
-            self.knowledge.naive_bayes,
-            self.knowledge.cameras or self.cameras,
-            avoid=self.task.mode == "reach-avoid",
+            memory.knowledge.naive_bayes,
+            memory.knowledge.cameras or self.cameras,
+            avoid=memory.task.mode == "reach-avoid",
         )
         memory.plan = plan.trajectory
         memory.plan_info = {**memory.plan_info, **plan.info}

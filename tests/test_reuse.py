@@ -1,0 +1,89 @@
+"""One workcell per process: a trial in a world that has already run another gives the same
+record, number for number, as the same trial in a newly built world."""
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+from test_grasp_agent import BLOCK_HEIGHT, BLOCK_XY, _chain_graph
+
+from pps_drake.agent.knowledge import Knowledge, load_knowledge
+from pps_drake.experiments import babble, reach_avoid
+from pps_drake.experiments.common import setting_for
+from pps_drake.experiments.grasp_trial import GraspSetting, run_grasp_trial
+from pps_drake.experiments.world import _reused, drop_trial_world
+from pps_drake.graph.sampling import FeasibilityChecker
+from pps_drake.graph.store import load_graph
+from pps_drake.scenario import LoadScenario, ObjectPlacement
+from pps_drake.systems.pps_agent import Task
+
+# An agent after a practice and Experiment 4 in the reach scenario (thresholds, P(Bump | B)
+# and Naive Bayes), as the results' run left it.
+AGENT = Path(__file__).parent.parent / "results/reach/seed51/agent_exp6.json"
+
+
+def _used_and_new(first, second) -> tuple[str, str]:
+    """``second()``'s record run after ``first()`` in one world, and alone in a new one."""
+    drop_trial_world()
+    first()
+    world = _reused["world"]
+    used = second()
+    assert _reused["world"] is world  # the same diagram ran both trials
+    drop_trial_world()
+    new = second()
+    drop_trial_world()
+    return json.dumps(used, sort_keys=True), json.dumps(new, sort_keys=True)
+
+
+@pytest.fixture(scope="module")
+def graph(learning_graph_file):
+    return load_graph(learning_graph_file)
+
+
+def test_a_babble_edge_in_a_used_world_is_as_in_a_new_one(graph):
+    setting = setting_for(graph)
+    knowledge = Knowledge(cameras=sorted(graph.cameras))
+    first = babble.trial(setting, graph, knowledge, 3, 0, "blue_tall_block", None)
+    used, new = _used_and_new(
+        lambda: babble.trial(setting, graph, knowledge, 3, 5, "red_block", None),
+        lambda: babble.trial(setting, graph, knowledge, 3, 1, "blue_tall_block", first),
+    )
+    assert used == new
+
+
+def test_a_reach_avoid_trial_in_a_used_world_is_as_in_a_new_one(graph):
+    setting = setting_for(graph)
+    knowledge = load_knowledge(AGENT)
+    envs = reach_avoid.environments(setting, 2, 9)
+    used, new = _used_and_new(
+        lambda: reach_avoid.trial(setting, graph, knowledge, envs[0], 0, 0),
+        lambda: reach_avoid.trial(setting, graph, knowledge, envs[1], 1, 1),
+    )
+    assert used == new
+    assert len(json.loads(used)["edges"]) >= 1  # the agent planned and moved
+
+
+def test_a_grasp_trial_in_a_used_world_is_as_in_a_new_one():
+    from helpers import PAD_CENTRE_BEHIND_TIP, gripper_down_at, robot_plant
+
+    scenario = LoadScenario("grasp")
+    plant = robot_plant(scenario)
+    centre = scenario.table_top_height + BLOCK_HEIGHT / 2
+    q_home = np.array(scenario.initial_arm_position)
+    across = {"fingers_along": [1, 0, 0], "along_tolerance": 0.05}
+    q_above = gripper_down_at(plant, [*BLOCK_XY, centre + 0.15], q_home, **across)
+    q_down = gripper_down_at(
+        plant, [*BLOCK_XY, centre + 0.015 - PAD_CENTRE_BEHIND_TIP], q_above, **across
+    )
+    graph = _chain_graph(scenario, [q_home, q_above, q_down])
+    setting = GraspSetting(
+        scenario, graph, 0, np.zeros(2), np.ones(2), FeasibilityChecker(scenario)
+    )
+    task = Task("grasp", opening=1.0, replay={"path": [0, 1], "n_f": 2, "q_final": None})
+    used, new = _used_and_new(
+        # The first trial grasps and drops the block; the second finds it standing again.
+        lambda: run_grasp_trial(setting, Knowledge(), task, ObjectPlacement(*BLOCK_XY, 0.0)),
+        lambda: run_grasp_trial(setting, Knowledge(), task, ObjectPlacement(*BLOCK_XY, 0.4)),
+    )
+    assert used == new
