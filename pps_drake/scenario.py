@@ -112,17 +112,20 @@ class Scenario:
     objects: dict[str, ObjectPlacement] = field(default_factory=dict)
     cameras: dict[str, CameraConfig] = field(default_factory=dict)
     # SAP: the PD actuators and contact are solved implicitly and the convex formulation
-    # stays stable for stiff pushing and grasping at a 2 ms step; hydroelastic contact gives
-    # objects area contact on the table and between the finger pads. A 5 ms step ran trials
-    # 2.1 times faster with the same ground truth in paired development trials, but one reach
-    # trial's plant state diverged (NaN) at 5 ms (README, "Speed").
+    # stays stable for stiff pushing and grasping; hydroelastic contact gives objects area
+    # contact on the table and between the finger pads. The step is 4 ms: paired trials at
+    # 2 and 4 ms agree (README, "Speed"); at 5 ms a tall block tipped onto one edge once
+    # spun up to a non-finite state.
     plant_config: MultibodyPlantConfig = field(
         default_factory=lambda: MultibodyPlantConfig(
-            time_step=0.002,
+            time_step=0.004,
             discrete_contact_approximation="sap",
             contact_model="hydroelastic_with_fallback",
         )
     )
+    # Objects at rest far from anything moving sleep (are locked) until something comes
+    # near (``pps_drake.sleeping``): a saving of the simulation's, like its time step.
+    sleeping: bool = True
     arm_control: ArmControl = field(default_factory=ArmControl)
     # Left arm configuration at the start (rad): s0, s1, e0, e1, w0, w1, w2; the gripper
     # points down about 0.3 m above the table, clear of objects placed on it.

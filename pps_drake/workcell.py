@@ -80,7 +80,13 @@ P_PAD_BEAM = {
     "l_gripper_l_finger_tip": [0.0, -0.0088, -0.015],
     "l_gripper_r_finger_tip": [0.0, 0.0088, -0.015],
 }
-REFLEX_PERIOD = 0.005  # s
+REFLEX_PERIOD = 0.005  # s: the reflex's longest sampling period (``reflex_period``)
+
+
+def reflex_period(time_step: float) -> float:
+    """The reflex samples the beam at the longest multiple of the plant step up to
+    REFLEX_PERIOD, so that its updates fall on plant steps and add no steps of their own."""
+    return time_step * max(1, int(REFLEX_PERIOD / time_step + 1e-9))
 
 
 def WorkcellDirectives(
@@ -238,7 +244,9 @@ def MakeWorkcell(scenario: Scenario, meshcat: Meshcat | None = None) -> Diagram:
 
     # Command path: [arm (7), gripper opening (1)] -> finger positions -> desired state.
     arm_command = builder.AddNamedSystem("arm_command", PassThrough(ARM_DOF))
-    reflex = builder.AddNamedSystem("palmar_reflex", PalmarReflex(REFLEX_PERIOD))
+    reflex = builder.AddNamedSystem(
+        "palmar_reflex", PalmarReflex(reflex_period(scenario.plant_config.time_step))
+    )
     mux = builder.AddNamedSystem("command_mux", Multiplexer([ARM_DOF, 1]))
     to_joints = np.zeros((ARM_DOF + 2, ARM_DOF + 1))
     to_joints[:ARM_DOF, :ARM_DOF] = np.eye(ARM_DOF)

@@ -39,7 +39,7 @@ from pps_drake.scenario import LoadScenario
 def trial_row(setting, graph, knowledge, env: dict, e: int, role: int, dump=None) -> dict:
     """One set-up's row; with ``dump`` (a dict) also fills in the arrays for --dump."""
     world, (target, obstacle, p_target, p_obstacle) = set_up(setting, graph, knowledge, env, role)
-    world.simulator.AdvanceTo(world.context.get_time() + 0.05)  # the second look and plan
+    world.advance(0.05)  # the second look and plan
     memory = world.memory()
     views = memory.objects[0]
     index = EdgeIndex.of(graph)

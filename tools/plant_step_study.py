@@ -14,6 +14,9 @@ experiment (``--experiment``, e.g. grasp-reach) in another graph and agent (``--
 ``--agent``). Only the plant step of the trials changes (the graph's percepts stay), so
 trials pair up: it prints how many have the same plan and the same ground truth as at the
 first step.
+With ``--variant YAML`` (repeated) the paired runs change the graph's scenario by each
+override instead of by the plant step alone (e.g. ``"sleeping: false"`` against
+``"sleeping: true"``), the first variant being the reference.
 Each run needs a folder of its own: the tool refuses one that is not empty.
 
 Use development seeds only.
@@ -24,6 +27,9 @@ Use development seeds only.
         --env-seed 9 --out /tmp/paired
     python tools/plant_step_study.py --paired . --graph grasp.h5 --agent none.json
         --experiment grasp-reach --trials 20 --env-seed 11 --steps 0.002,0.004 --out /tmp/pg
+    python tools/plant_step_study.py --paired . --graph g.h5 --agent a.json --env-seed 9
+        --variant "{plant_config: {time_step: 0.002}, sleeping: false}"
+        --variant "sleeping: true" --out /tmp/pv
 """
 
 from __future__ import annotations
@@ -116,19 +122,24 @@ def _trials(folder: Path) -> dict[int, dict]:
 def paired(
     graph_path: Path,
     agent_path: Path,
-    step: float,
+    change: float | str,
     seed: int,
     out: Path,
     experiment: str = "reach-avoid",
     trials: int | None = None,
 ) -> dict:
     """``experiment`` in the graph with the agent (a fresh one where ``agent_path`` does not
-    exist), its trials at ``step``: the graph's own scenario with only the plant step
-    changed."""
+    exist), its trials in the graph's own scenario with one ``change``: a plant step (s),
+    or YAML overrides."""
     _fresh(out)
     graph = load_graph(graph_path)
-    scenario = LoadScenarioText(graph.info.scenario_yaml, source=str(graph_path))
-    scenario.plant_config.time_step = step
+    if isinstance(change, str):
+        built = out / "built.yaml"
+        built.write_text(graph.info.scenario_yaml)
+        scenario = LoadScenario(str(built), overrides=change)
+    else:
+        scenario = LoadScenarioText(graph.info.scenario_yaml, source=str(graph_path))
+        scenario.plant_config.time_step = change
     graph.info.scenario_yaml = DumpScenario(scenario)
     save_graph(graph, out / "graph.h5")
     (out / "scenario.yaml").write_text(graph.info.scenario_yaml)
@@ -139,7 +150,9 @@ def paired(
     command += ["--seed", str(seed), "--out", str(out / "trials")]
     command += [] if trials is None else ["--trials", str(trials)]
     cpu, error = _run(command, out / "trials.log")
-    row: dict = {"step_ms": _ms(step), "seed": seed, "cpu_s": round(cpu, 1)}
+    row: dict = {"step_ms": _ms(scenario.plant_config.time_step), "seed": seed}
+    row |= {"set": change} if isinstance(change, str) else {}
+    row["cpu_s"] = round(cpu, 1)
     if error is not None:
         row["error"] = error
         return row
@@ -173,6 +186,9 @@ def main() -> int:
     parser.add_argument("--graph", type=Path, help="--paired: this graph, not FOLDER's")
     parser.add_argument("--agent", type=Path, help="--paired: this agent, not FOLDER's")
     parser.add_argument("--trials", type=int, help="--paired: the experiment's trials")
+    parser.add_argument(
+        "--variant", action="append", metavar="YAML", help="--paired: overrides, in place of steps"
+    )
     parser.add_argument("--seeds", default="1", help="chains: development seeds")
     parser.add_argument("--out", type=Path, required=True)
     args = parser.parse_args()
@@ -182,16 +198,18 @@ def main() -> int:
             parser.error("--set applies to chains; a paired run keeps the chain's scenario")
         graph = args.graph or args.paired / "learning.h5"
         agent = args.agent or args.paired / "agent.json"
-        reference = None  # the first step's trials
-        for k, step in enumerate(steps):
-            out = args.out / f"paired_step{_ms(step):g}ms"
-            row = paired(graph, agent, step, args.env_seed, out, args.experiment, args.trials)
+        changes = args.variant or steps
+        reference = None  # the first step's (or variant's) trials
+        for k, change in enumerate(changes):
+            name = f"variant{k}" if args.variant else f"step{_ms(change):g}ms"
+            out = args.out / f"paired_{name}"
+            row = paired(graph, agent, change, args.env_seed, out, args.experiment, args.trials)
             if "error" not in row:
                 trials = _trials(out / "trials")
                 if k == 0:
                     reference = trials
                 elif reference is not None:
-                    row.update(compare(reference, trials), reference_step_ms=_ms(steps[0]))
+                    row.update(compare(reference, trials), reference=str(changes[0]))
             print(json.dumps(row), flush=True)
         return 0
     for step in steps:

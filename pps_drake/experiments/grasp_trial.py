@@ -138,11 +138,7 @@ def _run_phase(world: TrialWorld, watcher: _Watcher, syncs: int) -> None:
             return EventStatus.ReachedTermination(world.agent, "phase over")
         return EventStatus.DidNothing()
 
-    world.simulator.set_monitor(monitor)
-    try:
-        world.simulator.AdvanceTo(world.context.get_time() + PHASE_TIMEOUT)
-    finally:
-        world.simulator.clear_monitor()
+    world.advance(PHASE_TIMEOUT, monitor)
     status = world.status()
     if not (status[2] or status[1] >= syncs):
         raise RuntimeError(f"the agent did not finish a phase in {PHASE_TIMEOUT} s")

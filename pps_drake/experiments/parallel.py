@@ -18,6 +18,7 @@ from tqdm import tqdm
 
 from pps_drake.experiments.results import TrialLog
 
+
 def run_jobs(
     jobs: list[tuple[tuple, dict]],
     log: TrialLog,

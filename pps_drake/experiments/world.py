@@ -12,7 +12,7 @@ from contextlib import contextmanager
 import numpy as np
 from pydrake.geometry import Meshcat
 from pydrake.math import RigidTransform, RollPitchYaw
-from pydrake.systems.analysis import Simulator
+from pydrake.systems.analysis import Simulator, SimulatorStatus
 from pydrake.systems.framework import DiagramBuilder, EventStatus
 from pydrake.visualization import VisualizationConfig
 
@@ -26,6 +26,7 @@ from pps_drake.scenario import (
     Scenario,
     with_objects,
 )
+from pps_drake.sleeping import CHECK_PERIOD, SleepingObjects
 from pps_drake.systems.pps_agent import PpsAgent, Task
 from pps_drake.workcell import ROBOT, GetPlant, MakeWorkcell, finger_positions
 
@@ -105,6 +106,12 @@ class TrialWorld:
         self.plant = GetPlant(self.workcell)
         self.plant_context = self.plant.GetMyMutableContextFromRoot(self.context)
         self.names: list[str] = []
+        self._query = self.workcell.GetOutputPort("query_object")
+        self.sleeping = None
+        if scenario.sleeping:
+            inspector = self.workcell.GetSubsystemByName("scene_graph").model_inspector()
+            robot = self.plant.GetModelInstanceByName(ROBOT)
+            self.sleeping = SleepingObjects(self.plant, inspector, self.names_built, robot)
 
     def start(
         self,
@@ -128,6 +135,9 @@ class TrialWorld:
         for name in self.names_built:
             self.place(name, objects.get(name))
         self._put_arm(self.graph.q[start_node])
+        if self.sleeping is not None:
+            self.sleeping.reset()
+        self._tick = -1
         if self.meshcat is not None:
             self.meshcat.StartRecording(frames_per_second=30.0)
         self.simulator.Initialize()
@@ -147,22 +157,29 @@ class TrialWorld:
             interpolator.GetMyMutableContextFromRoot(self.context), full
         )
 
-    def set_pose(self, name: str, X_WO: RigidTransform) -> None:
-        """Puts an object at pose X_WO, at rest."""
+    def _body(self, name: str):
         instance = self.plant.GetModelInstanceByName(name)
-        body = self.plant.get_body(self.plant.GetBodyIndices(instance)[0])  # its one link
+        return self.plant.get_body(self.plant.GetBodyIndices(instance)[0])  # its one link
+
+    def set_pose(self, name: str, X_WO: RigidTransform) -> None:
+        """Puts an object at pose X_WO, at rest and free (awake)."""
+        body = self._body(name)
+        body.Unlock(self.plant_context)
         self.plant.SetFreeBodyPose(self.plant_context, body, X_WO)
-        self.plant.SetVelocities(self.plant_context, instance, np.zeros(6))
+        self.plant.SetVelocities(self.plant_context, body.model_instance(), np.zeros(6))
 
     def place(self, name: str, placement: ObjectPlacement | None) -> None:
-        """Stands an object upright on the table at ``placement`` (``None``: off stage, on
-        the floor)."""
+        """Stands an object upright on the table at ``placement``; ``None``: off stage, on
+        the floor, held there (locked) until placed again, out of the contact solver's
+        way."""
         z = self.scenario.table_top_height
         if placement is None:
             placement, z = self._off_stage(name), 0.0
         self.set_pose(
             name, RigidTransform(RollPitchYaw(0, 0, placement.yaw), [placement.x, placement.y, z])
         )
+        if z == 0.0:
+            self._body(name).Lock(self.plant_context)
 
     def poses(self) -> dict[str, RigidTransform]:
         return ObjectPoses(self.workcell, self.context, self.names)
@@ -171,6 +188,35 @@ class TrialWorld:
         return self.agent.GetOutputPort("status").Eval(
             self.agent.GetMyContextFromRoot(self.context)
         )
+
+    def advance(self, duration: float, monitor=None) -> bool:
+        """Simulates ``duration`` s, or until ``monitor`` (a Simulator monitor) ends it: then
+        returns True. Objects at rest sleep and wake at every multiple of CHECK_PERIOD of
+        simulated time (``sleeping``), whatever the boundaries of the calls."""
+        end = self.context.get_time() + duration
+        if monitor is not None:
+            self.simulator.set_monitor(monitor)
+        try:
+            while (t := self.context.get_time()) < end:
+                tick = int(np.floor(t / CHECK_PERIOD + 1e-6)) + 1
+                status = self.simulator.AdvanceTo(min(end, tick * CHECK_PERIOD))
+                self._check_sleepers()
+                if status.reason() == SimulatorStatus.ReturnReason.kReachedTerminationCondition:
+                    return True
+        finally:
+            if monitor is not None:
+                self.simulator.clear_monitor()
+        return False
+
+    def _check_sleepers(self) -> None:
+        """Wakes and puts to sleep (``SleepingObjects.update``) once at each multiple of
+        CHECK_PERIOD the simulation stands at."""
+        tick = self.context.get_time() / CHECK_PERIOD
+        if self.sleeping is None or abs(tick - round(tick)) > 1e-6 or round(tick) == self._tick:
+            return
+        self._tick = round(tick)
+        query = self._query.Eval(self.workcell.GetMyContextFromRoot(self.context))
+        self.sleeping.update(self.plant_context, query)
 
     def run_until_status_changes(self, timeout: float) -> np.ndarray:
         """Simulates until the agent completes an edge, passes a sync point or finishes."""
@@ -184,11 +230,7 @@ class TrialWorld:
                 return EventStatus.DidNothing()
             return EventStatus.ReachedTermination(self.agent, "status changed")
 
-        self.simulator.set_monitor(monitor)
-        try:
-            self.simulator.AdvanceTo(self.context.get_time() + timeout)
-        finally:
-            self.simulator.clear_monitor()
+        self.advance(timeout, monitor)
         return self.status().copy()
 
     def memory(self):

@@ -127,18 +127,9 @@ class Task:
     synchronous: bool = True
 
 
-def _copy_generator(rng: np.random.Generator) -> np.random.Generator:
-    """A generator in rng's state: the same draws, a quarter of copy.deepcopy's time (its
-    seed sequence is not copied: the agent never spawns generators)."""
-    bits = type(rng.bit_generator)(0)
-    bits.state = rng.bit_generator.state
-    return np.random.Generator(bits)
-
-
 @dataclass
 class Memory:
     node: int
-    rng: np.random.Generator
     queue: list[tuple] = field(default_factory=list)
     motion: tuple | None = None  # (q_from, q_to, t_start, duration)
     busy_until: float = 0.0
@@ -163,13 +154,12 @@ class Memory:
     def __deepcopy__(self, memo) -> Memory:
         """Drake copies the agent's state at every decision (``_update``), and a full deep
         copy of a growing log was a seventh of a trial's time. The copy is one level deep:
-        its own lists, dicts and random generator, sharing what they hold (records, masks)
-        with the state it came from, which the simulator then discards."""
+        its own lists and dicts, sharing what they hold (records, masks) with the state it
+        came from, which the simulator then discards."""
         copied = copy.copy(self)
         for name, value in vars(self).items():
             if isinstance(value, list | dict):
                 setattr(copied, name, type(value)(value))
-        copied.rng = _copy_generator(self.rng)
         return copied
 
 
@@ -248,9 +238,7 @@ class PpsAgent(LeafSystem):
             raise ValueError(f"unknown task mode {task.mode!r}")
         if task.mode == "grasp" and not self.depth_cameras:
             raise ValueError("a grasp task needs a graph of RGB-D percepts (a depth camera)")
-        memory = Memory(
-            node=0, rng=np.random.default_rng(task.seed), task=task, knowledge=knowledge
-        )
+        memory = Memory(node=0, task=task, knowledge=knowledge)
         memory.queue = [("locate",), *steps[task.mode]]
         return memory
 
@@ -572,8 +560,10 @@ class PpsAgent(LeafSystem):
     def _random_edge(self, memory: Memory) -> int:
         if memory.task.edges:
             return memory.task.edges[memory.edges_done % len(memory.task.edges)]
+        # One draw per edge from (seed, edges done): the state holds no random generator.
         out = self.graph.out_edges(memory.node)
-        return int(out[memory.rng.integers(len(out))])
+        rng = np.random.default_rng([memory.task.seed, memory.edges_done])
+        return int(out[rng.integers(len(out))])
 
     def _enqueue_edge(self, memory: Memory, e: int) -> None:
         i, j = (int(v) for v in self.graph.edges[e])
