@@ -31,7 +31,7 @@ from pps_drake.graph.store import load_graph
 from pps_drake.learning.events import equal_z_threshold, is_bump
 from pps_drake.scenario import LoadScenario
 
-MAX_GROWTH_MB = 300.0  # resident memory growth allowed from the first report to the last
+MAX_GROWTH_MB = 100.0  # resident memory growth allowed from the first report to the last
 
 
 def resident_mb() -> float:

@@ -6,6 +6,7 @@ import subprocess
 import sys
 
 import numpy as np
+import pytest
 
 from pps_drake.experiments.common import experiment_objects, setting_for
 from pps_drake.graph.store import load_graph
@@ -76,6 +77,7 @@ def _box(tmp_path, x=0.7, y=0.4):
     return ObjectPlacement(x=x, y=y, yaw=0.2, model=f"file://{tmp_path}/orange_box.sdf")
 
 
+@pytest.mark.slow
 def test_the_grasp_chain_places_the_users_object_seen_by_moved_cameras(tmp_path):
     scenario = _user_scenario(tmp_path, "grasp", {"orange_box": _box(tmp_path)})
     graph = tmp_path / "g.h5"
@@ -118,6 +120,7 @@ def test_the_grasp_chain_places_the_users_object_seen_by_moved_cameras(tmp_path)
     assert np.allclose(built.cameras["camera0"].X_PB.translation, [1.35, 1.0, 1.4])
 
 
+@pytest.mark.slow
 def test_the_reach_experiments_take_their_objects_from_the_scenario(tmp_path):
     objects = {"orange_box": _box(tmp_path), "green_cube": ObjectPlacement(x=0.6, y=0.7)}
     scenario = _user_scenario(tmp_path, "reach", objects)

@@ -118,6 +118,7 @@ def practised_agent(learning_graph_file, tmp_path):
     return path
 
 
+@pytest.mark.slow
 def test_reach_and_reach_avoid_from_the_command_line(
     learning_graph_file, practised_agent, tmp_path
 ):
@@ -304,6 +305,7 @@ def grasp_chain_graph(tmp_path_factory):
     return path
 
 
+@pytest.mark.slow
 def test_grasp_experiments_from_the_command_line(grasp_chain_graph, tmp_path):
     agent = tmp_path / "agent.json"
     common = ["--graph", str(grasp_chain_graph), "--agent", str(agent), "--seed", "3"]

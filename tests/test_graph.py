@@ -128,6 +128,7 @@ def _partial_items(path):
         return 0
 
 
+@pytest.mark.slow
 def test_killed_build_resumes_to_the_same_graph(tmp_path):
     args = [
         "build-graph",
@@ -203,6 +204,7 @@ def test_learning_graph_has_9_nodes_40_edges_and_video_swept_masks(learning_grap
     assert differs > 0.9 * 3 * graph.num_edges
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("sampling", ["hand-in-view", "hand-in-every-view"])
 def test_hand_in_view_sampling_keeps_nodes_where_cameras_see_the_gripper(sampling, tmp_path):
     scenario = LoadScenario("reach")
@@ -370,6 +372,7 @@ def graph_edge(edges, i, j) -> int:
     return int(np.flatnonzero((edges[:, 0] == i) & (edges[:, 1] == j))[0])
 
 
+@pytest.mark.slow
 def test_the_grasp_scenario_builds_its_own_graph_by_default(tmp_path):
     """`build-graph --scenario grasp` with no other flags takes the scenario's graph
     (radius edges, hand near surfaces, no swept regions); flags override it."""

@@ -79,6 +79,7 @@ def _steps(out):
     return json.loads(path.read_text())["steps"] if path.exists() else {}
 
 
+@pytest.mark.slow
 def test_a_killed_run_resumes_without_redoing_finished_steps(tmp_path):
     out = tmp_path / "run"
     script = (
@@ -206,6 +207,7 @@ def test_a_run_kept_without_its_graphs_builds_one_again_only_for_a_step_that_rea
     assert run_again() == first and fake.ran == [key, last]
 
 
+@pytest.mark.slow
 def test_the_ray_engine_gives_the_local_engines_results(tmp_path):
     """Two seeds' grasp chains: one after another locally, at once in a Ray cluster started
     on this machine. The logs carry the graphs' digests, so the graphs are compared too."""
