@@ -85,6 +85,7 @@ def _build_graph(args: argparse.Namespace) -> int:
         sampling=args.sampling,
         arm_moments=args.arm_moments,
         frame_step=args.frame_step,
+        sigma=args.sigma,
     )
     report = build_graph(scenario, settings, args.out, resume=args.resume, jobs=args.jobs)
     print(f"wrote {report.path}: {report.nodes} nodes, {report.edges} directed edges")
@@ -111,6 +112,8 @@ def _graph_info(args: argparse.Namespace) -> int:
         "edges": graph.num_edges,
         "dropped_edges": graph.info.dropped_edges,
         "degree": graph.degree_stats(),
+        "median_edge_rad": _median(graph.edge_lengths()),
+        "median_nearest_rad": _median(graph.nearest_distances()),
         "cameras": sorted(graph.cameras),
         # Whether edges carry when in the move each pixel was covered (synchronous contact).
         "moments": all(p.moments is not None for p in graph.cameras.values()),
@@ -123,7 +126,13 @@ def _graph_info(args: argparse.Namespace) -> int:
     }
     depth = [c for c, p in graph.cameras.items() if p.hand_centre is not None]
     if depth:
-        from pps_drake.planning.grasp import MIN_NEIGHBOURS, jacobian_nodes
+        from pps_drake.planning.grasp import (
+            MIN_NEIGHBOURS,
+            depth_scale,
+            jacobian_error_ratio,
+            jacobian_nodes,
+            scaled,
+        )
 
         centres = graph.cameras[depth[0]].hand_centre
         n_j = jacobian_nodes(graph.q, centres, graph.neighbours, graph.num_nodes)
@@ -131,6 +140,12 @@ def _graph_info(args: argparse.Namespace) -> int:
         info["valid_depth_nodes"] = int(np.isfinite(centres).all(axis=1).sum())
         info["n_j"] = len(n_j)
         info["n_j_rule"] = f"at least {MIN_NEIGHBOURS} neighbours and valid depth (grasp §V.C)"
+        try:
+            commensurable = scaled(centres, depth_scale(centres))
+        except ValueError:  # no depth spread: Ĵ is undefined
+            commensurable = np.full_like(centres, np.nan)
+        ratio = jacobian_error_ratio(graph.q, commensurable, n_j, graph.neighbours)
+        info["jacobian_error_ratio"] = None if np.isnan(ratio) else ratio
     if args.plot:
         from pps_drake.report.graph_figure import plot_graph
 
@@ -144,6 +159,10 @@ def _graph_info(args: argparse.Namespace) -> int:
         print(f"  directed edges {info['edges']} ({info['dropped_edges']} dropped in collision)")
         print(
             f"  out-degree     min {degree['min']}, mean {degree['mean']:.2f}, max {degree['max']}"
+        )
+        print(
+            f"  edge length    median {_rad(info['median_edge_rad'])}; nearest node: "
+            f"median {_rad(info['median_nearest_rad'])}"
         )
         print(f"  cameras        {', '.join(info['cameras'])}")
         print(f"  moments        {_moments_text(info['moments'], graph.info.settings)}")
@@ -165,11 +184,26 @@ def _graph_info(args: argparse.Namespace) -> int:
                 print(f"  radius         {info['radius']} rad")
             print(f"  valid depth    {info['valid_depth_nodes']} nodes")
             print(f"  |N_J|          {info['n_j']} ({info['n_j_rule']})")
+            ratio = info["jacobian_error_ratio"]
+            ratio_text = (
+                "undefined (no node of N_J has 8 neighbours)"
+                if ratio is None
+                else (f"{ratio:.2f} (median held-out error of Ĵ over the motion, grasp §V.C)")
+            )
+            print(f"  Ĵ error ratio  {ratio_text}")
         print(f"  settings       {json.dumps(info['settings'], sort_keys=True)}")
         print(f"  digest         {info['digest']}")
         if args.plot:
             print(f"  plot           {info['plot']}")
     return 0
+
+
+def _median(values: np.ndarray) -> float | None:
+    return float(np.median(values)) if len(values) and np.isfinite(values).any() else None
+
+
+def _rad(value: float | None) -> str:
+    return "none" if value is None else f"{value:.2f} rad"
 
 
 def _applicable_settings(kind: str, settings: dict) -> dict:
@@ -179,11 +213,13 @@ def _applicable_settings(kind: str, settings: dict) -> dict:
     frame step and arm moments belong to exact swept regions."""
     drop = {"kind", "seed"}  # shown on their own lines
     if kind == "learning":
-        drop |= {"nodes", "k", "radius", "sampling", "frame_step"}
+        drop |= {"nodes", "k", "radius", "sampling", "frame_step", "sigma"}
     else:
         drop |= {"k"} if settings.get("radius") else {"radius"}
     if settings.get("swept") != "exact":
         drop |= {"frame_step", "arm_moments"}
+    if settings.get("sampling") != "natural-near-surface":
+        drop |= {"sigma"}
     return {key: value for key, value in settings.items() if key not in drop}
 
 
@@ -411,10 +447,22 @@ def build_parser() -> argparse.ArgumentParser:
     )
     build.add_argument(
         "--sampling",
-        choices=["uniform", "hand-in-view", "hand-in-every-view", "hand-near-surface"],
+        choices=[
+            "uniform",
+            "hand-in-view",
+            "hand-in-every-view",
+            "hand-near-surface",
+            "natural-near-surface",
+        ],
         help="uniform within the joint limits; only where some camera (every camera) sees "
-        "the gripper; or, past a third of the nodes, mostly where a depth camera sees the "
-        "gripper near the surface beneath it (default: the scenario's)",
+        "the gripper; past a third of the nodes, mostly where a depth camera sees the "
+        "gripper near the surface beneath it; or babbled within --sigma of the Learning "
+        "Graph's postures where a depth camera sees it so (default: the scenario's)",
+    )
+    build.add_argument(
+        "--sigma",
+        type=_positive_float("rad"),
+        help="natural-near-surface's babbling step around each posture (default 0.35 rad)",
     )
     build.add_argument(
         "--arm-moments",

@@ -53,6 +53,7 @@ class Scale:
     reach: int | None = None
     reach_avoid: int | None = None
     grasp_nodes: int | None = None
+    grasp_radius: float | None = None  # rad; fewer nodes lie farther apart
     grasp_reach: int | None = None
     grasp_wrist: int | None = None
     grasp: int | None = None
@@ -73,6 +74,7 @@ QUICK = Scale(
     reach=12,
     reach_avoid=3,
     grasp_nodes=600,
+    grasp_radius=0.75,
     grasp_reach=24,
     grasp_wrist=1,
     grasp=5,
@@ -225,6 +227,7 @@ def grasp_steps(
     with every method. ``scenario``: a built-in name or a YAML file."""
     d, scenario = f"grasp/seed{seed}", shlex.quote(scenario)
     nodes = "" if scale.grasp_nodes is None else f" --nodes {scale.grasp_nodes}"
+    nodes += "" if scale.grasp_radius is None else f" --radius {scale.grasp_radius}"
 
     def experiment(name, out, trials=None):
         return (

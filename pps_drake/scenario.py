@@ -95,6 +95,7 @@ class GraphDefaults:
     # rad; > 0 joins the nodes closer than this instead of the k nearest (grasp paper §II.A)
     radius: float = 0.0
     sampling: str = "uniform"  # one of graph.build.SAMPLING
+    sigma: float = 0.35  # rad: natural-near-surface's babbling step around each posture
     swept: str = "exact"  # "exact", "hull" or "none" (a graph planned from node percepts alone)
 
 
@@ -292,6 +293,8 @@ def ValidateScenario(scenario: Scenario, source: str = "scenario") -> None:
         fail("graph.nodes", scenario.graph.nodes, "at least 2")
     if scenario.graph.k < 1:
         fail("graph.k", scenario.graph.k, "at least 1")
+    if not scenario.graph.sigma > 0:
+        fail("graph.sigma", scenario.graph.sigma, "a positive angle (rad)")
     if not scenario.graph.radius >= 0:
         fail("graph.radius", scenario.graph.radius, "0 (k nearest neighbours) or a radius > 0 rad")
     if scenario.plant_config.time_step <= 0:

@@ -350,6 +350,15 @@ def test_grasp_experiments_from_the_command_line(grasp_chain_graph, tmp_path):
     assert results["paper_experiment"] == 2 and results["trials"] == 4
     assert results["metrics"]["cosine-jacobian.grasp"]["paper"] == 0.45
     assert results["metrics"]["cosine-servo.grasp"]["paper"] is None  # ours: no paper number
+    records = [json.loads(line) for line in (out / "trials.jsonl").read_text().splitlines()[1:]]
+    measures = results["measures"]
+    assert measures["placements_with_candidate"]["n"] == 1
+    landing = measures["cosine-jacobian.landing_error_cm"]
+    cj = [r["truth"] for r in records if r["method"] == "cosine-jacobian" and r["truth"]["planned"]]
+    assert landing["n"] == len(cj) and "cosine-servo.landing_error_cm" not in measures
+    if cj:
+        assert landing["3d"]["median"] == pytest.approx(cj[0]["landing_error_cm"])
+        assert landing["3d"]["median"] >= landing["xy"]["median"] > 0
     for figure in ("fig4_methods.png", "fig5_placements.png", "fig_cosines.png"):
         assert (out / figure).stat().st_size > 0
     # A grasp trial runs again alone from its record and the agent file, with its outcome.

@@ -29,7 +29,8 @@ from pps_drake.graph.build import (
     build_graph,
 )
 from pps_drake.graph.percepts import PerceptRenderer, VideoRecorder, kinematic_swept
-from pps_drake.graph.sampling import FeasibilityChecker, sample_near_surface
+from pps_drake.graph.pps_graph import PpsGraph
+from pps_drake.graph.sampling import FeasibilityChecker, sample_around, sample_near_surface
 from pps_drake.graph.store import GraphFileError, load_graph
 from pps_drake.perception.masks import (
     background_depth,
@@ -247,6 +248,43 @@ def test_near_surface_sampling_babbles_on_where_the_hand_met_a_surface():
     assert np.array_equal(sample(4)[0], q) and not np.array_equal(sample(5)[0], q)
 
 
+def test_natural_sampling_babbles_around_the_given_postures():
+    """Every node lies within a few sigma of one of the postures, is collision free and
+    passes ``look``; the same seed gives the same nodes. The stand-in percept keeps the
+    nodes whose elbow is bent more than the posture's."""
+    checker = FeasibilityChecker(LoadScenario("grasp"))
+    postures = learning_graph.load()[0][[0, 4]]
+
+    def look(candidates, first):
+        return np.ones(len(candidates), bool), candidates[:, 3] > 1.0
+
+    def sample(seed, sigma=0.1):
+        stats = {}
+        rng = np.random.default_rng(seed)
+        return sample_around(checker, 25, rng, postures, sigma, look, stats), stats
+
+    q, stats = sample(4)
+    assert q.shape == (25, 7) and checker.configs_free(q).all() and (q[:, 3] > 1.0).all()
+    nearest = np.linalg.norm(q[:, None] - postures[None], axis=2).min(axis=1)
+    assert nearest.max() < 0.1 * 6  # within 6 sigma of a posture (7 joints: about 2.6 typical)
+    assert stats["kept"] == stats["near"] == 25 and stats["drawn"] >= stats["collision_free"]
+    assert np.array_equal(sample(4)[0], q) and not np.array_equal(sample(5)[0], q)
+    wide, _ = sample(4, sigma=0.5)
+    far = np.linalg.norm(wide[:, None] - postures[None], axis=2).min(axis=1)
+    assert np.median(far) > 2 * np.median(nearest)
+
+
+def test_graph_statistics_of_a_hand_made_graph():
+    """Edge lengths and nearest distances in joint space (graph-info's median_edge_rad and
+    median_nearest_rad)."""
+    q = np.zeros((4, 7))
+    q[1, 0], q[2, 0], q[3, 1] = 0.3, 1.0, 2.0
+    edges = np.array([[0, 1], [1, 0], [0, 2], [2, 0], [1, 3]])
+    graph = PpsGraph(q=q, edges=edges, cameras={}, info=None)
+    np.testing.assert_allclose(graph.edge_lengths(), [0.3, 0.3, 1.0, 1.0, np.hypot(0.3, 2.0)])
+    np.testing.assert_allclose(graph.nearest_distances(), [0.3, 0.3, 0.7, 2.0])
+
+
 def test_a_grasp_graph_sampled_near_surfaces_sees_its_hand_near_the_table(tmp_path):
     out = tmp_path / "near.h5"
     settings = BuildSettings(
@@ -383,10 +421,11 @@ def test_the_grasp_scenario_builds_its_own_graph_by_default(tmp_path):
     settings = for_scenario(grasp)
     assert (settings.nodes, settings.radius, settings.sampling, settings.swept) == (
         3000,
-        1.65,
-        "hand-near-surface",
+        0.57,
+        "natural-near-surface",
         "none",
     )
+    assert settings.sigma == 0.35
     assert for_scenario(grasp, k=4).radius is None  # --k alone selects k nearest neighbours
     assert for_scenario(LoadScenario("reach")).radius is None
     path = tmp_path / "grasp.h5"
@@ -394,12 +433,16 @@ def test_the_grasp_scenario_builds_its_own_graph_by_default(tmp_path):
     graph = load_graph(path)
     percepts = graph.cameras["camera0"]
     assert percepts.swept is None and percepts.moments is None
-    assert graph.info.settings["radius"] == 1.65 and graph.info.sampled["kept"] >= 40
+    assert graph.info.settings["radius"] == 0.57 and graph.info.sampled["kept"] >= 40
     # Hand in view at every node: a hand centre with depth and a finger direction there.
     assert np.isfinite(percepts.hand_centre).all()
     assert np.isfinite(percepts.finger).all(axis=1).mean() > 0.8
     lengths = np.linalg.norm(graph.q[graph.edges[:, 0]] - graph.q[graph.edges[:, 1]], axis=1)
-    assert lengths.max() < 1.65
+    assert lengths.max() < 0.57
     info = json.loads(_run("graph-info", str(path), "--json"))
+    assert info["median_edge_rad"] == pytest.approx(np.median(lengths))
+    assert info["median_nearest_rad"] == pytest.approx(np.median(graph.nearest_distances()))
+    ratio = info["jacobian_error_ratio"]
+    assert ratio is None or 0 < ratio < 5
     assert info["n_j"] == len(jacobian_nodes(graph.q, percepts.hand_centre, graph.neighbours, 40))
     assert sum(info["degree_histogram"]) == 40

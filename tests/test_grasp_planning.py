@@ -167,6 +167,28 @@ def test_node_jacobian_and_n_j():
     assert g.jacobian_nodes(q, centres, lambda i: adj.get(i, [0]), 12).tolist() == [0, 2]
 
 
+def test_jacobian_error_ratio_is_zero_for_a_linear_hand_and_grows_with_curvature():
+    rng = np.random.default_rng(4)
+    J = rng.normal(size=(7, 3))
+    q = rng.normal(scale=0.3, size=(40, 7))
+    everyone = {i: [j for j in range(40) if j != i] for i in range(40)}
+    linear = q @ J
+    assert g.jacobian_error_ratio(q, linear, range(40), everyone) == pytest.approx(0, abs=1e-9)
+    # A hand that moves as a curve of q: the nearest neighbour's prediction errs, the more the
+    # farther apart the neighbourhood.
+    ratios = [
+        g.jacobian_error_ratio(s * q, np.sin(3 * s * q) @ J, range(40), everyone)
+        for s in (0.2, 1.0)
+    ]
+    assert 0 < ratios[0] < 0.1 < ratios[1]
+    # Too few neighbours (7 leave 6 to fit Ĵ once one is held out) or no centre: undefined.
+    few = {i: [j for j in range(8) if j != i] for i in range(8)}
+    assert math.isnan(g.jacobian_error_ratio(q[:8], linear[:8], range(8), few))
+    unseen = linear.copy()
+    unseen[:] = np.nan
+    assert math.isnan(g.jacobian_error_ratio(q, unseen, range(40), everyone))
+
+
 def test_jacobian_target_eq4():
     rng = np.random.default_rng(3)
     J = rng.normal(size=(7, 3))
@@ -218,3 +240,16 @@ def test_servo_step_is_capped_and_clipped():
     assert np.linalg.norm(q) == pytest.approx(0.2) and q[0] == pytest.approx(0.2)
     q = g.servo_step(np.zeros(7), np.zeros(3), far, J, 1.0, 5.0, None, np.ones(7))
     assert q[0] == 1.0
+
+
+def test_the_retreat_goes_back_until_the_hand_is_seen_clear_of_the_target():
+    from pps_drake.agent.grasping import retreat_index
+
+    target = np.array([50.0, 50.0])
+    path = np.array([[10.0, 10.0], [30.0, 40.0], [45.0, 47.0], [48.0, 52.0]])  # ends at n_p
+    assert retreat_index(path, target, min_px=12) == 1  # n_p and the node before are too near
+    assert retreat_index(path, target, min_px=2) == 3  # n_p itself is clear
+    assert retreat_index(path[2:], target, min_px=12) == 0  # none is: back to the start
+    unseen = path.copy()
+    unseen[2] = np.nan
+    assert retreat_index(unseen, target, min_px=12) == 2  # a hand out of view is clear of it

@@ -53,6 +53,7 @@ SERVO_DONE = 2.0  # (u, v, d) distance, pixels: near enough
 SERVO_STALL = 3  # looks without coming nearer that end a phase of the servo
 SERVO_ASTRAY = 1.5  # times its first distance from the stand-off: the servo has gone astray
 HAND_TOUCH_PX = 3  # an object this near the gripper's mask touches the hand (followed_hand)
+RETREAT_PX = 12  # the retreat ends where the stored hand is seen this far from the target
 # The wrist sweep of ``wrist`` at the stand-off: looks at these turns of the wrist joint.
 WRIST_SWEEP = tuple(np.radians(np.arange(0, 180, 30)))
 WRIST_JACOBIANS = 300  # nodes of N_J whose local models find the wrist joint
@@ -320,6 +321,18 @@ def object_after_move(
     hand = gripper_segment(image) | stored_gripper
     hand = cv2.dilate(hand.astype(np.uint8), np.ones((3, 3), np.uint8)).astype(bool)
     return (difference > threshold) & ~hand
+
+
+def retreat_index(path_uv: np.ndarray, target_uv: np.ndarray, min_px: float = RETREAT_PX) -> int:
+    """Where along the path (N, 2) of stored hand centres (u, v) the retreat after the final
+    move ends: the last node, n_p, if its hand is seen ``min_px`` or more from the target's
+    centre, else the latest node before it that is, else the start. The paper retreats to
+    n_p; in a graph of short edges n_p's hand lies so near the target that an object held
+    in the fingers is seen barely to move (``followed_hand``), so the agent retreats until
+    its hand is seen clear of where the target was."""
+    gaps = np.linalg.norm(np.asarray(path_uv, float) - np.asarray(target_uv, float), axis=1)
+    far = np.flatnonzero(~(gaps < min_px))  # NaN centres (hand unseen) count as far
+    return int(far[-1]) if len(far) else 0
 
 
 def followed_hand(

@@ -115,6 +115,24 @@ def perceived(record: dict, threshold: float | None) -> dict:
     return {"grasp": grasp, "reach": bool(grasp or changed)}
 
 
+PLANNED_FINAL = ("baseline", "cosine", "cosine-jacobian")  # the final move fixed at planning
+
+
+def landing_summary(records: list[dict]) -> dict:
+    """The experimenter's landing error of the trials that planned a final move
+    (``grasp_trial._landing``): the median and quartiles (cm) from the fingertips at the
+    final configuration to the target's centre, in 3D and from above."""
+    rows = [r["truth"] for r in records if "landing_error_cm" in r["truth"]]
+    out: dict = {"n": len(rows)}
+    for name, key in (("3d", "landing_error_cm"), ("xy", "landing_error_xy_cm")):
+        values = [t[key] for t in rows]
+        q25, q50, q75 = (
+            (float(v) for v in np.percentile(values, [25, 50, 75])) if rows else [None] * 3
+        )
+        out[name] = {"median": q50, "quartiles": None if q25 is None else [q25, q75]}
+    return out
+
+
 def _rates(records: list[dict], threshold: float | None, paper: dict) -> dict:
     n = len(records)
     truth = [r["truth"] for r in records]
@@ -432,7 +450,7 @@ def run_methods(
     records = log.records
     threshold = _threshold(knowledge, graph)
     by_method = {m: [r for r in records if r["method"] == m] for m in methods}
-    metrics, rows = {}, {}
+    metrics, rows, measures = {}, {}, {}
     for m, rs in by_method.items():
         rows[m] = _rates(rs, threshold, PAPER[m])
         for key, value in rows[m].items():
@@ -440,6 +458,17 @@ def run_methods(
         if m == "cosine-jacobian":  # only eq. 4's off-graph move is checked
             struck = sum(r["truth"]["struck_table"] for r in rs)
             metrics[f"{m}.struck_table"] = metric(struck, len(rs))
+        if m in PLANNED_FINAL:
+            measures[f"{m}.landing_error_cm"] = landing_summary(rs)
+    # Whether the agent found a candidate n_f for a placement (§IV) does not depend on the
+    # method: the first method's trials say it for every placement.
+    first = by_method[methods[0]]
+    with_candidate = sum(r.get("plan") is not None for r in first)
+    measures["placements_with_candidate"] = {
+        "count": with_candidate,
+        "n": len(first),
+        "rate": with_candidate / len(first) if first else None,
+    }
     figures = [
         grasp_figures.rate_panel(
             rows, "Experiment 2: grasp methods (Fig. 4)", out / "fig4_methods.png"
@@ -464,6 +493,7 @@ def run_methods(
         opening=opening,
         methods=list(methods),
         metrics=metrics,
+        measures=measures,
         home_node=setting.home,
         placement_region=setting.region(),
     )

@@ -12,6 +12,7 @@ from dataclasses import dataclass
 
 import numpy as np
 from pydrake.geometry import Role
+from pydrake.multibody.plant import MultibodyPlant
 from pydrake.systems.framework import EventStatus
 
 from pps_drake.agent.knowledge import Knowledge
@@ -43,6 +44,7 @@ class GraspSetting:
     upper: np.ndarray
     checker: FeasibilityChecker
     target: str = TARGET  # the object the trials place: the scenario's first
+    plant: MultibodyPlant | None = None  # the robot alone (experimenter's kinematics)
 
     def region(self) -> dict:
         return {
@@ -65,7 +67,8 @@ def grasp_setting(graph: PpsGraph, objects_from: Scenario | None = None) -> Gras
         )
     target = next(iter(scenario.objects))
     home = int(np.argmin(np.linalg.norm(graph.q - np.array(scenario.initial_arm_position), axis=1)))
-    tips = fingertip_positions(robot_plant(scenario), graph.q)
+    plant = robot_plant(scenario)
+    tips = fingertip_positions(plant, graph.q)
     x_table, y_table = scenario.table_position
     height = tips[:, 2] - scenario.table_top_height
     # The table top is 0.7 x 1.1 m (pps_drake/data/table); keep 8 cm inside its edges.
@@ -78,7 +81,8 @@ def grasp_setting(graph: PpsGraph, objects_from: Scenario | None = None) -> Gras
         raise ValueError("the graph's hand never comes over the table: no placement region")
     lower = np.percentile(tips[near, :2], 10, axis=0)
     upper = np.percentile(tips[near, :2], 90, axis=0)
-    return GraspSetting(scenario, graph, home, lower, upper, FeasibilityChecker(scenario), target)
+    checker = FeasibilityChecker(scenario)
+    return GraspSetting(scenario, graph, home, lower, upper, checker, target, plant)
 
 
 def grasp_placement(setting: GraspSetting, rng: np.random.Generator) -> ObjectPlacement:
@@ -204,6 +208,20 @@ def _wrist_truth(X_WG, X_WB) -> dict:
     }
 
 
+def _landing(setting: GraspSetting, plan: dict, p_WC: np.ndarray) -> dict:
+    """Where the final move sends the hand against where the target was when the agent
+    planned: the distance (cm) from the fingertips at the final configuration (q_final of
+    eq. 4, else n_f's) to the target's centre, in 3D and seen from above."""
+    q_final = plan.get("q_final")
+    q = np.asarray(q_final if q_final is not None else setting.graph.q[plan["n_f"]])
+    plant = setting.plant if setting.plant is not None else robot_plant(setting.scenario)
+    gap = fingertip_positions(plant, q)[0] - p_WC
+    return {
+        "landing_error_cm": 100 * float(np.linalg.norm(gap)),
+        "landing_error_xy_cm": 100 * float(np.linalg.norm(gap[:2])),
+    }
+
+
 def _judge(
     setting: GraspSetting, frames: dict, watcher: _Watcher, plan: dict | None, p_BC: np.ndarray
 ) -> dict:
@@ -243,6 +261,7 @@ def _judge(
     moved_by_reach = bool(moved(X_start, X_arrived))
     return {
         **_wrist_truth(X_WG_arrived, X_arrived),
+        **_landing(setting, plan, X_start @ p_BC),
         "planned": True,
         "moved": moved_by_reach,
         "grasp": grasp,

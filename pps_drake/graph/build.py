@@ -31,6 +31,7 @@ from pps_drake.graph.sampling import (
     drop_colliding_edges,
     knn_edges,
     radius_edges,
+    sample_around,
     sample_near_surface,
     sample_nodes,
 )
@@ -45,11 +46,17 @@ from pps_drake.perception.masks import (
     without_depth_edges,
     without_gripper,
 )
-from pps_drake.scenario import DumpScenario, Scenario
+from pps_drake.scenario import DumpScenario, GraphDefaults, Scenario
 
 # Time stamps (s) at which items are rendered: they fix each item's image noise.
 NODE_TIME = 1.0
-SAMPLING = ("uniform", "hand-in-view", "hand-in-every-view", "hand-near-surface")
+SAMPLING = (
+    "uniform",
+    "hand-in-view",
+    "hand-in-every-view",
+    "hand-near-surface",
+    "natural-near-surface",
+)
 # "hand-near-surface": the share of nodes drawn uniformly (kept where the hand is in view)
 # before babbling goes on around the nodes where the hand is seen near a surface, the
 # normal step (rad per joint) of those draws, and the surface gap (m) that counts as near.
@@ -88,8 +95,11 @@ class BuildSettings:
     # its own gripper in at least one camera (G(I) of HAND_IN_VIEW_PIXELS or more);
     # "hand-in-every-view": only where it sees it in every camera; "hand-near-surface":
     # most nodes where a depth camera sees the hand near the surface beneath it
-    # (sample_near_surface, perception.masks.surface_gap).
+    # (sample_near_surface, perception.masks.surface_gap); "natural-near-surface": every
+    # node babbled within ``sigma`` rad of the Learning Graph's postures, where a depth
+    # camera sees the hand near the surface beneath it (sample_around).
     sampling: str = "uniform"
+    sigma: float = GraphDefaults.sigma
     # Also keep the moments of the rest of the robot (CameraPercepts.arm_moments), from
     # which the agent adds learning.features.ARM_CONTACT to its feature sets.
     arm_moments: bool = False
@@ -117,6 +127,8 @@ class BuildSettings:
             raise BuildError(f"radius {self.radius}: expected a positive distance (rad)")
         if self.arm_moments and self.swept != "exact":
             raise BuildError(f"arm_moments needs swept 'exact', not {self.swept!r}")
+        if not self.sigma > 0:
+            raise BuildError(f"sigma {self.sigma}: expected a positive angle (rad)")
         if not self.frame_step > 0:
             raise BuildError(f"frame_step {self.frame_step}: expected a positive angle (rad)")
 
@@ -135,6 +147,7 @@ def for_scenario(scenario: Scenario, **overrides) -> BuildSettings:
         radius=defaults.radius or None,
         sampling=defaults.sampling,
         swept=defaults.swept,
+        sigma=defaults.sigma,
     )
     for key, value in given.items():
         setattr(settings, key, value)
@@ -325,20 +338,26 @@ def _nodes_and_edges(
         checker = FeasibilityChecker(scenario)
         stats: dict = {}
         rng = np.random.default_rng(settings.seed)
-        if settings.sampling == "hand-near-surface":
+        if settings.sampling in ("hand-near-surface", "natural-near-surface"):
             depth_cameras = [name for name, c in scenario.cameras.items() if c.depth]
             if not depth_cameras:
                 raise BuildError(
-                    "sampling 'hand-near-surface' needs a depth camera; the scenario's "
+                    f"sampling {settings.sampling!r} needs a depth camera; the scenario's "
                     f"cameras {sorted(scenario.cameras)} have none"
                 )
             look = _hand_near_surface(DumpScenario(scenario), depth_cameras, jobs, progress)
             try:
-                q = sample_near_surface(
-                    checker, settings.nodes, rng, look, NEAR_EXPLORE, NEAR_SIGMA, stats
-                )
+                if settings.sampling == "natural-near-surface":
+                    postures, _ = learning_graph.load()
+                    q = sample_around(
+                        checker, settings.nodes, rng, postures, settings.sigma, look, stats
+                    )
+                else:
+                    q = sample_near_surface(
+                        checker, settings.nodes, rng, look, NEAR_EXPLORE, NEAR_SIGMA, stats
+                    )
             except ValueError as e:
-                raise BuildError(f"sampling 'hand-near-surface': {e}") from None
+                raise BuildError(f"sampling {settings.sampling!r}: {e}") from None
         else:
             keep = None
             if settings.sampling != "uniform":

@@ -66,7 +66,8 @@ class GraphInfo:
     # Edges that the k-nearest-neighbour rule proposed but the collision checker rejected.
     dropped_edges: int = 0
     # Joint vectors drawn, collision free among them, and kept by the sampling rule (and,
-    # for hand-near-surface, kept where the hand is seen near a surface).
+    # for hand-near-surface and natural-near-surface, kept where the hand is seen near a
+    # surface).
     sampled: dict = field(default_factory=dict)
 
 
@@ -162,6 +163,22 @@ class PpsGraph:
             "max": int(out_degree.max()),
             "mean": float(out_degree.mean()),
         }
+
+    def edge_lengths(self) -> np.ndarray:
+        """‖q_j − q_i‖ (rad) of every directed edge e_ij: how far one interpolated move
+        goes (grasp paper §II.A: edges "sufficiently small to assume interpolated motion is
+        safe")."""
+        i, j = self.edges.T
+        return np.linalg.norm(self.q[j] - self.q[i], axis=1)
+
+    def nearest_distances(self) -> np.ndarray:
+        """Each node's joint-space distance (rad) to its nearest other node, edge or not."""
+        from scipy.spatial import cKDTree
+
+        if self.num_nodes < 2:
+            return np.full(self.num_nodes, np.inf)
+        distance, _ = cKDTree(self.q).query(self.q, k=2)
+        return distance[:, 1]
 
     def neighbours(self, i: int) -> np.ndarray:
         """N(n_i): the nodes one edge away from n_i (grasp paper §V.A)."""

@@ -108,6 +108,19 @@ def sample_nodes(
     return np.array(kept[:count])
 
 
+def _babble_around(
+    checker: FeasibilityChecker,
+    rng: np.random.Generator,
+    centres: np.ndarray,
+    sigma: float,
+    size: int,
+) -> np.ndarray:
+    """``size`` draws, each one of ``centres`` picked at random with every joint moved by a
+    normal step of ``sigma`` rad, clipped to the joint limits."""
+    seeds = centres[rng.integers(len(centres), size=size)]
+    return np.clip(seeds + rng.normal(0.0, sigma, size=seeds.shape), checker.lower, checker.upper)
+
+
 def sample_near_surface(
     checker: FeasibilityChecker,
     count: int,
@@ -141,10 +154,7 @@ def sample_near_surface(
         if exploring or not near:  # uniform draws until some node is seen near a surface
             batch = rng.uniform(checker.lower, checker.upper, size=(max(64, 2 * wanted), ARM_DOF))
         else:
-            seeds = np.array(near)[rng.integers(len(near), size=max(64, 2 * wanted))]
-            batch = np.clip(
-                seeds + rng.normal(0.0, sigma, size=seeds.shape), checker.lower, checker.upper
-            )
+            batch = _babble_around(checker, rng, np.array(near), sigma, max(64, 2 * wanted))
         free = batch[checker.configs_free(batch)]
         if len(free):
             seen, close = look(free, drawn)
@@ -155,6 +165,44 @@ def sample_near_surface(
         drawn += len(batch)
     if stats is not None:
         stats.update(drawn=drawn, collision_free=collision_free, kept=count, near=len(near))
+    return np.array(kept)
+
+
+def sample_around(
+    checker: FeasibilityChecker,
+    count: int,
+    rng: np.random.Generator,
+    postures: np.ndarray,
+    sigma: float,
+    look: Callable[[np.ndarray, int], tuple[np.ndarray, np.ndarray]],
+    stats: dict | None = None,
+) -> np.ndarray:
+    """``count`` collision-free joint vectors babbled around ``postures`` (each draw one of
+    them, every joint moved by a normal step of ``sigma`` rad, clipped to its limits), kept
+    where ``look(candidates, first_index)`` says the hand is in view and near a surface.
+    The grasp paper's graph was babbled where the arm naturally moves and is densest at the
+    centre of its workspace (Fig. 5); around the postures of the arm's recorded motions (the
+    Learning Graph's) the graph is dense enough for its edges to be short moves and its
+    neighbourhoods local (§II.A, §V.C). Deterministic in the generator and ``look``."""
+    postures = np.asarray(postures, dtype=np.float64).reshape(-1, ARM_DOF)
+    kept: list[np.ndarray] = []
+    drawn = collision_free = 0
+    while len(kept) < count:
+        if drawn > MAX_DRAWS_PER_NODE * count:
+            raise ValueError(
+                f"{drawn} draws kept {len(kept)} of {count} nodes; the camera rarely sees "
+                f"the hand near a surface within {sigma} rad of the {len(postures)} postures"
+            )
+        wanted = count - len(kept)
+        batch = _babble_around(checker, rng, postures, sigma, max(64, 2 * wanted))
+        free = batch[checker.configs_free(batch)]
+        if len(free):
+            seen, close = look(free, drawn)
+            kept.extend(free[np.flatnonzero(seen & close)[:wanted]])
+        collision_free += len(free)
+        drawn += len(batch)
+    if stats is not None:
+        stats.update(drawn=drawn, collision_free=collision_free, kept=count, near=count)
     return np.array(kept)
 
 

@@ -266,6 +266,35 @@ def jacobian_nodes(
     return np.asarray(out, dtype=np.int64)
 
 
+def jacobian_error_ratio(
+    q: np.ndarray, centres: np.ndarray, nodes: Iterable[int], neighbours: Neighbours
+) -> float:
+    """How local Ĵ is: the median over ``nodes`` of ‖ĉ_h − c_h‖ / ‖c_h − c_i‖, where h is
+    node i's nearest neighbour with a finite centre, held out, and ĉ_h = c_i + (q_h − q_i)
+    Ĵ(n_i) from the other neighbours (§V.C). Near 0, eq. 4 refines; near 1, predicting the
+    move is no better than predicting no motion. NaN where no node has ``MIN_NEIGHBOURS``
+    + 1 neighbours with finite centres."""
+    q, centres = np.asarray(q, dtype=np.float64), np.asarray(centres, dtype=np.float64)
+    nbrs = _neighbour_fn(neighbours)
+    ratios = []
+    for i in nodes:
+        if not np.all(np.isfinite(centres[i])):
+            continue
+        dQ, dC = _deltas(q, centres, int(i), nbrs(int(i)))
+        if len(dQ) < MIN_NEIGHBOURS + 1:
+            continue
+        order = np.argsort(np.linalg.norm(dQ, axis=1))
+        held, rest = order[0], order[1:]
+        try:
+            J = local_jacobian(dQ[rest], dC[rest])
+        except ValueError:  # the rest's ΔQ is rank-deficient
+            continue
+        still = np.linalg.norm(dC[held])
+        if still > 0:
+            ratios.append(np.linalg.norm(dQ[held] @ J - dC[held]) / still)
+    return float(np.median(ratios)) if ratios else math.nan
+
+
 def jacobian_target(
     q_p: np.ndarray,
     v_pt: np.ndarray,

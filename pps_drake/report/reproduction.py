@@ -57,9 +57,10 @@ DEPARTURES = [
     "The synchronous features: a move meets an object in two cameras or more only if it "
     "covers the object in them at the same moment.",
     "Naive Bayes's planning model is tempered (a temperature fitted by cross-validation).",
-    "The grasp graph is sampled where the depth camera sees the hand, and, past a third of its "
-    "nodes, mostly around nodes where it sees the hand near the surface beneath it "
-    "(hand-near-surface); the paper's graph came from the reach work's babbling.",
+    "The grasp graph is babbled around the arm's natural postures (the Learning Graph's), each "
+    "joint moved by a normal step of 0.35 rad, where the depth camera sees the hand near the "
+    "surface beneath it (natural-near-surface), and joins nodes closer than 0.57 rad; the "
+    "paper's graph came from the reach work's babbling.",
     "The grasp scenario's fingers press with the Baxter URDF's effort limit (a stiffer finger "
     "gain than the reach scenario's), so that a block between them does not slide out as the "
     "arm retreats.",

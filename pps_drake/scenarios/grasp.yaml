@@ -23,13 +23,16 @@ cameras:
 # out of the hand as the arm retreats.
 arm_control:
   finger_kp: 2000.0
-# The grasp paper's graph (§II.A, §V.C): about 3000 nodes, edges between nodes closer than a
-# radius (the paper gives none; 1.65 rad gives |N_J| near its 2720 of 3000), sampled where the
-# camera sees the gripper and, past a third of the nodes, mostly around nodes where it sees
-# the gripper near the surface beneath it, no swept regions (the paper plans from node
-# percepts alone).
+# The grasp paper's graph (§II.A, §V.C): about 3000 nodes babbled where the arm naturally
+# moves, around the postures of its recorded motions (the Learning Graph's), each joint moved
+# by a normal step of sigma rad, kept where the camera sees the gripper near the surface
+# beneath it; edges between nodes closer than a radius, short enough for interpolated motion
+# to be safe and for a node's neighbourhood to be local (the paper gives none; 0.57 rad
+# gives |N_J| near its 2720 of 3000); no swept regions (the paper plans from node percepts
+# alone).
 graph:
   nodes: 3000
-  radius: 1.65
-  sampling: hand-near-surface
+  radius: 0.57
+  sampling: natural-near-surface
+  sigma: 0.35
   swept: none

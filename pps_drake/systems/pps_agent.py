@@ -48,6 +48,7 @@ from pps_drake.agent.grasping import (
     TargetView,
     followed_hand,
     object_after_move,
+    retreat_index,
 )
 from pps_drake.agent.knowledge import Knowledge
 from pps_drake.agent.perception import (
@@ -544,12 +545,16 @@ class PpsAgent(LeafSystem):
             n_p, c_t = path[-1], memory.target.centre
             memory.servo_goals = self._planner.servo_goals(n_p, c_t, SERVO_STANDOFF)
             final = ("servo", SERVO_STEPS, 0)
-        back = [("move", n) for n in reversed(path[:-1])]
+        # Retreat to n_p, and on along the path until the hand is seen clear of the target.
+        centres = self.graph.cameras[self.depth_cameras[0]].hand_centre
+        k = retreat_index(centres[path, :2], memory.target.centre[:2])
+        retreat = [("move", n) for n in reversed(path[k:])]
+        back = [("move", n) for n in reversed(path[:k])]
         memory.queue += [
             *moves,
             final,
             ("sync",),  # arrived: the experimenter looks
-            ("move", path[-1]),  # retreat to n_p
+            *retreat,
             ("look_retreat",),
             ("release", True),
             ("release", False),
