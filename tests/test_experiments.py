@@ -26,8 +26,14 @@ def _check_schema(results, experiment, names):
     assert {"scenario", "graph", "seed", "trials", "metrics"} <= set(results)
     for name in names:
         entry = results["metrics"][name]
-        assert set(entry) == {"ground_truth", "perceived", "paper"}
+        assert set(entry) <= {"ground_truth", "perceived", "paper", "agreement"}
+        assert {"ground_truth", "perceived", "paper"} <= set(entry)
         assert set(entry["ground_truth"]) == {"count", "n", "rate"}
+        if entry["perceived"] is not None:  # judged both ways: how often the two agree
+            agreement = entry["agreement"]
+            assert agreement["n"] == entry["ground_truth"]["n"]
+            gt, seen = entry["ground_truth"]["count"], entry["perceived"]["count"]
+            assert abs(gt - seen) <= agreement["n"] - agreement["count"]
 
 
 def test_babble_from_the_command_line(learning_graph_file, tmp_path):

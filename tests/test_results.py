@@ -5,7 +5,7 @@ import json
 import pytest
 
 from pps_drake.cli import main
-from pps_drake.experiments.results import metric, pool_results, wilson_interval
+from pps_drake.experiments.results import judged, metric, pool_results, wilson_interval
 
 
 def _run(seed: int, reach: int, avoid: int, perceived_reach: int, n: int = 50, **extra) -> dict:
@@ -32,6 +32,28 @@ def test_pooled_counts_add_and_the_interval_brackets_the_rate():
     assert reach["paper"] == 0.90
     assert reach["runs"] == {"a": {"seed": 1, "rate": 0.84}, "b": {"seed": 2, "rate": 0.92}}
     assert pooled["runs"] == 2 and pooled["experiment"] == "reach-avoid"
+
+
+def test_a_metric_judged_both_ways_counts_the_trials_that_agree():
+    truth = [True, True, False, False, True]
+    seen = [True, False, True, False, True]  # one missed, one imagined: the counts differ by 0
+    entry = judged(truth, seen, paper=0.9)
+    assert entry["ground_truth"] == {"count": 3, "n": 5, "rate": 0.6}
+    assert entry["perceived"]["count"] == 3 and entry["paper"] == 0.9
+    assert entry["agreement"] == {"count": 3, "n": 5, "rate": 0.6}
+    with pytest.raises(ValueError, match="5 ground-truth outcomes against 4 perceived"):
+        judged(truth, seen[:4])
+    runs = [
+        ("a", {"experiment": "x", "seed": 1, "trials": 5, "metrics": {"m": entry}}),
+        (
+            "b",
+            {"experiment": "x", "seed": 2, "trials": 2, "metrics": {"m": judged([1, 0], [1, 0])}},
+        ),
+    ]
+    pooled = pool_results(runs)["metrics"]["m"]
+    assert pooled["agreement"]["count"] == 5 and pooled["agreement"]["n"] == 7
+    # Runs recorded before agreement was: the pooled metric does not say.
+    assert "agreement" not in pool_results([("c", _run(1, 42, 45, 40))])["metrics"]["reach"]
 
 
 def test_wilson_interval_against_a_hand_computation():

@@ -31,7 +31,7 @@ from pps_drake.experiments.figures import figure_5, figure_6
 from pps_drake.experiments.results import (
     ExperimentError,
     TrialLog,
-    metric,
+    judged,
     pose_from_list,
     rate_per_minute,
     write_results,
@@ -152,7 +152,6 @@ def learn(
         {"experiment": "babble", "seed": seed, "graph": graph.digest(), "edges": len(records)}
     )
     moved = [r["moved"][0] for r in records]
-    agree = sum(p == m for p, m in zip(perceived, moved, strict=True))
     figures = [
         figure_5(values, fits, out / "fig5_thresholds.png"),
         figure_6(knowledge.p0, None, out / "fig6_p_bump_given_b.png"),
@@ -166,8 +165,7 @@ def learn(
         seed=seed,
         trials=len(records),
         metrics={
-            "bump": metric(sum(moved), len(records), sum(perceived), paper=None),
-            "perception_agrees_with_ground_truth": metric(agree, len(records), paper=None),
+            "bump": judged(moved, perceived),
         },
         thresholds=thresholds,
         threshold_fits=fits,

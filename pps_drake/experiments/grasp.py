@@ -32,6 +32,7 @@ from pps_drake.experiments.grasp_trial import grasp_placement, grasp_setting, ru
 from pps_drake.experiments.parallel import run_jobs
 from pps_drake.experiments.results import (
     TrialLog,
+    judged,
     metric,
     rate_per_minute,
     read_trials,
@@ -138,12 +139,8 @@ def _rates(records: list[dict], threshold: float | None, paper: dict) -> dict:
     truth = [r["truth"] for r in records]
     seen = [perceived(r, threshold) for r in records]
     return {
-        "reach": metric(
-            sum(t["reach"] for t in truth), n, sum(s["reach"] for s in seen), paper=paper["reach"]
-        ),
-        "grasp": metric(
-            sum(t["grasp"] for t in truth), n, sum(s["grasp"] for s in seen), paper=paper["grasp"]
-        ),
+        "reach": judged([t["reach"] for t in truth], [s["reach"] for s in seen], paper["reach"]),
+        "grasp": judged([t["grasp"] for t in truth], [s["grasp"] for s in seen], paper["grasp"]),
         # The agent has no percept of a Palmar bump of its own: ground truth only.
         "palmar_bump": metric(sum(t["palmar_bump"] for t in truth), n, paper=paper["palmar_bump"]),
     }
@@ -315,10 +312,10 @@ def run_openness(graph, graph_path, knowledge: Knowledge, seed, out: Path, scena
     metrics, curve = {}, {}
     for opening in OPENINGS:
         rows = [r for r in records if r["opening_percent"] == opening]
-        gt = sum(r["truth"]["grasp"] for r in rows)
-        seen = sum(perceived(r, threshold)["grasp"] for r in rows)
-        metrics[f"grasp@{opening}"] = metric(gt, len(rows), seen, paper=PAPER_OPENNESS.get(opening))
-        curve[opening] = (seen / len(rows)) if rows else 0.0
+        gt = [r["truth"]["grasp"] for r in rows]
+        seen = [perceived(r, threshold)["grasp"] for r in rows]
+        metrics[f"grasp@{opening}"] = judged(gt, seen, PAPER_OPENNESS.get(opening))
+        curve[opening] = (sum(seen) / len(rows)) if rows else 0.0
     # The agent adopts the opening that repeated most grasps as it perceived them (ties: wider).
     adopted = max(OPENINGS, key=lambda o: (curve[o], o))
     knowledge.grasp["opening"] = adopted / 100

@@ -30,6 +30,7 @@ from pps_drake.experiments.common import (
 from pps_drake.experiments.figures import figure_6, rate_bars
 from pps_drake.experiments.results import (
     TrialLog,
+    judged,
     metric,
     rate_per_minute,
     write_json,
@@ -213,21 +214,16 @@ def finish(
     trials_per_minute: float | None,
 ) -> tuple[Knowledge, dict]:
     n = len(records)
-    count = {
-        side: {kind: sum(r[side] == kind for r in records) for kind in ("full", "partial", "none")}
-        for side in ("perceived", "ground_truth")
-    }
     nb_metric, nb_info = _naive_bayes(knowledge, records, seed)
     knowledge.contribute(
         {"experiment": "reach", "seed": seed, "graph": graph.digest(), "trials": n}
     )
+
+    def outcomes(side: str, kind: str) -> list[bool]:
+        return [r[side] != "none" if kind == "either" else r[side] == kind for r in records]
+
     metrics = {
-        kind: metric(
-            count["ground_truth"][kind] if kind != "either" else n - count["ground_truth"]["none"],
-            n,
-            count["perceived"][kind] if kind != "either" else n - count["perceived"]["none"],
-            paper=PAPER[kind],
-        )
+        kind: judged(outcomes("ground_truth", kind), outcomes("perceived", kind), PAPER[kind])
         for kind in ("full", "partial", "either")
     }
     metrics["nb_accuracy"] = nb_metric

@@ -30,7 +30,7 @@ from pps_drake.experiments.parallel import run_jobs
 from pps_drake.experiments.reach import outcome
 from pps_drake.experiments.results import (
     TrialLog,
-    metric,
+    judged,
     rate_per_minute,
     write_json,
     write_results,
@@ -208,11 +208,8 @@ def finish(
     n = len(records)
     paper = PAPER[graph.info.kind]
     metrics = {
-        k: metric(
-            sum(r["ground_truth"][k] for r in records),
-            n,
-            sum(r["perceived"][k] for r in records),
-            paper=paper[k],
+        k: judged(
+            [r["ground_truth"][k] for r in records], [r["perceived"][k] for r in records], paper[k]
         )
         for k in ("reach", "avoid", "both")
     }

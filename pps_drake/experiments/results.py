@@ -31,6 +31,17 @@ def metric(
     }
 
 
+def judged(truth: Sequence[bool], seen: Sequence[bool], paper: float | None = None) -> dict:
+    """A metric judged trial by trial twice, by ground truth and as the agent perceived it:
+    ``metric``'s entries and ``agreement``, the trials whose perceived outcome equals the
+    ground truth."""
+    if len(truth) != len(seen):
+        raise ValueError(f"{len(truth)} ground-truth outcomes against {len(seen)} perceived")
+    agree = sum(bool(t) == bool(s) for t, s in zip(truth, seen, strict=True))
+    out = metric(sum(map(bool, truth)), len(truth), sum(map(bool, seen)), paper=paper)
+    return out | {"agreement": _rate(agree, len(truth))}
+
+
 def _rate(count: int, total: int) -> dict:
     return {"count": int(count), "n": int(total), "rate": count / total if total else None}
 
@@ -102,6 +113,11 @@ def pool_results(runs: Sequence[tuple[str, dict]], mixed_graphs: bool = False) -
                 continue
             count, n = sum(p["count"] for p in parts), sum(p["n"] for p in parts)
             pooled[view] = _rate(count, n) | {"ci95": wilson_interval(count, n)}
+        # Runs written before agreement was recorded do not say.
+        parts = [e.get("agreement") for e in entries]
+        if all(p is not None for p in parts):
+            count, n = sum(p["count"] for p in parts), sum(p["n"] for p in parts)
+            pooled["agreement"] = _rate(count, n) | {"ci95": wilson_interval(count, n)}
         for (name, data), e in zip(runs, entries, strict=True):
             pooled["runs"][name] = {"seed": data.get("seed"), "rate": e["ground_truth"]["rate"]}
         metrics[metric_name] = pooled

@@ -191,10 +191,12 @@ def _experiment_section(doc: Document, runs: list[tuple[int, Path, dict]], title
     pooled = pool_results(same, mixed_graphs=True)
     seeds = [seed for seed, _, _ in runs]
     header = ["metric", "paper", "ground truth, pooled [95%]", "as perceived, pooled"]
+    header += ["perceived = ground truth"]
     header += [f"seed {s}" for s in seeds] if len(seeds) > 1 else []
     rows = []
     for name, m in pooled["metrics"].items():
         row = [name, _percent(m["paper"]), _counted(m["ground_truth"]), _counted(m["perceived"])]
+        row.append(_counted(m.get("agreement")))
         if len(seeds) > 1:
             row += [_percent(r["rate"]) for r in m["runs"].values()]
         rows.append(row)
