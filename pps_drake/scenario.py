@@ -13,6 +13,8 @@ the PPS agent never reads them.
 
 import copy
 import dataclasses
+import math
+import re
 import typing
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -162,7 +164,16 @@ def _scenario_file(name_or_path: str) -> Path:
 
 
 class _TagTolerantLoader(yaml.SafeLoader):
-    """Reads Drake's tagged YAML (``!Rpy``, ``!FovDegrees``) as plain data for key checks."""
+    """Reads Drake's tagged YAML (``!Rpy``, ``!FovDegrees``) as plain data for key checks,
+    with YAML 1.2's numbers, as Drake reads them: ``4e-3`` and ``1e308`` are floats (YAML 1.1,
+    PyYAML's, wants a dot in them)."""
+
+
+_TagTolerantLoader.add_implicit_resolver(
+    "tag:yaml.org,2002:float",
+    re.compile(r"^[-+]?(?:[0-9][0-9_]*)(?:\.[0-9_]*)?[eE][-+]?[0-9]+$"),
+    list("-+0123456789"),
+)
 
 
 _TagTolerantLoader.add_multi_constructor(
@@ -214,6 +225,8 @@ def _check_node(node, schema, key: str, source: str) -> None:
             _check_node(value, typing.get_args(schema)[0], f"{key}[{i}]", source)
     elif schema is float and (isinstance(node, bool) or not isinstance(node, (int, float))):
         fail("a number")
+    elif schema is float and not math.isfinite(node):
+        fail("a finite number")
     elif schema is int and (isinstance(node, bool) or not isinstance(node, int)):
         fail("an integer")
     elif schema is bool and not isinstance(node, bool):

@@ -69,3 +69,15 @@ def test_unknown_scenario_name_lists_the_known_ones():
 def test_missing_scenario_file():
     with pytest.raises(ScenarioError, match="does not exist"):
         LoadScenario("/nonexistent/scenario.yaml")
+
+
+def test_numbers_are_read_as_yaml_1_2_reads_them_and_must_be_finite():
+    """``4e-3`` is a number (YAML 1.1 wanted a dot in it); ``.nan`` and ``.inf`` are refused
+    by key before they reach the simulation."""
+    assert LoadScenario("reach", "plant_config: {time_step: 4e-3}").plant_config.time_step == 0.004
+    assert LoadScenario("grasp", "graph: {sigma: 3E-1}").graph.sigma == pytest.approx(0.3)
+    for value in (".nan", ".inf", "-.inf"):
+        with pytest.raises(ScenarioError, match=r"'objects.green_cube.x' .*expected a finite"):
+            LoadScenario("reach", f"objects: {{green_cube: {{x: {value}}}}}")
+    with pytest.raises(ScenarioError, match="'plant_config.time_step' has value '4e'"):
+        LoadScenario("reach", "plant_config: {time_step: 4e}")
