@@ -156,6 +156,42 @@ def test_k_as_large_as_the_graph_is_refused_and_leaves_no_checkpoint(tmp_path):
     assert list(tmp_path.iterdir()) == []  # no .partial whose --resume would fail again
 
 
+# ----------------------------------------------------------------- what a graph serves
+def test_an_experiment_refuses_a_graph_that_cannot_serve_it(tiny_graph, grasp_graph, tmp_path):
+    """The reach paper's experiments need the edges' swept regions, the grasp paper's a
+    depth camera: refused before the first trial, with nothing written."""
+    none = tmp_path / "none.h5"
+    built = _cli(
+        "build-graph", "--nodes", 3, "--k", 2, "--swept", "none", "--seed", 1, "--jobs", 1,
+        "--out", none,
+    )  # fmt: skip
+    assert built.returncode == 0, built.stderr
+    agent, out = tmp_path / "agent.json", tmp_path / "out"
+    common = ["--agent", agent, "--trials", 1, "--out", out]
+    _all_fail(
+        [
+            (["experiment", "babble", "--graph", none, *common], ["none.h5", "swept regions"]),
+            (
+                ["experiment", "babble", "--scenario", "grasp", "--graph", grasp_graph, *common],
+                ["grasp.h5", "babble", "swept regions", "'none'"],
+            ),
+            (
+                [
+                    "experiment",
+                    "grasp-reach",
+                    "--scenario",
+                    "reach",
+                    "--graph",
+                    tiny_graph,
+                    *common,
+                ],
+                ["tiny.h5", "grasp-reach", "no depth"],
+            ),
+        ]
+    )
+    assert not out.exists() and not agent.exists()
+
+
 # ----------------------------------------------------------------- files and folders
 def test_a_file_where_a_folder_belongs_and_the_other_way_round(tiny_graph, tmp_path):
     a_file = tmp_path / "a_file"

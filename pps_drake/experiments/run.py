@@ -27,6 +27,25 @@ def _check_scenario(name: str, graph, graph_path) -> None:
 GRASP_EXPERIMENTS = ("grasp-reach", "grasp-openness", "grasp-wrist", "grasp")
 
 
+def _check_graph_serves(name: str, graph, graph_path) -> None:
+    """The reach paper's experiments plan with the swept regions of the graph's edges; the
+    grasp paper's with a depth camera's node percepts. Refused before the first trial."""
+    cameras = sorted(graph.cameras)
+    if name in GRASP_EXPERIMENTS:
+        if not any(p.hand_centre is not None for p in graph.cameras.values()):
+            raise ExperimentError(
+                f"{graph_path}: {name} plans from a depth camera's node percepts, and the "
+                f"graph's cameras {cameras} have no depth; build it in a scenario with a "
+                "depth camera (--scenario grasp)"
+            )
+    elif not any(p.swept is not None for p in graph.cameras.values()):
+        raise ExperimentError(
+            f"{graph_path}: {name} plans with the swept regions of the graph's edges, and this "
+            f"graph was built without them (swept {graph.info.settings.get('swept')!r}); "
+            "build it with --swept exact or hull"
+        )
+
+
 def _run_grasp(
     name, scenario, graph, graph_path, knowledge, agent_path, trials, seed, out, workers, method
 ):
@@ -82,6 +101,7 @@ def run_experiment(
         raise ExperimentError(f"--without-synchronous applies to reach-avoid only, not {name}")
     graph = load_graph(graph_path)
     _check_scenario(scenario, graph, graph_path)
+    _check_graph_serves(name, graph, graph_path)
     # Babble and grasp-reach start an agent (the other grasp experiments then name
     # grasp-reach as the one to run first); reach and reach-avoid extend one.
     # A re-run of Experiment 2's trial needs the agent it ran with; other re-runs make theirs.
