@@ -81,3 +81,12 @@ def test_numbers_are_read_as_yaml_1_2_reads_them_and_must_be_finite():
             LoadScenario("reach", f"objects: {{green_cube: {{x: {value}}}}}")
     with pytest.raises(ScenarioError, match="'plant_config.time_step' has value '4e'"):
         LoadScenario("reach", "plant_config: {time_step: 4e}")
+
+
+def test_a_key_given_twice_is_refused_by_name_and_line(tmp_path):
+    path = tmp_path / "twice.yaml"
+    path.write_text("objects:\n  green_cube: {x: 0.6, y: 0.3}\n  green_cube: {x: 0.7, y: 0.3}\n")
+    with pytest.raises(
+        ScenarioError, match=r"twice.yaml: .*'green_cube' is given twice \(line 3\)"
+    ):
+        LoadScenario(str(path))
