@@ -128,6 +128,17 @@ def practised_agent(learning_graph_file, tmp_path):
 def test_reach_and_reach_avoid_from_the_command_line(
     learning_graph_file, practised_agent, tmp_path
 ):
+    # One reach is too few to learn the Naive Bayes model from: reach says so, and
+    # reach-avoid names reach as having run without learning it.
+    few = tmp_path / "few.json"
+    few.write_text(practised_agent.read_text())
+    common = ["--scenario", "reach", "--graph", str(learning_graph_file), "--agent", str(few)]
+    result = _experiment("reach", *common, "--trials", "1", "--out", str(tmp_path / "r1"))
+    assert result.returncode == 0, result.stderr
+    assert "no Naive Bayes model learned" in result.stdout
+    assert "nb_accuracy not measured" in result.stdout
+    result = _experiment("reach-avoid", *common, "--trials", "1", "--out", str(tmp_path / "a1"))
+    assert result.returncode == 2 and "ran (1 trials) but could not learn" in result.stderr
     out = tmp_path / "reach"
     result = _experiment(
         "reach",

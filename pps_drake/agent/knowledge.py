@@ -56,6 +56,15 @@ class Knowledge:
                 "grasp_opening": "grasp-openness",
                 "grasp_wrist": "grasp-wrist",
             }[what]
+            ran = [h for h in self.history if h.get("experiment") == first]
+            if ran:  # it ran, and learned nothing of this
+                trials = sum(h.get("trials", h.get("edges", 0)) or 0 for h in ran)
+                raise AgentFileError(
+                    f"{path}: the agent has no {what.replace('_', ' ')} yet: "
+                    f"`experiment {first}` ran ({trials} trials) but could not learn it "
+                    f"from what it perceived; run {first} again with more --trials before "
+                    f"{experiment}"
+                )
             raise AgentFileError(
                 f"{path}: the agent has no {what.replace('_', ' ')} yet; "
                 f"run `pps-drake experiment {first}` with this --agent file before {experiment}"

@@ -168,7 +168,13 @@ def _naive_bayes(knowledge: Knowledge, records: list[dict], seed: int) -> tuple[
     y_moves = np.array([edge["perceived_bump"][0] for edge in moves])
     table = knowledge.bump_table
     info: dict = {}
-    if len(moves) >= NB_FOLDS and _both(y_moves):
+    if not (len(moves) >= NB_FOLDS and _both(y_moves)):
+        info["planning_model"] = {
+            "fitted": False,
+            "why": f"{len(moves)} moves, {int(np.sum(y_moves))} of them perceived Bumps: "
+            f"it needs {NB_FOLDS} moves and 2 of each outcome",
+        }
+    else:
         # The model it plans with, even where every reach was full and the paper's
         # accuracy below cannot be measured.
         planning = GaussianNaiveBayes.fit(X_moves, y_moves)
@@ -186,6 +192,10 @@ def _naive_bayes(knowledge: Knowledge, records: list[dict], seed: int) -> tuple[
             "positives": int(y_moves.sum()),
         }
     if len(usable) < NB_FOLDS or not _both(y):
+        info["accuracy_why"] = (
+            f"{len(usable)} reaches with a final edge, {int(np.sum(y))} of them perceived full: "
+            f"the {NB_FOLDS}-fold accuracy needs {NB_FOLDS} and 2 of each outcome"
+        )
         return metric(0, 0, paper=PAPER["nb_accuracy"]), info
     priors = np.array([table.prior(r["final_features"] or ()) for r in usable])
     final_model = GaussianNaiveBayes.fit(X, y)

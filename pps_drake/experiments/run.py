@@ -164,6 +164,12 @@ def run_experiment(
 def _summary(name: str, info: dict) -> list[str]:
     results = json.loads(Path(info["results"]).read_text())
     lines = [f"{name}: {results['trials']} trials, results in {info['results']}"]
+    naive_bayes = results.get("naive_bayes") or {}
+    if (naive_bayes.get("planning_model") or {}).get("fitted") is False:
+        why = naive_bayes["planning_model"]["why"]
+        lines.append(f"  no Naive Bayes model learned ({why}); reach-avoid needs one")
+    if "accuracy_why" in naive_bayes:
+        lines.append(f"  nb_accuracy not measured: {naive_bayes['accuracy_why']}")
     for metric, entry in results["metrics"].items():
         gt = entry["ground_truth"]
         perceived = entry["perceived"]
