@@ -325,7 +325,7 @@ def _whole(least: int, what: str):
         except ValueError:
             value = least - 1
         if value < least:
-            raise argparse.ArgumentTypeError(f"expected {what}, got {text}")
+            raise argparse.ArgumentTypeError(f"expected {what}, got {text!r}")
         return value
 
     return parse
@@ -338,9 +338,11 @@ _non_negative = _whole(0, "a whole number of at least 0")
 def _seed_list(text: str) -> list[int]:
     """An argparse type: seeds separated by commas, each a whole number of at least 0,
     none twice."""
+    if any(not part.strip() for part in text.split(",")):
+        raise argparse.ArgumentTypeError(f"an empty seed in {text!r}; expected e.g. 1,2,3")
     seeds = [_non_negative(part.strip()) for part in text.split(",")]
     if len(set(seeds)) != len(seeds):
-        raise argparse.ArgumentTypeError(f"a seed is given twice in {text}")
+        raise argparse.ArgumentTypeError(f"a seed is given twice in {text!r}")
     return seeds
 
 

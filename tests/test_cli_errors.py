@@ -387,6 +387,11 @@ def test_help_names_every_argument_and_its_defaults():
     assert "--paper {reach,grasp,both} (default both)" in again
     assert "--seeds SEEDS seeds, comma-separated" in again and "(default 1)" in again
     assert "Run it again with the same arguments to resume" in again
-    bad = _cli_all(["reproduce", "--seeds", "1,1", "--out", "x"], ["reproduce", "--seeds", "a"])
+    bad = _cli_all(
+        ["reproduce", "--seeds", "1,1", "--out", "x"],
+        ["reproduce", "--seeds", "a"],
+        ["reproduce", "--seeds", "1,,2"],
+    )
     assert all(r.returncode == 2 for r in bad)
-    assert "a seed is given twice in 1,1" in bad[0].stderr and "got a" in bad[1].stderr
+    assert "a seed is given twice in '1,1'" in bad[0].stderr and "got 'a'" in bad[1].stderr
+    assert "an empty seed in '1,,2'" in bad[2].stderr
