@@ -87,3 +87,17 @@ def test_replay_names_a_log_it_cannot_run_again(learning_graph_file, tmp_path):
                   "--html", tmp_path / "x.html")  # fmt: skip
     assert result.returncode == 2
     assert "trials.jsonl is a log of 'grasp-openness'" in result.stderr
+
+
+def test_a_trial_is_found_by_its_number_and_a_gap_is_named(tmp_path):
+    from pps_drake.agent.knowledge import AgentFileError
+    from pps_drake.experiments.rerun import logged_trial
+
+    records = [{"trial": 0, "x": "a"}, {"trial": 2, "x": "c"}]  # trial 1's record is lost
+    assert logged_trial(tmp_path, "reach-avoid", records, 2)["x"] == "c"  # not the 3rd line
+    with pytest.raises(AgentFileError, match="has trials 0..2 with gaps, not 1"):
+        logged_trial(tmp_path, "reach-avoid", records, 1)
+    # A reach re-runs from the agent as the trials before it left it: they must all be there.
+    with pytest.raises(AgentFileError, match="lacks a trial before 2"):
+        logged_trial(tmp_path, "reach", records, 2)
+    assert logged_trial(tmp_path, "babble", [{"edge": 4}, {"edge": 5}], 1) == {"edge": 5}

@@ -18,7 +18,7 @@ from pydrake.math import RigidTransform
 
 from pps_drake.agent.knowledge import Knowledge
 from pps_drake.experimenter import fingertip_positions, robot_plant
-from pps_drake.experiments.rerun import logged_experiment, rerun
+from pps_drake.experiments.rerun import check_rerun, logged_experiment, rerun
 from pps_drake.experiments.world import watched_in
 from pps_drake.files import write_atomically
 from pps_drake.graph.pps_graph import PpsGraph
@@ -96,6 +96,7 @@ def replay(
     with the marks to ``html``; returns (the re-run's record file, whether it agrees with
     the logged trial). ``knowledge``: the agent of a ``grasp`` log."""
     name = logged_experiment(out)
+    check_rerun(out, index)  # before Meshcat starts
     meshcat = Meshcat(MeshcatParams(host="localhost"))
     with watched_in(meshcat):
         path, agree = rerun(name, graph, out, index, scenario, knowledge)

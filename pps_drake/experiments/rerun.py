@@ -44,6 +44,29 @@ def logged_experiment(out: Path) -> str:
     return name
 
 
+def logged_trial(out: Path, name: str, records: list[dict], index: int) -> dict:
+    """The record of trial number ``index`` in the log of ``out`` (a record without a number:
+    by its place in the log); refused where it is missing, or, for babble and reach, whose
+    trials each start from the agent the ones before left, where one before it is."""
+    numbers = [r.get("trial", k) for k, r in enumerate(records)]
+    if index not in numbers:
+        held = f"{min(numbers)}..{max(numbers)}" if numbers else "none"
+        gaps = " with gaps" if numbers and len(numbers) != max(numbers) - min(numbers) + 1 else ""
+        raise AgentFileError(f"{out}/trials.jsonl has trials {held}{gaps}, not {index}")
+    if name in ("babble", "reach") and numbers[: numbers.index(index)] != list(range(index)):
+        raise AgentFileError(
+            f"{out}/trials.jsonl lacks a trial before {index}; a {name} trial is run again "
+            "from the agent as the trials before it left it"
+        )
+    return records[numbers.index(index)]
+
+
+def check_rerun(out: Path, index: int) -> None:
+    """Refuses, before anything starts, a trial ``index`` the log of ``out`` cannot give."""
+    _, records = _log(out)
+    logged_trial(out, logged_experiment(out), records, index)
+
+
 def rerun(
     name: str,
     graph: PpsGraph,
@@ -68,12 +91,11 @@ def rerun(
         raise AgentFileError(
             f"{out}/trials.jsonl was run with another graph ({header.get('graph')})"
         )
-    if not 0 <= index < len(records):
-        raise AgentFileError(f"{out}/trials.jsonl has trials 0..{len(records) - 1}, not {index}")
+    logged = logged_trial(out, name, records, index)
     seed = header["seed"]
     if name in ("grasp-reach", "grasp"):
-        record, keys = _grasp_trial(name, graph, records[index], seed, scenario, knowledge)
-        return _write(out, index, records[index], record, keys)
+        record, keys = _grasp_trial(name, graph, logged, seed, scenario, knowledge)
+        return _write(out, index, logged, record, keys)
     setting = setting_for(graph, scenario)
     if name == "babble":
         from pps_drake.experiments import babble
@@ -105,7 +127,7 @@ def rerun(
         synchronous = header.get("synchronous", True)
         record = reach_avoid.trial(setting, graph, knowledge, env[e], e, role, synchronous)
         keys = ("plan", "perceived", "ground_truth")
-    return _write(out, index, records[index], record, keys)
+    return _write(out, index, logged, record, keys)
 
 
 def _grasp_trial(name, graph, logged: dict, seed: int, scenario, knowledge):
