@@ -291,6 +291,37 @@ def LoadScenarioText(text: str, source: str = "scenario text") -> Scenario:
     return scenario
 
 
+def _check_camera(camera: CameraConfig, key: str, fail) -> None:
+    """The image size, focal length, clipping and depth ranges Drake's renderer needs, named
+    by key before Drake refuses them without one."""
+    for field_name in ("width", "height"):
+        if getattr(camera, field_name) < 1:
+            fail(f"{key}.{field_name}", getattr(camera, field_name), "at least 1 pixel")
+    focal = camera.focal
+    if isinstance(focal, CameraConfig.FovDegrees):
+        for axis in ("x", "y"):
+            value = getattr(focal, axis)
+            if value is not None and not 0 < value < 180:
+                fail(f"{key}.focal.{axis}", value, "a field of view between 0 and 180 degrees")
+        if focal.x is None and focal.y is None:
+            fail(f"{key}.focal", "FovDegrees with neither x nor y", "x or y (degrees)")
+    else:
+        for axis in ("x", "y"):
+            value = getattr(focal, axis)
+            if value is not None and not value > 0:
+                fail(f"{key}.focal.{axis}", value, "a positive focal length (pixels)")
+    if not 0 < camera.clipping_near < camera.clipping_far:
+        fail(
+            f"{key}.clipping_near",
+            [camera.clipping_near, camera.clipping_far],
+            "0 < clipping_near < clipping_far (m)",
+        )
+    if camera.depth and not 0 < camera.z_near < camera.z_far:
+        fail(f"{key}.z_near", [camera.z_near, camera.z_far], "0 < z_near < z_far (m)")
+    if not camera.fps > 0:
+        fail(f"{key}.fps", camera.fps, "a positive frame rate")
+
+
 def ValidateScenario(scenario: Scenario, source: str = "scenario") -> None:
     """Checks values the YAML schema cannot: sizes, ranges and that model files exist."""
 
@@ -318,6 +349,7 @@ def ValidateScenario(scenario: Scenario, source: str = "scenario") -> None:
             fail(f"cameras.{name}.name", camera.name, f"the camera's key {name!r}")
         if not (camera.rgb or camera.depth):
             fail(f"cameras.{name}", "rgb: false, depth: false", "a camera with rgb or depth")
+        _check_camera(camera, f"cameras.{name}", fail)
     if scenario.graph.nodes < 2:
         fail("graph.nodes", scenario.graph.nodes, "at least 2")
     if scenario.graph.k < 1:

@@ -90,3 +90,18 @@ def test_a_key_given_twice_is_refused_by_name_and_line(tmp_path):
         ScenarioError, match=r"twice.yaml: .*'green_cube' is given twice \(line 3\)"
     ):
         LoadScenario(str(path))
+
+
+@pytest.mark.parametrize(
+    "override, key",
+    [
+        ("{width: 0}", "cameras.camera0.width"),
+        ("{focal: !FovDegrees {y: -45.0}}", "cameras.camera0.focal.y"),
+        ("{focal: !FocalLength {x: -100.0}}", "cameras.camera0.focal.x"),
+        ("{z_near: 3.0, z_far: 1.0}", "cameras.camera0.z_near"),
+        ("{clipping_near: 0.0}", "cameras.camera0.clipping_near"),
+    ],
+)
+def test_a_camera_drake_cannot_render_is_refused_by_key(override, key):
+    with pytest.raises(ScenarioError, match=rf"grasp.yaml with overrides: key '{key}'"):
+        LoadScenario("grasp", f"cameras: {{camera0: {override}}}")
