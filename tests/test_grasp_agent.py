@@ -64,23 +64,26 @@ def test_an_object_follows_the_hand_when_it_has_left_its_place_for_the_hand():
     assert followed_hand(np.zeros_like(hand), hand, hand_uv, target_uv) is None  # unseen
 
 
-def test_a_reflex_grasp_is_perceived_from_images_and_let_go():
-    scenario = LoadScenario("grasp")
-    scenario.objects = {}
+def down_at_block_setting(scenario) -> GraspSetting:
+    """A three-node chain (home, above the block's place, down at it) in ``scenario``, the
+    fingers across the block's 4.5 cm side (its x axis at yaw 0), the beam 1.5 cm below its
+    top."""
     plant = robot_plant(scenario)
     centre = scenario.table_top_height + BLOCK_HEIGHT / 2
     q_home = np.array(scenario.initial_arm_position)
-    # Fingers across the block's 4.5 cm side (its x axis at yaw 0), the beam 1.5 cm below
-    # its top.
     across = {"fingers_along": [1, 0, 0], "along_tolerance": 0.05}
     q_above = gripper_down_at(plant, [*BLOCK_XY, centre + 0.15], q_home, **across)
     q_down = gripper_down_at(
         plant, [*BLOCK_XY, centre + 0.015 - PAD_CENTRE_BEHIND_TIP], q_above, **across
     )
     graph = _chain_graph(scenario, [q_home, q_above, q_down])
-    setting = GraspSetting(
-        scenario, graph, 0, np.zeros(2), np.ones(2), FeasibilityChecker(scenario)
-    )
+    return GraspSetting(scenario, graph, 0, np.zeros(2), np.ones(2), FeasibilityChecker(scenario))
+
+
+def test_a_reflex_grasp_is_perceived_from_images_and_let_go():
+    scenario = LoadScenario("grasp")
+    scenario.objects = {}
+    setting = down_at_block_setting(scenario)
     task = Task("grasp", opening=1.0, replay={"path": [0, 1], "n_f": 2, "q_final": None})
     record = run_grasp_trial(setting, Knowledge(), task, ObjectPlacement(*BLOCK_XY, 0.0))
     truth = record["truth"]

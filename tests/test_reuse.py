@@ -4,16 +4,14 @@ record, number for number, as the same trial in a newly built world."""
 import json
 from pathlib import Path
 
-import numpy as np
 import pytest
-from test_grasp_agent import BLOCK_HEIGHT, BLOCK_XY, _chain_graph
+from test_grasp_agent import BLOCK_XY
 
 from pps_drake.agent.knowledge import Knowledge, load_knowledge
 from pps_drake.experiments import babble, reach_avoid
 from pps_drake.experiments.common import setting_for
-from pps_drake.experiments.grasp_trial import GraspSetting, run_grasp_trial
+from pps_drake.experiments.grasp_trial import run_grasp_trial
 from pps_drake.experiments.world import _reused, drop_trial_world
-from pps_drake.graph.sampling import FeasibilityChecker
 from pps_drake.graph.store import load_graph
 from pps_drake.scenario import LoadScenario, ObjectPlacement
 from pps_drake.systems.pps_agent import Task
@@ -65,21 +63,9 @@ def test_a_reach_avoid_trial_in_a_used_world_is_as_in_a_new_one(graph):
 
 
 def test_a_grasp_trial_in_a_used_world_is_as_in_a_new_one():
-    from helpers import PAD_CENTRE_BEHIND_TIP, gripper_down_at, robot_plant
+    from test_grasp_agent import down_at_block_setting
 
-    scenario = LoadScenario("grasp")
-    plant = robot_plant(scenario)
-    centre = scenario.table_top_height + BLOCK_HEIGHT / 2
-    q_home = np.array(scenario.initial_arm_position)
-    across = {"fingers_along": [1, 0, 0], "along_tolerance": 0.05}
-    q_above = gripper_down_at(plant, [*BLOCK_XY, centre + 0.15], q_home, **across)
-    q_down = gripper_down_at(
-        plant, [*BLOCK_XY, centre + 0.015 - PAD_CENTRE_BEHIND_TIP], q_above, **across
-    )
-    graph = _chain_graph(scenario, [q_home, q_above, q_down])
-    setting = GraspSetting(
-        scenario, graph, 0, np.zeros(2), np.ones(2), FeasibilityChecker(scenario)
-    )
+    setting = down_at_block_setting(LoadScenario("grasp"))
     task = Task("grasp", opening=1.0, replay={"path": [0, 1], "n_f": 2, "q_final": None})
     used, new = _used_and_new(
         # The first trial grasps and drops the block; the second finds it standing again.

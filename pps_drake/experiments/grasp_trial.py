@@ -46,6 +46,10 @@ class GraspSetting:
     target: str = TARGET  # the object the trials place: the scenario's first
     plant: MultibodyPlant | None = None  # the robot alone (experimenter's kinematics)
 
+    def __post_init__(self) -> None:
+        if self.plant is None:
+            self.plant = robot_plant(self.scenario)
+
     def region(self) -> dict:
         return {
             "x": [float(self.lower[0]), float(self.upper[0])],
@@ -214,8 +218,7 @@ def _landing(setting: GraspSetting, plan: dict, p_WC: np.ndarray) -> dict:
     eq. 4, else n_f's) to the target's centre, in 3D and seen from above."""
     q_final = plan.get("q_final")
     q = np.asarray(q_final if q_final is not None else setting.graph.q[plan["n_f"]])
-    plant = setting.plant if setting.plant is not None else robot_plant(setting.scenario)
-    gap = fingertip_positions(plant, q)[0] - p_WC
+    gap = fingertip_positions(setting.plant, q)[0] - p_WC
     return {
         "landing_error_cm": 100 * float(np.linalg.norm(gap)),
         "landing_error_xy_cm": 100 * float(np.linalg.norm(gap[:2])),
