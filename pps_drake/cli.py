@@ -516,7 +516,15 @@ def build_parser() -> argparse.ArgumentParser:
     )
     experiment.add_argument(
         "--method",
-        choices=["baseline", "cosine", "cosine-jacobian", "cosine-servo", "wrist", "all"],
+        choices=[
+            "baseline",
+            "cosine",
+            "cosine-jacobian",
+            "closed-loop",
+            "cosine-servo",
+            "wrist",
+            "all",
+        ],
         default="all",
         help="grasp: the final-edge method(s) of Experiment 2",
     )

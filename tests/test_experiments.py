@@ -360,13 +360,14 @@ def test_grasp_experiments_from_the_command_line(grasp_chain_graph, tmp_path):
     results = json.loads((out / "results.json").read_text())
     names = [
         f"{m}.{k}"
-        for m in ("baseline", "cosine", "cosine-jacobian", "cosine-servo")
+        for m in ("baseline", "cosine", "cosine-jacobian", "cosine-servo", "closed-loop")
         for k in ("reach", "grasp")
     ]
     _check_schema(results, "grasp", names)
-    assert results["paper_experiment"] == 2 and results["trials"] == 4
+    assert results["paper_experiment"] == 2 and results["trials"] == 5
     assert results["metrics"]["cosine-jacobian.grasp"]["paper"] == 0.45
     assert results["metrics"]["cosine-servo.grasp"]["paper"] is None  # ours: no paper number
+    assert results["metrics"]["closed-loop.grasp"]["paper"] is None
     records = [json.loads(line) for line in (out / "trials.jsonl").read_text().splitlines()[1:]]
     measures = results["measures"]
     assert measures["placements_with_candidate"]["n"] == 1
@@ -376,7 +377,8 @@ def test_grasp_experiments_from_the_command_line(grasp_chain_graph, tmp_path):
     if cj:
         assert landing["3d"]["median"] == pytest.approx(cj[0]["landing_error_cm"])
         assert landing["3d"]["median"] >= landing["xy"]["median"] > 0
-    for figure in ("fig4_methods.png", "fig5_placements.png", "fig_cosines.png"):
+    figures = ("fig4_methods.png", "fig5_placements.png", "fig_cosines.png", "fig_landing.png")
+    for figure in (*figures, "fig_approach.png"):
         assert (out / figure).stat().st_size > 0
     # A grasp trial runs again alone from its record and the agent file, with its outcome.
     rerun = _experiment("grasp", *common, "--out", str(out), "--rerun", "0")

@@ -16,10 +16,13 @@ import numpy as np
 
 from pps_drake.graph.pps_graph import PpsGraph
 from pps_drake.perception.masks import (
+    colour_like,
+    connected_components,
     gripper_segment,
     hand_centre,
     opening_vector,
     seen_finger_vector,
+    significant_change,
     valid_depth,
     without_depth_edges,
 )
@@ -39,9 +42,11 @@ from pps_drake.planning.grasp import (
 )
 from pps_drake.planning.wrist import cross_angle, target_axis, wrist_joint
 
-METHODS = ("baseline", "cosine", "cosine-jacobian", "cosine-servo", "wrist")
+METHODS = ("baseline", "cosine", "cosine-jacobian", "cosine-servo", "wrist", "closed-loop")
 """§IV, eq. 3, eqs. 3–4, and ours: eq. 3's final edge, then eq. 4 closed on the hand as seen;
-the same with the wrist turned as learned from the agent's grasps (§V.A's third condition)."""
+the same with the wrist turned as learned from the agent's grasps (§V.A's third condition);
+the closed loop on hand and target (re-aimed at every look, halted by the beam, retried)."""
+SERVOING = ("cosine-servo", "wrist", "closed-loop")  # the final move is PpsAgent's servo
 
 # The closed-loop final move of ``cosine-servo`` (chosen on development seeds).
 SERVO_GAIN = 0.8  # share of the eq.-4 step taken before looking again
@@ -54,6 +59,13 @@ SERVO_STALL = 3  # looks without coming nearer that end a phase of the servo
 SERVO_ASTRAY = 1.5  # times its first distance from the stand-off: the servo has gone astray
 HAND_TOUCH_PX = 3  # an object this near the gripper's mask touches the hand (followed_hand)
 RETREAT_PX = 12  # the retreat ends where the stored hand is seen this far from the target
+# ``closed-loop`` (chosen on development seeds): the target re-found at every look by its colour.
+RETRIES = 2  # attempts after the first, each from n_p along another final edge
+TARGET_COLOUR_TOLERANCE = 0.08  # chromaticity distance from the target's colour at the first look
+TARGET_SEARCH_PX = 6  # the target is sought this near its last mask
+TARGET_LEFT = 0.5  # share of its last mask's unoccluded pixels that left: it has moved
+REAIM_SHARE = 0.6  # re-aim only where this share of the target's first area is seen
+MIN_SEEN = 5  # pixels of the target's last mask the gripper leaves uncovered, to judge a move
 # The wrist sweep of ``wrist`` at the stand-off: looks at these turns of the wrist joint.
 WRIST_SWEEP = tuple(np.radians(np.arange(0, 180, 30)))
 WRIST_JACOBIANS = 300  # nodes of N_J whose local models find the wrist joint
@@ -161,8 +173,11 @@ class GraspPlanner:
             self.percepts.gripper, self.percepts.depth, target.mask, target.depth
         )
 
-    def plan(self, start: int, target: TargetView, method: str) -> GraspPlan | None:
-        """The trajectory of ``method`` from ``start``; None when no candidate is reachable."""
+    def plan(
+        self, start: int, target: TargetView, method: str, exclude: frozenset = frozenset()
+    ) -> GraspPlan | None:
+        """The trajectory of ``method`` from ``start``, the final edges ``exclude`` (pairs
+        (n_p, n_f)) left out of eq. 3's choice; None when no candidate is reachable."""
         if method not in METHODS:
             raise ValueError(f"unknown grasp method {method!r}: expected one of {METHODS}")
         lengths, paths = nx.single_source_dijkstra(self.topology, start, weight="weight")
@@ -184,7 +199,9 @@ class GraspPlanner:
         def reachable_neighbours(n: int) -> np.ndarray:
             return np.array([m for m in self._neighbours[n] if m in lengths], int)
 
-        best = best_aligned_edge(nodes, reachable_neighbours, self.centres, self.fingers, c_t)
+        best = best_aligned_edge(
+            nodes, reachable_neighbours, self.centres, self.fingers, c_t, exclude
+        )
         if best is None:
             return None
         n_p, n_f, value = best
@@ -311,6 +328,41 @@ class GraspPlanner:
         return plan
 
 
+def refind_target(
+    rgb: np.ndarray,
+    colour: np.ndarray,
+    last: np.ndarray,
+    hand: np.ndarray,
+    tolerance: float = TARGET_COLOUR_TOLERANCE,
+    search: int = TARGET_SEARCH_PX,
+) -> np.ndarray:
+    """The target's mask now (``closed-loop``): the pixels of its colour at the first look
+    (chromaticity, ``perception.masks.colour_like``), not the gripper's, in the connected
+    components that come within ``search`` pixels of its ``last`` mask. Empty when none
+    does (the target hidden or gone)."""
+    size = 2 * search + 1
+    near = cv2.dilate(last.astype(np.uint8), np.ones((size, size), np.uint8)).astype(bool)
+    like = colour_like(rgb, colour, tolerance) & ~hand
+    out = np.zeros(last.shape, bool)
+    for part in connected_components(like, 1):
+        if np.any(part & near):
+            out |= part
+    return out
+
+
+def target_moved(
+    last: np.ndarray, now: np.ndarray, hand: np.ndarray, share: float = TARGET_LEFT
+) -> bool | None:
+    """Whether the target has left its ``last`` mask: ``share`` or more of that mask's
+    pixels the gripper does not now cover are no longer the target's. None when the
+    gripper covers nearly all of it (fewer than MIN_SEEN pixels to judge by)."""
+    hand = cv2.dilate(hand.astype(np.uint8), np.ones((3, 3), np.uint8)).astype(bool)
+    seen = last & ~hand
+    if seen.sum() < MIN_SEEN:
+        return None
+    return bool((seen & ~now).sum() >= share * seen.sum())
+
+
 def object_after_move(
     image: np.ndarray, stored: np.ndarray, stored_gripper: np.ndarray, threshold: float
 ) -> np.ndarray:
@@ -333,6 +385,37 @@ def retreat_index(path_uv: np.ndarray, target_uv: np.ndarray, min_px: float = RE
     gaps = np.linalg.norm(np.asarray(path_uv, float) - np.asarray(target_uv, float), axis=1)
     far = np.flatnonzero(~(gaps < min_px))  # NaN centres (hand unseen) count as far
     return int(far[-1]) if len(far) else 0
+
+
+def in_hand(
+    rgb: np.ndarray,
+    stored: np.ndarray,
+    stored_gripper: np.ndarray,
+    colour: np.ndarray,
+    place: np.ndarray,
+    threshold: float,
+    reach: int = HAND_TOUCH_PX,
+) -> bool | None:
+    """Perceived grasp by the target's colour (§V): after the retreat, has the target left
+    ``place`` (its pixels of its colour before the final move) and do pixels of its colour
+    that the node's ``stored`` image lacks lie against the gripper, within ``reach``
+    pixels? Of its place only what neither the gripper seen now nor the gripper stored at
+    the node covers is judged: it has left when fewer than half of those pixels are still
+    its colour. Seen this way a block held low in the fingers counts, though the change
+    left beside the stored gripper's mask is a sliver (``followed_hand``). None when the
+    gripper covers nearly all its place."""
+    hand = gripper_segment(rgb)
+    covered = cv2.dilate((hand | stored_gripper).astype(np.uint8), np.ones((3, 3), np.uint8))
+    open_place = place & ~covered.astype(bool)
+    if open_place.sum() < MIN_SEEN:
+        return None
+    like = colour_like(rgb, colour, TARGET_COLOUR_TOLERANCE)
+    if (open_place & like).sum() >= TARGET_LEFT * open_place.sum():
+        return False  # it is still where it stood
+    size = 2 * reach + 1
+    near = cv2.dilate(hand.astype(np.uint8), np.ones((size, size), np.uint8)).astype(bool)
+    beside = like & significant_change(rgb, stored, threshold) & ~hand & near
+    return bool(beside.sum() >= MIN_SEEN)
 
 
 def followed_hand(

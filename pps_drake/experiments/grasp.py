@@ -61,6 +61,7 @@ PAPER = {
     # ours, beyond the paper: no number of its own
     "cosine-servo": {"reach": None, "grasp": None, "palmar_bump": None},
     "wrist": {"reach": None, "grasp": None, "palmar_bump": None},
+    "closed-loop": {"reach": None, "grasp": None, "palmar_bump": None},
     "grasp-wrist": {"reach": None, "grasp": None, "palmar_bump": None},
 }
 # Fig. 3: no grasp repeats below 70 % open, 17 % at 70 %, every one at 100 %.
@@ -472,6 +473,10 @@ def run_methods(
         ),
         grasp_figures.placements(graph, setting, by_method, out / "fig5_placements.png"),
         grasp_figures.cosines(records, out / "fig_cosines.png"),
+        grasp_figures.landing_by_final_move(
+            [r for r in records if r["method"] in PLANNED_FINAL], graph.q, out / "fig_landing.png"
+        ),
+        grasp_figures.grasps_by_approach(records, out / "fig_approach.png"),
     ]
     return _finish(
         knowledge,

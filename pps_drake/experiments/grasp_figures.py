@@ -16,6 +16,12 @@ OUTCOME_COLOURS = {
     "bump": "tab:blue",
     "miss": "tab:red",
 }
+OUTCOME_LABELS = {
+    "grasp": "grasp",
+    "palmar bump": "Palmar bump",
+    "bump": "moved, no grasp",
+    "miss": "missed",
+}
 COSINE_PAIRS = ("p-f", "p-pf", "p-pt", "f-pf", "f-pt", "pf-pt", "ft-p", "ft-f", "ft-pf", "ft-pt")
 
 
@@ -96,7 +102,7 @@ def placements(graph, setting, by_method: dict[str, list[dict]], path: Path) -> 
                     v,
                     s=18,
                     c=colour,
-                    label=f"{kind} ({len(points)})",
+                    label=f"{OUTCOME_LABELS[kind]} ({len(points)})",
                     edgecolors="k",
                     linewidths=0.3,
                 )
@@ -162,4 +168,67 @@ def wrist_offsets(records: list[dict], learned: float | None, path: Path) -> Pat
     )
     right.legend(fontsize=8)
     fig.suptitle("wrist practice: the third grasp condition (§V.A), ours")
+    return _save(fig, path)
+
+
+def final_move_length(record: dict, q: np.ndarray) -> float | None:
+    """The final move's length ‖q_f − q_p‖ (rad): n_p to eq. 4's q_final, else to n_f."""
+    plan = record.get("plan")
+    if not plan or plan.get("n_f") is None:
+        return None
+    end = plan.get("q_final")
+    end = q[plan["n_f"]] if end is None else np.asarray(end)
+    return float(np.linalg.norm(end - q[plan["path"][-1]]))
+
+
+def landing_by_final_move(records: list[dict], q: np.ndarray, path: Path) -> Path:
+    """For people: the experimenter's landing error (fingertips at the final configuration
+    to the target's centre, 3D) against the final move's length, by method and outcome:
+    eq. 4 refines where the move is short and the local model holds."""
+    rows = [r for r in records if "landing_error_cm" in r["truth"]]
+    methods = sorted({r["method"] for r in rows})
+    fig, axes = plt.subplots(1, max(1, len(methods)), figsize=(4 * max(1, len(methods)), 3.5))
+    for ax, method in zip(np.atleast_1d(axes), methods, strict=False):
+        for name, colour in OUTCOME_COLOURS.items():
+            mine = [r for r in rows if r["method"] == method and outcome(r["truth"]) == name]
+            x = [final_move_length(r, q) for r in mine]
+            y = [r["truth"]["landing_error_cm"] for r in mine]
+            ax.scatter(x, y, s=14, color=colour, label=f"{OUTCOME_LABELS[name]} ({len(mine)})")
+        ax.set(title=method, xlabel="final move (rad)", ylabel="landing error (cm)")
+        ax.legend(fontsize=7)
+    fig.suptitle("where the final move sends the hand (experimenter's kinematics)")
+    return _save(fig, path)
+
+
+DOWN_BINS = (-1.0, 0.2, 0.4, 0.6, 0.8, 1.0)  # cosine of the fingers with straight down
+
+
+def grasps_by_approach(records: list[dict], path: Path) -> Path:
+    """For people: the share of trials that grasped against the fingers' direction on
+    arrival (ground truth: the cosine of the fingers with straight down, 1 pointing down),
+    per method, the trials per bin written beside each point."""
+    rows = [r for r in records if r["truth"].get("fingers_down") is not None]
+    fig, ax = plt.subplots(figsize=(6.5, 3.8))
+    centres = [(a + b) / 2 for a, b in zip(DOWN_BINS[:-1], DOWN_BINS[1:], strict=True)]
+    for method in sorted({r["method"] for r in rows}):
+        down = np.array([r["truth"]["fingers_down"] for r in rows if r["method"] == method])
+        won = np.array([r["truth"]["grasp"] for r in rows if r["method"] == method], bool)
+        tried, _ = np.histogram(down, DOWN_BINS)
+        grasped, _ = np.histogram(down[won], DOWN_BINS)
+        share = np.where(tried > 0, grasped / np.maximum(tried, 1), np.nan)
+        (line,) = ax.plot(centres, share, "o-", label=method)
+        for x, y, n in zip(centres, share, tried, strict=True):
+            if n:
+                ax.annotate(
+                    str(n),
+                    (x, y),
+                    fontsize=6,
+                    color=line.get_color(),
+                    xytext=(3, 3),
+                    textcoords="offset points",
+                )
+    ax.set(xlabel="fingers with straight down on arrival (cosine, truth)", ylabel="share grasped")
+    ax.set_ylim(-0.03, 1.05)
+    ax.legend(fontsize=7)
+    ax.set_title("grasps by approach direction")
     return _save(fig, path)

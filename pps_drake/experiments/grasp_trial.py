@@ -27,6 +27,7 @@ from pps_drake.systems.pps_agent import Task
 TARGET = "red_block"  # the grasp scenario's target: the paper's block with a main axis
 HELD_TOLERANCE = 0.03  # m: a held object's centre keeps its place in the hand through the retreat
 FOLLOW_FRACTION = 0.5  # ... and moves at least this share of the hand's displacement
+MIN_LIFT = 0.02  # m: ... which is at least this: a hand that did not retreat lifted nothing
 NEAR_TABLE = 0.10  # m: nodes whose fingertips are this near the table top make the region
 MIN_REGION_NODES = 10  # ... or, in a graph with fewer of them, its lowest nodes over the table
 PHASE_TIMEOUT = 240.0  # s of simulated time for one phase of a trial
@@ -253,7 +254,10 @@ def _judge(
     object_shift = float(np.linalg.norm(X_retreat @ p_BC - X_arrived @ p_BC))
     held = float(np.linalg.norm(p_in_hand[1] - p_in_hand[0]))
     grasp = bool(
-        closed_at_retreat and held < HELD_TOLERANCE and object_shift >= FOLLOW_FRACTION * hand_shift
+        closed_at_retreat
+        and held < HELD_TOLERANCE
+        and hand_shift >= MIN_LIFT
+        and object_shift >= FOLLOW_FRACTION * hand_shift
     )
     by_target = any(setting.target in c["by"] for c in watcher.closures)
     struck = False
@@ -261,12 +265,18 @@ def _judge(
         q = setting.graph.q
         final = np.array([q[plan["path"][-1]], plan["q_final"]])
         struck = not bool(setting.checker.edges_free(final, np.array([[0, 1]]))[0])
-    moved_by_reach = bool(moved(X_start, X_arrived))
+    # A reach is "a persistent change in the visual percept of the target" (grasp paper
+    # §IV): the target moved from its start to where it rests at the end, or the hand
+    # closed on it (a grasp, a Palmar bump). A block tipped on arrival that settles back
+    # where it stood was touched, not reached.
+    touched = bool(moved(X_start, X_arrived))
+    moved_by_reach = bool(moved(X_start, frames["done"][0]))
     return {
         **_wrist_truth(X_WG_arrived, X_arrived),
         **_landing(setting, plan, X_start @ p_BC),
         "planned": True,
         "moved": moved_by_reach,
+        "moved_on_arrival": touched,
         "grasp": grasp,
         "palmar_bump": bool(by_target and not grasp),
         "reach": bool(moved_by_reach or grasp or by_target),

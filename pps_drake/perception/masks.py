@@ -99,6 +99,31 @@ def colour_mask(image: np.ndarray, lower_hsv, upper_hsv) -> Mask:
     return cv2.inRange(hsv, np.asarray(lower_hsv), np.asarray(upper_hsv)).astype(bool)
 
 
+MIN_BRIGHTNESS = 60  # R + G + B below which a pixel's chromaticity is noise
+
+
+def chromaticity(image: np.ndarray) -> np.ndarray:
+    """(r, g, b) / (r + g + b) per pixel, float (H, W, 3): colour without its shading, so that
+    a face of an object in light and one in shadow share it."""
+    rgb = np.asarray(image[..., :3], dtype=np.float32)
+    return rgb / np.maximum(rgb.sum(axis=-1, keepdims=True), 1.0)
+
+
+def colour_of(image: np.ndarray, mask: Mask) -> np.ndarray | None:
+    """The median chromaticity (3,) of ``mask``'s bright pixels; None when it has none."""
+    bright = mask & (np.asarray(image[..., :3], dtype=np.int32).sum(axis=-1) >= MIN_BRIGHTNESS)
+    if not bright.any():
+        return None
+    return np.median(chromaticity(image)[bright], axis=0)
+
+
+def colour_like(image: np.ndarray, colour: np.ndarray, tolerance: float) -> Mask:
+    """Bright pixels whose chromaticity lies within ``tolerance`` of ``colour``."""
+    bright = np.asarray(image[..., :3], dtype=np.int32).sum(axis=-1) >= MIN_BRIGHTNESS
+    near = np.linalg.norm(chromaticity(image) - np.asarray(colour, np.float32), axis=-1)
+    return bright & (near < tolerance)
+
+
 def valid_depth(depth: np.ndarray) -> Mask:
     """Pixels where the depth camera returned a range."""
     d = depth[..., 0] if depth.ndim == 3 else depth

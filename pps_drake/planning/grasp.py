@@ -166,19 +166,24 @@ def best_aligned_edge(
     centres: np.ndarray,
     fingers: np.ndarray,
     c_t: np.ndarray,
+    exclude: Iterable[tuple[int, int]] = (),
 ) -> tuple[int, int, float] | None:
     """The final edge e(n_p, n_f) maximising eq. 3 (§V.B, Fig. 2b): n_f any candidate final
     node, n_p any neighbour of n_f that is not itself a candidate. ``centres`` c_i and
-    ``fingers`` v_i are (N,3), already scaled; pairs touching a NaN row are skipped.
+    ``fingers`` v_i are (N,3), already scaled; pairs touching a NaN row are skipped, and
+    so are the pairs (n_p, n_f) in ``exclude`` (edges already tried).
 
     Returns (n_p, n_f, value), the first best in ascending n_f then n_p; None if no pair is
     usable.
     """
     nbrs = _neighbour_fn(neighbours)
     cand = {int(c) for c in np.asarray(candidates).ravel()}
+    tried = {(int(p), int(f)) for p, f in exclude}
     best: tuple[int, int, float] | None = None
     for f in sorted(cand):
         for p in sorted({int(j) for j in nbrs(f)} - cand):
+            if (p, f) in tried:
+                continue
             value = alignment(fingers[p], fingers[f], centres[p], centres[f], c_t)
             if math.isfinite(value) and (best is None or value > best[2]):
                 best = (p, f, value)

@@ -31,24 +31,32 @@ import copy
 import functools
 from dataclasses import dataclass, field
 
+import cv2
 import numpy as np
 from pydrake.common.value import AbstractValue
 from pydrake.systems.framework import BasicVector, Context, LeafSystem, State
 from pydrake.systems.sensors import ImageDepth32F, ImageRgba8U
 
 from pps_drake.agent.grasping import (
+    REAIM_SHARE,
+    RETRIES,
     SERVO_ASTRAY,
     SERVO_CLOSED_BY,
     SERVO_DONE,
     SERVO_STALL,
     SERVO_STANDOFF,
     SERVO_STEPS,
+    SERVOING,
+    TARGET_SEARCH_PX,
     WRIST_SWEEP,
     GraspPlanner,
     TargetView,
     followed_hand,
+    in_hand,
     object_after_move,
+    refind_target,
     retreat_index,
+    target_moved,
 )
 from pps_drake.agent.knowledge import Knowledge
 from pps_drake.agent.perception import (
@@ -64,7 +72,7 @@ from pps_drake.graph.pps_graph import PpsGraph
 from pps_drake.learning.edge_index import EdgeIndex
 from pps_drake.learning.events import is_bump
 from pps_drake.learning.features import d_vector, edge_features, features_without
-from pps_drake.perception.masks import connected_components, gripper_segment, iou
+from pps_drake.perception.masks import colour_of, connected_components, gripper_segment, iou
 from pps_drake.planning.reach_avoid import plan_reach
 from pps_drake.planning.wrist import fit_wrist_sweep, wrist_target
 
@@ -79,8 +87,12 @@ GRASP_STEPS = (
     "look_retreat",
     "release",
     "look_end",
+    "look_again",
+    "replan",
+    "halt_on_beam",
 )
 DECISION_PERIOD = 0.02  # s
+COLOUR_SEARCH_PX = 2  # the end look seeks the target's colour this near its first mask
 JOINT_SPEED = 0.5  # rad/s of the fastest joint: the speed at which the graph's videos were made
 MIN_MOVE = 0.3  # s
 SETTLE = 0.3  # s at the end of every move before the next step
@@ -148,6 +160,14 @@ class Memory:
     ungrasp: float = 0.0
     target: TargetView | None = None
     servo_goals: list = field(default_factory=list)  # of the closed-loop final move
+    # ``closed-loop``: the target's colour at the first look, by which it is re-found, its
+    # pixels of that colour when the attempt was planned, and whether a beam break stops the
+    # arm where it is (during the final move).
+    target_colour: np.ndarray | None = None
+    target_seen: np.ndarray | None = None
+    first_seen: np.ndarray | None = None  # ... and at the first look, from the start node
+    first_target: TargetView | None = None  # the target as the first look saw it
+    halt_on_beam: bool = False
     grasp: dict = field(default_factory=dict)  # what a grasp trial planned and perceived
     task: Task = field(default_factory=Task)  # what the experimenter asks of this trial
     knowledge: Knowledge = field(default_factory=Knowledge)  # what the agent has learned
@@ -283,6 +303,8 @@ class PpsAgent(LeafSystem):
         # ``state`` is Drake's copy of the current state: change it in place.
         memory: Memory = state.get_mutable_abstract_state(self._memory).get_value()
         t = context.get_time()
+        if memory.halt_on_beam and self._gripper.Eval(context)[1] > 0.5:
+            self._halt(memory, t)
         while t + 1e-9 >= memory.busy_until and not memory.done:
             if not memory.queue:
                 if memory.task.mode == "babble":
@@ -317,6 +339,7 @@ class PpsAgent(LeafSystem):
             self._look(step[1], memory, context)
             return False
         if kind == "sync":
+            memory.halt_on_beam = False
             memory.syncs += 1
             memory.busy_until = t + DECISION_PERIOD  # the experimenter acts in between
             return True
@@ -354,6 +377,9 @@ class PpsAgent(LeafSystem):
             found = segment(rgb, stored.rgb[memory.node], 1)
             mask = found[0] if found else np.zeros(self._shape, bool)
             memory.target = TargetView.from_image(mask, depth)
+            memory.target_colour = colour_of(rgb, mask)
+            memory.target_seen = memory.first_seen = self._coloured(memory, rgb)
+            memory.first_target = memory.target
             record["start_node"] = memory.node
             record["target_pixels"] = int(mask.sum())
             record["target_centre"] = memory.target.centre.tolist()
@@ -364,9 +390,17 @@ class PpsAgent(LeafSystem):
             # its percept, the unchanged cluster of the practice's IOUs (grasp._threshold).
             found = segment(rgb, stored.rgb[memory.node], 1)
             before = memory.target.mask
-            record["start_iou"] = (iou(before, found[0]) or 0.0) if found and before.any() else None
+            change = (iou(before, found[0]) or 0.0) if found and before.any() else None
+            record["start_iou_change"] = change
+            record["start_iou"] = self._colour_iou(memory, rgb, change)
         elif kind == "plan_grasp":
             self._plan_grasp(memory)
+        elif kind == "look_again":
+            self._look_again(memory, rgb, depth, stored.rgb[memory.node])
+        elif kind == "replan":
+            self._replan(memory)
+        elif kind == "halt_on_beam":  # closed-loop: a beam break stops the final move
+            memory.halt_on_beam = True
         elif kind == "servo":
             return self._servo(step[1], step[2], memory, context, rgb, depth)
         elif kind == "wrist_sweep":
@@ -392,12 +426,26 @@ class PpsAgent(LeafSystem):
             # do: a block pushed along by open fingers seems to follow; a hand that closed
             # on nothing, or on a block that stays put, has closed. The measured opening is
             # no guide to the reflex: it can fire on the retreat, the fingers still closing.
-            followed = followed_hand(
-                parts[0] if parts else np.zeros(self._shape, bool),
-                gripper_segment(rgb),
-                stored.hand_centre[n_p][:2],
-                memory.target.centre[:2],
-            )
+            # Judged by the target's colour where it is known (``in_hand``), else by the
+            # change from the node's stored image (``followed_hand``).
+            followed = None
+            if memory.target_colour is not None and memory.target_seen is not None:
+                followed = in_hand(
+                    rgb,
+                    stored.rgb[n_p],
+                    stored.gripper[n_p],
+                    memory.target_colour,
+                    memory.target_seen,
+                    CHANGE_THRESHOLD,
+                )
+            record["in_hand_by_colour"] = followed
+            if followed is None:
+                followed = followed_hand(
+                    parts[0] if parts else np.zeros(self._shape, bool),
+                    gripper_segment(rgb),
+                    stored.hand_centre[n_p][:2],
+                    memory.target.centre[:2],
+                )
             record["object_followed_hand"] = followed
             record["perceived_grasp"] = bool(followed) and record["reflex_held"]
             memory.syncs += 1  # the experimenter looks at the retreat
@@ -411,26 +459,36 @@ class PpsAgent(LeafSystem):
             memory.ungrasp = 0.0
         elif kind == "look_end":
             found = segment(rgb, stored.rgb[memory.node], None)
-            before = memory.target.mask
+            before = memory.first_target.mask
             ious = [iou(before, m) or 0.0 for m in found]
             k = int(np.argmax(ious)) if ious else -1
-            record["end_iou"] = ious[k] if found and np.any(before) else None
+            change = ious[k] if found and np.any(before) else None
+            record["end_iou_change"] = change
+            record["end_iou"] = self._colour_iou(memory, rgb, change)
             memory.done = True
             return True
         return False
 
     def _servo(self, left: int, phase: int, memory: Memory, context: Context, rgb, depth) -> bool:
-        """One look of the closed-loop final move (``cosine-servo``) towards its ``phase``-th
-        goal: on to the next goal when near it, out of looks or stalled; stop when the hand
-        has closed (the reflex), is unseen, or is through the last goal; else move one
-        eq.-4 step from the hand as seen and look again."""
+        """One look of the closed-loop final move towards its ``phase``-th goal: on to the
+        next goal when near it, out of looks or stalled; stop when the hand has closed (the
+        reflex), is unseen, or is through the last goal; else move one eq.-4 step from the
+        hand as seen and look again. ``closed-loop`` also re-aims at the target as it is seen
+        now, lets a beam break halt the arm (``_halt``) and, when an attempt ends without
+        the reflex, backs off and tries again (``_retry``)."""
         trace = memory.grasp.setdefault("servo", [])
+        attempt = len(memory.grasp.get("attempts", []))
         q = self._commanded(memory)
-        opening = float(self._gripper.Eval(context)[0])
+        opening, held = (float(v) for v in self._gripper.Eval(context))
+        closed_loop = memory.task.method == "closed-loop"
         goals = memory.servo_goals
         stop = None
-        if opening < memory.opening - SERVO_CLOSED_BY:
-            stop = "hand closed"
+        if closed_loop and held > 0.5:
+            stop = "beam"
+        elif opening < memory.opening - SERVO_CLOSED_BY:
+            stop = "hand closed"  # by the reflex, or (closed-loop: held is 0) pressed shut
+        elif closed_loop:
+            stop = self._reaim(memory, rgb, depth)
         look = None
         if stop is None:
             frozen = self._planner.wrist if memory.task.method == "wrist" and phase else None
@@ -438,14 +496,19 @@ class PpsAgent(LeafSystem):
             if look is None:
                 stop = "hand unseen"
         if look is not None:
-            trace.append({"phase": phase, "error": look.error, "opening": opening})
-            if _astray(trace):
-                # The local models lead the hand away: the agent makes the graph's own final
-                # move instead, as the cosine method would.
-                trace.append({"phase": phase, "stop": "astray", "opening": opening})
-                memory.queue[:0] = [("move", memory.grasp["plan"]["n_f"])]
-                return False
-            if look.error < SERVO_DONE or left <= 0 or _stalled(trace, phase):
+            row = {"phase": phase, "error": look.error, "opening": opening, "attempt": attempt}
+            trace.append(row)
+            mine = [r for r in trace if r.get("attempt", 0) == attempt]
+            if _astray(mine):
+                if closed_loop:
+                    stop = "astray"
+                else:
+                    # The local models lead the hand away: the agent makes the graph's own
+                    # final move instead, as the cosine method would.
+                    trace.append({"phase": phase, "stop": "astray", "opening": opening})
+                    memory.queue[:0] = [("move", memory.grasp["plan"]["n_f"])]
+                    return False
+            elif look.error < SERVO_DONE or left <= 0 or _stalled(mine, phase):
                 if phase + 1 < len(goals):
                     after = [("servo", SERVO_STEPS, phase + 1)]
                     if memory.task.method == "wrist" and phase == 0:
@@ -454,11 +517,110 @@ class PpsAgent(LeafSystem):
                     return False
                 stop = "near" if look.error < SERVO_DONE else "looks"
         if stop:
-            trace.append({"phase": phase, "stop": stop, "opening": opening})
+            trace.append({"phase": phase, "stop": stop, "opening": opening, "attempt": attempt})
             memory.grasp["plan"]["q_servo"] = [float(v) for v in q]
+            memory.halt_on_beam = False
+            if closed_loop and stop != "beam":
+                self._retry(memory, stop)
             return False
+        memory.halt_on_beam = closed_loop
         memory.queue[:0] = [("move_q", look.q_next), ("servo", left - 1, phase)]
         return False
+
+    def _halt(self, memory: Memory, t: float) -> None:
+        """The beam has broken during the final move (``closed-loop``): the arm stops where
+        its command is now, so that the hand does not push on through what is between the
+        fingers while they close."""
+        memory.halt_on_beam = False
+        if memory.motion is None:
+            return
+        q0, q1, t0, duration = memory.motion
+        s = float(np.clip((t - t0) / duration, 0.0, 1.0))
+        q = q0 + s * (q1 - q0)
+        memory.motion = (q, q, t, duration)
+        memory.q = q
+        memory.busy_until = min(memory.busy_until, t + SETTLE)
+        memory.grasp["halted"] = {"t": t, "q": [float(v) for v in q], "share": s}
+
+    def _reaim(self, memory: Memory, rgb, depth) -> str | None:
+        """Re-finds the target (``closed-loop``) and moves the servo's goals to where it is
+        seen now; "target moved" when it has left its place (a push), else None."""
+        seen, colour = memory.target_seen, memory.target_colour
+        if colour is None or seen is None or not seen.any():
+            return None
+        hand = gripper_segment(rgb)
+        now = refind_target(rgb, colour, seen, hand)
+        if target_moved(seen, now, hand):
+            return "target moved"
+        first = memory.grasp.get("target_pixels") or 0
+        if now.sum() >= REAIM_SHARE * first:
+            view = TargetView.from_image(now, depth)
+            if np.all(np.isfinite(view.centre)):
+                n_p = memory.grasp["plan"]["path"][-1]
+                memory.servo_goals = self._planner.servo_goals(n_p, view.centre, SERVO_STANDOFF)
+                memory.grasp.setdefault("reaimed", []).append(view.centre.tolist())
+        return None
+
+    def _retry(self, memory: Memory, why: str) -> None:
+        """Ends an attempt of ``closed-loop`` that the reflex did not end: back off to n_p,
+        look at the target again and plan another final edge (``_look_again``,
+        ``_replan``), RETRIES times at most; then the trial goes on to its retreat."""
+        plan = memory.grasp["plan"]
+        attempts = memory.grasp.setdefault("attempts", [])
+        attempts.append({"n_p": plan["path"][-1], "n_f": plan["n_f"], "why": why})
+        if len(attempts) > RETRIES:
+            return
+        memory.queue[:] = [("move", plan["path"][-1]), ("look_again",), ("replan",)]
+
+    def _look_again(self, memory: Memory, rgb, depth, stored: np.ndarray) -> None:
+        """The target seen from n_p after backing off: the changed component nearest its last
+        mask (else the largest), its colour kept from the first look; unchanged if none."""
+        found = segment(rgb, stored, None)
+        if not found:
+            return
+        last = memory.target.mask
+        size = 2 * TARGET_SEARCH_PX + 1
+        near = cv2.dilate(last.astype(np.uint8), np.ones((size, size), np.uint8)).astype(bool)
+        overlaps = [int((m & near).sum()) for m in found]
+        mask = found[int(np.argmax(overlaps))] if max(overlaps) else found[0]
+        memory.target = TargetView.from_image(mask, depth)
+        memory.target_seen = self._coloured(memory, rgb)
+        memory.grasp["attempts"][-1]["target_centre"] = memory.target.centre.tolist()
+
+    def _colour_iou(self, memory: Memory, rgb, change: float | None) -> float | None:
+        """IOU of the target's pixels of its colour at the first look and now, from the
+        start node (eq. 8's percept of the target, by colour: the arm's own edges and
+        shadows, which flicker in a change mask, leave it alone); ``change``, the IOU of the
+        change masks, where its colour is unknown."""
+        first = memory.first_seen
+        if memory.target_colour is None or first is None or not first.any():
+            return change
+        hand = gripper_segment(rgb)
+        now = refind_target(rgb, memory.target_colour, first, hand, search=COLOUR_SEARCH_PX)
+        return iou(first, now) or 0.0
+
+    def _coloured(self, memory: Memory, rgb) -> np.ndarray | None:
+        """The target's pixels of its colour near its mask, by which ``_reaim`` judges."""
+        if memory.target_colour is None:
+            return None
+        return refind_target(rgb, memory.target_colour, memory.target.mask, gripper_segment(rgb))
+
+    def _replan(self, memory: Memory) -> None:
+        """Plans the next attempt from n_p, leaving out the final edges already tried; when
+        there is none, the trial goes on to its retreat."""
+        record = memory.grasp["plan"]
+        tried = frozenset((a["n_p"], a["n_f"]) for a in memory.grasp["attempts"])
+        plan = self._planner.plan(memory.node, memory.target, "closed-loop", tried)
+        if plan is None or plan.n_f is None:
+            self._queue_trial(memory, record["path"], [], [])
+            return
+        path = record["path"] + plan.path[1:]
+        record.update(path=path, n_f=int(plan.n_f), eq3=plan.info.get("eq3"))
+        memory.servo_goals = self._planner.servo_goals(
+            plan.n_p, memory.target.centre, SERVO_STANDOFF
+        )
+        moves = [("move", n) for n in plan.path[1:]]
+        self._queue_trial(memory, path, moves, [("servo", SERVO_STEPS, 0)])
 
     def _wrist_sweep(self, memory: Memory) -> None:
         """Queues the wrist sweep (``wrist``, ours): the wrist joint turned through
@@ -540,19 +702,24 @@ class PpsAgent(LeafSystem):
         moves = [("move", n) for n in path[1:]]
         final = ("move_q", np.asarray(q_final, float)) if q_final is not None else ("move", n_f)
         # Without a local model anywhere (no node of N_J) the servo makes eq. 3's move.
-        servoing = memory.task.method in ("cosine-servo", "wrist")
-        if servoing and replay is None and len(self._planner.n_j_tips):
+        if memory.task.method in SERVOING and replay is None and len(self._planner.n_j_tips):
             n_p, c_t = path[-1], memory.target.centre
             memory.servo_goals = self._planner.servo_goals(n_p, c_t, SERVO_STANDOFF)
             final = ("servo", SERVO_STEPS, 0)
-        # Retreat to n_p, and on along the path until the hand is seen clear of the target.
+        halt = [("halt_on_beam",)] if memory.task.method == "closed-loop" else []
+        self._queue_trial(memory, path, moves, [*halt, final])
+
+    def _queue_trial(self, memory: Memory, path: list[int], moves: list, final: list) -> None:
+        """Queues the rest of a grasp trial: the moves to n_p and the final move, the sync
+        at arrival, the retreat to n_p and on along ``path`` until the hand is seen clear of
+        the target, the look, the release and the way back to the start."""
         centres = self.graph.cameras[self.depth_cameras[0]].hand_centre
         k = retreat_index(centres[path, :2], memory.target.centre[:2])
         retreat = [("move", n) for n in reversed(path[k:])]
         back = [("move", n) for n in reversed(path[:k])]
         memory.queue += [
             *moves,
-            final,
+            *final,
             ("sync",),  # arrived: the experimenter looks
             *retreat,
             ("look_retreat",),
