@@ -25,7 +25,16 @@ def _output_folder(path: str, flag: str = "--out") -> Path:
     if path.exists() and not path.is_dir():
         raise UsageError(f"{flag} {path}: is a file; expected a folder to write into")
     _no_file_above(path, flag)
+    _can_write(path, flag, folder=True)
     return path
+
+
+def _can_write(path: Path, flag: str, folder: bool = False) -> None:
+    from pps_drake.files import unwritable
+
+    why = unwritable(path, folder)
+    if why:
+        raise UsageError(f"{flag} {path}: {why}")
 
 
 def _output_file(path: str, flag: str, suffix: str | None = None) -> Path:
@@ -36,6 +45,7 @@ def _output_file(path: str, flag: str, suffix: str | None = None) -> Path:
     if suffix and path.suffix.lower() != suffix:
         raise UsageError(f"{flag} {path}: expected a {suffix} file name")
     _no_file_above(path, flag)
+    _can_write(path, flag)
     return path
 
 

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+import tempfile
 from pathlib import Path
 
 
@@ -15,3 +16,22 @@ def write_atomically(path: Path, text: str) -> Path:
     tmp.write_text(text)
     os.replace(tmp, path)
     return path
+
+
+def unwritable(path: Path, folder: bool = False) -> str | None:
+    """Why ``path`` (a file, or a folder when ``folder``) cannot be written, or None: tried
+    before long work, so that what it learns is not lost at the end. An existing file is
+    opened for appending (nothing written); otherwise a temporary file is made and removed
+    in the nearest folder that exists, so that the check leaves nothing behind."""
+    path = Path(path)
+    try:
+        if path.exists() and not folder:
+            os.close(os.open(path, os.O_WRONLY | os.O_APPEND))
+            return None
+        here = path if folder and path.is_dir() else next(p for p in path.parents if p.exists())
+        fd, probe = tempfile.mkstemp(dir=here, prefix=".pps_drake_probe_")
+        os.close(fd)
+        os.remove(probe)
+    except OSError as e:
+        return f"cannot be written: {e.strerror or e} ({e.filename or path})"
+    return None

@@ -2,9 +2,11 @@
 
 from __future__ import annotations
 
+import functools
 from pathlib import Path
+from urllib.parse import unquote, urlparse
 
-from pydrake.multibody.parsing import PackageMap
+from pydrake.multibody.parsing import PackageMap, Parser
 
 MODELS_DIR = Path(__file__).resolve().parent / "data"
 PACKAGE = "pps_drake"
@@ -34,7 +36,36 @@ def resolve_model_url(url: str) -> Path:
     if url.startswith(prefix):
         return models_dir() / url[len(prefix) :]
     if url.startswith("file://"):
-        return Path(url[len("file://") :])
+        return Path(unquote(urlparse(url).path))
     if url.startswith("package://"):
         raise ValueError(f"{url!r} is not in package {PACKAGE!r} (no other packages are available)")
     return Path(url)
+
+
+def as_url(path_or_url: str, base: Path) -> str:
+    """A model named the ways a user writes it, as a URL Drake loads: ``package://`` and
+    ``file://`` URLs as they are; a plain path, ``~`` expanded and a relative one taken from
+    ``base`` (the scenario file's folder), as ``file:///absolute/path``."""
+    if path_or_url.startswith(("package://", "file://")):
+        return path_or_url
+    path = Path(path_or_url).expanduser()
+    if not path.is_absolute():
+        path = base / path
+    return path.resolve().as_uri()
+
+
+@functools.cache
+def model_bodies(url: str) -> tuple[str, ...]:
+    """The names of the bodies (links) of the model at ``url``, parsed by Drake alone in a
+    plant of its own. Raises ValueError with Drake's reason when Drake cannot load it."""
+    from pydrake.multibody.plant import MultibodyPlant
+
+    plant = MultibodyPlant(0.0)
+    parser = Parser(plant)
+    add_package(parser.package_map())
+    try:
+        instances = parser.AddModels(url=url)
+    except (RuntimeError, ValueError) as e:
+        reason = " ".join(str(e).split())
+        raise ValueError(f"Drake cannot load it: {reason[:300]}") from None
+    return tuple(plant.get_body(b).name() for m in instances for b in plant.GetBodyIndices(m))

@@ -25,7 +25,7 @@ from pydrake.multibody.plant import MultibodyPlantConfig
 from pydrake.systems.sensors import CameraConfig
 from pydrake.visualization import VisualizationConfig
 
-from pps_drake.models import resolve_model_url
+from pps_drake.models import as_url, model_bodies, resolve_model_url
 
 SCENARIO_DIR = Path(__file__).parent / "scenarios"
 ARM_DOF = 7
@@ -278,8 +278,10 @@ def LoadScenario(name_or_path: str, overrides: str | None = None) -> Scenario:
     """
     path = _scenario_file(name_or_path)
     scenario = _load(str(path), data=None, filename=path, defaults=Scenario())
+    _model_urls(scenario, path.parent)  # a file's models are found beside it
     if overrides:
         scenario = _load("scenario overrides", data=overrides, filename=None, defaults=scenario)
+        _model_urls(scenario, Path.cwd())  # the command line's, from where it runs
     ValidateScenario(scenario, source=f"{path} with overrides" if overrides else str(path))
     return scenario
 
@@ -331,7 +333,16 @@ def ValidateScenario(scenario: Scenario, source: str = "scenario") -> None:
     for key in ("robot_model", "table_model", "room_model"):
         _check_model(getattr(scenario, key), key, source)
     for name, placement in scenario.objects.items():
-        _check_model(placement.model or default_object_model(name), f"objects.{name}.model", source)
+        url = placement.model or default_object_model(name)
+        _check_model(url, f"objects.{name}.model", source, one_body=True)
+    if len(scenario.objects) > 1:
+        for a, b, depth in _overlaps(scenario):
+            pa, pb = scenario.objects[a], scenario.objects[b]
+            raise ScenarioError(
+                f"{source}: keys 'objects.{a}' and 'objects.{b}' place them inside each other "
+                f"(at x, y = {pa.x:g}, {pa.y:g} and {pb.x:g}, {pb.y:g}; {100 * depth:.1f} cm "
+                "deep); expected objects apart"
+            )
     if len(scenario.initial_arm_position) != ARM_DOF:
         fail("initial_arm_position", scenario.initial_arm_position, f"{ARM_DOF} joint angles")
     for key in ("kp", "kd"):
@@ -378,13 +389,74 @@ def with_objects(scenario: Scenario, placements: dict[str, ObjectPlacement]) -> 
     return out
 
 
-def _check_model(url: str, key: str, source: str) -> None:
+def _overlaps(scenario: Scenario) -> list[tuple[str, str, float]]:
+    """Pairs of the scenario's objects that interpenetrate where they stand (on the table
+    top at their placements), with the depth (m): their models alone in a plant of their
+    own, Drake's point-pair query."""
+    from pydrake.math import RigidTransform, RollPitchYaw
+    from pydrake.multibody.parsing import Parser
+    from pydrake.multibody.plant import AddMultibodyPlant
+    from pydrake.systems.framework import DiagramBuilder
+
+    from pps_drake.models import add_package
+
+    builder = DiagramBuilder()
+    plant, scene_graph = AddMultibodyPlant(MultibodyPlantConfig(time_step=0.0), builder)
+    parser = Parser(plant)
+    parser.SetAutoRenaming(True)  # two objects may share a model file
+    add_package(parser.package_map())
+    for name, p in scenario.objects.items():
+        (instance,) = parser.AddModels(url=p.model or default_object_model(name))
+        plant.RenameModelInstance(instance, name)
+        body = plant.get_body(plant.GetBodyIndices(instance)[0])
+        X = RigidTransform(RollPitchYaw(0, 0, p.yaw), [p.x, p.y, scenario.table_top_height])
+        plant.SetDefaultFloatingBaseBodyPose(body, X)
+    plant.Finalize()
+    diagram = builder.Build()
+    context = scene_graph.GetMyContextFromRoot(diagram.CreateDefaultContext())
+    query = scene_graph.get_query_output_port().Eval(context)
+    inspector = query.inspector()
+
+    def owner(geometry) -> str:
+        body = plant.GetBodyFromFrameId(inspector.GetFrameId(geometry))
+        return plant.GetModelInstanceName(body.model_instance())
+
+    found = {}
+    for pair in query.ComputePointPairPenetration():
+        a, b = sorted((owner(pair.id_A), owner(pair.id_B)))
+        if a != b:
+            found[a, b] = max(found.get((a, b), 0.0), pair.depth)
+    return [(a, b, depth) for (a, b), depth in sorted(found.items())]
+
+
+def _model_urls(scenario: Scenario, base: Path) -> None:
+    """Every model the scenario names as a URL Drake loads (``models.as_url``), in place."""
+    for key in ("robot_model", "table_model", "room_model"):
+        setattr(scenario, key, as_url(getattr(scenario, key), base))
+    for placement in scenario.objects.values():
+        if placement.model:
+            placement.model = as_url(placement.model, base)
+
+
+def _check_model(url: str, key: str, source: str, one_body: bool = False) -> None:
+    """The model exists and Drake loads it; an object's (``one_body``) is one rigid body."""
     try:
         path = resolve_model_url(url)
     except ValueError as e:
         raise ScenarioError(f"{source}: key {key!r}: {e}") from None
     if not path.is_file():
         raise ScenarioError(f"{source}: key {key!r} names model {url!r}, but {path} does not exist")
+    if not one_body:
+        return
+    try:
+        bodies = model_bodies(url)
+    except ValueError as e:
+        raise ScenarioError(f"{source}: key {key!r}: model {path}: {e}") from None
+    if len(bodies) != 1:
+        raise ScenarioError(
+            f"{source}: key {key!r}: model {path} has {len(bodies)} links {list(bodies)}; "
+            "an object is one rigid body, one link"
+        )
 
 
 def DumpScenario(scenario: Scenario) -> str:

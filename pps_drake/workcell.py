@@ -136,8 +136,8 @@ def WorkcellDirectives(
 
 
 def _single_body_name(model_url: str) -> str:
-    """Object models have one link, named like the model file (``objects/NAME.sdf``)."""
-    return models.resolve_model_url(model_url).stem
+    """An object model's one link (``ValidateScenario`` has checked that it has one)."""
+    return models.model_bodies(model_url)[0]
 
 
 def _configure_robot(plant: MultibodyPlant, robot: ModelInstanceIndex, scenario: Scenario) -> None:

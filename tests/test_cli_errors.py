@@ -219,6 +219,34 @@ def test_a_file_where_a_folder_belongs_and_the_other_way_round(tiny_graph, tmp_p
     assert list(a_folder.iterdir()) == [] and a_file.read_text() == "not a folder"
 
 
+def test_an_output_that_cannot_be_written_is_named_before_the_work(tiny_graph, tmp_path):
+    """/proc/self takes no new files, even from root: every output there is refused at
+    once, and nothing is written elsewhere."""
+    nowhere = "/proc/self/pps_drake"
+    agent, out = tmp_path / "agent.json", tmp_path / "out"
+    babble = ["experiment", "babble", "--graph", tiny_graph, "--trials", 1]
+    _all_fail(
+        [
+            ([*babble, "--agent", f"{nowhere}.json", "--out", out], [nowhere, "cannot be written"]),
+            (
+                [*babble, "--agent", agent, "--out", nowhere],
+                ["--out", nowhere, "cannot be written"],
+            ),
+            (["sim", "--out", nowhere], ["--out", nowhere, "cannot be written"]),
+            (
+                ["build-graph", "--nodes", 3, "--out", f"{nowhere}.h5"],
+                [nowhere, "cannot be written"],
+            ),
+            (["reproduce", "--quick", "--out", nowhere], ["--out", nowhere, "cannot be written"]),
+            (
+                ["replay", out, "--graph", tiny_graph, "--trial", 0, "--html", f"{nowhere}.html"],
+                ["--html", nowhere, "cannot be written"],
+            ),
+        ]
+    )
+    assert list(tmp_path.iterdir()) == []
+
+
 def test_agent_files_of_the_wrong_shape_are_named(tiny_graph, reach_agent, tmp_path):
     data = json.loads(reach_agent.read_text())
     contents = {

@@ -1,6 +1,8 @@
 """The agent's grasp trials in the real workcell (grasp paper §V): a reflex grasp the agent
 detects from its images and lets go of, judged against the plant's ground truth."""
 
+import dataclasses
+
 import numpy as np
 from helpers import PAD_CENTRE_BEHIND_TIP, gripper_down_at, robot_plant
 
@@ -10,6 +12,7 @@ from pps_drake.experiments.grasp_trial import TARGET, GraspSetting, run_grasp_tr
 from pps_drake.graph.percepts import PerceptRenderer
 from pps_drake.graph.pps_graph import CameraPercepts, GraphInfo, PpsGraph
 from pps_drake.graph.sampling import FeasibilityChecker
+from pps_drake.perception.masks import arm_segment, background_image
 from pps_drake.scenario import DumpScenario, LoadScenario, ObjectPlacement
 from pps_drake.systems.pps_agent import Task
 
@@ -152,3 +155,39 @@ def test_a_palmar_bump_is_told_from_a_grasp():
     # The agent felt its reflex close the hand, but saw the block stay behind: no grasp.
     assert record["reflex_held"] and record["object_followed_hand"] is False
     assert not record["perceived_grasp"]
+
+
+# The home node of a sampled grasp graph (seed 1, development): its arm hides part of a
+# block standing at PARTLY_HIDDEN, whose change mask the arm's flickering edge then altered
+# from one look to the next (IOU 0.62 between two looks at an untouched block).
+HOME = [-0.40354825406780714, -0.5645484550306799, -0.0747323727042854, 1.2576147765472365,
+        -0.08592167818698576, 0.879453702585236, 0.0755137906421024]  # fmt: skip
+PARTLY_HIDDEN = (0.6215, 0.38, 3.78)
+
+
+def test_a_block_beside_the_arm_is_judged_on_its_pixels_clear_of_the_arm():
+    scenario = LoadScenario("grasp")
+    scenario.objects = {}
+    plant = robot_plant(scenario)
+    renderer = PerceptRenderer(scenario)
+    low, high = plant.GetPositionLowerLimits()[:7], plant.GetPositionUpperLimits()[:7]
+    anywhere = np.random.default_rng(0).uniform(low, high, (15, 7))
+    views = [renderer.observe(q, 0.1 * k)["camera0"].rgb for k, q in enumerate(anywhere)]
+    background = background_image(np.stack(views))
+    q_home = np.array(HOME)
+    graph = _chain_graph(scenario, [q_home, q_home + np.r_[0.3, np.zeros(6)]])
+    percepts = graph.cameras["camera0"]
+    # The robot's segment at each node, as a build finds it against the background.
+    pairs = zip(percepts.rgb, percepts.gripper, strict=True)
+    robot = np.stack([arm_segment(rgb, background, g) | g for rgb, g in pairs])
+    graph.cameras["camera0"] = dataclasses.replace(percepts, robot=robot)
+    checker = FeasibilityChecker(scenario)
+    setting = GraspSetting(scenario, graph, 0, np.zeros(2), np.ones(2), checker)
+    away = {"path": [0], "n_f": 1, "q_final": None}  # a move that leaves the block alone
+    record = run_grasp_trial(
+        setting, Knowledge(), Task("grasp", replay=away), ObjectPlacement(*PARTLY_HIDDEN)
+    )
+    assert not record["truth"]["reach"]  # the plant: untouched
+    assert record["target_pixels"] < 70  # a block seen whole covers about a hundred
+    # The agent: the same block at both looks and at the end, where the arm leaves it clear.
+    assert record["start_iou"] > 0.95 and record["end_iou"] > 0.95

@@ -105,3 +105,67 @@ def test_a_key_given_twice_is_refused_by_name_and_line(tmp_path):
 def test_a_camera_drake_cannot_render_is_refused_by_key(override, key):
     with pytest.raises(ScenarioError, match=rf"grasp.yaml with overrides: key '{key}'"):
         LoadScenario("grasp", f"cameras: {{camera0: {override}}}")
+
+
+def _brick(folder, links=("brick",), name="my_brick.sdf"):
+    """A user's own object model: one box per link, links not named after the file."""
+    body = "".join(
+        f'<link name="{link}"><inertial><mass>0.1</mass></inertial><collision name="c">'
+        f"<geometry><box><size>0.04 0.04 0.04</size></box></geometry></collision></link>"
+        for link in links
+    )
+    path = folder / name
+    path.write_text(f'<?xml version="1.0"?><sdf version="1.9"><model name="m">{body}</model></sdf>')
+    return path
+
+
+def test_a_users_model_loads_by_the_paths_a_user_writes(tmp_path, monkeypatch):
+    from pps_drake.workcell import GetPlant, MakeWorkcell
+
+    folder = tmp_path / "mine"
+    folder.mkdir()
+    model = _brick(folder)
+    for written in ("my_brick.sdf", "./my_brick.sdf", str(model), model.as_uri()):
+        path = folder / "scenario.yaml"
+        path.write_text(f"objects: {{brick: {{model: '{written}', x: 0.7, y: 0.4}}}}")
+        monkeypatch.chdir(tmp_path)  # a relative path is the scenario file's, not the cwd's
+        scenario = LoadScenario(str(path))
+        assert scenario.objects["brick"].model == model.resolve().as_uri()
+    plant = GetPlant(MakeWorkcell(scenario))
+    (body,) = plant.GetBodyIndices(plant.GetModelInstanceByName("brick"))
+    assert plant.get_body(body).name() == "brick"  # its one link, whatever the file's name
+    # On the command line (overrides) a relative path is the working folder's.
+    monkeypatch.chdir(folder)
+    again = LoadScenario("reach", overrides="objects: {brick: {model: my_brick.sdf}}")
+    assert again.objects["brick"].model == model.resolve().as_uri()
+
+
+@pytest.mark.parametrize(
+    "content, words",
+    [
+        ("<sdf version='1.9'><model name='m'><link name='a'>", ["Drake cannot load it"]),
+        ("not xml at all", ["Drake cannot load it"]),
+        (None, ["2 links", "['a', 'b']", "one rigid body"]),
+    ],
+)
+def test_a_model_drake_cannot_use_is_refused_with_the_file_and_the_reason(tmp_path, content, words):
+    model = _brick(tmp_path, links=("a", "b"), name="bad.sdf")
+    if content is not None:
+        model.write_text(content)
+    path = tmp_path / "scenario.yaml"
+    path.write_text("objects: {brick: {model: bad.sdf, x: 0.7, y: 0.4}}")
+    with pytest.raises(ScenarioError) as error:
+        LoadScenario(str(path))
+    message = str(error.value)
+    for word in [str(path), "objects.brick.model", str(model), *words]:
+        assert word in message, (word, message)
+
+
+def test_objects_placed_inside_each_other_are_refused_by_their_keys():
+    inside = "objects: {green_cube: {x: 0.6, y: 0.3}, red_block: {x: 0.6, y: 0.31}}"
+    with pytest.raises(ScenarioError) as error:
+        LoadScenario("reach", overrides=inside)
+    for word in ("objects.green_cube", "objects.red_block", "inside each other", "0.31"):
+        assert word in str(error.value)
+    apart = "objects: {green_cube: {x: 0.6, y: 0.3}, red_block: {x: 0.6, y: 0.45}}"
+    assert LoadScenario("reach", overrides=apart).objects["red_block"].y == 0.45

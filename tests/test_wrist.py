@@ -97,6 +97,25 @@ def test_the_preferred_offset_is_where_grasps_were_most_often():
         w.preferred_offset([np.nan], [True])
 
 
+def test_a_placement_counts_once_however_many_offsets_grasped_it():
+    offsets = np.radians(np.arange(0, 180, 15))
+    tried = np.tile(offsets, 4)  # four placements, each at every offset
+    placement = np.repeat(np.arange(4), len(offsets))
+    # Placement 0 grasps wherever the wrist is turned; the three others only near 90°.
+    grasped = (placement == 0) | (np.abs(tried - np.pi / 2) < np.radians(8))
+    offset, _, n = w.preferred_offset(tried, grasped, placement)
+    assert n == len(offsets) + 3
+    assert offset == pytest.approx(np.pi / 2, abs=np.radians(5))
+    # Placement 0's twelve grasps, counted one by one, outweigh the three at 90° in the
+    # rate's pseudo-trial and flatten it; counted once, the peak stands out.
+    flat = w.preferred_offset(tried, grasped)[1]
+    peaked = w.preferred_offset(tried, grasped, placement)[1]
+    assert peaked > flat
+    # A placement tried at one offset only weighs as much as one tried at all twelve.
+    alone = w.preferred_offset(np.r_[offsets, 0.3], np.r_[np.zeros(12, bool), True], [0] * 12 + [1])
+    assert alone[0] == pytest.approx(0.3, abs=np.radians(3))
+
+
 def test_the_wrist_joint_and_its_target_value():
     rng = np.random.default_rng(2)
     jacobians = [rng.normal(0, 50, (7, 3)) for _ in range(9)]

@@ -15,6 +15,7 @@ import networkx as nx
 import numpy as np
 
 from pps_drake.graph.pps_graph import PpsGraph
+from pps_drake.learning.approach import ApproachModel
 from pps_drake.perception.masks import (
     colour_like,
     connected_components,
@@ -27,10 +28,12 @@ from pps_drake.perception.masks import (
     without_depth_edges,
 )
 from pps_drake.planning.grasp import (
+    aligned_edges,
     alignment,
-    best_aligned_edge,
+    approach_features,
     depth_scale,
     final_node,
+    held_out_error,
     jacobian_nodes,
     jacobian_target,
     node_jacobian,
@@ -66,6 +69,7 @@ TARGET_SEARCH_PX = 6  # the target is sought this near its last mask
 TARGET_LEFT = 0.5  # share of its last mask's unoccluded pixels that left: it has moved
 REAIM_SHARE = 0.6  # re-aim only where this share of the target's first area is seen
 MIN_SEEN = 5  # pixels of the target's last mask the gripper leaves uncovered, to judge a move
+APPROACH_TOP = 10  # the best final edges by eq. 3 among which a trusted approach model chooses
 # The wrist sweep of ``wrist`` at the stand-off: looks at these turns of the wrist joint.
 WRIST_SWEEP = tuple(np.radians(np.arange(0, 180, 30)))
 WRIST_JACOBIANS = 300  # nodes of N_J whose local models find the wrist joint
@@ -152,6 +156,7 @@ class GraspPlanner:
         self.tips = scaled(tip_points(centres, percepts.finger), self.k)
         self._n_j_tips: np.ndarray | None = None
         self._wrist: int | None = None
+        self._jacobian_errors: dict[int, float] = {}
         # The joint range the agent has experienced: its sampled nodes' extremes.
         self.lower, self.upper = graph.q.min(axis=0), graph.q.max(axis=0)
 
@@ -174,10 +179,16 @@ class GraspPlanner:
         )
 
     def plan(
-        self, start: int, target: TargetView, method: str, exclude: frozenset = frozenset()
+        self,
+        start: int,
+        target: TargetView,
+        method: str,
+        exclude: frozenset = frozenset(),
+        approach: ApproachModel | None = None,
     ) -> GraspPlan | None:
         """The trajectory of ``method`` from ``start``, the final edges ``exclude`` (pairs
-        (n_p, n_f)) left out of eq. 3's choice; None when no candidate is reachable."""
+        (n_p, n_f)) left out of eq. 3's choice; a trusted ``approach`` model chooses among
+        eq. 3's APPROACH_TOP best (``closed-loop``). None when no candidate is reachable."""
         if method not in METHODS:
             raise ValueError(f"unknown grasp method {method!r}: expected one of {METHODS}")
         lengths, paths = nx.single_source_dijkstra(self.topology, start, weight="weight")
@@ -199,12 +210,16 @@ class GraspPlanner:
         def reachable_neighbours(n: int) -> np.ndarray:
             return np.array([m for m in self._neighbours[n] if m in lengths], int)
 
-        best = best_aligned_edge(
-            nodes, reachable_neighbours, self.centres, self.fingers, c_t, exclude
-        )
-        if best is None:
+        edges = aligned_edges(nodes, reachable_neighbours, self.centres, self.fingers, c_t, exclude)
+        if not edges:
             return None
-        n_p, n_f, value = best
+        n_p, n_f, value = edges[0]
+        if approach is not None and approach.trusted and method == "closed-loop":
+            top = edges[:APPROACH_TOP]
+            scores = approach.log_ratio(np.array([self.approach(p, f, c_t) for p, f, _ in top]))
+            k = int(np.argmax(scores))
+            n_p, n_f, value = top[k]
+            base = base | {"approach": {"rank_by_eq3": k, "log_ratio": float(scores[k])}}
         plan = GraspPlan(method, paths[n_p], n_f, None, len(nodes), base | {"eq3": value})
         if method == "cosine-jacobian" and len(self.n_j):  # cosine-servo: PpsAgent's steps
             plan.q_final, plan.info["jacobian_node"] = self._jacobian_final(n_p, target.centre)
@@ -220,6 +235,23 @@ class GraspPlanner:
         J = node_jacobian(q, self.percepts.hand_centre, node, self._neighbours[node])
         v_pt = c_t - self.percepts.hand_centre[n_p]
         return jacobian_target(q[n_p], v_pt, J, self.lower, self.upper), node
+
+    def approach(self, n_p: int, n_f: int, c_t: np.ndarray) -> np.ndarray:
+        """The APPROACH_FEATURES of the final edge e(n_p, n_f) towards c_t (scaled)."""
+        if n_p not in self._jacobian_errors:
+            q, nbrs = self.graph.q, self._neighbours[n_p]
+            self._jacobian_errors[n_p] = held_out_error(q, self.tips, n_p, nbrs)
+        args = (self.fingers[n_p], self.fingers[n_f], self.centres[n_p], self.centres[n_f])
+        return approach_features(*args, c_t, self._jacobian_errors[n_p])
+
+    def trial_approach(self, record: dict) -> np.ndarray | None:
+        """The APPROACH_FEATURES of the final edge a grasp trial's record planned, towards
+        the target as it first saw it; None when it planned none or saw no centre."""
+        plan = record.get("plan")
+        centre = np.asarray(record.get("target_centre") or [np.nan] * 3, float)
+        if not plan or plan.get("n_f") is None or not np.all(np.isfinite(centre)):
+            return None
+        return self.approach(int(plan["path"][-1]), int(plan["n_f"]), scaled(centre, self.k))
 
     @property
     def n_j_tips(self) -> np.ndarray:
@@ -361,6 +393,17 @@ def target_moved(
     if seen.sum() < MIN_SEEN:
         return None
     return bool((seen & ~now).sum() >= share * seen.sum())
+
+
+ARM_EDGE_PX = 2  # pixels about the arm's stored mask where its edge flickers
+
+
+def clear_of(mask: np.ndarray, robot: np.ndarray, px: int = ARM_EDGE_PX) -> np.ndarray:
+    """``mask`` without the pixels within ``px`` of the ``robot`` mask (the arm as stored
+    at the node the agent looks from)."""
+    size = 2 * px + 1
+    near = cv2.dilate(robot.astype(np.uint8), np.ones((size, size), np.uint8)).astype(bool)
+    return mask & ~near
 
 
 def object_after_move(

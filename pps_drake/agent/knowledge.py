@@ -12,7 +12,7 @@ import json
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from pps_drake.files import write_atomically
+from pps_drake.files import unwritable, write_atomically
 from pps_drake.learning.bump_table import BumpTable
 from pps_drake.learning.naive_bayes import GaussianNaiveBayes
 
@@ -185,6 +185,9 @@ def check_writable(path: str | Path) -> None:
                     f"{path}: {parent} is a file, not a folder to hold the agent file"
                 )
             break
+    why = unwritable(path)
+    if why:
+        raise AgentFileError(f"{path}: the agent file {why}; --agent names one it can write")
 
 
 def load_knowledge(path: str | Path, missing_ok: bool = False) -> Knowledge:

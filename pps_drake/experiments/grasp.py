@@ -26,6 +26,7 @@ from pathlib import Path
 
 import numpy as np
 
+from pps_drake.agent.grasping import GraspPlanner
 from pps_drake.agent.knowledge import AgentFileError, Knowledge
 from pps_drake.experiments import grasp_figures
 from pps_drake.experiments.grasp_trial import grasp_placement, grasp_setting, run_grasp_trial
@@ -39,12 +40,15 @@ from pps_drake.experiments.results import (
     write_results,
 )
 from pps_drake.graph.store import load_graph
+from pps_drake.learning.approach import learn_approach
 from pps_drake.learning.events import equal_z_threshold, persistent_change
+from pps_drake.planning.grasp import APPROACH_FEATURES
 from pps_drake.planning.wrist import preferred_offset
 from pps_drake.scenario import LoadScenario, ObjectPlacement
 from pps_drake.systems.pps_agent import Task
 
 PRACTICE_OPENING = 1.0
+SHIFT_FLOOR = 0.05  # scaled pixels added before the logarithm of a centre's shift
 SOURCE_GRASPS = 6
 PRACTICE_LIMIT = 300  # trials of practice at most
 PRACTICE_BATCH = 10  # practice runs in batches; it stops after the batch with the 6th grasp
@@ -108,13 +112,15 @@ def _run_trials(
 
 
 # ----------------------------------------------------------------- outcomes
-def perceived(record: dict, threshold: float | None) -> dict:
+def perceived(record: dict, threshold: float | None, shift: float | None = None) -> dict:
     """The trial's outcome as the agent perceived it: a grasp (the hand closed and the
-    object followed it), a reach (a persistent change in the target's percept, eq. 8's rule
-    with its camera's a_c, or a grasp; without an a_c, only a grasp)."""
+    object followed it), a reach (a persistent change in the target's percept: eq. 8's rule
+    with its camera's a_c, or its centre moved more than the learned ``shift``; or a grasp;
+    without either threshold, only a grasp)."""
     grasp = bool(record.get("perceived_grasp"))
     changed = threshold is not None and persistent_change(record.get("end_iou"), threshold)
-    return {"grasp": grasp, "reach": bool(grasp or changed)}
+    moved = shift is not None and (record.get("end_shift") or 0.0) > shift
+    return {"grasp": grasp, "reach": bool(grasp or changed or moved)}
 
 
 PLANNED_FINAL = ("baseline", "cosine", "cosine-jacobian")  # the final move fixed at planning
@@ -135,10 +141,10 @@ def landing_summary(records: list[dict]) -> dict:
     return out
 
 
-def _rates(records: list[dict], threshold: float | None, paper: dict) -> dict:
+def _rates(records: list[dict], thresholds: tuple, paper: dict) -> dict:
     n = len(records)
     truth = [r["truth"] for r in records]
-    seen = [perceived(r, threshold) for r in records]
+    seen = [perceived(r, *thresholds) for r in records]
     return {
         "reach": judged([t["reach"] for t in truth], [s["reach"] for s in seen], paper["reach"]),
         "grasp": judged([t["grasp"] for t in truth], [s["grasp"] for s in seen], paper["grasp"]),
@@ -160,6 +166,23 @@ def _practice_threshold(records: list[dict]) -> tuple[float | None, str]:
     return (
         a,
         f"low cluster {low.mean:.2f} ± {low.std:.2f} (n={low.count}), "
+        f"high {high.mean:.2f} ± {high.std:.2f} (n={high.count})",
+    )
+
+
+def _practice_shift(records: list[dict]) -> tuple[float | None, str]:
+    """The centre's shift (scaled pixels) beyond which the target has moved, by the same
+    rule over the logarithms of the practice's shifts: the two looks before each reach
+    (noise alone) and the first look against the last (noise, or a move)."""
+    looks = [r.get(key) for r in records for key in ("end_shift", "start_shift")]
+    shifts = np.array([v for v in looks if v is not None])
+    try:
+        a, low, high = equal_z_threshold(np.log(shifts + SHIFT_FLOOR))
+    except ValueError as e:
+        return None, str(e).replace("IOU values", "centre shifts")
+    return (
+        float(np.exp(a) - SHIFT_FLOOR),
+        f"log shifts: low {low.mean:.2f} ± {low.std:.2f} (n={low.count}), "
         f"high {high.mean:.2f} ± {high.std:.2f} (n={high.count})",
     )
 
@@ -199,9 +222,14 @@ def _finish(
     return knowledge, {"results": str(results)}
 
 
-def _threshold(knowledge: Knowledge, graph) -> float | None:
-    """a_c of the grasp camera, if the practice learned one."""
-    return (knowledge.grasp.get("thresholds") or {}).get(sorted(graph.cameras)[0])
+def _thresholds(knowledge: Knowledge, graph) -> tuple[float | None, float | None]:
+    """a_c and the centre's shift threshold of the grasp camera, where the practice learned
+    them."""
+    camera = sorted(graph.cameras)[0]
+    return (
+        (knowledge.grasp.get("thresholds") or {}).get(camera),
+        (knowledge.grasp.get("shift_thresholds") or {}).get(camera),
+    )
 
 
 # ----------------------------------------------------------------- experiments
@@ -226,16 +254,22 @@ def run_practice(
         _run_trials(graph_path, knowledge, jobs, log, workers, "grasp-reach practice", scenario)
     records = log.records
     a, fit = _practice_threshold(records)
+    shift, shift_fit = _practice_shift(records)
     camera = sorted(graph.cameras)[0]
     if a is not None:
         knowledge.grasp["thresholds"] = {camera: a}
+    if shift is not None:
+        knowledge.grasp["shift_thresholds"] = {camera: shift}
     knowledge.grasp["practice"] = {
         "seed": seed,
         "graph": digest,
         "out": str(out),
         "sources": [r["trial"] for r in records if r.get("perceived_grasp")],
     }
-    metrics = _rates(records, a, PAPER["grasp-reach"])
+    approach = _learn_approach(graph, records, seed)
+    if "model" in approach:
+        knowledge.grasp["approach"] = approach | {"seed": seed, "graph": digest}
+    metrics = _rates(records, (a, shift), PAPER["grasp-reach"])
     figures = [
         grasp_figures.rate_panel(
             {"practice": metrics}, "grasp-reach practice", out / "fig_practice.png"
@@ -260,10 +294,24 @@ def run_practice(
         opening=PRACTICE_OPENING,
         trials_until_six_grasps=_trials_until(records, SOURCE_GRASPS),
         metrics=metrics,
-        threshold={"camera": camera, "a": a, "fit": fit},
+        threshold={"camera": camera, "a": a, "fit": fit, "shift": shift, "shift_fit": shift_fit},
+        approach={k: v for k, v in approach.items() if k != "model"},
         home_node=setting.home,
         placement_region=setting.region(),
     )
+
+
+def _learn_approach(graph, records: list[dict], seed: int) -> dict:
+    """The approach model (``learning.approach``) from the practice's final edges and its
+    perceived grasps, as a dict; without one, why."""
+    planner = GraspPlanner.of(graph, sorted(graph.cameras)[0])
+    rows = [(planner.trial_approach(r), bool(r.get("perceived_grasp"))) for r in records]
+    rows = [(x, y) for x, y in rows if x is not None]
+    try:
+        model = learn_approach(np.array([x for x, _ in rows]), np.array([y for _, y in rows]), seed)
+    except ValueError as e:
+        return {"why": str(e), "features": list(APPROACH_FEATURES)}
+    return model.to_dict() | {"features": list(APPROACH_FEATURES)}
 
 
 def _trials_until(records: list[dict], count: int) -> int | None:
@@ -309,12 +357,12 @@ def run_openness(graph, graph_path, knowledge: Knowledge, seed, out: Path, scena
             )
     _run_trials(graph_path, knowledge, jobs, log, workers, "grasp-openness", scenario)
     records = log.records
-    threshold = _threshold(knowledge, graph)
+    thresholds = _thresholds(knowledge, graph)
     metrics, curve = {}, {}
     for opening in OPENINGS:
         rows = [r for r in records if r["opening_percent"] == opening]
         gt = [r["truth"]["grasp"] for r in rows]
-        seen = [perceived(r, threshold)["grasp"] for r in rows]
+        seen = [perceived(r, *thresholds)["grasp"] for r in rows]
         metrics[f"grasp@{opening}"] = judged(gt, seen, PAPER_OPENNESS.get(opening))
         curve[opening] = (sum(seen) / len(rows)) if rows else 0.0
     # The agent adopts the opening that repeated most grasps as it perceived them (ties: wider).
@@ -374,13 +422,14 @@ def run_wrist_practice(
     offsets = [np.nan if o is None else o for o in offsets]
     grasped = [bool(r.get("perceived_grasp")) for r in records]
     try:
-        offset, rate, count = preferred_offset(offsets, grasped)
+        placements = [r["placement_index"] for r in records]
+        offset, rate, count = preferred_offset(offsets, grasped, placements)
         learned = {"offset": offset, "smoothed_grasp_rate": rate, "grasps": count}
         knowledge.grasp["wrist"] = learned | {"seed": seed, "graph": digest, "out": str(out)}
     except ValueError as e:
         learned = {"offset": None, "why": str(e)}
-    threshold = _threshold(knowledge, graph)
-    metrics = _rates(records, threshold, PAPER["grasp-wrist"])
+    thresholds = _thresholds(knowledge, graph)
+    metrics = _rates(records, thresholds, PAPER["grasp-wrist"])
     figures = [
         grasp_figures.wrist_offsets(records, learned["offset"], out / "fig_wrist.png"),
         grasp_figures.placements(
@@ -446,11 +495,11 @@ def run_methods(
     ]
     _run_trials(graph_path, knowledge, jobs, log, workers, "grasp methods", scenario)
     records = log.records
-    threshold = _threshold(knowledge, graph)
+    thresholds = _thresholds(knowledge, graph)
     by_method = {m: [r for r in records if r["method"] == m] for m in methods}
     metrics, rows, measures = {}, {}, {}
     for m, rs in by_method.items():
-        rows[m] = _rates(rs, threshold, PAPER[m])
+        rows[m] = _rates(rs, thresholds, PAPER[m])
         for key, value in rows[m].items():
             metrics[f"{m}.{key}"] = value
         if m == "cosine-jacobian":  # only eq. 4's off-graph move is checked

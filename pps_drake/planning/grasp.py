@@ -160,6 +160,33 @@ def _neighbour_fn(neighbours: Neighbours) -> Callable[[int], Iterable[int]]:
     return neighbours
 
 
+def aligned_edges(
+    candidates: np.ndarray,
+    neighbours: Neighbours,
+    centres: np.ndarray,
+    fingers: np.ndarray,
+    c_t: np.ndarray,
+    exclude: Iterable[tuple[int, int]] = (),
+) -> list[tuple[int, int, float]]:
+    """Every final edge e(n_p, n_f) with its eq.-3 value, best first (§V.B, Fig. 2b): n_f
+    any candidate final node, n_p any neighbour of n_f that is not itself a candidate.
+    ``centres`` c_i and ``fingers`` v_i are (N,3), already scaled; pairs touching a NaN row
+    are skipped, and so are the pairs (n_p, n_f) in ``exclude`` (edges already tried). Ties
+    keep ascending n_f, then n_p."""
+    nbrs = _neighbour_fn(neighbours)
+    cand = {int(c) for c in np.asarray(candidates).ravel()}
+    tried = {(int(p), int(f)) for p, f in exclude}
+    edges = []
+    for f in sorted(cand):
+        for p in sorted({int(j) for j in nbrs(f)} - cand):
+            if (p, f) in tried:
+                continue
+            value = alignment(fingers[p], fingers[f], centres[p], centres[f], c_t)
+            if math.isfinite(value):
+                edges.append((p, f, value))
+    return sorted(edges, key=lambda e: -e[2])  # stable: ties keep their order
+
+
 def best_aligned_edge(
     candidates: np.ndarray,
     neighbours: Neighbours,
@@ -168,26 +195,10 @@ def best_aligned_edge(
     c_t: np.ndarray,
     exclude: Iterable[tuple[int, int]] = (),
 ) -> tuple[int, int, float] | None:
-    """The final edge e(n_p, n_f) maximising eq. 3 (§V.B, Fig. 2b): n_f any candidate final
-    node, n_p any neighbour of n_f that is not itself a candidate. ``centres`` c_i and
-    ``fingers`` v_i are (N,3), already scaled; pairs touching a NaN row are skipped, and
-    so are the pairs (n_p, n_f) in ``exclude`` (edges already tried).
-
-    Returns (n_p, n_f, value), the first best in ascending n_f then n_p; None if no pair is
-    usable.
-    """
-    nbrs = _neighbour_fn(neighbours)
-    cand = {int(c) for c in np.asarray(candidates).ravel()}
-    tried = {(int(p), int(f)) for p, f in exclude}
-    best: tuple[int, int, float] | None = None
-    for f in sorted(cand):
-        for p in sorted({int(j) for j in nbrs(f)} - cand):
-            if (p, f) in tried:
-                continue
-            value = alignment(fingers[p], fingers[f], centres[p], centres[f], c_t)
-            if math.isfinite(value) and (best is None or value > best[2]):
-                best = (p, f, value)
-    return best
+    """The final edge maximising eq. 3 (``aligned_edges``' first), as (n_p, n_f, value);
+    None if no pair is usable."""
+    edges = aligned_edges(candidates, neighbours, centres, fingers, c_t, exclude)
+    return edges[0] if edges else None
 
 
 def depth_scale(centres: np.ndarray) -> float:
@@ -271,32 +282,36 @@ def jacobian_nodes(
     return np.asarray(out, dtype=np.int64)
 
 
+def held_out_error(q: np.ndarray, centres: np.ndarray, i: int, neighbours: Iterable[int]) -> float:
+    """How well Ĵ(n_i) predicts a move it was not fitted on: ‖ĉ_h − c_h‖ / ‖c_h − c_i‖ for
+    node i's nearest neighbour h with a finite centre, held out, ĉ_h = c_i + (q_h − q_i) Ĵ
+    from the other neighbours (§V.C). NaN where node i has no finite centre, fewer than
+    ``MIN_NEIGHBOURS`` + 1 neighbours with finite centres, or a rank-deficient rest."""
+    if not np.all(np.isfinite(centres[i])):
+        return math.nan
+    dQ, dC = _deltas(q, centres, int(i), neighbours)
+    if len(dQ) < MIN_NEIGHBOURS + 1:
+        return math.nan
+    order = np.argsort(np.linalg.norm(dQ, axis=1))
+    held, rest = order[0], order[1:]
+    try:
+        J = local_jacobian(dQ[rest], dC[rest])
+    except ValueError:  # the rest's ΔQ is rank-deficient
+        return math.nan
+    still = np.linalg.norm(dC[held])
+    return float(np.linalg.norm(dQ[held] @ J - dC[held]) / still) if still > 0 else math.nan
+
+
 def jacobian_error_ratio(
     q: np.ndarray, centres: np.ndarray, nodes: Iterable[int], neighbours: Neighbours
 ) -> float:
-    """How local Ĵ is: the median over ``nodes`` of ‖ĉ_h − c_h‖ / ‖c_h − c_i‖, where h is
-    node i's nearest neighbour with a finite centre, held out, and ĉ_h = c_i + (q_h − q_i)
-    Ĵ(n_i) from the other neighbours (§V.C). Near 0, eq. 4 refines; near 1, predicting the
-    move is no better than predicting no motion. NaN where no node has ``MIN_NEIGHBOURS``
-    + 1 neighbours with finite centres."""
+    """How local Ĵ is: the median over ``nodes`` of ``held_out_error``. Near 0, eq. 4
+    refines; near 1, predicting the move is no better than predicting no motion. NaN where
+    no node has it defined."""
     q, centres = np.asarray(q, dtype=np.float64), np.asarray(centres, dtype=np.float64)
     nbrs = _neighbour_fn(neighbours)
-    ratios = []
-    for i in nodes:
-        if not np.all(np.isfinite(centres[i])):
-            continue
-        dQ, dC = _deltas(q, centres, int(i), nbrs(int(i)))
-        if len(dQ) < MIN_NEIGHBOURS + 1:
-            continue
-        order = np.argsort(np.linalg.norm(dQ, axis=1))
-        held, rest = order[0], order[1:]
-        try:
-            J = local_jacobian(dQ[rest], dC[rest])
-        except ValueError:  # the rest's ΔQ is rank-deficient
-            continue
-        still = np.linalg.norm(dC[held])
-        if still > 0:
-            ratios.append(np.linalg.norm(dQ[held] @ J - dC[held]) / still)
+    ratios = [held_out_error(q, centres, int(i), nbrs(int(i))) for i in nodes]
+    ratios = [r for r in ratios if math.isfinite(r)]
     return float(np.median(ratios)) if ratios else math.nan
 
 
@@ -348,3 +363,35 @@ def servo_step(
     if lower is not None or upper is not None:
         out = np.clip(out, lower, upper)
     return out
+
+
+# --- ours: features of an approach, for a model learned from the agent's own grasps --------
+
+APPROACH_FEATURES = (
+    *("p-f", "p-pf", "p-pt", "f-pf", "f-pt", "pf-pt"),  # eq. 3's six cosines (§V.B)
+    *("finger u", "finger v", "finger d"),  # v_p's direction in (u, v, d)
+    "gap f-t",  # ‖c_t − c_f‖, scaled (u, v, d): how far n_f's hand lies from the target
+    "jacobian error",  # Ĵ(n_p)'s held-out error (``held_out_error``); 1 where undefined
+)
+
+
+def approach_features(
+    v_p: np.ndarray,
+    v_f: np.ndarray,
+    c_p: np.ndarray,
+    c_f: np.ndarray,
+    c_t: np.ndarray,
+    jacobian_error: float,
+) -> np.ndarray:
+    """The APPROACH_FEATURES of a final edge towards c_t, all perceived at planning time
+    (scaled (u, v, d)); a cosine that is undefined counts as 0, an undefined Jacobian error
+    as 1 (no better than predicting no motion)."""
+    cosines = pairwise_cosines(v_p, v_f, c_p, c_f, c_t)
+    six = [cosines[k] for k in _INFORMATIVE]
+    v_p = np.asarray(v_p, dtype=np.float64)
+    norm = float(np.linalg.norm(v_p))
+    direction = v_p / norm if norm > 0 and np.all(np.isfinite(v_p)) else np.zeros(3)
+    gap = float(np.linalg.norm(np.asarray(c_t, float) - np.asarray(c_f, float)))
+    error = jacobian_error if math.isfinite(jacobian_error) else 1.0
+    x = np.array([*six, *direction, gap, error], dtype=np.float64)
+    return np.where(np.isfinite(x), x, 0.0)

@@ -110,28 +110,38 @@ OFFSET_BANDWIDTH = np.radians(15.0)  # the smoothing of the grasp rate over offs
 
 
 def preferred_offset(
-    offsets, grasped, bandwidth: float = OFFSET_BANDWIDTH
+    offsets, grasped, placements=None, bandwidth: float = OFFSET_BANDWIDTH
 ) -> tuple[float, float, int]:
     """The opening's offset to the target's axis (in [0, π)) where the trials grasped most
     often, as Experiment 1 adopts the opening that repeated most grasps: the maximum over a
-    1° grid of the kernel-smoothed grasp rate (Σ_grasps K + r) / (Σ_trials K + 1), K =
+    1° grid of the kernel-smoothed grasp rate (Σ_grasps w K + r) / (Σ_trials u K + 1), K =
     exp(κ (cos 2(Δ − Δ_i) − 1)) with κ = 1 / (2 · bandwidth)² (a von Mises kernel on the
     doubled angle), and one pseudo-trial at the overall grasp rate r, so that where few
     trials were made the rate falls back to r instead of to that of the nearest few.
+
+    Each placement counts once: a trial's grasp weighs w = 1 / (its placement's grasps) and
+    the trial u = 1 / (its placement's trials), so that a placement that grasps at every
+    offset says nothing of the offset, and one that grasps at one says much
+    (``placements``: one label per trial; none, every trial its own placement).
     Returns the offset, its smoothed rate and the number of grasps; trials without an
     offset are left out. Raises ValueError when no trial grasped."""
     offsets = np.asarray(offsets, dtype=np.float64)
     grasped = np.asarray(grasped, dtype=bool)
+    labels = np.arange(len(offsets)) if placements is None else np.asarray(placements)
     tried = np.isfinite(offsets)
-    offsets, grasped = offsets[tried], grasped[tried]
+    offsets, grasped, labels = offsets[tried], grasped[tried], labels[tried]
     n = int(grasped.sum())
     if n == 0:
         raise ValueError("no grasp to learn the wrist from")
+    _, place, trials = np.unique(labels, return_inverse=True, return_counts=True)
+    grasps = np.bincount(place, weights=grasped, minlength=len(trials))
+    w = np.where(grasped, 1.0 / np.maximum(grasps[place], 1.0), 0.0)
+    u = 1.0 / trials[place]
     grid = np.radians(np.arange(180.0))
     kappa = 1.0 / (2.0 * bandwidth) ** 2
     kernel = np.exp(kappa * (np.cos(2.0 * (grid[:, None] - offsets[None, :])) - 1.0))
-    overall = n / len(offsets)
-    rate = ((kernel * grasped).sum(axis=1) + overall) / (kernel.sum(axis=1) + 1.0)
+    overall = w.sum() / u.sum()
+    rate = ((kernel * w).sum(axis=1) + overall) / ((kernel * u).sum(axis=1) + 1.0)
     best = int(np.argmax(rate))
     return float(grid[best]), float(rate[best]), n
 

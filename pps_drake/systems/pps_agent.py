@@ -51,6 +51,7 @@ from pps_drake.agent.grasping import (
     WRIST_SWEEP,
     GraspPlanner,
     TargetView,
+    clear_of,
     followed_hand,
     in_hand,
     object_after_move,
@@ -69,10 +70,12 @@ from pps_drake.agent.perception import (
     track,
 )
 from pps_drake.graph.pps_graph import PpsGraph
+from pps_drake.learning.approach import ApproachModel
 from pps_drake.learning.edge_index import EdgeIndex
 from pps_drake.learning.events import is_bump
 from pps_drake.learning.features import d_vector, edge_features, features_without
 from pps_drake.perception.masks import colour_of, connected_components, gripper_segment, iou
+from pps_drake.planning.grasp import scaled
 from pps_drake.planning.reach_avoid import plan_reach
 from pps_drake.planning.wrist import fit_wrist_sweep, wrist_target
 
@@ -92,7 +95,6 @@ GRASP_STEPS = (
     "halt_on_beam",
 )
 DECISION_PERIOD = 0.02  # s
-COLOUR_SEARCH_PX = 2  # the end look seeks the target's colour this near its first mask
 JOINT_SPEED = 0.5  # rad/s of the fastest joint: the speed at which the graph's videos were made
 MIN_MOVE = 0.3  # s
 SETTLE = 0.3  # s at the end of every move before the next step
@@ -165,7 +167,6 @@ class Memory:
     # arm where it is (during the final move).
     target_colour: np.ndarray | None = None
     target_seen: np.ndarray | None = None
-    first_seen: np.ndarray | None = None  # ... and at the first look, from the start node
     first_target: TargetView | None = None  # the target as the first look saw it
     halt_on_beam: bool = False
     grasp: dict = field(default_factory=dict)  # what a grasp trial planned and perceived
@@ -378,7 +379,7 @@ class PpsAgent(LeafSystem):
             mask = found[0] if found else np.zeros(self._shape, bool)
             memory.target = TargetView.from_image(mask, depth)
             memory.target_colour = colour_of(rgb, mask)
-            memory.target_seen = memory.first_seen = self._coloured(memory, rgb)
+            memory.target_seen = self._coloured(memory, rgb)
             memory.first_target = memory.target
             record["start_node"] = memory.node
             record["target_pixels"] = int(mask.sum())
@@ -389,10 +390,9 @@ class PpsAgent(LeafSystem):
             # Two looks at a target no move has touched: how much image noise alone changes
             # its percept, the unchanged cluster of the practice's IOUs (grasp._threshold).
             found = segment(rgb, stored.rgb[memory.node], 1)
-            before = memory.target.mask
-            change = (iou(before, found[0]) or 0.0) if found and before.any() else None
-            record["start_iou_change"] = change
-            record["start_iou"] = self._colour_iou(memory, rgb, change)
+            record["start_iou"], record["start_shift"] = self._persistence(
+                memory, found[:1], stored.robot[memory.node], depth
+            )
         elif kind == "plan_grasp":
             self._plan_grasp(memory)
         elif kind == "look_again":
@@ -459,12 +459,9 @@ class PpsAgent(LeafSystem):
             memory.ungrasp = 0.0
         elif kind == "look_end":
             found = segment(rgb, stored.rgb[memory.node], None)
-            before = memory.first_target.mask
-            ious = [iou(before, m) or 0.0 for m in found]
-            k = int(np.argmax(ious)) if ious else -1
-            change = ious[k] if found and np.any(before) else None
-            record["end_iou_change"] = change
-            record["end_iou"] = self._colour_iou(memory, rgb, change)
+            record["end_iou"], record["end_shift"] = self._persistence(
+                memory, found, stored.robot[memory.node], depth
+            )
             memory.done = True
             return True
         return False
@@ -587,17 +584,36 @@ class PpsAgent(LeafSystem):
         memory.target_seen = self._coloured(memory, rgb)
         memory.grasp["attempts"][-1]["target_centre"] = memory.target.centre.tolist()
 
-    def _colour_iou(self, memory: Memory, rgb, change: float | None) -> float | None:
-        """IOU of the target's pixels of its colour at the first look and now, from the
-        start node (eq. 8's percept of the target, by colour: the arm's own edges and
-        shadows, which flicker in a change mask, leave it alone); ``change``, the IOU of the
-        change masks, where its colour is unknown."""
-        first = memory.first_seen
-        if memory.target_colour is None or first is None or not first.any():
-            return change
-        hand = gripper_segment(rgb)
-        now = refind_target(rgb, memory.target_colour, first, hand, search=COLOUR_SEARCH_PX)
-        return iou(first, now) or 0.0
+    def _persistence(
+        self, memory: Memory, found: list, robot: np.ndarray, depth: np.ndarray
+    ) -> tuple[float | None, float | None]:
+        """The target's persistent change from the first look to now, both from the start
+        node, over the pixels clear of the arm there (``clear_of``: where the target shows
+        beside the arm's edge, the edge's pixels flicker with image noise): eq. 8's IOU of
+        its first mask and the best matching component now, and how far the centre
+        (u, v, d) of that component lies from the first one's (scaled pixels; a move of a
+        centimetre barely changes the IOU of a block a dozen pixels wide). (None, None)
+        when fewer than MIN_OBJECT_AREA of its pixels were seen clear of the arm; (0.0,
+        None) when nothing matches."""
+        first = memory.first_target
+        before = clear_of(first.mask, robot)
+        if before.sum() < MIN_OBJECT_AREA:  # hidden by the arm: nothing to judge by
+            return None, None
+        now = [clear_of(m, robot) for m in found]
+        ious = [iou(before, m) or 0.0 for m in now]
+        if not ious or max(ious) == 0.0:
+            return 0.0, None
+        match = now[int(np.argmax(ious))]
+        then = TargetView.from_image(before, first.depth).centre
+        seen = TargetView.from_image(match, depth).centre
+        shift = np.linalg.norm(scaled(seen, self._planner.k) - scaled(then, self._planner.k))
+        return max(ious), float(shift) if np.isfinite(shift) else None
+
+    @staticmethod
+    def _approach(memory: Memory) -> ApproachModel | None:
+        """The approach model the agent learned in its practice (``learning.approach``)."""
+        data = memory.knowledge.grasp.get("approach")
+        return ApproachModel.from_dict(data) if data and "model" in data else None
 
     def _coloured(self, memory: Memory, rgb) -> np.ndarray | None:
         """The target's pixels of its colour near its mask, by which ``_reaim`` judges."""
@@ -610,7 +626,9 @@ class PpsAgent(LeafSystem):
         there is none, the trial goes on to its retreat."""
         record = memory.grasp["plan"]
         tried = frozenset((a["n_p"], a["n_f"]) for a in memory.grasp["attempts"])
-        plan = self._planner.plan(memory.node, memory.target, "closed-loop", tried)
+        plan = self._planner.plan(
+            memory.node, memory.target, "closed-loop", tried, self._approach(memory)
+        )
         if plan is None or plan.n_f is None:
             self._queue_trial(memory, record["path"], [], [])
             return
@@ -683,7 +701,8 @@ class PpsAgent(LeafSystem):
             q_final = replay.get("q_final")
             info = {"replayed": True}
         else:
-            plan = self._planner.plan(start, memory.target, memory.task.method)
+            method = memory.task.method
+            plan = self._planner.plan(start, memory.target, method, approach=self._approach(memory))
             if plan is None:  # no candidate final node: the agent stays where it is
                 memory.grasp.update(
                     plan=None, hand_closed=False, object_followed_hand=None, perceived_grasp=False
