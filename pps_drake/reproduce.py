@@ -19,6 +19,7 @@ import os
 import shlex
 import shutil
 import signal
+import socket
 import subprocess
 import sys
 import threading
@@ -29,7 +30,7 @@ from pathlib import Path
 
 from pps_drake.files import write_atomically
 from pps_drake.graph.store import GraphFileError, graph_summary
-from pps_drake.scenario import LoadScenario
+from pps_drake.scenario import LoadScenario, builtin_scenarios
 
 PAPERS = ("reach", "grasp")
 STEPS_FILE = "steps.json"
@@ -284,7 +285,18 @@ class StepLog:
     @classmethod
     def open(cls, path: Path, settings: dict) -> StepLog:
         if path.exists():
-            data = json.loads(path.read_text())
+            try:
+                data = json.loads(path.read_text())
+            except (json.JSONDecodeError, UnicodeDecodeError) as e:
+                raise ReproduceError(
+                    f"{path}: not a readable steps file ({e}); it may have been cut off: "
+                    "remove it to run every step again (their outputs in the folder stay)"
+                ) from None
+            if not isinstance(data, dict) or not isinstance(data.get("steps"), dict):
+                raise ReproduceError(
+                    f"{path}: not a steps file of pps-drake reproduce (no 'steps' object); "
+                    "give another --out, or remove it to run every step again"
+                )
             if data.get("settings") != settings:
                 raise ReproduceError(
                     f"{path} belongs to a run with other settings ({data.get('settings')}); "
@@ -466,6 +478,28 @@ class LocalEngine:
         pass
 
 
+CONNECT_TIMEOUT = 10.0  # s to wait for a Ray cluster's address to answer
+
+
+def check_reachable(address: str, timeout: float = CONNECT_TIMEOUT) -> None:
+    """Raises ReproduceError unless something answers at a Ray ``address`` (``host:port``,
+    ``ray://host:port``; ``auto`` and ``local`` are Ray's to find) within ``timeout``
+    seconds: Ray itself retries an address that answers nothing for minutes, silently."""
+    if address in ("auto", "local"):
+        return
+    where = address.split("://", 1)[-1]
+    host, _, port = where.rpartition(":")
+    if not host or not port.isdigit():
+        raise ReproduceError(f"RAY_ADDRESS={address}: expected host:port or ray://host:port")
+    try:
+        socket.create_connection((host, int(port)), timeout=timeout).close()
+    except OSError as e:
+        raise ReproduceError(
+            f"RAY_ADDRESS={address}: nothing answered within {timeout:g} s "
+            f"({e.strerror or e}); is the cluster up (ray start --head) and reachable?"
+        ) from None
+
+
 class RayEngine:
     """Sends steps to a Ray cluster (the one ``RAY_ADDRESS`` names, else one Ray starts on
     this machine): every chain (paper, seed) in flight at once, each step a task asking for
@@ -484,8 +518,18 @@ class RayEngine:
         self._ray = ray
         self._started = not ray.is_initialized()
         if self._started:
-            local = {} if os.environ.get("RAY_ADDRESS") else {"include_dashboard": False}
-            ray.init(log_to_driver=False, **local)
+            address = os.environ.get("RAY_ADDRESS")
+            if address:
+                check_reachable(address)
+            local = {} if address else {"include_dashboard": False}
+            try:
+                ray.init(log_to_driver=False, **local)
+            except Exception as e:  # Ray's own: refused, authentication, versions
+                first = (str(e).strip().splitlines() or [""])[0][:300]
+                where = f"the cluster at RAY_ADDRESS={address}" if address else "a local Ray"
+                raise ReproduceError(
+                    f"Ray could not start {where}: {type(e).__name__}: {first}"
+                ) from None
         self._task = ray.remote(timed_step)
 
     def submit(self, step: Step, root: Path, cpus: int):
@@ -532,9 +576,16 @@ def reproduce(
     out = Path(out).resolve()
     settings = {"papers": list(papers), "seeds": list(seeds), "scale": scale.name}
     if scenario is not None:
-        scenario = Path(scenario).resolve()
-        LoadScenario(str(scenario))  # a bad file fails here, naming what is wrong
-        settings["scenario"] = str(scenario)
+        name = str(scenario)
+        if name not in builtin_scenarios():  # a file of the user's: the same from any folder
+            if Path(name).is_dir():
+                raise ReproduceError(
+                    f"--scenario {name}: is a folder; expected a scenario YAML file or a "
+                    f"built-in name ({', '.join(builtin_scenarios())})"
+                )
+            name = str(Path(name).resolve())
+        LoadScenario(name)  # a bad file fails here, naming what is wrong
+        settings["scenario"] = name
     steps = plan(papers, list(seeds), scale, workers, settings.get("scenario"))
     log = StepLog.open(out / STEPS_FILE, settings)
     chains: dict[tuple[str, int], list[tuple[int, Step]]] = {}

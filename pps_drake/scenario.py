@@ -324,6 +324,9 @@ def _check_camera(camera: CameraConfig, key: str, fail) -> None:
         fail(f"{key}.fps", camera.fps, "a positive frame rate")
 
 
+ROOM = ((-1.0, 3.5), (-1.5, 3.3))  # m: x and y within the room's walls and floor (data/room)
+
+
 def ValidateScenario(scenario: Scenario, source: str = "scenario") -> None:
     """Checks values the YAML schema cannot: sizes, ranges and that model files exist."""
 
@@ -335,6 +338,11 @@ def ValidateScenario(scenario: Scenario, source: str = "scenario") -> None:
     for name, placement in scenario.objects.items():
         url = placement.model or default_object_model(name)
         _check_model(url, f"objects.{name}.model", source, one_body=True)
+    for name, placement in scenario.objects.items():
+        for axis, (low, high) in zip("xy", ROOM, strict=True):
+            value = getattr(placement, axis)
+            if not low <= value <= high:
+                fail(f"objects.{name}.{axis}", value, f"a place in the room, {low} to {high} m")
     if len(scenario.objects) > 1:
         for a, b, depth in _overlaps(scenario):
             pa, pb = scenario.objects[a], scenario.objects[b]

@@ -6,6 +6,7 @@ Every command here fails before any simulation, or finishes from a log that is a
 complete, on graphs of three nodes."""
 
 import json
+import os
 import re
 import subprocess
 import sys
@@ -423,3 +424,29 @@ def test_help_names_every_argument_and_its_defaults():
     assert all(r.returncode == 2 for r in bad)
     assert "a seed is given twice in '1,1'" in bad[0].stderr and "got 'a'" in bad[1].stderr
     assert "an empty seed in '1,,2'" in bad[2].stderr
+
+
+def test_reproduce_names_a_cut_off_steps_file_and_a_ray_address_that_answers_nothing(tmp_path):
+    cut = tmp_path / "cut"
+    cut.mkdir()
+    (cut / "steps.json").write_text('{"settings": {"papers": ["reach"], "seeds": [1')
+    other = tmp_path / "other"
+    other.mkdir()
+    (other / "steps.json").write_text("[1, 2]")
+    _all_fail(
+        [
+            (["reproduce", "--quick", "--out", cut], [cut / "steps.json", "cut off"]),
+            (["reproduce", "--quick", "--out", other], [other / "steps.json", "'steps'"]),
+            (
+                ["reproduce", "--quick", "--paper", "grasp", "--scenario", cut, "--out", other],
+                ["--scenario", cut, "is a folder", "grasp, reach"],
+            ),
+        ]
+    )
+    pytest.importorskip("ray")
+    nothing = "127.0.0.1:9"  # the discard port, closed here: the connection is refused
+    ray = _command(["reproduce", "--quick", "--engine", "ray", "--out", tmp_path / "ray"])
+    environment = {**os.environ, "RAY_ADDRESS": nothing}
+    result = subprocess.run(ray, capture_output=True, text=True, timeout=120, env=environment)
+    _fails(result, f"RAY_ADDRESS={nothing}", "nothing answered")
+    assert not (tmp_path / "ray" / "steps.json").exists()

@@ -169,3 +169,11 @@ def test_objects_placed_inside_each_other_are_refused_by_their_keys():
         assert word in str(error.value)
     apart = "objects: {green_cube: {x: 0.6, y: 0.3}, red_block: {x: 0.6, y: 0.45}}"
     assert LoadScenario("reach", overrides=apart).objects["red_block"].y == 0.45
+
+
+@pytest.mark.parametrize(
+    "override, key", [("{x: 1.0e+308}", "objects.red_block.x"), ("{y: -7}", "objects.red_block.y")]
+)
+def test_a_placement_outside_the_room_is_refused_by_key(override, key):
+    with pytest.raises(ScenarioError, match=f"'{key}'.*a place in the room"):
+        LoadScenario("grasp", overrides=f"objects: {{red_block: {override}}}")
