@@ -408,11 +408,25 @@ TRIALS = {  # experiments.run.DEFAULT_TRIALS and experiments.grasp's counts
 }
 
 
+def _version() -> str:
+    """pps-drake's version, with the Drake and Python it runs on."""
+    from importlib.metadata import PackageNotFoundError, version
+
+    from pps_drake import __version__
+
+    try:
+        drake = version("drake")
+    except PackageNotFoundError:
+        drake = "unknown"
+    return f"pps-drake {__version__} (drake {drake}, Python {sys.version.split()[0]})"
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="pps-drake",
         description="The Peri-Personal Space Graph on a simulated Baxter (Drake).",
     )
+    parser.add_argument("--version", action="version", version=_version())
     commands = parser.add_subparsers(dest="command", required=True)
     sim = commands.add_parser(
         "sim", help="simulate the workcell through a scripted arm motion and save camera images"

@@ -52,3 +52,14 @@ def test_sim_reports_bad_scenarios(tmp_path, args, words):
     for word in words:
         assert word in result.stderr
     assert "Traceback" not in result.stderr
+
+
+def test_the_version_names_drake_and_python_and_the_module_runs_as_the_command():
+    from pps_drake import __version__
+
+    result = subprocess.run(
+        [sys.executable, "-m", "pps_drake", "--version"], capture_output=True, text=True
+    )
+    assert result.returncode == 0, result.stderr
+    assert result.stdout.startswith(f"pps-drake {__version__} (drake 1.")
+    assert "Python 3.12" in result.stdout

@@ -1,0 +1,7 @@
+"""``python -m pps_drake``: the ``pps-drake`` command."""
+
+import sys
+
+from pps_drake.cli import main
+
+sys.exit(main())
