@@ -110,6 +110,7 @@ def _build_graph(args: argparse.Namespace) -> int:
 
 
 def _graph_info(args: argparse.Namespace) -> int:
+    from pps_drake.graph.statistics import graph_statistics
     from pps_drake.graph.store import load_graph
 
     if args.plot:
@@ -122,8 +123,6 @@ def _graph_info(args: argparse.Namespace) -> int:
         "edges": graph.num_edges,
         "dropped_edges": graph.info.dropped_edges,
         "degree": graph.degree_stats(),
-        "median_edge_rad": _median(graph.edge_lengths()),
-        "median_nearest_rad": _median(graph.nearest_distances()),
         "cameras": sorted(graph.cameras),
         # Whether edges carry when in the move each pixel was covered (synchronous contact).
         "moments": all(p.moments is not None for p in graph.cameras.values()),
@@ -133,29 +132,10 @@ def _graph_info(args: argparse.Namespace) -> int:
         "degree_histogram": np.bincount(graph.out_degrees()).tolist(),
         "versions": graph.info.versions,
         "digest": graph.digest(),
+        **graph_statistics(graph),
     }
-    depth = [c for c, p in graph.cameras.items() if p.hand_centre is not None]
-    if depth:
-        from pps_drake.planning.grasp import (
-            MIN_NEIGHBOURS,
-            depth_scale,
-            jacobian_error_ratio,
-            jacobian_nodes,
-            scaled,
-        )
-
-        centres = graph.cameras[depth[0]].hand_centre
-        n_j = jacobian_nodes(graph.q, centres, graph.neighbours, graph.num_nodes)
+    if "n_j" in info:
         info["radius"] = graph.info.settings.get("radius")
-        info["valid_depth_nodes"] = int(np.isfinite(centres).all(axis=1).sum())
-        info["n_j"] = len(n_j)
-        info["n_j_rule"] = f"at least {MIN_NEIGHBOURS} neighbours and valid depth (grasp §V.C)"
-        try:
-            commensurable = scaled(centres, depth_scale(centres))
-        except ValueError:  # no depth spread: Ĵ is undefined
-            commensurable = np.full_like(centres, np.nan)
-        ratio = jacobian_error_ratio(graph.q, commensurable, n_j, graph.neighbours)
-        info["jacobian_error_ratio"] = None if np.isnan(ratio) else ratio
     if args.plot:
         from pps_drake.report.graph_figure import plot_graph
 
@@ -206,10 +186,6 @@ def _graph_info(args: argparse.Namespace) -> int:
         if args.plot:
             print(f"  plot           {info['plot']}")
     return 0
-
-
-def _median(values: np.ndarray) -> float | None:
-    return float(np.median(values)) if len(values) and np.isfinite(values).any() else None
 
 
 def _rad(value: float | None) -> str:

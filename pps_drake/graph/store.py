@@ -197,13 +197,25 @@ def _check_shapes(graph: PpsGraph, path: Path) -> None:
 
 def graph_summary(path: str | Path) -> dict:
     """A graph file's kind, seed, settings, sampling counts, digest, node and edge counts,
-    read from its attributes and shapes without loading its arrays (for reports)."""
+    read from its attributes and shapes (for reports); for a graph of RGB-D percepts also
+    its ``graph.statistics`` (the graph loaded for them)."""
     path = Path(path)
+    summary = _attributes(path)
+    if summary.pop("depth"):
+        from pps_drake.graph.statistics import graph_statistics
+
+        summary["statistics"] = graph_statistics(load_graph(path, verify=False))
+    return summary
+
+
+def _attributes(path: Path) -> dict:
     try:
         with h5py.File(path, "r") as f:
             if f.attrs.get("format") != FORMAT or not f.attrs.get("complete", False):
                 raise GraphFileError(f"{path}: not a finished pps_drake graph file")
+            cameras = f.get("cameras", {})
             return {
+                "depth": any("hand_centre" in cameras[c] for c in cameras),
                 "kind": str(f.attrs["kind"]),
                 "seed": int(f.attrs["seed"]),
                 "settings": json.loads(f.attrs["settings"]),

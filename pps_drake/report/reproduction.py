@@ -308,15 +308,47 @@ def _graphs(doc: Document, root: Path, log: dict) -> None:
     rows = []
     for key, g in sorted(summaries.items()):
         if isinstance(g, GraphFileError):
-            rows.append([key, "unreadable", str(g), "", "", ""])
+            rows.append([key, "unreadable", str(g), "", "", "", "", ""])
             continue
-        settings = ", ".join(f"{k} {v}" for k, v in sorted(g["settings"].items()))
+        settings = g["settings"]
+        made = [settings.get("sampling") or "", f"swept {settings.get('swept', '')}"]
+        made.append(f"radius {settings['radius']}" if settings.get("radius") else "")
+        stats = g.get("statistics") or {}
+        edge = stats.get("median_edge_rad")
+        error = stats.get("jacobian_error_ratio")
         rows.append(
-            [key, g["kind"], settings, str(g["nodes"]), str(g["edges"]), g["digest"][:12] + "…"]
+            [
+                key,
+                g["kind"],
+                ", ".join(m for m in made if m),
+                str(g["nodes"]),
+                str(g["edges"]),
+                "" if edge is None else f"{edge:.2f}",
+                str(stats.get("n_j", "")),
+                "" if error is None else f"{error:.2f}",
+            ]
         )
     if rows:
         doc.heading(2, "Graphs")
-        doc.table(["file", "kind", "settings", "nodes", "directed edges", "digest"], rows)
+        doc.para(
+            "For a grasp graph: the median edge in joint space, the nodes with a local "
+            "Jacobian (N_J, grasp paper §V.C; the paper's 2720 of 3000) and Ĵ's error on a "
+            "move it was not fitted on, as a share of the move (0: exact, 1: no better "
+            "than predicting no motion)."
+        )
+        doc.table(
+            [
+                "file",
+                "kind",
+                "made by",
+                "nodes",
+                "directed edges",
+                "median edge (rad)",
+                "|N_J|",
+                "Ĵ error",
+            ],
+            rows,
+        )
 
 
 def _machine() -> list[str]:
