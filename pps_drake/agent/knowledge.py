@@ -34,9 +34,11 @@ class Knowledge:
     history: list[dict] = field(default_factory=list)  # experiments that contributed
     # The grasp paper's camera and skills, kept apart from the reach paper's cameras:
     # "practice" (where grasp-reach practised and which trials grasped), "thresholds" (a_c
-    # of its RGB-D camera, when the practice's IOUs told change from noise), "opening" (the
-    # adopted gripper opening, Experiment 1), "wrist" (the opening's learned offset to the
-    # target's axis, grasp-wrist).
+    # of its RGB-D camera, when the practice's IOUs told change from noise),
+    # "shift_thresholds" (the target centre's shift that marks a move, likewise),
+    # "approach" (the approach model of learning.approach, from the practice's grasps),
+    # "opening" (the adopted gripper opening, Experiment 1), "wrist" (the opening's learned
+    # offset to the target's axis, grasp-wrist).
     grasp: dict = field(default_factory=dict)
 
     def require(self, what: str, experiment: str, path: str | Path) -> None:

@@ -93,6 +93,7 @@ GRASP_STEPS = (
     "look_again",
     "replan",
     "halt_on_beam",
+    "retreat",
 )
 DECISION_PERIOD = 0.02  # s
 JOINT_SPEED = 0.5  # rad/s of the fastest joint: the speed at which the graph's videos were made
@@ -399,6 +400,8 @@ class PpsAgent(LeafSystem):
             self._look_again(memory, rgb, depth, stored.rgb[memory.node])
         elif kind == "replan":
             self._replan(memory)
+        elif kind == "retreat":
+            self._retreat(memory)
         elif kind == "halt_on_beam":  # closed-loop: a beam break stops the final move
             memory.halt_on_beam = True
         elif kind == "servo":
@@ -630,7 +633,7 @@ class PpsAgent(LeafSystem):
             memory.node, memory.target, "closed-loop", tried, self._approach(memory)
         )
         if plan is None or plan.n_f is None:
-            self._queue_trial(memory, record["path"], [], [])
+            self._queue_trial(memory, [], [])
             return
         path = record["path"] + plan.path[1:]
         record.update(path=path, n_f=int(plan.n_f), eq3=plan.info.get("eq3"))
@@ -638,7 +641,7 @@ class PpsAgent(LeafSystem):
             plan.n_p, memory.target.centre, SERVO_STANDOFF
         )
         moves = [("move", n) for n in plan.path[1:]]
-        self._queue_trial(memory, path, moves, [("servo", SERVO_STEPS, 0)])
+        self._queue_trial(memory, moves, [("servo", SERVO_STEPS, 0)])
 
     def _wrist_sweep(self, memory: Memory) -> None:
         """Queues the wrist sweep (``wrist``, ours): the wrist joint turned through
@@ -726,25 +729,29 @@ class PpsAgent(LeafSystem):
             memory.servo_goals = self._planner.servo_goals(n_p, c_t, SERVO_STANDOFF)
             final = ("servo", SERVO_STEPS, 0)
         halt = [("halt_on_beam",)] if memory.task.method == "closed-loop" else []
-        self._queue_trial(memory, path, moves, [*halt, final])
+        self._queue_trial(memory, moves, [*halt, final])
 
-    def _queue_trial(self, memory: Memory, path: list[int], moves: list, final: list) -> None:
+    def _queue_trial(self, memory: Memory, moves: list, final: list) -> None:
         """Queues the rest of a grasp trial: the moves to n_p and the final move, the sync
-        at arrival, the retreat to n_p and on along ``path`` until the hand is seen clear of
-        the target, the look, the release and the way back to the start."""
+        at arrival, then the retreat (``_retreat``)."""
+        memory.queue += [*moves, *final, ("sync",), ("retreat",)]  # sync: the experimenter looks
+
+    def _retreat(self, memory: Memory) -> None:
+        """Queues the retreat to n_p and on along the plan's path until the hand is seen
+        clear of the target (``retreat_index``), at least one edge back from where the arm
+        is (a hand still at n_p, stopped there by a beam break, would not move at all), then
+        the look, the release and the way back to the start."""
+        path = memory.grasp["plan"]["path"] if memory.grasp.get("plan") else [memory.node]
         centres = self.graph.cameras[self.depth_cameras[0]].hand_centre
         k = retreat_index(centres[path, :2], memory.target.centre[:2])
-        retreat = [("move", n) for n in reversed(path[k:])]
-        back = [("move", n) for n in reversed(path[:k])]
-        memory.queue += [
-            *moves,
-            *final,
-            ("sync",),  # arrived: the experimenter looks
-            *retreat,
+        if memory.q is None and memory.node == path[-1]:
+            k = min(k, max(len(path) - 2, 0))
+        memory.queue[:0] = [
+            *[("move", n) for n in reversed(path[k:])],
             ("look_retreat",),
             ("release", True),
             ("release", False),
-            *back,
+            *[("move", n) for n in reversed(path[:k])],
             ("look_end",),
         ]
 
