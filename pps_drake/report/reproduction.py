@@ -18,6 +18,7 @@ from pathlib import Path
 
 from pps_drake.experiments.results import pool_results
 from pps_drake.graph.store import GraphFileError, graph_summary
+from pps_drake.run_plan import FULL, exp6_graphs
 
 PACKAGES = ("pps_drake", "drake", "numpy", "scipy", "networkx", "opencv-python-headless")
 
@@ -217,8 +218,6 @@ def _experiment_section(doc: Document, runs: list[tuple[int, Path, dict]], title
 def _ablation(doc: Document, folders: list[tuple[int, Path]]) -> None:
     """Experiment 6 in every sampled graph the run has (``reproduce.exp6_graphs``): what
     each of our departures from the paper's literal graph adds, pooled over the seeds."""
-    from pps_drake.reproduce import FULL, exp6_graphs
-
     rows = []
     for g in exp6_graphs(FULL):
         runs = [
