@@ -16,7 +16,7 @@ from dataclasses import dataclass, field
 from importlib import metadata
 from pathlib import Path
 
-from pps_drake.experiments.results import pool_results
+from pps_drake.experiments.results import pool_results, wilson_interval
 from pps_drake.graph.store import GraphFileError, graph_summary
 from pps_drake.run_plan import FULL, exp6_graphs
 
@@ -185,22 +185,95 @@ def _results(folder: Path) -> dict | None:
     return json.loads(path.read_text()) if path.is_file() else None
 
 
-def _experiment_section(doc: Document, runs: list[tuple[int, Path, dict]], title: str) -> None:
-    doc.heading(3, title)
-    # Pool the metrics every run has (seeds whose agents learned different methods differ).
+def _pooled(runs: list[tuple[int, Path, dict]]) -> dict:
+    """The metrics every run has (seeds whose agents learned different methods differ),
+    pooled over the runs (``experiments.results.pool_results``)."""
     shared = set.intersection(*(set(data["metrics"]) for _, _, data in runs))
     same = [
         (str(folder), data | {"metrics": {k: v for k, v in data["metrics"].items() if k in shared}})
         for _, folder, data in runs
     ]
-    pooled = pool_results(same, mixed_graphs=True)
+    return pool_results(same, mixed_graphs=True)
+
+
+def metric_words(name: str) -> str:
+    """A metric's name in words: ``cosine-jacobian.palmar_bump`` as "cosine-jacobian:
+    Palmar bump", ``grasp@70`` as "grasp at 70 % open"."""
+    words = {"palmar_bump": "Palmar bump", "struck_table": "struck the table"}
+    method, _, key = name.rpartition(".")
+    key = words.get(key, key.replace("_", " "))
+    if "@" in key:
+        what, _, opening = key.partition("@")
+        key = f"{what} at {opening} % open"
+    return f"{method}: {key}" if method else key
+
+
+def verdict(ground_truth: dict | None, paper: float | None) -> tuple[str, str]:
+    """A word for our rate against the paper's number, and why: "matches" when the paper's
+    number lies within our 95% interval, "above" or "below" when the whole interval does;
+    "not comparable" without a paper number or trials."""
+    if paper is None:
+        return "not comparable", "the paper gives no number"
+    if not ground_truth or not ground_truth.get("n"):
+        return "not comparable", "no trials"
+    low, high = ground_truth.get("ci95") or (ground_truth["rate"],) * 2
+    if low > paper:
+        return "above", "our whole 95% interval lies above the paper's number"
+    if high < paper:
+        return "below", "our whole 95% interval lies below the paper's number"
+    return "matches", "the paper's number lies within our 95% interval"
+
+
+def _verdicts(doc: Document, sections: list[tuple[str, str, dict]]) -> None:
+    """The verdict table: one row per number the papers give (``sections``: paper, the
+    experiment's title, its pooled metrics)."""
+    rows = []
+    for paper, title, pooled in sections:
+        metrics = dict(pooled["metrics"])
+        # Fig. 3's closed gripper: every opening where the paper saw no grasp, as one row.
+        closed = [k for k, m in metrics.items() if k.startswith("grasp@") and m["paper"] == 0.0]
+        if len(closed) > 1:
+            count = sum(metrics[k]["ground_truth"]["count"] for k in closed)
+            n = sum(metrics[k]["ground_truth"]["n"] for k in closed)
+            openings = [k.partition("@")[2] for k in closed]
+            name = f"grasp@{openings[0]}-{openings[-1]}"
+            for k in closed:
+                del metrics[k]
+            truth = {"count": count, "n": n, "rate": count / n if n else None}
+            metrics = {name: {"paper": 0.0, "ground_truth": truth | {
+                "ci95": wilson_interval(count, n)}}} | metrics  # fmt: skip
+        for name, m in metrics.items():
+            if m.get("paper") is None:
+                continue
+            word, _ = verdict(m["ground_truth"], m["paper"])
+            rows.append([paper, title, metric_words(name), _percent(m["paper"]),
+                         _counted(m["ground_truth"]), word])  # fmt: skip
+    if not rows:
+        return
+    doc.heading(2, "Verdict")
+    doc.para(
+        "Every number the papers report, beside ours by ground truth (pooled over the seeds, "
+        "with its 95% Wilson interval). matches: the paper's number lies within our interval; "
+        "above, below: our whole interval lies above or below it."
+    )
+    doc.table(["paper", "experiment", "metric", "paper's", "ours [95%]", "verdict"], rows)
+
+
+def _experiment_section(
+    doc: Document, runs: list[tuple[int, Path, dict]], title: str, pooled: dict
+) -> None:
+    doc.heading(3, title)
     seeds = [seed for seed, _, _ in runs]
-    header = ["metric", "paper", "ground truth, pooled [95%]", "as perceived, pooled"]
+    several = len(seeds) > 1
+    header = ["metric", "paper"]
+    header += ["ground truth, pooled [95%]", "as perceived, pooled"] if several else [
+        "ground truth [95%]", "as perceived"]  # fmt: skip
     header += ["perceived = ground truth"]
     header += [f"seed {s}" for s in seeds] if len(seeds) > 1 else []
     rows = []
     for name, m in pooled["metrics"].items():
-        row = [name, _percent(m["paper"]), _counted(m["ground_truth"]), _counted(m["perceived"])]
+        row = [metric_words(name), _percent(m["paper"]), _counted(m["ground_truth"])]
+        row.append(_counted(m["perceived"]))
         row.append(_counted(m.get("agreement")))
         if len(seeds) > 1:
             row += [_percent(r["rate"]) for r in m["runs"].values()]
@@ -398,21 +471,28 @@ def write_report(root: Path, steps: list, log: dict, scale) -> Path:
         f"{scale_text}.{workcell} {len(done)} of {len(steps)} steps done; wall time "
         f"{_minutes(total)}. "
         "Ground truth comes from the simulated plant; as perceived is the agent's own "
-        "account from its cameras and joints. Pooled rates carry 95% Wilson intervals."
+        "account from its cameras and joints. Rates carry 95% Wilson intervals."
     )
     doc.bullets(_machine())
+    found = {}
+    for paper in settings["papers"]:
+        for name, _ in EXPERIMENTS[paper]:
+            runs = [
+                (seed, folder / name, data)
+                for seed, folder in _seed_folders(root, paper)
+                if (data := _results(folder / name)) is not None
+            ]
+            if runs:
+                found[paper, name] = (runs, _pooled(runs))
+    _verdicts(doc, [(p, t, found[p, n][1]) for p in settings["papers"]
+                    for n, t in EXPERIMENTS[p] if (p, n) in found])  # fmt: skip
     for paper in settings["papers"]:
         doc.heading(2, PAPER_TITLES[paper])
         folders = _seed_folders(root, paper)
         shown = 0
         for name, title in EXPERIMENTS[paper]:
-            runs = [
-                (seed, folder / name, data)
-                for seed, folder in folders
-                if (data := _results(folder / name)) is not None
-            ]
-            if runs:
-                _experiment_section(doc, runs, title)
+            if (paper, name) in found:
+                _experiment_section(doc, *found[paper, name][:1], title, found[paper, name][1])
                 shown += 1
         if not shown:
             doc.para("No experiment of this paper has finished yet (Steps, below).")
