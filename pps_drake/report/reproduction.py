@@ -23,6 +23,29 @@ from pps_drake.run_plan import FULL, exp6_graphs
 PACKAGES = ("pps_drake", "drake", "numpy", "scipy", "networkx", "opencv-python-headless")
 
 METRICS_6 = ("reach", "avoid", "both")
+FIGURE_CAPTIONS = {
+    "fig5_thresholds.png": "The change threshold a_c per camera between the unchanged and "
+    "changed clusters of IOUs (reach paper Fig. 5)",
+    "fig6_p_bump_given_b.png": "P(Bump | B) per feature set, after babbling (P0) and after "
+    "learning to reach (P1) (reach paper Fig. 6)",
+    "fig8_reach.png": "Full, partial and either reaches beside the paper's (reach paper Fig. 8)",
+    "fig9_reach_avoid.png": "Reach, avoid and both beside the paper's (reach paper Fig. 9)",
+    "fig_practice.png": "Reach practice with the Palmar reflex: reach, grasp and Palmar bump",
+    "fig_practice_placements.png": "The practice's placements as the camera sees them, by outcome",
+    "fig3_openness.png": "Source grasps repeated at each gripper opening (grasp paper Fig. 3)",
+    "fig_wrist.png": "The wrist's practice: grasps by the opening's offset to the target's "
+    "axis, and that offset against the true angle to the block's short side",
+    "fig_wrist_placements.png": "The wrist practice's placements, by outcome",
+    "fig4_methods.png": "Reach, grasp and Palmar bump by method, beside the paper's "
+    "(grasp paper Fig. 4)",
+    "fig5_placements.png": "The 40 placements as the camera sees them, by outcome, per method "
+    "(grasp paper Fig. 5)",
+    "fig_cosines.png": "The final edge's pairwise cosines (§V.B), grasps against the rest",
+    "fig_landing.png": "Where the final move sends the fingertips: the landing error against "
+    "the final move's length, by method and outcome",
+    "fig_approach.png": "Grasps by approach direction: the share grasped against the fingers' "
+    "cosine with straight down on arrival",
+}
 # Each experiment's folder name in a seed's folder, with its title.
 EXPERIMENTS = {
     "reach": [
@@ -285,7 +308,8 @@ def _experiment_section(
     for seed, folder, data in runs:
         for name in data.get("figures", []):
             if (folder / name).is_file():
-                doc.figure(folder / name, f"seed {seed}: {name}")
+                words = FIGURE_CAPTIONS.get(name, name)
+                doc.figure(folder / name, f"{words} (seed {seed})" if several else words)
 
 
 def _ablation(doc: Document, folders: list[tuple[int, Path]]) -> None:
