@@ -16,6 +16,7 @@ import numpy as np
 import pytest
 
 from pps_drake.agent.knowledge import Knowledge, load_knowledge, save_knowledge
+from pps_drake.scenario import DumpScenario, LoadScenario, ObjectPlacement
 
 
 def _command(args):
@@ -450,3 +451,63 @@ def test_reproduce_names_a_cut_off_steps_file_and_a_ray_address_that_answers_not
     result = subprocess.run(ray, capture_output=True, text=True, timeout=120, env=environment)
     _fails(result, f"RAY_ADDRESS={nothing}", "nothing answered")
     assert not (tmp_path / "ray" / "steps.json").exists()
+
+
+def test_a_users_models_and_placements_through_the_command_line(tmp_path):
+    """A scenario names its models the ways a user writes paths; a model Drake cannot use,
+    objects inside each other and a placement outside the room are one line each."""
+    mine = tmp_path / "mine"
+    mine.mkdir()
+    link = '<link name="brick"><inertial><mass>0.1</mass></inertial><collision name="c">'
+    link += "<geometry><box><size>0.04 0.04 0.04</size></box></geometry></collision></link>"
+    (mine / "brick.sdf").write_text(f"<sdf version='1.9'><model name='m'>{link}</model></sdf>")
+    (mine / "broken.sdf").write_text("<sdf version='1.9'><model name='m'><link name='a'>")
+    good = mine / "good.yaml"  # the grasp workcell, its block replaced by the user's brick
+    grasp = LoadScenario("grasp")
+    grasp.objects = {"brick": ObjectPlacement(x=0.7, y=0.4, model="brick.sdf")}
+    good.write_text(DumpScenario(grasp))
+    broken = mine / "broken.yaml"
+    broken.write_text("objects: {brick: {model: ./broken.sdf, x: 0.7, y: 0.4}}")
+    out = tmp_path / "out"
+    inside = "objects: {green_cube: {x: 0.6, y: 0.3}, red_block: {x: 0.6, y: 0.31}}"
+    _all_fail(
+        [
+            (["sim", "--scenario", broken, "--out", out], [broken, "broken.sdf", "Drake cannot"]),
+            (["sim", "--set", inside, "--out", out], ["objects.red_block", "inside each other"]),
+            (
+                [
+                    "sim",
+                    "--scenario",
+                    "grasp",
+                    "--set",
+                    "objects: {red_block: {x: .inf}}",
+                    "--out",
+                    out,
+                ],
+                ["objects.red_block.x", "finite"],
+            ),
+            (
+                [
+                    "sim",
+                    "--scenario",
+                    "grasp",
+                    "--set",
+                    "objects: {red_block: {y: 1.0e+308}}",
+                    "--out",
+                    out,
+                ],
+                ["objects.red_block.y", "in the room"],
+            ),
+        ]
+    )
+    assert not out.exists()
+    # The good one runs, from another folder than the scenario's.
+    result = subprocess.run(
+        _command(["sim", "--scenario", good, "--duration", 0.05, "--out", out]),
+        capture_output=True,
+        text=True,
+        timeout=300,
+        cwd=tmp_path,
+    )
+    assert result.returncode == 0, result.stderr
+    assert (out / "camera0_color.png").is_file()
