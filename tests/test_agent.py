@@ -43,6 +43,28 @@ def test_agent_notices_the_bump_of_a_real_collision(graph):
     assert all(v is None or v > 0.8 for v in far["ious"][0].values())
 
 
+# A placement of a development reach (seed 1) beside the arm at the home node, n_1: moving
+# n_1 -> n_5 and back left the block where it stood, yet its silhouette in camera1, beside
+# the arm's flickering edge, kept an IOU of 0.43, a Bump by the thresholds the agent learned
+# there (0.86, 0.92, 0.97).
+BESIDE_THE_ARM = ObjectPlacement(
+    x=0.5426093803618429, y=0.17804437654629252, yaw=1.5671353216150035
+)
+LEARNED = {"camera0": 0.86, "camera1": 0.92, "camera2": 0.97}
+
+
+def test_an_object_beside_the_arm_is_judged_on_its_pixels_clear_of_it(graph):
+    setting = setting_for(graph)
+    knowledge = Knowledge(thresholds=LEARNED, cameras=sorted(graph.cameras))
+    task = Task("babble", 1, edges=(_edge(graph, 0, 4),))
+    objects = {"blue_tall_block": BESIDE_THE_ARM}
+    world = trial_world(setting.scenario, graph, knowledge, task, objects, 0)
+    (edge,) = run_edges(world, 1)
+    assert edge["moved"] == [False]  # ground truth: it stood still
+    assert edge["perceived_bump"] == [False]
+    assert all(v is None or v >= LEARNED[c] for c, v in edge["ious"][0].items())
+
+
 def _inputs(agent) -> list[str]:
     return sorted(agent.get_input_port(i).get_name() for i in range(agent.num_input_ports()))
 

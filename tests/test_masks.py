@@ -238,3 +238,22 @@ def test_surface_gap_is_the_depth_step_beneath_the_hand():
     views[:, 0, 0] = 0.0
     behind = background_depth(views)
     assert np.allclose(behind.ravel()[1:], 1.05) and behind[0, 0] == np.inf
+
+
+def test_persistence_is_judged_on_the_pixels_nothing_else_covers():
+    from pps_drake.agent.perception import others, persistence_ious
+
+    obstacle = box(40, 60, 60, 80)
+    target = box(45, 55, 100, 110)
+    pushed = box(45, 55, 66, 76)  # the target pushed in front of the obstacle
+    before = [{"c": target}, {"c": obstacle}]
+    after = [{"c": pushed}, {"c": obstacle & ~pushed}]  # the obstacle, partly hidden
+    plain = persistence_ious(before[1], after[1])
+    assert plain["c"] < 0.8  # its mask lost what the target now hides
+    judged = persistence_ious(before[1], after[1], others(before, 1, after))
+    assert judged["c"] == pytest.approx(1.0)  # on what is left free, it stayed put
+    # The target itself did move, whatever the obstacle covers.
+    assert persistence_ious(before[0], after[0], others(before, 0, after))["c"] == 0.0
+    # An object the others hide all but entirely is not judged in that camera.
+    hidden = {"c": box(40, 60, 60, 80)}
+    assert persistence_ious({"c": pushed}, {"c": pushed}, hidden)["c"] is None

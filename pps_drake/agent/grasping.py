@@ -395,17 +395,6 @@ def target_moved(
     return bool((seen & ~now).sum() >= share * seen.sum())
 
 
-ARM_EDGE_PX = 2  # pixels about the arm's stored mask where its edge flickers
-
-
-def clear_of(mask: np.ndarray, robot: np.ndarray, px: int = ARM_EDGE_PX) -> np.ndarray:
-    """``mask`` without the pixels within ``px`` of the ``robot`` mask (the arm as stored
-    at the node the agent looks from)."""
-    size = 2 * px + 1
-    near = cv2.dilate(robot.astype(np.uint8), np.ones((size, size), np.uint8)).astype(bool)
-    return mask & ~near
-
-
 def object_after_move(
     image: np.ndarray, stored: np.ndarray, stored_gripper: np.ndarray, threshold: float
 ) -> np.ndarray:

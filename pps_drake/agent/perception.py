@@ -104,6 +104,34 @@ def first_views(found: Mapping[str, list[np.ndarray]], count: int, shape) -> lis
     return views
 
 
-def persistence_ious(before: ObjectViews, after: ObjectViews) -> dict[str, float | None]:
-    """IOU(O_k(n_i, c), O''_k(n_i, c)) per camera (eqs. 6–7)."""
-    return {c: iou(before[c], after.get(c, np.zeros_like(before[c]))) for c in before}
+def persistence_ious(
+    before: ObjectViews, after: ObjectViews, covered: ObjectViews | None = None
+) -> dict[str, float | None]:
+    """IOU(O_k(n_i, c), O''_k(n_i, c)) per camera (eqs. 6–7), over the pixels that
+    ``covered`` (per camera: what else was seen there at either look, the other objects)
+    leaves free: an object another one now stands in front of has not moved by that. None
+    in a camera where fewer than MIN_OBJECT_AREA of its pixels are left to judge by."""
+    ious = {}
+    for c, mask in before.items():
+        now = after.get(c, np.zeros_like(mask))
+        if covered is not None and c in covered:
+            free = ~covered[c]
+            if (mask & free).sum() < MIN_OBJECT_AREA and mask.sum() >= MIN_OBJECT_AREA:
+                ious[c] = None
+                continue
+            mask, now = mask & free, now & free
+        ious[c] = iou(mask, now)
+    return ious
+
+
+def others(views: list[ObjectViews], k: int, also: list[ObjectViews] = ()) -> ObjectViews:
+    """Per camera, the union of every object's masks but the k-th, in ``views`` and
+    ``also`` (the same objects at another look)."""
+    out: ObjectViews = {}
+    for group in (views, also):
+        for j, v in enumerate(group):
+            if j == k:
+                continue
+            for c, mask in v.items():
+                out[c] = out[c] | mask if c in out else mask.copy()
+    return out

@@ -124,6 +124,21 @@ def colour_like(image: np.ndarray, colour: np.ndarray, tolerance: float) -> Mask
     return bright & (near < tolerance)
 
 
+ARM_EDGE_PX = 2  # pixels about the arm's stored mask where its edge flickers with noise
+
+
+def near(mask: Mask, px: int) -> Mask:
+    """``mask`` grown by ``px`` pixels (a square neighbourhood)."""
+    size = 2 * px + 1
+    return cv2.dilate(mask.astype(np.uint8), np.ones((size, size), np.uint8)).astype(bool)
+
+
+def clear_of(mask: Mask, robot: Mask, px: int = ARM_EDGE_PX) -> Mask:
+    """``mask`` without the pixels within ``px`` of the ``robot`` mask (the arm as stored
+    at the node the agent looks from)."""
+    return mask & ~near(robot, px)
+
+
 def valid_depth(depth: np.ndarray) -> Mask:
     """Pixels where the depth camera returned a range."""
     d = depth[..., 0] if depth.ndim == 3 else depth

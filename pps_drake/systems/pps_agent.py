@@ -51,7 +51,6 @@ from pps_drake.agent.grasping import (
     WRIST_SWEEP,
     GraspPlanner,
     TargetView,
-    clear_of,
     followed_hand,
     in_hand,
     object_after_move,
@@ -65,6 +64,7 @@ from pps_drake.agent.perception import (
     MIN_OBJECT_AREA,
     ObjectViews,
     first_views,
+    others,
     persistence_ious,
     segment,
     track,
@@ -74,7 +74,15 @@ from pps_drake.learning.approach import ApproachModel
 from pps_drake.learning.edge_index import EdgeIndex
 from pps_drake.learning.events import is_bump
 from pps_drake.learning.features import d_vector, edge_features, features_without
-from pps_drake.perception.masks import colour_of, connected_components, gripper_segment, iou
+from pps_drake.perception.masks import (
+    ARM_EDGE_PX,
+    clear_of,
+    colour_of,
+    connected_components,
+    gripper_segment,
+    iou,
+    near,
+)
 from pps_drake.planning.grasp import scaled
 from pps_drake.planning.reach_avoid import plan_reach
 from pps_drake.planning.wrist import fit_wrist_sweep, wrist_target
@@ -825,8 +833,18 @@ class PpsAgent(LeafSystem):
 
     def _edge_judge(self, memory: Memory) -> None:
         record = memory.current
-        for before, after in zip(memory.edge_start, memory.objects, strict=True):
-            ious = persistence_ious(before, after)
+        pairs = zip(memory.edge_start, memory.objects, strict=True)
+        for k, (before, after) in enumerate(pairs):
+            # Judged on its pixels that neither another object (at either look: the target
+            # pushed in front of an obstacle that stayed put) nor the arm's edge at n_i
+            # (which flickers with image noise where the object shows beside it) covers.
+            covered = others(memory.edge_start, k, memory.objects)
+            for c in before:
+                robot = self.graph.cameras[c].robot
+                if robot is not None:
+                    arm = near(robot[record.i], ARM_EDGE_PX)
+                    covered[c] = covered[c] | arm if c in covered else arm
+            ious = persistence_ious(before, after, covered)
             record.ious.append(ious)
             record.bumped.append(bool(is_bump(ious, memory.knowledge.thresholds)))
 
