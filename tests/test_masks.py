@@ -257,3 +257,18 @@ def test_persistence_is_judged_on_the_pixels_nothing_else_covers():
     # An object the others hide all but entirely is not judged in that camera.
     hidden = {"c": box(40, 60, 60, 80)}
     assert persistence_ious({"c": pushed}, {"c": pushed}, hidden)["c"] is None
+
+
+def test_a_silhouettes_flickering_edge_is_not_a_change_but_a_move_is():
+    from pps_drake.perception.masks import iou, tolerant_iou
+
+    cube = box(10, 18, 10, 18)  # 64 px
+    noisy = cube.copy()
+    noisy[10, 10] = noisy[17, 14] = False  # two edge pixels lost to noise
+    noisy[18, 12] = noisy[13, 9] = True  # two gained just outside
+    assert iou(cube, noisy) < 0.95  # below the 0.96-0.97 thresholds learned for small objects
+    assert tolerant_iou(cube, noisy) == 1.0
+    shifted = np.roll(cube, 3, axis=1)  # moved 3 px
+    assert tolerant_iou(cube, shifted) < 0.8
+    assert tolerant_iou(cube, np.zeros_like(cube)) == 0.0
+    assert tolerant_iou(np.zeros_like(cube), np.zeros_like(cube)) is None

@@ -12,7 +12,7 @@ from collections.abc import Mapping
 import cv2
 import numpy as np
 
-from pps_drake.perception.masks import foreground_objects, iou, match_objects
+from pps_drake.perception.masks import foreground_objects, match_objects, tolerant_iou
 
 CHANGE_THRESHOLD = 40.0  # RGB distance (0-441) that counts as a significant change
 MIN_OBJECT_AREA = 10  # pixels; smaller components are noise or arm-edge flicker
@@ -107,7 +107,8 @@ def first_views(found: Mapping[str, list[np.ndarray]], count: int, shape) -> lis
 def persistence_ious(
     before: ObjectViews, after: ObjectViews, covered: ObjectViews | None = None
 ) -> dict[str, float | None]:
-    """IOU(O_k(n_i, c), O''_k(n_i, c)) per camera (eqs. 6–7), over the pixels that
+    """IOU(O_k(n_i, c), O''_k(n_i, c)) per camera (eqs. 6–7; ``tolerant_iou``: the
+    disagreements along the first silhouette's edge are image noise), over the pixels that
     ``covered`` (per camera: what else was seen there at either look, the other objects)
     leaves free: an object another one now stands in front of has not moved by that. None
     in a camera where fewer than MIN_OBJECT_AREA of its pixels are left to judge by."""
@@ -120,7 +121,7 @@ def persistence_ious(
                 ious[c] = None
                 continue
             mask, now = mask & free, now & free
-        ious[c] = iou(mask, now)
+        ious[c] = tolerant_iou(mask, now)
     return ious
 
 

@@ -24,6 +24,22 @@ def iou(a: Mask, b: Mask) -> float | None:
     return np.count_nonzero(a & b) / union
 
 
+EDGE_TOLERANCE_PX = 1  # disagreements this near the first silhouette's edge are image noise
+
+
+def tolerant_iou(before: np.ndarray, after: np.ndarray, px: int = EDGE_TOLERANCE_PX):
+    """IOU(before, after) leaving out the pixels where the two disagree within ``px`` of
+    the first silhouette's edge: image noise flips a silhouette's edge pixels from one look
+    to the next, which at a few hundred pixels is a noticeable share of a small object; a
+    move of the object changes pixels beyond its old edge. None when both are empty."""
+    if not before.any() and not after.any():
+        return None
+    edge = near(before, px) & ~erode(before, px)
+    ignore = (before ^ after) & edge
+    union = (before | after) & ~ignore
+    return float((before & after).sum() / union.sum()) if union.any() else None
+
+
 def significant_change(
     image: np.ndarray, reference: np.ndarray, threshold: float, open_radius: int = 0
 ) -> Mask:
@@ -131,6 +147,12 @@ def near(mask: Mask, px: int) -> Mask:
     """``mask`` grown by ``px`` pixels (a square neighbourhood)."""
     size = 2 * px + 1
     return cv2.dilate(mask.astype(np.uint8), np.ones((size, size), np.uint8)).astype(bool)
+
+
+def erode(mask: Mask, px: int) -> Mask:
+    """``mask`` shrunk by ``px`` pixels (a square neighbourhood)."""
+    size = 2 * px + 1
+    return cv2.erode(mask.astype(np.uint8), np.ones((size, size), np.uint8)).astype(bool)
 
 
 def clear_of(mask: Mask, robot: Mask, px: int = ARM_EDGE_PX) -> Mask:

@@ -404,7 +404,7 @@ def _graphs(doc: Document, root: Path, log: dict) -> None:
     rows = []
     for key, g in sorted(summaries.items()):
         if isinstance(g, GraphFileError):
-            rows.append([key, "unreadable", str(g), "", "", "", "", ""])
+            rows.append([key, "unreadable", str(g), "", "", "", "", "", ""])
             continue
         settings = g["settings"]
         made = [settings.get("sampling") or "", f"swept {settings.get('swept', '')}"]
@@ -422,6 +422,7 @@ def _graphs(doc: Document, root: Path, log: dict) -> None:
                 "" if edge is None else f"{edge:.2f}",
                 str(stats.get("n_j", "")),
                 "" if error is None else f"{error:.2f}",
+                g["digest"][:12] + "…",
             ]
         )
     if rows:
@@ -442,6 +443,7 @@ def _graphs(doc: Document, root: Path, log: dict) -> None:
                 "median edge (rad)",
                 "|N_J|",
                 "Ĵ error",
+                "digest",
             ],
             rows,
         )
