@@ -53,7 +53,8 @@ def MakeScriptedSimulation(
 
 
 def WriteCameraImages(diagram: Diagram, context, scenario: Scenario, out: Path) -> list[Path]:
-    """Writes each camera's colour image (and depth, as 16-bit millimetres) as PNG."""
+    """Writes each camera's colour image as PNG, and a depth camera's depth as 16-bit
+    millimetres (``depth_millimetres``) with a view of it for people (``depth_view``)."""
     out.mkdir(parents=True, exist_ok=True)
     written = []
     for name, config in scenario.cameras.items():
@@ -64,11 +65,35 @@ def WriteCameraImages(diagram: Diagram, context, scenario: Scenario, out: Path) 
             written.append(path)
         if config.depth:
             depth = np.asarray(diagram.GetOutputPort(f"{name}.depth_image").Eval(context).data)
-            depth_mm = np.where(np.isfinite(depth), depth * 1000.0, 0.0)
+            depth = depth[:, :, 0]
             path = out / f"{name}_depth.png"
-            cv2.imwrite(str(path), np.clip(depth_mm, 0, 65535).astype(np.uint16)[:, :, 0])
-            written.append(path)
+            cv2.imwrite(str(path), depth_millimetres(depth))
+            view = out / f"{name}_depth_view.png"
+            cv2.imwrite(str(view), depth_view(depth))
+            written += [path, view]
     return written
+
+
+TOO_FAR_MM = 65535  # Drake's ImageDepth16U: 0 too close, 65535 too far
+
+
+def depth_millimetres(depth: np.ndarray) -> np.ndarray:
+    """Depth (float32 m; 0 too close, inf too far) as 16-bit millimetres in Drake's
+    ImageDepth16U convention: 0 too close, 65535 too far or beyond 65.5 m."""
+    mm = np.where(np.isfinite(depth), depth * 1000.0, TOO_FAR_MM)
+    return np.clip(np.round(mm), 0, TOO_FAR_MM).astype(np.uint16)
+
+
+def depth_view(depth: np.ndarray) -> np.ndarray:
+    """Depth for people: 8-bit grey, near bright and far dark over the image's own range
+    of returns, black where the camera returned nothing."""
+    valid = np.isfinite(depth) & (depth > 0)
+    if not valid.any():
+        return np.zeros(depth.shape, np.uint8)
+    near, far = float(depth[valid].min()), float(depth[valid].max())
+    scale = 1.0 / max(far - near, 1e-6)
+    grey = np.where(valid, 255 - 200 * (np.where(valid, depth, near) - near) * scale, 0)
+    return grey.astype(np.uint8)
 
 
 def RunScriptedSimulation(

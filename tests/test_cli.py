@@ -35,8 +35,17 @@ def test_sim_grasp_writes_color_and_depth(tmp_path):
     depth = cv2.imread(str(tmp_path / "camera0_depth.png"), cv2.IMREAD_UNCHANGED)
     assert color.shape == (120, 160, 3)
     assert depth.shape == (120, 160) and depth.dtype == np.uint16
-    valid = depth[depth > 0]
+    valid = depth[(depth > 0) & (depth < 65535)]  # Drake's 16-bit convention: 65535 too far
     assert 500 < np.median(valid) < 3500  # millimetres: the table and arm are 0.5-3.5 m away
+    view = cv2.imread(str(tmp_path / "camera0_depth_view.png"), cv2.IMREAD_UNCHANGED)
+    assert view.dtype == np.uint8 and view.shape == (120, 160) and view.max() == 255
+
+
+def test_depth_too_far_and_too_close_keep_drakes_16_bit_codes():
+    from pps_drake.sim import depth_millimetres
+
+    depth = np.array([[0.0, 1.2345, np.inf, 70.0]], np.float32)
+    assert depth_millimetres(depth).tolist() == [[0, 1234, 65535, 65535]]
 
 
 @pytest.mark.parametrize(
