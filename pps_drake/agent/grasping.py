@@ -10,7 +10,6 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-import cv2
 import networkx as nx
 import numpy as np
 
@@ -21,6 +20,7 @@ from pps_drake.perception.masks import (
     connected_components,
     gripper_segment,
     hand_centre,
+    near,
     opening_vector,
     seen_finger_vector,
     significant_change,
@@ -372,12 +372,11 @@ def refind_target(
     (chromaticity, ``perception.masks.colour_like``), not the gripper's, in the connected
     components that come within ``search`` pixels of its ``last`` mask. Empty when none
     does (the target hidden or gone)."""
-    size = 2 * search + 1
-    near = cv2.dilate(last.astype(np.uint8), np.ones((size, size), np.uint8)).astype(bool)
+    around = near(last, search)
     like = colour_like(rgb, colour, tolerance) & ~hand
     out = np.zeros(last.shape, bool)
     for part in connected_components(like, 1):
-        if np.any(part & near):
+        if np.any(part & around):
             out |= part
     return out
 
@@ -388,8 +387,7 @@ def target_moved(
     """Whether the target has left its ``last`` mask: ``share`` or more of that mask's
     pixels the gripper does not now cover are no longer the target's. None when the
     gripper covers nearly all of it (fewer than MIN_SEEN pixels to judge by)."""
-    hand = cv2.dilate(hand.astype(np.uint8), np.ones((3, 3), np.uint8)).astype(bool)
-    seen = last & ~hand
+    seen = last & ~near(hand, 1)
     if seen.sum() < MIN_SEEN:
         return None
     return bool((seen & ~now).sum() >= share * seen.sum())
@@ -402,9 +400,7 @@ def object_after_move(
     node's stored image, less the gripper as it is seen now and as it was stored there
     (closed fingers change pixels that are not the object's)."""
     difference = np.linalg.norm(image.astype(np.float32) - stored.astype(np.float32), axis=-1)
-    hand = gripper_segment(image) | stored_gripper
-    hand = cv2.dilate(hand.astype(np.uint8), np.ones((3, 3), np.uint8)).astype(bool)
-    return (difference > threshold) & ~hand
+    return (difference > threshold) & ~near(gripper_segment(image) | stored_gripper, 1)
 
 
 def retreat_index(path_uv: np.ndarray, target_uv: np.ndarray, min_px: float = RETREAT_PX) -> int:
@@ -437,16 +433,13 @@ def in_hand(
     left beside the stored gripper's mask is a sliver (``followed_hand``). None when the
     gripper covers nearly all its place."""
     hand = gripper_segment(rgb)
-    covered = cv2.dilate((hand | stored_gripper).astype(np.uint8), np.ones((3, 3), np.uint8))
-    open_place = place & ~covered.astype(bool)
+    open_place = place & ~near(hand | stored_gripper, 1)
     if open_place.sum() < MIN_SEEN:
         return None
     like = colour_like(rgb, colour, TARGET_COLOUR_TOLERANCE)
     if (open_place & like).sum() >= TARGET_LEFT * open_place.sum():
         return False  # it is still where it stood
-    size = 2 * reach + 1
-    near = cv2.dilate(hand.astype(np.uint8), np.ones((size, size), np.uint8)).astype(bool)
-    beside = like & significant_change(rgb, stored, threshold) & ~hand & near
+    beside = like & significant_change(rgb, stored, threshold) & ~hand & near(hand, reach)
     return bool(beside.sum() >= MIN_SEEN)
 
 
@@ -471,9 +464,7 @@ def followed_hand(
     centre = np.array([us.mean(), vs.mean()])
     if np.linalg.norm(centre - target_uv) < min_shift:
         return False
-    size = 2 * reach + 1
-    near = cv2.dilate(hand.astype(np.uint8), np.ones((size, size), np.uint8)).astype(bool)
-    if np.any(mask & near):
+    if np.any(mask & near(hand, reach)):
         return True
     if not np.all(np.isfinite(hand_uv)):
         return False

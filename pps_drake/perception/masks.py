@@ -125,9 +125,14 @@ def chromaticity(image: np.ndarray) -> np.ndarray:
     return rgb / np.maximum(rgb.sum(axis=-1, keepdims=True), 1.0)
 
 
+def _bright(image: np.ndarray) -> Mask:
+    """Pixels bright enough for their chromaticity to mean something."""
+    return np.asarray(image[..., :3], dtype=np.int32).sum(axis=-1) >= MIN_BRIGHTNESS
+
+
 def colour_of(image: np.ndarray, mask: Mask) -> np.ndarray | None:
     """The median chromaticity (3,) of ``mask``'s bright pixels; None when it has none."""
-    bright = mask & (np.asarray(image[..., :3], dtype=np.int32).sum(axis=-1) >= MIN_BRIGHTNESS)
+    bright = mask & _bright(image)
     if not bright.any():
         return None
     return np.median(chromaticity(image)[bright], axis=0)
@@ -135,9 +140,8 @@ def colour_of(image: np.ndarray, mask: Mask) -> np.ndarray | None:
 
 def colour_like(image: np.ndarray, colour: np.ndarray, tolerance: float) -> Mask:
     """Bright pixels whose chromaticity lies within ``tolerance`` of ``colour``."""
-    bright = np.asarray(image[..., :3], dtype=np.int32).sum(axis=-1) >= MIN_BRIGHTNESS
-    near = np.linalg.norm(chromaticity(image) - np.asarray(colour, np.float32), axis=-1)
-    return bright & (near < tolerance)
+    distance = np.linalg.norm(chromaticity(image) - np.asarray(colour, np.float32), axis=-1)
+    return _bright(image) & (distance < tolerance)
 
 
 ARM_EDGE_PX = 2  # pixels about the arm's stored mask where its edge flickers with noise

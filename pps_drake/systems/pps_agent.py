@@ -31,7 +31,6 @@ import copy
 import functools
 from dataclasses import dataclass, field
 
-import cv2
 import numpy as np
 from pydrake.common.value import AbstractValue
 from pydrake.systems.framework import BasicVector, Context, LeafSystem, State
@@ -586,10 +585,8 @@ class PpsAgent(LeafSystem):
         found = segment(rgb, stored, None)
         if not found:
             return
-        last = memory.target.mask
-        size = 2 * TARGET_SEARCH_PX + 1
-        near = cv2.dilate(last.astype(np.uint8), np.ones((size, size), np.uint8)).astype(bool)
-        overlaps = [int((m & near).sum()) for m in found]
+        around = near(memory.target.mask, TARGET_SEARCH_PX)
+        overlaps = [int((m & around).sum()) for m in found]
         mask = found[int(np.argmax(overlaps))] if max(overlaps) else found[0]
         memory.target = TargetView.from_image(mask, depth)
         memory.target_seen = self._coloured(memory, rgb)
@@ -749,7 +746,7 @@ class PpsAgent(LeafSystem):
         clear of the target (``retreat_index``), at least one edge back from where the arm
         is (a hand still at n_p, stopped there by a beam break, would not move at all), then
         the look, the release and the way back to the start."""
-        path = memory.grasp["plan"]["path"] if memory.grasp.get("plan") else [memory.node]
+        path = memory.grasp["plan"]["path"]  # queued only after a plan
         centres = self.graph.cameras[self.depth_cameras[0]].hand_centre
         k = retreat_index(centres[path, :2], memory.target.centre[:2])
         if memory.q is None and memory.node == path[-1]:
@@ -833,17 +830,19 @@ class PpsAgent(LeafSystem):
 
     def _edge_judge(self, memory: Memory) -> None:
         record = memory.current
+        # Each object is judged on its pixels that neither another object (at either look:
+        # the target pushed in front of an obstacle that stayed put) nor the arm's edge at
+        # n_i (which flickers with image noise where an object shows beside it) covers.
+        arm = {
+            c: near(self.graph.cameras[c].robot[record.i], ARM_EDGE_PX)
+            for c in self.cameras
+            if self.graph.cameras[c].robot is not None
+        }
         pairs = zip(memory.edge_start, memory.objects, strict=True)
         for k, (before, after) in enumerate(pairs):
-            # Judged on its pixels that neither another object (at either look: the target
-            # pushed in front of an obstacle that stayed put) nor the arm's edge at n_i
-            # (which flickers with image noise where the object shows beside it) covers.
             covered = others(memory.edge_start, k, memory.objects)
-            for c in before:
-                robot = self.graph.cameras[c].robot
-                if robot is not None:
-                    arm = near(robot[record.i], ARM_EDGE_PX)
-                    covered[c] = covered[c] | arm if c in covered else arm
+            for c in before.keys() & arm.keys():
+                covered[c] = covered[c] | arm[c] if c in covered else arm[c]
             ious = persistence_ious(before, after, covered)
             record.ious.append(ious)
             record.bumped.append(bool(is_bump(ious, memory.knowledge.thresholds)))
