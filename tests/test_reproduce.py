@@ -344,3 +344,38 @@ def test_a_steps_wall_time_counts_the_attempts_before_it_was_killed(tmp_path, mo
     monkeypatch.setattr(module, "run_step", lambda s, r: running(s, r, "failed"))
     _, _, failed = module.timed_step(step, tmp_path)
     assert 0.3 <= failed < 1.5 and float(clock.read_text()) == pytest.approx(failed, abs=0.1)
+
+
+def test_the_report_opens_with_its_verdict_and_folds_fig_3s_table(tmp_path):
+    """The first table is the verdict; Fig. 3's openings the paper gives no number for stay
+    in its figure, those where it saw no grasp are one row; no copy steps; rounded
+    thresholds; the ablation marks ours and the literal graph; a quick run says its rates
+    confirm nothing."""
+    from pps_drake.report.reproduction import write_report
+
+    folder = tmp_path / "grasp" / "seed5" / "exp1"
+    folder.mkdir(parents=True)
+    papers = {o: None for o in range(0, 101, 5)} | {o: 0.0 for o in range(0, 70, 5)}
+    papers |= {70: 0.17, 100: 1.0}
+    metrics = {}
+    for o, paper in papers.items():
+        count = {"count": int(o >= 90), "n": 4, "rate": int(o >= 90) / 4}
+        metrics[f"grasp@{o}"] = {"ground_truth": count, "perceived": count, "paper": paper}
+    threshold = {"a": 0.6777285047306705, "fit": "two"}
+    results = {"experiment": "grasp-openness", "seed": 5, "trials": 84, "figures": [],
+               "metrics": metrics, "threshold": threshold}  # fmt: skip
+    (folder / "results.json").write_text(json.dumps(results))
+    steps = plan(("reach", "grasp"), [5], FULL)
+    assert any(s.command.startswith("cp ") for s in steps)
+    log = {"settings": {"papers": ["reach", "grasp"], "seeds": [5], "scale": "full"}, "steps": {}}
+    text = write_report(tmp_path, steps, log, FULL).read_text()
+    assert text.index("## Verdict") < text.index("|")
+    section = text.split("### Experiment 1")[1].split("###")[0]
+    assert "grasp at 0-65 % open | 0.0% | 0/56" in section
+    assert "grasp at 70 % open" in section and "grasp at 100 % open" in section
+    assert "grasp at 90 % open" not in section and "in the figure" in section
+    assert "a = 0.68 (two)" in text and "0.6777" not in text
+    assert "\n| cp " not in text and "| pps-drake build-graph" in text
+    assert "confirm or refute nothing" not in text
+    quick = write_report(tmp_path, plan(("grasp",), [5], QUICK), log, QUICK).read_text()
+    assert "confirm or refute nothing" in quick

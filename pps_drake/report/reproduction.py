@@ -18,7 +18,7 @@ from pathlib import Path
 
 from pps_drake.experiments.results import pool_results, wilson_interval
 from pps_drake.graph.store import GraphFileError, graph_summary
-from pps_drake.run_plan import FULL, exp6_graphs
+from pps_drake.run_plan import FULL, LITERAL, OURS, exp6_graphs
 
 PACKAGES = ("pps_drake", "drake", "numpy", "scipy", "networkx", "opencv-python-headless")
 
@@ -247,24 +247,33 @@ def verdict(ground_truth: dict | None, paper: float | None) -> tuple[str, str]:
     return "matches", "the paper's number lies within our 95% interval"
 
 
+def fold_closed(metrics: dict) -> dict:
+    """Fig. 3's closed gripper: every opening where the paper saw no grasp (``grasp@k`` with
+    paper 0), as one row ``grasp@first-last``; the other metrics as they are."""
+    closed = [k for k, m in metrics.items() if k.startswith("grasp@") and m["paper"] == 0.0]
+    if len(closed) < 2:
+        return dict(metrics)
+    folded = {}
+    for kind in ("ground_truth", "perceived"):
+        if any(metrics[k].get(kind) is None for k in closed):
+            folded[kind] = None
+            continue
+        count = sum(metrics[k][kind]["count"] for k in closed)
+        n = sum(metrics[k][kind]["n"] for k in closed)
+        rate = count / n if n else None
+        folded[kind] = {"count": count, "n": n, "rate": rate, "ci95": wilson_interval(count, n)}
+    openings = [k.partition("@")[2] for k in closed]
+    name = f"grasp@{openings[0]}-{openings[-1]}"
+    rest = {k: m for k, m in metrics.items() if k not in closed}
+    return {name: {"paper": 0.0, **folded}} | rest
+
+
 def _verdicts(doc: Document, sections: list[tuple[str, str, dict]]) -> None:
     """The verdict table: one row per number the papers give (``sections``: paper, the
     experiment's title, its pooled metrics)."""
     rows = []
     for paper, title, pooled in sections:
-        metrics = dict(pooled["metrics"])
-        # Fig. 3's closed gripper: every opening where the paper saw no grasp, as one row.
-        closed = [k for k, m in metrics.items() if k.startswith("grasp@") and m["paper"] == 0.0]
-        if len(closed) > 1:
-            count = sum(metrics[k]["ground_truth"]["count"] for k in closed)
-            n = sum(metrics[k]["ground_truth"]["n"] for k in closed)
-            openings = [k.partition("@")[2] for k in closed]
-            name = f"grasp@{openings[0]}-{openings[-1]}"
-            for k in closed:
-                del metrics[k]
-            truth = {"count": count, "n": n, "rate": count / n if n else None}
-            metrics = {name: {"paper": 0.0, "ground_truth": truth | {
-                "ci95": wilson_interval(count, n)}}} | metrics  # fmt: skip
+        metrics = fold_closed(pooled["metrics"])
         for name, m in metrics.items():
             if m.get("paper") is None:
                 continue
@@ -293,15 +302,24 @@ def _experiment_section(
         "ground truth [95%]", "as perceived"]  # fmt: skip
     header += ["perceived = ground truth"]
     header += [f"seed {s}" for s in seeds] if len(seeds) > 1 else []
+    metrics = fold_closed(pooled["metrics"])
+    # Fig. 3's openings without a paper number are in its figure, not in the table.
+    in_figure = [k for k, m in metrics.items() if k.startswith("grasp@") and m["paper"] is None]
+    names = list(next(iter(pooled["metrics"].values()))["runs"]) if pooled["metrics"] else []
     rows = []
-    for name, m in pooled["metrics"].items():
+    for name, m in metrics.items():
+        if name in in_figure:
+            continue
         row = [metric_words(name), _percent(m["paper"]), _counted(m["ground_truth"])]
         row.append(_counted(m["perceived"]))
         row.append(_counted(m.get("agreement")))
         if len(seeds) > 1:
-            row += [_percent(r["rate"]) for r in m["runs"].values()]
+            per_run = m.get("runs", {})
+            row += [_percent(per_run[k]["rate"]) if k in per_run else "" for k in names]
         rows.append(row)
     doc.table(header, rows)
+    if in_figure:
+        doc.para("The openings the paper gives no number for are in the figure.")
     trials = ", ".join(f"seed {seed}: {data['trials']}" for seed, _, data in runs)
     doc.para(f"Trials: {trials}.")
     _notes(doc, runs)
@@ -326,13 +344,14 @@ def _ablation(doc: Document, folders: list[tuple[int, Path]]) -> None:
             continue
         m = pool_results(runs)["metrics"]
         sync = "yes" if g.synchronous and g.swept == "exact" else "no"
+        which = {OURS.out: "ours", LITERAL.out: "the paper's literal graph"}.get(g.out, "")
         rows.append(
-            [g.sampling, g.swept, sync, *(_counted(m[k]["ground_truth"]) for k in METRICS_6)]
+            [which, g.sampling, g.swept, sync] + [_counted(m[k]["ground_truth"]) for k in METRICS_6]
         )
     if len(rows) < 2:
         return
     doc.heading(3, "Experiment 6 in each sampled graph: what each departure adds")
-    header = ["sampling", "swept regions", "synchronous contact"]
+    header = ["graph", "sampling", "swept regions", "synchronous contact"]
     doc.table(header + [f"{k}, ground truth [95%]" for k in METRICS_6], rows)
     doc.para(
         "The same agent (as Experiment 4 left it) and the same environments in every graph; "
@@ -383,7 +402,9 @@ def _notes(doc: Document, runs: list[tuple[int, Path, dict]]) -> None:
             )
         threshold = data.get("threshold")
         if isinstance(threshold, dict) and "a" in threshold:
-            notes.append(f"seed {seed}: change threshold a = {threshold['a']} ({threshold['fit']})")
+            notes.append(
+                f"seed {seed}: change threshold a = {threshold['a']:.2f} ({threshold['fit']})"
+            )
     if notes:
         doc.bullets(notes)
 
@@ -499,6 +520,16 @@ def write_report(root: Path, steps: list, log: dict, scale) -> Path:
         "Ground truth comes from the simulated plant; as perceived is the agent's own "
         "account from its cameras and joints. Rates carry 95% Wilson intervals."
     )
+    if scale.name != "full":
+        doc.para(
+            "What this scale's numbers mean: each rate rests on a few trials, so its 95% "
+            "interval spans tens of points and holds almost any paper number; the reach "
+            "chain learns its thresholds and P(Bump | B) from a few dozen babble moves, which "
+            "may move the object rarely or never (the babbling notes say so), and what it "
+            "learns after them is as thin. The run shows that every step works end to end; "
+            "its rates and verdicts confirm or refute nothing. The papers' scale (no --quick) "
+            "gives numbers that do."
+        )
     doc.bullets(_machine())
     found = {}
     for paper in settings["papers"]:
@@ -530,6 +561,8 @@ def write_report(root: Path, steps: list, log: dict, scale) -> Path:
     doc.heading(2, "Steps")
     rows = []
     for step in steps:
+        if step.command.startswith("cp "):  # an agent file copied for a later step
+            continue
         entry = log["steps"].get(step.key, {})
         outcome = entry.get("outcome", "not run")
         if entry.get("note"):
