@@ -4,7 +4,7 @@ Prints items per second for sampling, collision checking of nodes and edges, nod
 rendering and swept regions, then builds the whole graph with ``build_graph`` and prints its
 per-stage timings. Run by hand:
 
-    python benchmarks/bench_graph.py [--nodes 1001] [--swept exact] [--jobs 2] [--seed 0]
+    python benchmarks/bench_graph.py [--nodes 1001] [--swept exact] [--workers 2] [--seed 0]
         [--sampling uniform|hand-in-view] [--frame-step 0.1]
 """
 
@@ -34,7 +34,7 @@ def main() -> None:
     parser.add_argument("--scenario", default="reach")
     parser.add_argument("--nodes", type=int, default=1001)
     parser.add_argument("--swept", choices=["exact", "hull"], default="exact")
-    parser.add_argument("--jobs", type=int, default=None)
+    parser.add_argument("--workers", type=int, default=None)
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--sampling", choices=SAMPLING, default="uniform")
     parser.add_argument("--frame-step", type=float, default=FRAME_STEP, help="rad")
@@ -80,7 +80,7 @@ def main() -> None:
             frame_step=args.frame_step,
         )
         out = Path(folder) / "graph.h5"
-        report, seconds = _timed(build_graph, scenario, settings, out, False, False, args.jobs)
+        report, seconds = _timed(build_graph, scenario, settings, out, False, False, args.workers)
         size = out.stat().st_size / 1e6
 
     width = 40
@@ -91,7 +91,7 @@ def main() -> None:
     print(
         f"build_graph: {report.nodes} nodes, {report.edges} directed edges "
         f"({report.dropped_edges} dropped), swept={args.swept}, sampling={args.sampling}, "
-        f"jobs={args.jobs or 'all cores'}, "
+        f"workers={args.workers or 'all cores'}, "
         f"{seconds:.0f} s in all, file {size:.0f} MB"
     )
     for stage, stage_seconds in report.seconds.items():

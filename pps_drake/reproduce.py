@@ -421,7 +421,8 @@ class RayEngine:
             import ray
         except ImportError as e:
             raise ReproduceError(
-                "--engine ray needs Ray, an optional extra: pip install -e '.[cluster]'"
+                "--engine ray needs Ray, an optional extra: pip install 'pps_drake[cluster]' "
+                "(from a checkout: pip install -e '.[cluster]')"
             ) from e
         self._ray = ray
         self._started = not ray.is_initialized()

@@ -72,3 +72,42 @@ def test_the_version_names_drake_and_python_and_the_module_runs_as_the_command()
     assert result.returncode == 0, result.stderr
     assert result.stdout.startswith(f"pps-drake {__version__} (drake 1.")
     assert "Python 3.12" in result.stdout
+
+
+def test_every_option_with_a_default_names_it_in_help():
+    """Each subcommand's options that have a default say it in --help."""
+    import argparse
+
+    from pps_drake.cli import build_parser
+    from pps_drake.commands.args import HelpFormatter
+
+    parser = build_parser()
+    commands = next(a for a in parser._actions if isinstance(a, argparse._SubParsersAction))
+    named = 0
+    for name, sub in commands.choices.items():
+        formatter = HelpFormatter(name)
+        for action in sub._actions:
+            if action.default in (None, False, argparse.SUPPRESS) or not action.help:
+                continue
+            assert "default" in formatter._get_help_string(action), (name, action.dest)
+            named += 1
+    assert named >= 8  # --scenario, --duration, --kind, --seed, --method, --paper, ...
+
+
+def test_quiet_and_verbose_set_what_a_command_says(tmp_path):
+    """A command's messages go through logging: -q leaves only warnings and errors, -v adds
+    the details (a build's stage times), before or after the command's name."""
+    out = str(tmp_path / "g.h5")
+    build = ["build-graph", "--kind", "learning", "--swept", "none", "--out"]
+    quiet = subprocess.run(
+        [sys.executable, "-m", "pps_drake", "-q", *build, str(tmp_path / "quiet.h5")],
+        capture_output=True,
+        text=True,
+    )
+    assert quiet.returncode == 0, quiet.stderr
+    assert quiet.stderr == "" and quiet.stdout == ""
+    loud = subprocess.run(
+        [sys.executable, "-m", "pps_drake", *build, out, "-v"], capture_output=True, text=True
+    )
+    assert loud.returncode == 0, loud.stderr
+    assert f"wrote {out}: 9 nodes" in loud.stderr and "stage" in loud.stderr

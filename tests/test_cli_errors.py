@@ -62,7 +62,7 @@ def tiny_graph(tmp_path_factory):
     """A three-node sampled graph of the reach scenario (hull swept regions: no videos)."""
     path = tmp_path_factory.mktemp("graphs") / "tiny.h5"
     result = _cli(
-        "build-graph", "--nodes", 3, "--k", 2, "--swept", "hull", "--seed", 1, "--jobs", 1,
+        "build-graph", "--nodes", 3, "--k", 2, "--swept", "hull", "--seed", 1, "--workers", 1,
         "--out", path,
     )  # fmt: skip
     assert result.returncode == 0, result.stderr
@@ -73,7 +73,7 @@ def tiny_graph(tmp_path_factory):
 def grasp_graph(tmp_path_factory):
     path = tmp_path_factory.mktemp("graphs") / "grasp.h5"
     result = _cli(
-        "build-graph", "--scenario", "grasp", "--nodes", 3, "--k", 2, "--jobs", 1, "--out", path
+        "build-graph", "--scenario", "grasp", "--nodes", 3, "--k", 2, "--workers", 1, "--out", path
     )  # fmt: skip
     assert result.returncode == 0, result.stderr
     return path
@@ -140,8 +140,8 @@ def test_bad_numbers_are_refused_before_anything_is_written(tiny_graph, grasp_gr
             ([*babble, "--trials", "-2"], ["--trials", "-2"]),
             ([*babble, "--seed", "-1"], ["--seed", "-1"]),
             ([*practice, "--workers", "0", "--out", out], ["--workers", "0"]),
-            ([*build, "--jobs", "0"], ["--jobs", "0"]),
-            ([*build, "--jobs", "-1"], ["--jobs", "-1"]),
+            ([*build, "--workers", "0"], ["--workers", "0"]),
+            ([*build, "--workers", "-1"], ["--workers", "-1"]),
             ([*build, "--radius", "-1"], ["radius -1"]),
             ([*build, "--frame-step", "nan"], ["--frame-step", "nan"]),
             (["sim", "--duration", "nan", "--out", out], ["--duration", "nan"]),
@@ -164,7 +164,7 @@ def test_an_experiment_refuses_a_graph_that_cannot_serve_it(tiny_graph, grasp_gr
     depth camera: refused before the first trial, with nothing written."""
     none = tmp_path / "none.h5"
     built = _cli(
-        "build-graph", "--nodes", 3, "--k", 2, "--swept", "none", "--seed", 1, "--jobs", 1,
+        "build-graph", "--nodes", 3, "--k", 2, "--swept", "none", "--seed", 1, "--workers", 1,
         "--out", none,
     )  # fmt: skip
     assert built.returncode == 0, built.stderr
@@ -379,19 +379,20 @@ def test_graph_info_shows_the_settings_of_its_kind(tiny_graph, tmp_path):
 
 # ----------------------------------------------------------------- --help
 def test_help_names_every_argument_and_its_defaults():
-    from pps_drake import cli
+    from pps_drake.commands import build_graph
+    from pps_drake.commands import experiment as experiment_command
     from pps_drake.experiments import grasp, run
     from pps_drake.graph.percepts import FRAME_STEP
 
-    assert cli.FRAME_STEP == FRAME_STEP
-    assert {k: cli.TRIALS[k] for k in run.DEFAULT_TRIALS} == run.DEFAULT_TRIALS
-    assert (cli.TRIALS["grasp"], cli.TRIALS["grasp-reach"]) == (
+    assert build_graph.FRAME_STEP == FRAME_STEP
+    assert {k: experiment_command.TRIALS[k] for k in run.DEFAULT_TRIALS} == run.DEFAULT_TRIALS
+    assert (experiment_command.TRIALS["grasp"], experiment_command.TRIALS["grasp-reach"]) == (
         grasp.PLACEMENTS,
         grasp.PRACTICE_LIMIT,
     )
-    assert cli.TRIALS["grasp-reach-grasps"] == grasp.SOURCE_GRASPS
-    assert cli.TRIALS["grasp-wrist"] == grasp.WRIST_PRACTICE
-    assert cli.WRIST_OFFSETS == grasp.WRIST_OFFSETS
+    assert experiment_command.TRIALS["grasp-reach-grasps"] == grasp.SOURCE_GRASPS
+    assert experiment_command.TRIALS["grasp-wrist"] == grasp.WRIST_PRACTICE
+    assert experiment_command.WRIST_OFFSETS == grasp.WRIST_OFFSETS
     helps = {}
     commands = ("sim", "build-graph", "experiment", "pool", "graph-info", "reproduce")
     results = _cli_all(*([c, "--help"] for c in commands))

@@ -143,7 +143,7 @@ def test_killed_build_resumes_to_the_same_graph(tmp_path):
         "3",
         "--swept",
         "exact",
-        "--jobs",
+        "--workers",
         "2",
     ]
     whole = tmp_path / "whole.h5"

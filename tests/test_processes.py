@@ -33,7 +33,7 @@ def _alive(pid: int) -> bool:
 def test_a_killed_builds_workers_end_too(tmp_path):
     out = tmp_path / "g.h5"
     command = [sys.executable, "-m", "pps_drake.cli", "build-graph", "--scenario", "grasp"]
-    command += ["--kind", "sampled", "--nodes", "400", "--seed", "0", "--jobs", "2"]
+    command += ["--kind", "sampled", "--nodes", "400", "--seed", "0", "--workers", "2"]
     build = subprocess.Popen([*command, "--out", str(out)], stderr=subprocess.DEVNULL)
     workers: list[int] = []
     deadline = time.monotonic() + 120

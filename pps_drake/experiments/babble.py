@@ -17,7 +17,6 @@ import time
 from pathlib import Path
 
 import numpy as np
-from tqdm import tqdm
 
 from pps_drake.agent.knowledge import Knowledge
 from pps_drake.experiments.common import (
@@ -40,6 +39,7 @@ from pps_drake.experiments.world import trial_world
 from pps_drake.graph.pps_graph import PpsGraph
 from pps_drake.learning.bump_table import BumpTable, features_of
 from pps_drake.learning.events import equal_z_threshold, is_bump
+from pps_drake.progress import bar as progress_bar
 from pps_drake.scenario import LoadScenario
 from pps_drake.systems.pps_agent import Task
 
@@ -107,7 +107,7 @@ def run(
             f"rerun with --trials {start} (or more, to extend it), or use another --out"
         )
     clock = time.perf_counter()
-    with tqdm(total=trials, initial=start, desc="babble edges", disable=not progress) as bar:
+    with progress_bar(trials, start, "babble edges", progress) as bar:
         for t in range(start, trials):
             previous = log.records[-1] if log.records else None
             log.append(trial(setting, graph, knowledge, seed, t, name, previous))

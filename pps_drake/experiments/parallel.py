@@ -14,9 +14,8 @@ import multiprocessing
 from collections.abc import Callable
 from concurrent.futures import ProcessPoolExecutor
 
-from tqdm import tqdm
-
 from pps_drake.experiments.results import TrialLog
+from pps_drake.progress import bar as progress_bar
 
 
 def run_jobs(
@@ -36,7 +35,7 @@ def run_jobs(
     todo = list(enumerate(jobs))[start:]
     if not todo:
         return
-    with tqdm(total=len(jobs), initial=start, desc=desc, disable=not progress) as bar:
+    with progress_bar(len(jobs), start, desc, progress) as bar:
         finished: dict[int, dict] = {}
 
         def take(index: int, record: dict) -> None:

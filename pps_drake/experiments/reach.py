@@ -17,7 +17,6 @@ import time
 from pathlib import Path
 
 import numpy as np
-from tqdm import tqdm
 
 from pps_drake.agent.knowledge import Knowledge
 from pps_drake.experiments.common import (
@@ -45,6 +44,7 @@ from pps_drake.learning.naive_bayes import (
     fit_temperature,
     held_out_log_ratios,
 )
+from pps_drake.progress import bar as progress_bar
 from pps_drake.scenario import LoadScenario
 from pps_drake.systems.pps_agent import Task
 
@@ -127,7 +127,7 @@ def run(
         _learn_from_trial(knowledge, record)
     start = time.perf_counter()
     done_before = len(log.records)
-    with tqdm(total=trials, initial=done_before, desc="reach trials", disable=not progress) as bar:
+    with progress_bar(trials, done_before, "reach trials", progress) as bar:
         for t in range(done_before, trials):
             log.append(trial(setting, graph, knowledge, seed, trials, t))
             _learn_from_trial(knowledge, log.records[-1])

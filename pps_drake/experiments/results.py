@@ -4,14 +4,16 @@ log ``DIR/trials.jsonl`` that is both the record and the checkpoint of a batch."
 from __future__ import annotations
 
 import json
+import logging
 import os
-import sys
 from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
 
 from pps_drake.files import write_atomically
+
+log = logging.getLogger(__name__)
 
 
 def metric(
@@ -225,10 +227,12 @@ class TrialLog:
                 with path.open("r+b") as f:
                     f.truncate(end)
                 kept = max(len(lines) - 1, 0)
-                print(
-                    f"pps-drake: {path}: dropped its torn last line ({size - end} bytes of an "
-                    f"interrupted write); {kept} whole trials kept",
-                    file=sys.stderr,
+                log.warning(
+                    "pps-drake: %s: dropped its torn last line (%d bytes of an interrupted "
+                    "write); %d whole trials kept",
+                    path,
+                    size - end,
+                    kept,
                 )
         if lines:
             stored = lines[0].get("header")

@@ -3,12 +3,15 @@
 from __future__ import annotations
 
 import json
+import logging
 from pathlib import Path
 
 from pps_drake.agent.knowledge import AgentFileError, load_knowledge, save_knowledge
 from pps_drake.experiments.results import ExperimentError
 from pps_drake.graph.store import load_graph
 from pps_drake.scenario import DumpScenario, LoadScenario, LoadScenarioText
+
+log = logging.getLogger(__name__)
 
 DEFAULT_TRIALS = {"babble": 72, "reach": 100, "reach-avoid": 25}
 
@@ -67,7 +70,9 @@ def _run_grasp(
     if method == "all":  # every method the agent can make: wrist once it has practised
         methods = tuple(m for m in METHODS if m != "wrist" or "wrist" in knowledge.grasp)
         if "wrist" not in methods:
-            print("grasp: the wrist method is left out until `experiment grasp-wrist` has run")
+            log.warning(
+                "grasp: the wrist method is left out until `experiment grasp-wrist` has run"
+            )
     else:
         if method == "wrist":
             knowledge.require("grasp_wrist", name, agent_path)

@@ -14,14 +14,12 @@ import io
 import json
 import os
 import sqlite3
-import sys
 import time
 from dataclasses import asdict, dataclass, field
 from importlib import metadata
 from pathlib import Path
 
 import numpy as np
-from tqdm import tqdm
 
 from pps_drake.graph import learning_graph, workers
 from pps_drake.graph.percepts import FRAME_STEP
@@ -46,6 +44,7 @@ from pps_drake.perception.masks import (
     without_depth_edges,
     without_gripper,
 )
+from pps_drake.progress import bar as progress_bar
 from pps_drake.scenario import DumpScenario, GraphDefaults, Scenario
 
 # Time stamps (s) at which items are rendered: they fix each item's image noise.
@@ -372,9 +371,7 @@ def _nodes_and_edges(
 
 
 def _bar(total: int, done: int, desc: str, progress: bool):
-    return tqdm(
-        total=total, initial=done, desc=desc, unit="item", disable=not progress, file=sys.stderr
-    )
+    return progress_bar(total, done, desc, progress, unit="item")
 
 
 def build_graph(

@@ -1,0 +1,131 @@
+"""What every command shares: its parser's form (defaults shown in ``--help``, ``-v`` and
+``-q``), the argument types, and the checks of the paths it writes."""
+
+from __future__ import annotations
+
+import argparse
+import math
+from pathlib import Path
+
+
+class UsageError(ValueError):
+    """A command given what it cannot use (a file where a folder belongs, ...)."""
+
+
+class HelpFormatter(argparse.HelpFormatter):
+    """``--help`` names each option's default where its own words do not."""
+
+    def _get_help_string(self, action: argparse.Action) -> str:
+        text = action.help or ""
+        default = action.default
+        if "default" in text or default in (None, False, argparse.SUPPRESS) or not text:
+            return text
+        if isinstance(default, list):
+            default = ",".join(map(str, default))
+        return f"{text} (default {default})"
+
+
+def verbosity() -> argparse.ArgumentParser:
+    """``-v`` and ``-q``, accepted before the command or after it."""
+    common = argparse.ArgumentParser(add_help=False)
+    group = common.add_mutually_exclusive_group()
+    group.add_argument(
+        "-v", "--verbose", action="store_true", default=argparse.SUPPRESS,
+        help="say more: each stage's time, each step's command",
+    )  # fmt: skip
+    group.add_argument(
+        "-q", "--quiet", action="store_true", default=argparse.SUPPRESS,
+        help="say only warnings and errors; no progress bars",
+    )  # fmt: skip
+    return common
+
+
+def add_command(commands, name: str, **kwargs) -> argparse.ArgumentParser:
+    """A command's parser, in the common form."""
+    return commands.add_parser(name, formatter_class=HelpFormatter, parents=[verbosity()], **kwargs)
+
+
+def output_folder(path: str, flag: str = "--out") -> Path:
+    """``path`` as a folder to write into: not a file, nor inside one."""
+    path = Path(path)
+    if path.exists() and not path.is_dir():
+        raise UsageError(f"{flag} {path}: is a file; expected a folder to write into")
+    _no_file_above(path, flag)
+    _can_write(path, flag, folder=True)
+    return path
+
+
+def output_file(path: str, flag: str, suffix: str | None = None) -> Path:
+    """``path`` as a file to write: not a folder, nor inside a file; ``suffix`` its type."""
+    path = Path(path)
+    if path.is_dir():
+        raise UsageError(f"{flag} {path}: is a folder; expected a file name")
+    if suffix and path.suffix.lower() != suffix:
+        raise UsageError(f"{flag} {path}: expected a {suffix} file name")
+    _no_file_above(path, flag)
+    _can_write(path, flag)
+    return path
+
+
+def _can_write(path: Path, flag: str, folder: bool = False) -> None:
+    from pps_drake.files import unwritable
+
+    why = unwritable(path, folder)
+    if why:
+        raise UsageError(f"{flag} {path}: {why}")
+
+
+def _no_file_above(path: Path, flag: str) -> None:
+    for parent in path.parents:
+        if parent.exists():
+            if not parent.is_dir():
+                raise UsageError(f"{flag} {path}: {parent} is a file, not a folder")
+            return
+
+
+def positive_float(unit: str):
+    """An argparse type: a finite number above 0 (of ``unit``)."""
+
+    def parse(text: str) -> float:
+        try:
+            value = float(text)
+        except ValueError:
+            value = float("nan")
+        if not (math.isfinite(value) and value > 0):
+            raise argparse.ArgumentTypeError(f"expected a positive number of {unit}, got {text}")
+        return value
+
+    return parse
+
+
+def whole(least: int, what: str):
+    """An argparse type: a whole number of at least ``least``."""
+
+    def parse(text: str) -> int:
+        try:
+            value = int(text)
+        except ValueError:
+            value = least - 1
+        if value < least:
+            raise argparse.ArgumentTypeError(f"expected {what}, got {text!r}")
+        return value
+
+    return parse
+
+
+count = whole(1, "a whole number of at least 1")
+non_negative = whole(0, "a whole number of at least 0")
+
+
+def seed_list(text: str) -> list[int]:
+    """An argparse type: seeds separated by commas, each a whole number of at least 0,
+    none twice."""
+    if any(not part.strip() for part in text.split(",")):
+        raise argparse.ArgumentTypeError(f"an empty seed in {text!r}; expected e.g. 1,2,3")
+    seeds = [non_negative(part.strip()) for part in text.split(",")]
+    if len(set(seeds)) != len(seeds):
+        raise argparse.ArgumentTypeError(f"a seed is given twice in {text!r}")
+    return seeds
+
+
+WORKERS_HELP = "worker processes (default one per core; the same results for any count)"
