@@ -67,6 +67,7 @@ def configure_logging(verbose: bool = False, quiet: bool = False) -> None:
     log.addHandler(_Stderr())
     log.setLevel(level)
     log.propagate = False
+    logging.getLogger("drake").setLevel(logging.WARNING if quiet else logging.INFO)
     if quiet:
         os.environ["TQDM_DISABLE"] = "1"
 

@@ -25,3 +25,19 @@ def test_notebook_executes(path, tmp_path):
         kernel_name="python3",
         resources={"metadata": {"path": str(tmp_path)}},
     ).execute()
+
+
+@pytest.mark.parametrize("path", NOTEBOOKS, ids=[p.name for p in NOTEBOOKS])
+def test_notebook_is_stored_with_its_outputs_and_run_time(path):
+    """Each notebook is kept as it ran (a reader sees its figures without running it), says
+    how long it runs, and works in a folder of its own rather than beside itself."""
+    import re
+
+    notebook = nbformat.read(path, as_version=4)
+    code = [c for c in notebook.cells if c.cell_type == "code"]
+    assert all(c.get("execution_count") for c in code), "a cell was not run"
+    images = [o for c in code for o in c.outputs if "image/png" in o.get("data", {})]
+    assert images, "no figure stored"
+    assert not [o for c in code for o in c.outputs if o.get("output_type") == "error"]
+    assert re.search(r"runs in about \d+(\.\d)? (s|min) on 2 cores", notebook.cells[0].source)
+    assert "tempfile.mkdtemp" in code[0].source and "os.chdir" in code[0].source

@@ -1,40 +1,15 @@
-"""The PPS agent as a Drake system (reach paper §I.C–D, §II.C–I).
-
-Inputs: every camera's colour image and the measured joint angles; with a graph of RGB-D
-percepts (the grasp paper) also the depth image and the gripper's state, its measured
-opening and whether its reflex holds it closed (the hand's proprioception); nothing else.
-Outputs: the commanded arm configuration, which moves along PPS Graph edges by linear
-interpolation in joint space, the gripper opening and the ungrasp command, and a status
-vector [edges completed, sync points passed, done] by which an experiment follows the trial.
-
-Grasp trials (``Task.mode == "grasp"``, grasp paper §IV–VI) move along the planned path
-once (no forward-back-forward), with the gripper at ``Task.opening``: look at the target
-from the start node (twice), plan (``agent.grasping``), go to n_p and make the final move (for
-``cosine-servo`` a closed loop of looks and small steps, ``_servo``), retreat to n_p and
-look whether the object followed the hand in the reflex's grip, let go (``ungrasp``) if it
-did or the hand has closed, go back along the path and look at the target again.
-
-Every edge is traversed forward-back-forward (§II.C): the agent looks at n_i (O_k(n_i, c)),
-moves to n_j, back to n_i, looks again (O''_k(n_i, c)), and moves to n_j once more; a Bump
-is judged from the two looks at n_i (eq. 8).
-
-Its plan lives in abstract state (``Memory``) and is advanced by a periodic update. The
-graph is the system's own; the trial's ``Task`` and what the agent has learned so far
-(``Knowledge``, read at planning time) come with the state, so that one agent in one
-workcell runs trial after trial: ``start`` sets a context up for the next one. Between
-trials an experiment learns from the trial's records into the ``Knowledge`` it passes next.
-"""
+"""Grasp trials (grasp paper §IV-VI): look at the target from the start node (twice),
+plan (``agent.grasping``), go to n_p and make the final move (for ``cosine-servo`` and
+``closed-loop`` a loop of looks and small steps, ``_servo``), retreat and look whether the
+object followed the hand in the reflex's grip, let go, go back and look again. Mixed into
+``PpsAgent``: it uses the agent's graph, depth camera and gripper ports."""
 
 from __future__ import annotations
 
-import copy
 import functools
-from dataclasses import dataclass, field
 
 import numpy as np
-from pydrake.common.value import AbstractValue
-from pydrake.systems.framework import BasicVector, Context, LeafSystem, State
-from pydrake.systems.sensors import ImageDepth32F, ImageRgba8U
+from pydrake.systems.framework import Context
 
 from pps_drake.agent.grasping import (
     REAIM_SHARE,
@@ -57,24 +32,13 @@ from pps_drake.agent.grasping import (
     retreat_index,
     target_moved,
 )
-from pps_drake.agent.knowledge import Knowledge
 from pps_drake.agent.perception import (
     CHANGE_THRESHOLD,
     MIN_OBJECT_AREA,
-    ObjectViews,
-    first_views,
-    others,
-    persistence_ious,
     segment,
-    track,
 )
-from pps_drake.graph.pps_graph import PpsGraph
 from pps_drake.learning.approach import ApproachModel
-from pps_drake.learning.edge_index import EdgeIndex
-from pps_drake.learning.events import is_bump
-from pps_drake.learning.features import d_vector, edge_features, features_without
 from pps_drake.perception.masks import (
-    ARM_EDGE_PX,
     clear_of,
     colour_of,
     connected_components,
@@ -83,8 +47,14 @@ from pps_drake.perception.masks import (
     near,
 )
 from pps_drake.planning.grasp import scaled
-from pps_drake.planning.reach_avoid import plan_reach
 from pps_drake.planning.wrist import fit_wrist_sweep, wrist_target
+from pps_drake.systems.pps_agent.state import (
+    CLOSED_BY,
+    DECISION_PERIOD,
+    RELEASE,
+    SETTLE,
+    Memory,
+)
 
 GRASP_STEPS = (
     "look_target",
@@ -102,274 +72,16 @@ GRASP_STEPS = (
     "halt_on_beam",
     "retreat",
 )
-DECISION_PERIOD = 0.02  # s
-JOINT_SPEED = 0.5  # rad/s of the fastest joint: the speed at which the graph's videos were made
-MIN_MOVE = 0.3  # s
-SETTLE = 0.3  # s at the end of every move before the next step
-RELEASE = 1.0  # s the ungrasp command is held
-CLOSED_BY = 0.1  # the hand has closed when it is this much less open than commanded
 
 
-@dataclass
-class EdgeRecord:
-    """One forward-back-forward traversal as the agent perceived it."""
-
-    edge: int
-    i: int
-    j: int
-    features: list[list[str]]  # B per object (eq. 9), from the look before the move
-    d: list[list[float]]  # D per object (eq. 10)
-    ious: list[dict[str, float | None]]  # IOU(O, O'') per object and camera
-    bumped: list[bool]  # perceived Bump per object (eq. 8)
-    t_start: float = 0.0
-    t_end: float = 0.0
-
-
-@dataclass
-class Task:
-    """What the experimenter asks: ``babble`` (random edges), ``reach`` (the first object
-    presented is the target) or ``reach-avoid`` (target presented alone first, then the
-    obstacles; the agent waits at a sync point while they are placed)."""
-
-    mode: str = "babble"
-    objects: int = 1
-    seed: int = 0
-    # Babbling along these edges in turn instead of random ones (an experimenter's script).
-    edges: tuple[int, ...] = ()
-    # Grasp trials: the method of agent.grasping.METHODS, the gripper opening in [0, 1]
-    # during the approach, and optionally a trajectory to repeat instead of planning one
-    # (Experiment 1): ``replay`` = {"path": [...], "n_f": int | None, "q_final": [...] | None}.
-    method: str = "baseline"
-    opening: float = 1.0
-    replay: dict | None = None
-    # ``wrist``: the angle (rad, in [0, π)) the agent turns the opening to from the target's
-    # axis: the one it learned (grasp-wrist), or each in turn while it practises.
-    wrist_offset: float | None = None
-    # Whether the agent uses synchronous contact where its graph has the moments for it
-    # (off: the ablation of the reach report).
-    synchronous: bool = True
-
-
-@dataclass
-class Memory:
-    node: int
-    queue: list[tuple] = field(default_factory=list)
-    motion: tuple | None = None  # (q_from, q_to, t_start, duration)
-    busy_until: float = 0.0
-    objects: list[ObjectViews] = field(default_factory=list)
-    edge_start: list[ObjectViews] | None = None
-    current: EdgeRecord | None = None
-    log: list[EdgeRecord] = field(default_factory=list)
-    plan: list[int] = field(default_factory=list)
-    plan_info: dict = field(default_factory=dict)
-    edges_done: int = 0
-    syncs: int = 0
-    done: bool = False
-    q: np.ndarray | None = None  # commanded configuration when off the graph's nodes
-    opening: float = 1.0
-    ungrasp: float = 0.0
-    target: TargetView | None = None
-    servo_goals: list = field(default_factory=list)  # of the closed-loop final move
-    # ``closed-loop``: the target's colour at the first look, by which it is re-found, its
-    # pixels of that colour when the attempt was planned, and whether a beam break stops the
-    # arm where it is (during the final move).
-    target_colour: np.ndarray | None = None
-    target_seen: np.ndarray | None = None
-    first_target: TargetView | None = None  # the target as the first look saw it
-    halt_on_beam: bool = False
-    grasp: dict = field(default_factory=dict)  # what a grasp trial planned and perceived
-    task: Task = field(default_factory=Task)  # what the experimenter asks of this trial
-    knowledge: Knowledge = field(default_factory=Knowledge)  # what the agent has learned
-
-    def __deepcopy__(self, memo) -> Memory:
-        """Drake copies the agent's state at every decision (``_update``), and a full deep
-        copy of a growing log was a seventh of a trial's time. The copy is one level deep:
-        its own lists and dicts, sharing what they hold (records, masks) with the state it
-        came from, which the simulator then discards."""
-        copied = copy.copy(self)
-        for name, value in vars(self).items():
-            if isinstance(value, list | dict):
-                setattr(copied, name, type(value)(value))
-        return copied
-
-
-class PpsAgent(LeafSystem):
-    """The agent over ``graph``; ``knowledge`` and ``task`` are those of a context's default
-    state (``start`` gives a context others)."""
-
-    def __init__(
-        self, graph: PpsGraph, knowledge: Knowledge | None = None, task: Task | None = None
-    ):
-        super().__init__()
-        graph = graph.sealed()  # the agent's own part of the graph, no scenario
-        self.graph = graph
-        self.cameras = sorted(graph.cameras)
-        self._shape = graph.cameras[self.cameras[0]].rgb.shape[1:3]
-        # Whether the graph has the moments of synchronous contact (a task may not use them).
-        self._moments = all(graph.cameras[c].moments is not None for c in self.cameras)
-        self._arm = all(graph.cameras[c].arm_moments is not None for c in self.cameras)
-        h, w = self._shape
-        self._images = {
-            c: self.DeclareAbstractInputPort(
-                f"{c}.rgb_image", AbstractValue.Make(ImageRgba8U(w, h))
-            )
-            for c in self.cameras
-        }
-        self._position = self.DeclareVectorInputPort("position_measured", 7)
-        self.depth_cameras = [c for c in self.cameras if graph.cameras[c].depth is not None]
-        self._depths = {
-            c: self.DeclareAbstractInputPort(
-                f"{c}.depth_image", AbstractValue.Make(ImageDepth32F(w, h))
-            )
-            for c in self.depth_cameras
-        }
-        if self.depth_cameras:
-            # [measured opening in [0, 1], 1. while the Palmar reflex holds the hand closed]
-            self._gripper = self.DeclareVectorInputPort("gripper_state", 2)
-        memory = self.initial_memory(task or Task(), knowledge or Knowledge())
-        self._memory = self.DeclareAbstractState(AbstractValue.Make(memory))
-        self.DeclarePeriodicUnrestrictedUpdateEvent(DECISION_PERIOD, 0.0, self._update)
-        self.DeclareVectorOutputPort(
-            "arm_position",
-            7,
-            self._calc_arm,
-            prerequisites_of_calc={self.all_state_ticket(), self.time_ticket()},
-        )
-        self.DeclareVectorOutputPort(
-            "gripper_opening",
-            1,
-            lambda c, o: o.SetFromVector([self.memory(c).opening]),
-            prerequisites_of_calc={self.all_state_ticket()},
-        )
-        self.DeclareVectorOutputPort(
-            "ungrasp",
-            1,
-            lambda c, o: o.SetFromVector([self.memory(c).ungrasp]),
-            prerequisites_of_calc={self.all_state_ticket()},
-        )
-        self.DeclareVectorOutputPort(
-            "status", 3, self._calc_status, prerequisites_of_calc={self.all_state_ticket()}
-        )
-
-    # ----------------------------------------------------------------- access
-    def memory(self, context: Context) -> Memory:
-        return context.get_abstract_state(self._memory).get_value()
-
-    def initial_memory(self, task: Task, knowledge: Knowledge) -> Memory:
-        """The state a trial of ``task`` starts from: find out where the arm is
-        (proprioception), then look before acting."""
-        steps = {
-            "babble": [("look", "first")],
-            "reach": [("look", "first"), ("plan",)],
-            "reach-avoid": [("look", "first"), ("sync",), ("look", "all"), ("plan",)],
-            "grasp": [("look_target",), ("look_target_again",), ("plan_grasp",)],
-        }
-        if task.mode not in steps:
-            raise ValueError(f"unknown task mode {task.mode!r}")
-        if task.mode == "grasp" and not self.depth_cameras:
-            raise ValueError("a grasp task needs a graph of RGB-D percepts (a depth camera)")
-        memory = Memory(node=0, task=task, knowledge=knowledge)
-        memory.queue = [("locate",), *steps[task.mode]]
-        return memory
-
-    def start(self, context: Context, task: Task, knowledge: Knowledge) -> None:
-        """Sets the agent's state in its ``context`` to the start of a trial of ``task`` with
-        ``knowledge``."""
-        context.get_mutable_abstract_state(self._memory).set_value(
-            self.initial_memory(task, knowledge)
-        )
-
-    @functools.cached_property
-    def _topology(self):
-        """The graph as networkx, for the reach planner."""
-        return self.graph.to_networkx()
+class Grasping:
+    """The grasping behaviour of ``PpsAgent`` (module docstring)."""
 
     @functools.cached_property
     def _planner(self) -> GraspPlanner:
         """The grasp planner over the first depth camera's percepts."""
         return GraspPlanner.of(self.graph, self.depth_cameras[0])
 
-    # ----------------------------------------------------------------- outputs
-    def _calc_arm(self, context: Context, output: BasicVector) -> None:
-        memory = self.memory(context)
-        if memory.motion is None:
-            output.SetFromVector(self._commanded(memory))
-            return
-        q0, q1, t0, duration = memory.motion
-        s = np.clip((context.get_time() - t0) / duration, 0.0, 1.0)
-        output.SetFromVector(q0 + s * (q1 - q0))
-
-    def _calc_status(self, context: Context, output: BasicVector) -> None:
-        memory = self.memory(context)
-        output.SetFromVector([memory.edges_done, memory.syncs, float(memory.done)])
-
-    def _commanded(self, memory: Memory) -> np.ndarray:
-        """Where the agent last sent its arm: its node, or ``memory.q`` when off the nodes."""
-        return self.graph.q[memory.node] if memory.q is None else memory.q
-
-    # ----------------------------------------------------------------- decisions
-    def _update(self, context: Context, state: State) -> None:
-        # ``state`` is Drake's copy of the current state: change it in place.
-        memory: Memory = state.get_mutable_abstract_state(self._memory).get_value()
-        t = context.get_time()
-        if memory.halt_on_beam and self._gripper.Eval(context)[1] > 0.5:
-            self._halt(memory, t)
-        while t + 1e-9 >= memory.busy_until and not memory.done:
-            if not memory.queue:
-                if memory.task.mode == "babble":
-                    self._enqueue_edge(memory, self._random_edge(memory))
-                else:
-                    memory.done = True
-                    break
-            step = memory.queue.pop(0)
-            if self._do(step, memory, context, t):
-                break  # the step takes time (a move) or hands over to the experimenter
-
-    def _do(self, step: tuple, memory: Memory, context: Context, t: float) -> bool:
-        kind = step[0]
-        if kind in ("move", "move_q"):
-            q0 = self._commanded(memory)
-            q1 = self.graph.q[step[1]] if kind == "move" else np.asarray(step[1], float)
-            duration = max(np.abs(q1 - q0).max() / JOINT_SPEED, MIN_MOVE)
-            memory.motion = (q0, q1, t, duration)
-            if kind == "move":
-                memory.node, memory.q = step[1], None
-            else:
-                memory.q = q1
-            memory.busy_until = t + duration + SETTLE
-            return True
-        if kind in GRASP_STEPS:
-            return self._grasp_step(step, memory, context, t)
-        if kind == "locate":
-            q = self._position.Eval(context)
-            memory.node = int(np.argmin(np.linalg.norm(self.graph.q - q, axis=1)))
-            return False
-        if kind == "look":
-            self._look(step[1], memory, context)
-            return False
-        if kind == "sync":
-            memory.halt_on_beam = False
-            memory.syncs += 1
-            memory.busy_until = t + DECISION_PERIOD  # the experimenter acts in between
-            return True
-        if kind == "plan":
-            self._plan(memory)
-            return False
-        if kind == "edge_start":
-            self._edge_start(step[1], memory, t)
-            return False
-        if kind == "edge_judge":
-            self._edge_judge(memory)
-            return False
-        if kind == "edge_end":
-            memory.current.t_end = t
-            memory.log.append(memory.current)
-            memory.current = None
-            memory.edges_done += 1
-            return False
-        raise ValueError(f"unknown step {step!r}")
-
-    # ----------------------------------------------------------------- grasp trials
     def _camera_view(self, context: Context) -> tuple[str, np.ndarray, np.ndarray]:
         camera = self.depth_cameras[0]
         rgb = self._images[camera].Eval(context).data[..., :3]
@@ -759,120 +471,6 @@ class PpsAgent(LeafSystem):
             *[("move", n) for n in reversed(path[:k])],
             ("look_end",),
         ]
-
-    def _random_edge(self, memory: Memory) -> int:
-        if memory.task.edges:
-            return memory.task.edges[memory.edges_done % len(memory.task.edges)]
-        # One draw per edge from (seed, edges done): the state holds no random generator.
-        out = self.graph.out_edges(memory.node)
-        rng = np.random.default_rng([memory.task.seed, memory.edges_done])
-        return int(out[rng.integers(len(out))])
-
-    def _enqueue_edge(self, memory: Memory, e: int) -> None:
-        i, j = (int(v) for v in self.graph.edges[e])
-        memory.queue += [
-            ("look", "O"),
-            ("edge_start", e),
-            ("move", j),
-            ("move", i),
-            ("look", "O''"),
-            ("edge_judge",),
-            ("move", j),
-            ("edge_end",),
-        ]
-
-    # ----------------------------------------------------------------- perception
-    def _look(self, tag: str, memory: Memory, context: Context) -> None:
-        """Segments the foreground objects at the current node and follows their identity."""
-        count = 1 if tag == "first" and memory.task.mode == "reach-avoid" else memory.task.objects
-        # At the first look the objects are the largest components; afterwards every
-        # component is a candidate, so that a small object is still followed when the arm's
-        # own edges flicker into larger specks of change.
-        limit = count if not memory.objects else None
-        found = {}
-        for c in self.cameras:
-            image = self._images[c].Eval(context).data[..., :3]
-            found[c] = segment(image, self.graph.cameras[c].rgb[memory.node], limit)
-        if not memory.objects:
-            memory.objects = first_views(found, count, self._shape)
-        else:
-            previous = memory.objects + [{} for _ in range(count - len(memory.objects))]
-            # Back at n_i for O'' the arm stands as it did for O, so an object unseen in a
-            # camera then cannot have come into view by the arm's moving away.
-            memory.objects = track(previous, found, self._shape, appear=tag != "O''")
-
-    def _features(self, e: int, views: ObjectViews, task: Task) -> frozenset[str]:
-        """The feature set of edge e and an object: B (eq. 9), synchronous contact and the
-        arm's contact (learning.features.edge_features)."""
-        cameras = self.cameras
-        swept = {c: self.graph.cameras[c].swept[e] for c in cameras}
-        moments = arm = None
-        if self._moments and task.synchronous:
-            moments = {c: self.graph.cameras[c].moments[e] for c in cameras}
-        if self._arm:
-            arm = {c: self.graph.cameras[c].arm_moments[e] for c in cameras}
-        return edge_features(swept, moments, views, arm)
-
-    def _edge_start(self, e: int, memory: Memory, t: float) -> None:
-        i, j = (int(v) for v in self.graph.edges[e])
-        swept = {c: self.graph.cameras[c].swept[e] for c in self.cameras}
-        memory.edge_start = [dict(views) for views in memory.objects]
-        memory.current = EdgeRecord(
-            edge=e,
-            i=i,
-            j=j,
-            features=[sorted(self._features(e, views, memory.task)) for views in memory.objects],
-            d=[d_vector(swept, views, self.cameras).tolist() for views in memory.objects],
-            ious=[],
-            bumped=[],
-            t_start=t,
-        )
-
-    def _edge_judge(self, memory: Memory) -> None:
-        record = memory.current
-        # Each object is judged on its pixels that neither another object (at either look:
-        # the target pushed in front of an obstacle that stayed put) nor the arm's edge at
-        # n_i (which flickers with image noise where an object shows beside it) covers.
-        arm = {
-            c: near(self.graph.cameras[c].robot[record.i], ARM_EDGE_PX)
-            for c in self.cameras
-            if self.graph.cameras[c].robot is not None
-        }
-        pairs = zip(memory.edge_start, memory.objects, strict=True)
-        for k, (before, after) in enumerate(pairs):
-            covered = others(memory.edge_start, k, memory.objects)
-            for c in before.keys() & arm.keys():
-                covered[c] = covered[c] | arm[c] if c in covered else arm[c]
-            ious = persistence_ious(before, after, covered)
-            record.ious.append(ious)
-            record.bumped.append(bool(is_bump(ious, memory.knowledge.thresholds)))
-
-    # ----------------------------------------------------------------- planning
-    def _plan(self, memory: Memory) -> None:
-        """Chooses the reach trajectory from the current node (§II.F, eqs. 12–15;
-        ``planning.reach_avoid.plan_reach``)."""
-        index = EdgeIndex.of(self.graph)
-        if not (self._moments and memory.task.synchronous):  # none, or the task turned them off
-            index = index.without_moments()
-        # P(Bump | B) over the feature sets this graph gives its edges.
-        table = memory.knowledge.bump_table.projected(
-            features_without(index.moments is not None, index.arm is not None)
-        )
-        plan = plan_reach(
-            index,
-            self._topology,
-            self.graph.edges,
-            memory.node,
-            memory.objects,
-            table,
-            memory.knowledge.naive_bayes,
-            memory.knowledge.cameras or self.cameras,
-            avoid=memory.task.mode == "reach-avoid",
-        )
-        memory.plan = plan.trajectory
-        memory.plan_info = {**memory.plan_info, **plan.info}
-        for e in plan.trajectory:
-            self._enqueue_edge(memory, e)
 
 
 def _stalled(trace: list[dict], phase: int, looks: int = SERVO_STALL) -> bool:

@@ -1,0 +1,119 @@
+"""Babbling (reach paper §II.C-D): random edges traversed forward-back-forward, the
+looks at n_i before and after, and the Bump judged from them (eq. 8), with the edge's
+feature set B (eq. 9) and D (eq. 10). Mixed into ``PpsAgent``: it uses the agent's graph,
+cameras and image ports."""
+
+from __future__ import annotations
+
+import numpy as np
+from pydrake.systems.framework import Context
+
+from pps_drake.agent.perception import (
+    ObjectViews,
+    first_views,
+    others,
+    persistence_ious,
+    segment,
+    track,
+)
+from pps_drake.learning.events import is_bump
+from pps_drake.learning.features import d_vector, edge_features
+from pps_drake.perception.masks import (
+    ARM_EDGE_PX,
+    near,
+)
+from pps_drake.systems.pps_agent.state import (
+    EdgeRecord,
+    Memory,
+    Task,
+)
+
+
+class Babbling:
+    """The babbling behaviour of ``PpsAgent`` (module docstring)."""
+
+    def _random_edge(self, memory: Memory) -> int:
+        if memory.task.edges:
+            return memory.task.edges[memory.edges_done % len(memory.task.edges)]
+        # One draw per edge from (seed, edges done): the state holds no random generator.
+        out = self.graph.out_edges(memory.node)
+        rng = np.random.default_rng([memory.task.seed, memory.edges_done])
+        return int(out[rng.integers(len(out))])
+
+    def _enqueue_edge(self, memory: Memory, e: int) -> None:
+        i, j = (int(v) for v in self.graph.edges[e])
+        memory.queue += [
+            ("look", "O"),
+            ("edge_start", e),
+            ("move", j),
+            ("move", i),
+            ("look", "O''"),
+            ("edge_judge",),
+            ("move", j),
+            ("edge_end",),
+        ]
+
+    def _look(self, tag: str, memory: Memory, context: Context) -> None:
+        """Segments the foreground objects at the current node and follows their identity."""
+        count = 1 if tag == "first" and memory.task.mode == "reach-avoid" else memory.task.objects
+        # At the first look the objects are the largest components; afterwards every
+        # component is a candidate, so that a small object is still followed when the arm's
+        # own edges flicker into larger specks of change.
+        limit = count if not memory.objects else None
+        found = {}
+        for c in self.cameras:
+            image = self._images[c].Eval(context).data[..., :3]
+            found[c] = segment(image, self.graph.cameras[c].rgb[memory.node], limit)
+        if not memory.objects:
+            memory.objects = first_views(found, count, self._shape)
+        else:
+            previous = memory.objects + [{} for _ in range(count - len(memory.objects))]
+            # Back at n_i for O'' the arm stands as it did for O, so an object unseen in a
+            # camera then cannot have come into view by the arm's moving away.
+            memory.objects = track(previous, found, self._shape, appear=tag != "O''")
+
+    def _features(self, e: int, views: ObjectViews, task: Task) -> frozenset[str]:
+        """The feature set of edge e and an object: B (eq. 9), synchronous contact and the
+        arm's contact (learning.features.edge_features)."""
+        cameras = self.cameras
+        swept = {c: self.graph.cameras[c].swept[e] for c in cameras}
+        moments = arm = None
+        if self._moments and task.synchronous:
+            moments = {c: self.graph.cameras[c].moments[e] for c in cameras}
+        if self._arm:
+            arm = {c: self.graph.cameras[c].arm_moments[e] for c in cameras}
+        return edge_features(swept, moments, views, arm)
+
+    def _edge_start(self, e: int, memory: Memory, t: float) -> None:
+        i, j = (int(v) for v in self.graph.edges[e])
+        swept = {c: self.graph.cameras[c].swept[e] for c in self.cameras}
+        memory.edge_start = [dict(views) for views in memory.objects]
+        memory.current = EdgeRecord(
+            edge=e,
+            i=i,
+            j=j,
+            features=[sorted(self._features(e, views, memory.task)) for views in memory.objects],
+            d=[d_vector(swept, views, self.cameras).tolist() for views in memory.objects],
+            ious=[],
+            bumped=[],
+            t_start=t,
+        )
+
+    def _edge_judge(self, memory: Memory) -> None:
+        record = memory.current
+        # Each object is judged on its pixels that neither another object (at either look:
+        # the target pushed in front of an obstacle that stayed put) nor the arm's edge at
+        # n_i (which flickers with image noise where an object shows beside it) covers.
+        arm = {
+            c: near(self.graph.cameras[c].robot[record.i], ARM_EDGE_PX)
+            for c in self.cameras
+            if self.graph.cameras[c].robot is not None
+        }
+        pairs = zip(memory.edge_start, memory.objects, strict=True)
+        for k, (before, after) in enumerate(pairs):
+            covered = others(memory.edge_start, k, memory.objects)
+            for c in before.keys() & arm.keys():
+                covered[c] = covered[c] | arm[c] if c in covered else arm[c]
+            ious = persistence_ious(before, after, covered)
+            record.ious.append(ious)
+            record.bumped.append(bool(is_bump(ious, memory.knowledge.thresholds)))

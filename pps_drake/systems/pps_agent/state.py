@@ -1,0 +1,104 @@
+"""What the agent keeps between decisions (``Memory``, Drake abstract state), what the
+experimenter asks of a trial (``Task``), one edge's traversal as perceived
+(``EdgeRecord``), and the timing of its moves."""
+
+from __future__ import annotations
+
+import copy
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from pps_drake.agent.grasping import TargetView
+from pps_drake.agent.knowledge import Knowledge
+from pps_drake.agent.perception import ObjectViews
+
+DECISION_PERIOD = 0.02  # s
+JOINT_SPEED = 0.5  # rad/s of the fastest joint: the speed at which the graph's videos were made
+MIN_MOVE = 0.3  # s
+SETTLE = 0.3  # s at the end of every move before the next step
+RELEASE = 1.0  # s the ungrasp command is held
+CLOSED_BY = 0.1  # the hand has closed when it is this much less open than commanded
+
+
+@dataclass
+class EdgeRecord:
+    """One forward-back-forward traversal as the agent perceived it."""
+
+    edge: int
+    i: int
+    j: int
+    features: list[list[str]]  # B per object (eq. 9), from the look before the move
+    d: list[list[float]]  # D per object (eq. 10)
+    ious: list[dict[str, float | None]]  # IOU(O, O'') per object and camera
+    bumped: list[bool]  # perceived Bump per object (eq. 8)
+    t_start: float = 0.0
+    t_end: float = 0.0
+
+
+@dataclass
+class Task:
+    """What the experimenter asks: ``babble`` (random edges), ``reach`` (the first object
+    presented is the target) or ``reach-avoid`` (target presented alone first, then the
+    obstacles; the agent waits at a sync point while they are placed)."""
+
+    mode: str = "babble"
+    objects: int = 1
+    seed: int = 0
+    # Babbling along these edges in turn instead of random ones (an experimenter's script).
+    edges: tuple[int, ...] = ()
+    # Grasp trials: the method of agent.grasping.METHODS, the gripper opening in [0, 1]
+    # during the approach, and optionally a trajectory to repeat instead of planning one
+    # (Experiment 1): ``replay`` = {"path": [...], "n_f": int | None, "q_final": [...] | None}.
+    method: str = "baseline"
+    opening: float = 1.0
+    replay: dict | None = None
+    # ``wrist``: the angle (rad, in [0, π)) the agent turns the opening to from the target's
+    # axis: the one it learned (grasp-wrist), or each in turn while it practises.
+    wrist_offset: float | None = None
+    # Whether the agent uses synchronous contact where its graph has the moments for it
+    # (off: the ablation of the reach report).
+    synchronous: bool = True
+
+
+@dataclass
+class Memory:
+    node: int
+    queue: list[tuple] = field(default_factory=list)
+    motion: tuple | None = None  # (q_from, q_to, t_start, duration)
+    busy_until: float = 0.0
+    objects: list[ObjectViews] = field(default_factory=list)
+    edge_start: list[ObjectViews] | None = None
+    current: EdgeRecord | None = None
+    log: list[EdgeRecord] = field(default_factory=list)
+    plan: list[int] = field(default_factory=list)
+    plan_info: dict = field(default_factory=dict)
+    edges_done: int = 0
+    syncs: int = 0
+    done: bool = False
+    q: np.ndarray | None = None  # commanded configuration when off the graph's nodes
+    opening: float = 1.0
+    ungrasp: float = 0.0
+    target: TargetView | None = None
+    servo_goals: list = field(default_factory=list)  # of the closed-loop final move
+    # ``closed-loop``: the target's colour at the first look, by which it is re-found, its
+    # pixels of that colour when the attempt was planned, and whether a beam break stops the
+    # arm where it is (during the final move).
+    target_colour: np.ndarray | None = None
+    target_seen: np.ndarray | None = None
+    first_target: TargetView | None = None  # the target as the first look saw it
+    halt_on_beam: bool = False
+    grasp: dict = field(default_factory=dict)  # what a grasp trial planned and perceived
+    task: Task = field(default_factory=Task)  # what the experimenter asks of this trial
+    knowledge: Knowledge = field(default_factory=Knowledge)  # what the agent has learned
+
+    def __deepcopy__(self, memo) -> Memory:
+        """Drake copies the agent's state at every decision (``_update``), and a full deep
+        copy of a growing log was a seventh of a trial's time. The copy is one level deep:
+        its own lists and dicts, sharing what they hold (records, masks) with the state it
+        came from, which the simulator then discards."""
+        copied = copy.copy(self)
+        for name, value in vars(self).items():
+            if isinstance(value, list | dict):
+                setattr(copied, name, type(value)(value))
+        return copied
