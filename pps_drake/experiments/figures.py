@@ -43,7 +43,7 @@ def figure_6(p0: BumpTable, p1: BumpTable | None, path: Path) -> Path:
     keys = sorted(set(p0.moves) | set(p1.moves if p1 else ()), key=lambda k: (k.count("+"), k))
     fig, ax = plt.subplots(figsize=(max(6, 1.1 * len(keys)), 3.5))
     x = np.arange(len(keys))
-    tables = [("P0", p0)] + ([("P1", p1)] if p1 else [])
+    tables = [("P0, after babbling", p0)] + ([("P1, after learning to reach", p1)] if p1 else [])
     width = 0.8 / len(tables)
     for n, (label, table) in enumerate(tables):
         p = [table.bumps.get(k, 0) / table.moves[k] if table.moves.get(k) else 0 for k in keys]

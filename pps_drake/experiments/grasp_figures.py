@@ -85,8 +85,12 @@ def placements(graph, setting, by_method: dict[str, list[dict]], path: Path) -> 
     camera's image at the home node), coloured by outcome; one panel per method."""
     camera = sorted(graph.cameras)[0]
     image = graph.cameras[camera].rgb[setting.home]
-    fig, axes = plt.subplots(1, len(by_method), figsize=(4.2 * len(by_method), 3.6), squeeze=False)
-    for ax, (name, records) in zip(axes[0], by_method.items(), strict=True):
+    columns = min(len(by_method), 3)
+    rows = -(-len(by_method) // columns)
+    fig, axes = plt.subplots(rows, columns, figsize=(6 * columns, 4.8 * rows), squeeze=False)
+    for ax in axes.flat[len(by_method) :]:
+        ax.axis("off")
+    for ax, (name, records) in zip(axes.flat, by_method.items(), strict=False):
         ax.imshow(image)
         for kind, colour in OUTCOME_COLOURS.items():
             points = [
@@ -106,18 +110,25 @@ def placements(graph, setting, by_method: dict[str, list[dict]], path: Path) -> 
                     edgecolors="k",
                     linewidths=0.3,
                 )
-        ax.set_title(name, fontsize=9)
+        ax.set_title(name, fontsize=11)
         ax.axis("off")
-        ax.legend(fontsize=6, loc="lower left")
+        ax.legend(fontsize=8, loc="lower left")
     return _save(fig, path)
+
+
+def cosine_title(pair: str) -> str:
+    """``p-pf`` as cos(v_p, v_pf): the finger directions at n_p and n_f (v_p, v_f) and the
+    moves between the hand centres and the target's (v_pf, v_pt, v_ft), grasp paper §V.B."""
+    a, b = pair.split("-")
+    return rf"$\cos(v_{{{a}}}, v_{{{b}}})$"
 
 
 def cosines(records: list[dict], path: Path) -> Path:
     """§V.B: the pairwise cosine similarities of each trial's final edge, grasps against
     the rest (the pairs with v_ft are the paper's uninformative ones)."""
-    fig, axes = plt.subplots(2, 5, figsize=(14, 5), sharex=True)
+    fig, axes = plt.subplots(2, 5, figsize=(14, 5.5), sharex=True)
     for ax, pair in zip(axes.flat, COSINE_PAIRS, strict=True):
-        for grasped, colour in ((True, "tab:green"), (False, "tab:red")):
+        for grasped in (False, True):
             values = [
                 r["plan"]["cosines"][pair]
                 for r in records
@@ -125,16 +136,27 @@ def cosines(records: list[dict], path: Path) -> Path:
             ]
             values = [v for v in values if np.isfinite(v)]
             if values:
+                style = (
+                    {"color": "tab:green", "alpha": 0.8}
+                    if grasped
+                    else {"color": "0.35", "histtype": "step", "linewidth": 1.5}
+                )
                 ax.hist(
                     values,
                     bins=np.linspace(-1, 1, 21),
-                    alpha=0.6,
-                    color=colour,
                     label=f"{'grasp' if grasped else 'no grasp'} ({len(values)})",
+                    **style,
                 )
-        ax.set_title(pair, fontsize=9)
+        ax.set_title(cosine_title(pair), fontsize=10)
+    for ax in axes[1]:
+        ax.set_xlabel("cosine")
+    for ax in axes[:, 0]:
+        ax.set_ylabel("final edges")
     axes[0, 0].legend(fontsize=7)
-    fig.suptitle("pairwise cosine similarities of the final edge (§V.B)")
+    fig.suptitle(
+        "pairwise cosines of the final edge (§V.B): v_p, v_f the fingers at n_p, n_f; "
+        "v_pf, v_pt, v_ft the moves between the hand centres and the target's"
+    )
     return _save(fig, path)
 
 
