@@ -31,7 +31,7 @@ def verbosity() -> argparse.ArgumentParser:
     group = common.add_mutually_exclusive_group()
     group.add_argument(
         "-v", "--verbose", action="store_true", default=argparse.SUPPRESS,
-        help="say more: each stage's time, each step's command",
+        help="say more (a build's time per stage)",
     )  # fmt: skip
     group.add_argument(
         "-q", "--quiet", action="store_true", default=argparse.SUPPRESS,
