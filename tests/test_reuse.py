@@ -17,8 +17,8 @@ from pps_drake.scenario import LoadScenario, ObjectPlacement
 from pps_drake.systems.pps_agent import Task
 
 # An agent after a practice and Experiment 4 in the reach scenario (thresholds, P(Bump | B)
-# and Naive Bayes), as the results' run left it.
-AGENT = Path(__file__).parent.parent / "results/reach/seed51/agent_exp6.json"
+# and Naive Bayes), as the seed-51 run of both papers (drake 1.51) left it.
+AGENT = Path(__file__).parent / "data/reach_agent.json"
 
 
 def _used_and_new(first, second) -> tuple[str, str]:
@@ -73,3 +73,44 @@ def test_a_grasp_trial_in_a_used_world_is_as_in_a_new_one():
         lambda: run_grasp_trial(setting, Knowledge(), task, ObjectPlacement(*BLOCK_XY, 0.4)),
     )
     assert used == new
+
+
+def test_a_trial_whose_simulation_diverges_runs_again_at_a_finer_plant_step(graph):
+    """A real divergence (a block's pose turned non-finite, which Drake's SceneGraph refuses)
+    at the scenario's plant step makes the trial run again from its start at half the step,
+    and its record says so; any other error passes on."""
+    import numpy as np
+    from pydrake.math import RigidTransform
+
+    from pps_drake.experiments.world import resimulated_if_diverged, trial_world
+
+    setting = setting_for(graph)
+    name = sorted(setting.scenario.objects)[0]
+    coarse = setting.scenario.plant_config.time_step
+    steps = []
+
+    @resimulated_if_diverged
+    def trial() -> dict:
+        world = trial_world(
+            setting.scenario, graph, Knowledge(), Task("babble", 1), {name: None}, setting.home
+        )
+        step = world.scenario.plant_config.time_step
+        steps.append(step)
+        world.place(name, ObjectPlacement(x=0.7, y=0.3))
+        if step == coarse:  # only the coarse world meets the fault
+            world.set_pose(name, RigidTransform([np.nan, 0.3, 0.8]))
+        world.simulator.Initialize()
+        world.advance(0.05)
+        return {"pose": world.poses()[name].translation().tolist()}
+
+    record = trial()
+    assert steps == [coarse, coarse / 2]
+    assert record["plant_step"] == coarse / 2 and np.all(np.isfinite(record["pose"]))
+
+    @resimulated_if_diverged
+    def broken() -> dict:
+        raise RuntimeError("the agent made no progress")
+
+    with pytest.raises(RuntimeError, match="no progress"):
+        broken()
+    drop_trial_world()

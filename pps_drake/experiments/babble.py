@@ -35,7 +35,7 @@ from pps_drake.experiments.results import (
     rate_per_minute,
     write_results,
 )
-from pps_drake.experiments.world import trial_world
+from pps_drake.experiments.world import resimulated_if_diverged, trial_world
 from pps_drake.graph.pps_graph import PpsGraph
 from pps_drake.learning.bump_table import BumpTable, features_of
 from pps_drake.learning.events import equal_z_threshold, is_bump
@@ -46,6 +46,7 @@ from pps_drake.systems.pps_agent import Task
 PAPER_EDGES = 72
 
 
+@resimulated_if_diverged
 def trial(
     setting,
     graph: PpsGraph,

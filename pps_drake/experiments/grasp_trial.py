@@ -18,7 +18,13 @@ from pydrake.systems.framework import EventStatus
 from pps_drake.agent.knowledge import Knowledge
 from pps_drake.experimenter import fingertip_positions, robot_plant, touches_robot
 from pps_drake.experiments.results import ExperimentError, pose_to_list
-from pps_drake.experiments.world import TrialWorld, moved, trial_scenario, trial_world
+from pps_drake.experiments.world import (
+    TrialWorld,
+    moved,
+    resimulated_if_diverged,
+    trial_scenario,
+    trial_world,
+)
 from pps_drake.graph.pps_graph import PpsGraph
 from pps_drake.graph.sampling import FeasibilityChecker
 from pps_drake.scenario import ObjectPlacement, Scenario
@@ -153,6 +159,7 @@ def _run_phase(world: TrialWorld, watcher: _Watcher, syncs: int) -> None:
         raise RuntimeError(f"the agent did not finish a phase in {PHASE_TIMEOUT} s")
 
 
+@resimulated_if_diverged
 def run_grasp_trial(
     setting: GraspSetting, knowledge: Knowledge, task: Task, placement: ObjectPlacement
 ) -> dict:

@@ -35,7 +35,7 @@ from pps_drake.experiments.results import (
     write_json,
     write_results,
 )
-from pps_drake.experiments.world import trial_world
+from pps_drake.experiments.world import resimulated_if_diverged, trial_world
 from pps_drake.graph.pps_graph import PpsGraph
 from pps_drake.learning.bump_table import BumpTable
 from pps_drake.learning.naive_bayes import (
@@ -67,6 +67,7 @@ def _learn_from_trial(knowledge: Knowledge, record: dict, k: int = 0) -> None:
         knowledge.bump_table.record(edge["features"][k], edge["perceived_bump"][k])
 
 
+@resimulated_if_diverged
 def trial(setting, graph: PpsGraph, knowledge: Knowledge, seed: int, trials: int, t: int) -> dict:
     """Trial t of a batch: its object (a seeded order, 25 of each in 100) and placement come
     from the seed alone; the agent plans from n_1 with ``knowledge`` and reaches."""

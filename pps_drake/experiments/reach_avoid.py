@@ -35,7 +35,7 @@ from pps_drake.experiments.results import (
     write_json,
     write_results,
 )
-from pps_drake.experiments.world import trial_world
+from pps_drake.experiments.world import resimulated_if_diverged, trial_world
 from pps_drake.graph.pps_graph import PpsGraph
 from pps_drake.graph.store import load_graph
 from pps_drake.scenario import LoadScenario
@@ -86,6 +86,7 @@ def set_up(setting, graph: PpsGraph, knowledge: Knowledge, env: dict, role: int,
     return world, (target, obstacle, p_target, p_obstacle)
 
 
+@resimulated_if_diverged
 def trial(
     setting,
     graph: PpsGraph,

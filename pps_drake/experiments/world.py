@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import copy
 import dataclasses
+import functools
 from collections.abc import Iterator
 from contextlib import contextmanager
 
@@ -266,6 +267,43 @@ def _connect_agent(builder: DiagramBuilder, workcell, agent: PpsAgent, scenario:
 
 _reused: dict[str, object] = {}  # the process's world and what it was built for
 
+# A trial whose simulation diverges (the plant's state turns non-finite: a block tipped onto
+# one edge that spins up, or SAP failing to converge) runs again from its start with the
+# plant step divided by FINER; its record says so (``plant_step``). Nothing else changes.
+FINER = 2
+DIVERGED = ("non-finite", "failed to converge")
+_step_divisor = [1]
+_plant_step = [0.0]  # the plant step of the last trial world started
+
+
+@contextmanager
+def finer_plant_step(divisor: int = FINER) -> Iterator[None]:
+    """Trial worlds made inside the block step their plant ``divisor`` times finer."""
+    _step_divisor.append(divisor)
+    try:
+        yield
+    finally:
+        _step_divisor.pop()
+
+
+def resimulated_if_diverged(trial):
+    """``trial`` (a function returning its record), run again at a finer plant step when
+    its simulation diverges (``DIVERGED``); any other error passes on."""
+
+    @functools.wraps(trial)
+    def run(*args, **kwargs) -> dict:
+        try:
+            return trial(*args, **kwargs)
+        except RuntimeError as e:
+            if not any(words in str(e) for words in DIVERGED):
+                raise
+        with finer_plant_step():
+            record = trial(*args, **kwargs)
+            record["plant_step"] = _plant_step[-1]
+        return record
+
+    return run
+
 
 def drop_trial_world() -> None:
     """Lets the process's reused world go (its memory with it); the next trial builds one."""
@@ -287,6 +325,10 @@ def trial_world(
     extra = {name: ObjectPlacement() for name in objects if name not in scenario.objects}
     if extra:
         scenario = with_objects(scenario, {**scenario.objects, **extra})
+    if _step_divisor[-1] != 1:
+        scenario = copy.deepcopy(scenario)
+        scenario.plant_config.time_step /= _step_divisor[-1]
+    _plant_step[-1] = scenario.plant_config.time_step
     if _watcher:
         world = TrialWorld(scenario, graph, _watcher[-1])
     else:
