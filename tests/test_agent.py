@@ -1,5 +1,7 @@
 """The PPS agent in the loop: a real simulated collision is noticed as a Bump."""
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -90,3 +92,31 @@ def test_a_grasp_agent_adds_depth_and_the_fingers_feel_only():
     agent = PpsAgent(graph, Knowledge(), Task("grasp"))
     expected = ["camera0.rgb_image", "camera0.depth_image", "position_measured"]
     assert _inputs(agent) == sorted([*expected, "gripper_state"])
+
+
+# Development seed 1, Experiment 5, environment 1 with the agent as its Experiment 4 left it:
+# the target (the yellow cylinder) is bumped on the final edge and comes to rest against the
+# obstacle (the red block), which stays put. In camera1 the two make one component; split by
+# nearness to their last silhouettes, the cylinder's top went to the block, whose IOU fell
+# to 0.65 (its threshold there 0.91): an avoid the agent missed. Split by their colours at
+# the look before, each keeps its own pixels.
+DEV_AGENT = Path(__file__).parent / "data/reach_agent_dev_seed1.json"
+
+
+@pytest.mark.slow
+def test_a_target_pushed_against_an_obstacle_that_stayed_put_leaves_it_unbumped(graph):
+    from pps_drake.agent.knowledge import load_knowledge
+    from pps_drake.experiments.reach_avoid import environments, trial
+    from pps_drake.scenario import LoadScenario
+
+    setting = setting_for(graph, LoadScenario("reach"))  # the experiment's objects
+    knowledge = load_knowledge(DEV_AGENT)
+    env = environments(setting, 25, 1)[1]
+    record = trial(setting, graph, knowledge, env, 1, 1)
+    assert (record["target"], record["obstacle"]) == ("yellow_cylinder", "red_block")
+    assert record["ground_truth"] == {"reach": True, "avoid": True, "both": True}
+    final = record["edges"][-1]
+    assert final["moved"] == [True, False]  # the target moved, the obstacle did not
+    assert record["perceived"]["avoid"] is True
+    ious = final["ious"][1]
+    assert all(v is None or v >= knowledge.thresholds[c] for c, v in ious.items())

@@ -12,12 +12,23 @@ from collections.abc import Mapping
 import cv2
 import numpy as np
 
-from pps_drake.perception.masks import foreground_objects, match_objects, tolerant_iou
+from pps_drake.perception.masks import (
+    colour_distance,
+    colour_of,
+    foreground_objects,
+    match_objects,
+    tolerant_iou,
+)
 
 CHANGE_THRESHOLD = 40.0  # RGB distance (0-441) that counts as a significant change
 MIN_OBJECT_AREA = 10  # pixels; smaller components are noise or arm-edge flicker
 
+# Objects whose colours (median chromaticities) lie this far apart have their pixels told
+# apart by colour where one component holds both (one pushed against the other).
+COLOUR_APART = 0.08
+
 ObjectViews = dict[str, np.ndarray]  # camera -> silhouette O_k(n, c) (empty if unseen)
+ObjectColours = dict[str, np.ndarray]  # camera -> the object's chromaticity there (3,)
 
 
 def segment(image: np.ndarray, stored: np.ndarray, max_objects: int | None) -> list[np.ndarray]:
@@ -31,6 +42,8 @@ def track(
     found: Mapping[str, list[np.ndarray]],
     shape: tuple[int, int],
     appear: bool = True,
+    images: Mapping[str, np.ndarray] | None = None,
+    colours: list[ObjectColours] | None = None,
 ) -> list[ObjectViews]:
     """Assigns this look's components to the objects seen before, camera by camera: by the
     IOU-maximising matching with their last silhouettes, then the components left over,
@@ -38,7 +51,8 @@ def track(
     ``previous``), those lost (they moved), and, when ``appear``, those unseen there so
     far. An object with no component in a camera is unseen there (an empty silhouette).
 
-    A component is first split (``split_merged``) where it lies over the silhouettes of
+    A component is first split (``split_merged``; by the objects' ``colours`` at their last
+    look where they differ, in this look's ``images``) where it lies over the silhouettes of
     several objects, or of one while another is lost (one fell against the other), and
     cut where it reaches beyond the silhouettes it overlaps while a new object is looked
     for (``beyond_known``): the reach-avoid trials show the target alone first, so an
@@ -51,7 +65,15 @@ def track(
         lost = [k for k, m in enumerate(before) if m.any() and not overlapped[k]]
         if new:
             components = [part for c in components for part in beyond_known(c, before)]
-        components = [part for c in components for part in split_merged(c, before, lost)]
+        image = images.get(camera) if images is not None else None
+        tints = (
+            [(colours[k] if k < len(colours) else {}).get(camera) for k in range(len(previous))]
+            if colours
+            else None
+        )
+        components = [
+            part for c in components for part in split_merged(c, before, lost, image, tints)
+        ]
         matched = match_objects(before, components)
         leftovers = [c for c in range(len(components)) if c not in matched.values()]
         for k in range(len(previous)):
@@ -75,14 +97,23 @@ def beyond_known(component: np.ndarray, before: list[np.ndarray]) -> list[np.nda
 
 
 def split_merged(
-    component: np.ndarray, before: list[np.ndarray], lost: list[int]
+    component: np.ndarray,
+    before: list[np.ndarray],
+    lost: list[int],
+    image: np.ndarray | None = None,
+    colours: list[np.ndarray | None] | None = None,
 ) -> list[np.ndarray]:
     """One component as it lies over the objects' last silhouettes ``before``: itself
     when it overlaps the silhouettes of fewer than two objects counting the ``lost`` ones
     (seen before, overlapping no component now), else one part per such object, each pixel
     going to the object whose last silhouette is nearest (ties to the earlier one). An
     object that stayed put keeps its own silhouette, and one that moved against it gets
-    the rest, instead of one of the two losing its identity in this camera."""
+    the rest, instead of one of the two losing its identity in this camera.
+
+    Where the ``image`` and every such object's colour at its last look are known and
+    those colours lie COLOUR_APART or more apart, a bright pixel goes instead to the object
+    whose colour it is nearest (a target pushed against an obstacle that stayed put keeps
+    its own pixels even where they lie nearer the obstacle's silhouette)."""
     owners = [k for k, m in enumerate(before) if np.any(m & component)]
     owners = sorted(set(owners) | set(lost)) if owners else []
     if len(owners) < 2:
@@ -91,8 +122,36 @@ def split_merged(
         [cv2.distanceTransform((~before[k]).astype(np.uint8), cv2.DIST_L2, 5) for k in owners]
     )
     nearest = np.argmin(distances, axis=0)
+    tints = [colours[k] if colours and k < len(colours) else None for k in owners]
+    if image is not None and all(t is not None for t in tints) and _apart(tints):
+        by_colour = np.stack([colour_distance(image, t) for t in tints])
+        bright = np.isfinite(by_colour).all(axis=0)
+        nearest = np.where(bright, np.argmin(by_colour, axis=0), nearest)
     parts = [component & (nearest == k) for k in range(len(owners))]
     return sorted((p for p in parts if p.any()), key=np.count_nonzero, reverse=True)
+
+
+def _apart(colours: list[np.ndarray]) -> bool:
+    return all(
+        np.linalg.norm(a - b) >= COLOUR_APART
+        for i, a in enumerate(colours)
+        for b in colours[i + 1 :]
+    )
+
+
+def colours_of(
+    views: list[ObjectViews], images: Mapping[str, np.ndarray], before: list[ObjectColours]
+) -> list[ObjectColours]:
+    """Each object's colour in each camera where this look sees it (``colour_of``), else
+    its colour there at an earlier look (``before``)."""
+    out = []
+    for k, v in enumerate(views):
+        colours = dict(before[k]) if k < len(before) else {}
+        for c, mask in v.items():
+            if mask.any() and (colour := colour_of(images[c], mask)) is not None:
+                colours[c] = colour
+        out.append(colours)
+    return out
 
 
 def first_views(found: Mapping[str, list[np.ndarray]], count: int, shape) -> list[ObjectViews]:

@@ -138,10 +138,16 @@ def colour_of(image: np.ndarray, mask: Mask) -> np.ndarray | None:
     return np.median(chromaticity(image)[bright], axis=0)
 
 
+def colour_distance(image: np.ndarray, colour: np.ndarray) -> np.ndarray:
+    """Per pixel (H, W), how far its chromaticity lies from ``colour``; inf where the pixel
+    is too dark for its chromaticity to mean anything."""
+    distance = np.linalg.norm(chromaticity(image) - np.asarray(colour, np.float32), axis=-1)
+    return np.where(_bright(image), distance, np.inf)
+
+
 def colour_like(image: np.ndarray, colour: np.ndarray, tolerance: float) -> Mask:
     """Bright pixels whose chromaticity lies within ``tolerance`` of ``colour``."""
-    distance = np.linalg.norm(chromaticity(image) - np.asarray(colour, np.float32), axis=-1)
-    return _bright(image) & (distance < tolerance)
+    return colour_distance(image, colour) < tolerance
 
 
 ARM_EDGE_PX = 2  # pixels about the arm's stored mask where its edge flickers with noise

@@ -10,6 +10,7 @@ from pydrake.systems.framework import Context
 
 from pps_drake.agent.perception import (
     ObjectViews,
+    colours_of,
     first_views,
     others,
     persistence_ious,
@@ -60,17 +61,20 @@ class Babbling:
         # component is a candidate, so that a small object is still followed when the arm's
         # own edges flicker into larger specks of change.
         limit = count if not memory.objects else None
-        found = {}
+        found, images = {}, {}
         for c in self.cameras:
-            image = self._images[c].Eval(context).data[..., :3]
-            found[c] = segment(image, self.graph.cameras[c].rgb[memory.node], limit)
+            images[c] = self._images[c].Eval(context).data[..., :3]
+            found[c] = segment(images[c], self.graph.cameras[c].rgb[memory.node], limit)
         if not memory.objects:
             memory.objects = first_views(found, count, self._shape)
         else:
             previous = memory.objects + [{} for _ in range(count - len(memory.objects))]
             # Back at n_i for O'' the arm stands as it did for O, so an object unseen in a
             # camera then cannot have come into view by the arm's moving away.
-            memory.objects = track(previous, found, self._shape, appear=tag != "O''")
+            memory.objects = track(
+                previous, found, self._shape, tag != "O''", images, memory.colours
+            )
+        memory.colours = colours_of(memory.objects, images, memory.colours)
 
     def _features(self, e: int, views: ObjectViews, task: Task) -> frozenset[str]:
         """The feature set of edge e and an object: B (eq. 9), synchronous contact and the

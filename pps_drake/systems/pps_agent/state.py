@@ -11,7 +11,7 @@ import numpy as np
 
 from pps_drake.agent.grasping import TargetView
 from pps_drake.agent.knowledge import Knowledge
-from pps_drake.agent.perception import ObjectViews
+from pps_drake.agent.perception import ObjectColours, ObjectViews
 
 DECISION_PERIOD = 0.02  # s
 JOINT_SPEED = 0.5  # rad/s of the fastest joint: the speed at which the graph's videos were made
@@ -68,6 +68,7 @@ class Memory:
     motion: tuple | None = None  # (q_from, q_to, t_start, duration)
     busy_until: float = 0.0
     objects: list[ObjectViews] = field(default_factory=list)
+    colours: list[ObjectColours] = field(default_factory=list)  # each object's, last seen
     edge_start: list[ObjectViews] | None = None
     current: EdgeRecord | None = None
     log: list[EdgeRecord] = field(default_factory=list)
