@@ -117,8 +117,9 @@ class Scenario:
     # SAP: the PD actuators and contact are solved implicitly and the convex formulation
     # stays stable for stiff pushing and grasping; hydroelastic contact gives objects area
     # contact on the table and between the finger pads. The step is 4 ms: paired trials at
-    # 2 and 4 ms agree (README, "Speed"); at 5 ms a tall block tipped onto one edge once
-    # spun up to a non-finite state.
+    # 2 and 4 ms agree (docs/speed.md); at 5 ms a tall block tipped onto one edge once
+    # spun up to a non-finite state, and a trial that diverges at 4 ms runs again at 2 ms
+    # (``experiments.world.resimulated_if_diverged``).
     plant_config: MultibodyPlantConfig = field(
         default_factory=lambda: MultibodyPlantConfig(
             time_step=0.004,

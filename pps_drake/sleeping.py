@@ -4,7 +4,7 @@ resting bodies (Bullet's "sleeping", PhysX's "sleep").
 An object standing still on the table, far from the arm, costs the contact solver as much
 as one being pushed: its hydroelastic contact with the table is solved at every plant step
 (about two thirds of a reach trial's plant time with two objects on the table,
-README "Speed"). Here such an object is locked (``RigidBody.Lock``): its velocity is held
+docs/speed.md). Here such an object is locked (``RigidBody.Lock``): its velocity is held
 at zero and SAP leaves its contact out. It wakes (is unlocked, at rest where it slept)
 when anything that moves, the robot or an awake object, comes within ``WAKE_DISTANCE`` of
 it, which at the arm's speeds is several checks before it could touch it.
