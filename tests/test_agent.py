@@ -103,17 +103,26 @@ def test_a_grasp_agent_adds_depth_and_the_fingers_feel_only():
 DEV_AGENT = Path(__file__).parent / "data/reach_agent_dev_seed1.json"
 
 
+# Environment 2 of the same run: on the way the arm hides the obstacle (the yellow cylinder)
+# from camera0, and the target's component then holds the arm's grey edge too; given to the
+# obstacle by its colour's being nearer than the blue target's, it made the obstacle seem to
+# have moved. Only pixels of an object's own colour go by colour.
 @pytest.mark.slow
-def test_a_target_pushed_against_an_obstacle_that_stayed_put_leaves_it_unbumped(graph):
+@pytest.mark.parametrize(
+    "env, role, names",
+    [(1, 1, ("yellow_cylinder", "red_block")), (2, 1, ("blue_tall_block", "yellow_cylinder"))],
+)
+def test_a_target_pushed_against_an_obstacle_that_stayed_put_leaves_it_unbumped(
+    graph, env, role, names
+):
     from pps_drake.agent.knowledge import load_knowledge
     from pps_drake.experiments.reach_avoid import environments, trial
     from pps_drake.scenario import LoadScenario
 
     setting = setting_for(graph, LoadScenario("reach"))  # the experiment's objects
     knowledge = load_knowledge(DEV_AGENT)
-    env = environments(setting, 25, 1)[1]
-    record = trial(setting, graph, knowledge, env, 1, 1)
-    assert (record["target"], record["obstacle"]) == ("yellow_cylinder", "red_block")
+    record = trial(setting, graph, knowledge, environments(setting, 25, 1)[env], env, role)
+    assert (record["target"], record["obstacle"]) == names
     assert record["ground_truth"] == {"reach": True, "avoid": True, "both": True}
     final = record["edges"][-1]
     assert final["moved"] == [True, False]  # the target moved, the obstacle did not

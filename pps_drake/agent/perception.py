@@ -24,8 +24,11 @@ CHANGE_THRESHOLD = 40.0  # RGB distance (0-441) that counts as a significant cha
 MIN_OBJECT_AREA = 10  # pixels; smaller components are noise or arm-edge flicker
 
 # Objects whose colours (median chromaticities) lie this far apart have their pixels told
-# apart by colour where one component holds both (one pushed against the other).
-COLOUR_APART = 0.08
+# apart by colour where one component holds both (one pushed against the other): a pixel
+# within COLOUR_MATCH of an object's colour is that object's; one of neither colour (the
+# arm's grey edge, a shadow) goes by nearness to their silhouettes.
+COLOUR_APART = 0.2
+COLOUR_MATCH = 0.1
 
 ObjectViews = dict[str, np.ndarray]  # camera -> silhouette O_k(n, c) (empty if unseen)
 ObjectColours = dict[str, np.ndarray]  # camera -> the object's chromaticity there (3,)
@@ -51,8 +54,8 @@ def track(
     ``previous``), those lost (they moved), and, when ``appear``, those unseen there so
     far. An object with no component in a camera is unseen there (an empty silhouette).
 
-    A component is first split (``split_merged``; by the objects' ``colours`` at their last
-    look where they differ, in this look's ``images``) where it lies over the silhouettes of
+    A component is first split (``split_merged``; by the objects' ``colours`` where they
+    differ, in this look's ``images``) where it lies over the silhouettes of
     several objects, or of one while another is lost (one fell against the other), and
     cut where it reaches beyond the silhouettes it overlaps while a new object is looked
     for (``beyond_known``): the reach-avoid trials show the target alone first, so an
@@ -110,10 +113,10 @@ def split_merged(
     object that stayed put keeps its own silhouette, and one that moved against it gets
     the rest, instead of one of the two losing its identity in this camera.
 
-    Where the ``image`` and every such object's colour at its last look are known and
-    those colours lie COLOUR_APART or more apart, a bright pixel goes instead to the object
-    whose colour it is nearest (a target pushed against an obstacle that stayed put keeps
-    its own pixels even where they lie nearer the obstacle's silhouette)."""
+    Where the ``image`` and every such object's colour are known and those colours lie
+    COLOUR_APART or more apart, a pixel of one object's colour (within COLOUR_MATCH) goes
+    instead to that object (a target pushed against an obstacle that stayed put keeps its
+    own pixels even where they lie nearer the obstacle's silhouette)."""
     owners = [k for k, m in enumerate(before) if np.any(m & component)]
     owners = sorted(set(owners) | set(lost)) if owners else []
     if len(owners) < 2:
@@ -125,8 +128,8 @@ def split_merged(
     tints = [colours[k] if colours and k < len(colours) else None for k in owners]
     if image is not None and all(t is not None for t in tints) and _apart(tints):
         by_colour = np.stack([colour_distance(image, t) for t in tints])
-        bright = np.isfinite(by_colour).all(axis=0)
-        nearest = np.where(bright, np.argmin(by_colour, axis=0), nearest)
+        matched = by_colour.min(axis=0) < COLOUR_MATCH
+        nearest = np.where(matched, np.argmin(by_colour, axis=0), nearest)
     parts = [component & (nearest == k) for k in range(len(owners))]
     return sorted((p for p in parts if p.any()), key=np.count_nonzero, reverse=True)
 
@@ -142,14 +145,18 @@ def _apart(colours: list[np.ndarray]) -> bool:
 def colours_of(
     views: list[ObjectViews], images: Mapping[str, np.ndarray], before: list[ObjectColours]
 ) -> list[ObjectColours]:
-    """Each object's colour in each camera where this look sees it (``colour_of``), else
-    its colour there at an earlier look (``before``)."""
+    """Each object's colour in each camera (``colour_of``) as the first look that saw it
+    there found it (``before``: the colours known so far). An object's colour does not
+    change; kept from its first sight, it cannot drift after a silhouette assigned wrongly
+    at a later look."""
     out = []
     for k, v in enumerate(views):
         colours = dict(before[k]) if k < len(before) else {}
         for c, mask in v.items():
-            if mask.any() and (colour := colour_of(images[c], mask)) is not None:
-                colours[c] = colour
+            if c not in colours and mask.any():
+                colour = colour_of(images[c], mask)
+                if colour is not None:
+                    colours[c] = colour
         out.append(colours)
     return out
 

@@ -68,7 +68,7 @@ class Memory:
     motion: tuple | None = None  # (q_from, q_to, t_start, duration)
     busy_until: float = 0.0
     objects: list[ObjectViews] = field(default_factory=list)
-    colours: list[ObjectColours] = field(default_factory=list)  # each object's, last seen
+    colours: list[ObjectColours] = field(default_factory=list)  # each object's, first seen
     edge_start: list[ObjectViews] | None = None
     current: EdgeRecord | None = None
     log: list[EdgeRecord] = field(default_factory=list)
