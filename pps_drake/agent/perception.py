@@ -25,10 +25,11 @@ MIN_OBJECT_AREA = 10  # pixels; smaller components are noise or arm-edge flicker
 
 # Objects whose colours (median chromaticities) lie this far apart have their pixels told
 # apart by colour where one component holds both (one pushed against the other): a pixel
-# within COLOUR_MATCH of an object's colour is that object's; one of neither colour (the
-# arm's grey edge, a shadow) goes by nearness to their silhouettes.
+# within COLOUR_MATCH of an object's colour, and at most half as far from it as from any
+# other's, is that object's; one of neither colour (the arm's grey edge, a shadow) goes by
+# nearness to their silhouettes.
 COLOUR_APART = 0.2
-COLOUR_MATCH = 0.1
+COLOUR_MATCH = 0.25
 
 ObjectViews = dict[str, np.ndarray]  # camera -> silhouette O_k(n, c) (empty if unseen)
 ObjectColours = dict[str, np.ndarray]  # camera -> the object's chromaticity there (3,)
@@ -114,9 +115,10 @@ def split_merged(
     the rest, instead of one of the two losing its identity in this camera.
 
     Where the ``image`` and every such object's colour are known and those colours lie
-    COLOUR_APART or more apart, a pixel of one object's colour (within COLOUR_MATCH) goes
-    instead to that object (a target pushed against an obstacle that stayed put keeps its
-    own pixels even where they lie nearer the obstacle's silhouette)."""
+    COLOUR_APART or more apart, a pixel of one object's colour (within COLOUR_MATCH, and
+    half as far from it as from any other's) goes instead to that object: a target pushed
+    against an obstacle that stayed put keeps its own pixels even where they lie nearer the
+    obstacle's silhouette."""
     owners = [k for k, m in enumerate(before) if np.any(m & component)]
     owners = sorted(set(owners) | set(lost)) if owners else []
     if len(owners) < 2:
@@ -128,7 +130,8 @@ def split_merged(
     tints = [colours[k] if colours and k < len(colours) else None for k in owners]
     if image is not None and all(t is not None for t in tints) and _apart(tints):
         by_colour = np.stack([colour_distance(image, t) for t in tints])
-        matched = by_colour.min(axis=0) < COLOUR_MATCH
+        first, second = np.sort(by_colour, axis=0)[:2]
+        matched = (first < COLOUR_MATCH) & (first <= 0.5 * second)
         nearest = np.where(matched, np.argmin(by_colour, axis=0), nearest)
     parts = [component & (nearest == k) for k in range(len(owners))]
     return sorted((p for p in parts if p.any()), key=np.count_nonzero, reverse=True)
