@@ -272,3 +272,37 @@ def test_a_silhouettes_flickering_edge_is_not_a_change_but_a_move_is():
     assert tolerant_iou(cube, shifted) < 0.8
     assert tolerant_iou(cube, np.zeros_like(cube)) == 0.0
     assert tolerant_iou(np.zeros_like(cube), np.zeros_like(cube)) is None
+
+
+def test_a_merged_component_is_split_by_the_objects_colours_and_grey_by_nearness():
+    """A blue target pushed against a red block that stayed put: one component. By nearness
+    alone the target's pixels beside the block go to the block; by colour each keeps its
+    own, and pixels of neither colour (the arm's grey edge) still go by nearness."""
+    from pps_drake.agent.perception import split_merged
+    from pps_drake.perception.masks import colour_of
+
+    image = np.full((20, 30, 3), 90, np.uint8)  # grey table
+    red, blue = np.zeros((20, 30), bool), np.zeros((20, 30), bool)
+    red[5:15, 4:12] = True  # the block, where it stood and stands
+    blue[5:15, 12:20] = True  # the target, now against it
+    grey = np.zeros((20, 30), bool)
+    grey[5:15, 20:23] = True  # the arm's edge, changed from the stored image
+    image[red] = (200, 30, 30)
+    image[blue] = (30, 40, 200)
+    before_red = red.copy()
+    before_blue = np.zeros_like(red)
+    before_blue[5:15, 22:29] = True  # the target's silhouette before it was pushed
+    component = red | blue | grey
+    colours = [colour_of(image, before_red), colour_of(image, blue)]
+    by_nearness = split_merged(component, [before_red, before_blue], [])
+    by_colour = split_merged(component, [before_red, before_blue], [], image, colours)
+    block = max(by_nearness, key=lambda p: (p & before_red).sum())
+    assert (block & blue).sum() > 0  # nearness gives the block some of the target
+    block = max(by_colour, key=lambda p: (p & before_red).sum())
+    target = next(p for p in by_colour if p is not block)
+    assert np.array_equal(block, red) and np.array_equal(target & blue, blue)
+    assert np.array_equal(target & grey, grey)  # nearer the target's silhouette
+    # Objects of one colour cannot be told apart by it: nearness decides, as without colours.
+    same = split_merged(component, [before_red, before_blue], [], image, [colours[0]] * 2)
+    assert len(same) == len(by_nearness)
+    assert all(np.array_equal(a, b) for a, b in zip(same, by_nearness, strict=True))
