@@ -379,3 +379,6 @@ def test_the_report_opens_with_its_verdict_and_folds_fig_3s_table(tmp_path):
     assert "confirm or refute nothing" not in text
     quick = write_report(tmp_path, plan(("grasp",), [5], QUICK), log, QUICK).read_text()
     assert "confirm or refute nothing" in quick
+    threshold["a"] = None  # a tiny practice may learn none
+    (folder / "results.json").write_text(json.dumps(results))
+    assert "a = not learned (two)" in write_report(tmp_path, steps, log, FULL).read_text()

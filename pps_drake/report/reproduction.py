@@ -402,9 +402,9 @@ def _notes(doc: Document, runs: list[tuple[int, Path, dict]]) -> None:
             )
         threshold = data.get("threshold")
         if isinstance(threshold, dict) and "a" in threshold:
-            notes.append(
-                f"seed {seed}: change threshold a = {threshold['a']:.2f} ({threshold['fit']})"
-            )
+            a = threshold["a"]
+            value = f"{a:.2f}" if isinstance(a, int | float) else "not learned"
+            notes.append(f"seed {seed}: change threshold a = {value} ({threshold['fit']})")
     if notes:
         doc.bullets(notes)
 
