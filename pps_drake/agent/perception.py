@@ -70,11 +70,7 @@ def track(
         if new:
             components = [part for c in components for part in beyond_known(c, before)]
         image = images.get(camera) if images is not None else None
-        tints = (
-            [(colours[k] if k < len(colours) else {}).get(camera) for k in range(len(previous))]
-            if colours
-            else None
-        )
+        tints = [known.get(camera) for known in colours] if colours else None
         components = [
             part for c in components for part in split_merged(c, before, lost, image, tints)
         ]

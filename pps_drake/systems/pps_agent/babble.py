@@ -19,15 +19,8 @@ from pps_drake.agent.perception import (
 )
 from pps_drake.learning.events import is_bump
 from pps_drake.learning.features import d_vector, edge_features
-from pps_drake.perception.masks import (
-    ARM_EDGE_PX,
-    near,
-)
-from pps_drake.systems.pps_agent.state import (
-    EdgeRecord,
-    Memory,
-    Task,
-)
+from pps_drake.perception.masks import ARM_EDGE_PX, near
+from pps_drake.systems.pps_agent.state import EdgeRecord, Memory, Task
 
 
 class Babbling:
