@@ -129,3 +129,28 @@ def test_a_target_pushed_against_an_obstacle_that_stayed_put_leaves_it_unbumped(
     assert record["perceived"]["avoid"] is True
     ious = final["ious"][1]
     assert all(v is None or v >= knowledge.thresholds[c] for c, v in ious.items())
+
+
+# Development seed 2, Experiment 5, environment 8 with the agent as its Experiment 4 left it:
+# the final edge's first move tips the target (the blue block) over, and its third move,
+# forward to n_j again after the look O'' at n_i, knocks the obstacle (the yellow cylinder)
+# down. O'' saw the obstacle where it stood (IOU 1.0 in every camera); only the look after
+# the third move, on the pixels the arm leaves free at both nodes, sees that it moved.
+@pytest.mark.slow
+def test_an_obstacle_knocked_by_the_third_move_is_perceived_bumped(graph):
+    from pps_drake.agent.knowledge import load_knowledge
+    from pps_drake.experiments.reach_avoid import environments, trial
+    from pps_drake.scenario import LoadScenario
+
+    setting = setting_for(graph, LoadScenario("reach"))
+    knowledge = load_knowledge(Path(__file__).parent / "data/reach_agent_dev_seed2.json")
+    record = trial(setting, graph, knowledge, environments(setting, 25, 2)[8], 8, 1)
+    assert (record["target"], record["obstacle"]) == ("blue_tall_block", "yellow_cylinder")
+    assert record["ground_truth"]["avoid"] is False
+    final = record["edges"][-1]
+    assert final["moved"] == [True, True]
+    judged = final["ious"][1]  # at O'': no change seen
+    assert all(v is None or v >= knowledge.thresholds[c] for c, v in judged.items())
+    after = final["ious_after"][1]
+    assert any(v is not None and v < knowledge.thresholds[c] for c, v in after.items())
+    assert record["perceived"]["avoid"] is False

@@ -306,3 +306,21 @@ def test_a_merged_component_is_split_by_the_objects_colours_and_grey_by_nearness
     same = split_merged(component, [before_red, before_blue], [], image, [colours[0]] * 2)
     assert len(same) == len(by_nearness)
     assert all(np.array_equal(a, b) for a, b in zip(same, by_nearness, strict=True))
+
+
+def test_the_third_move_is_judged_where_the_arm_left_the_object_free_at_both_nodes():
+    from pps_drake.agent.perception import third_move_ious
+
+    block = box(40, 60, 60, 80)
+    arm_at_ni = box(0, 50, 50, 70)  # the arm hides the block's top left at n_i
+    arm_at_nj = box(0, 45, 70, 90)  # and its top right at n_j
+    covered = {"c": arm_at_ni | arm_at_nj}
+    at_o2 = {"c": block & ~arm_at_ni}
+    # It stayed put: the pixels seen at both looks agree, whatever the arm hides at n_j.
+    assert third_move_ious(at_o2, {"c": block & ~arm_at_nj}, covered)["c"] == 1.0
+    # Knocked along by the third move: its free pixels changed.
+    moved = box(40, 60, 75, 95)
+    assert third_move_ious(at_o2, {"c": moved & ~arm_at_nj}, covered)["c"] < 0.5
+    # Hidden at n_i and seen at n_j is no change: that camera is not judged.
+    hidden = {"c": np.zeros((H, W), bool)}
+    assert third_move_ious(hidden, {"c": block}, covered)["c"] is None

@@ -190,6 +190,23 @@ def persistence_ious(
     return ious
 
 
+def third_move_ious(
+    judged: ObjectViews, after: ObjectViews, covered: ObjectViews
+) -> dict[str, float | None]:
+    """IOU(O''_k(n_i, c), O'''_k(n_j, c)): the object as the edge's judgement left it at
+    n_i and as the look after the third move (forward to n_j again) finds it, over the
+    pixels ``covered`` leaves free (the arm's at both nodes, the other objects). The two
+    looks see the arm in different places, so a camera is judged only where the object
+    showed MIN_OBJECT_AREA free pixels at O'' (None elsewhere): one the arm hid at n_i and
+    shows at n_j has not moved by that."""
+    ious = persistence_ious(judged, after, covered)
+    for c, mask in judged.items():
+        free = mask & ~covered[c] if c in covered else mask
+        if np.count_nonzero(free) < MIN_OBJECT_AREA:
+            ious[c] = None
+    return ious
+
+
 def others(views: list[ObjectViews], k: int, also: list[ObjectViews] = ()) -> ObjectViews:
     """Per camera, the union of every object's masks but the k-th, in ``views`` and
     ``also`` (the same objects at another look)."""

@@ -3,8 +3,8 @@
 The agent follows random edges of its graph forward-back-forward with one object in the
 scene, recording IOU(O_k(n_i, c), O''_k(n_i, c)) per camera. Afterwards it learns a
 threshold a_c per camera by the equal-z-score rule, takes a second pass through its records
-to find the Bumps (eq. 8), and tabulates P_0(Bump | B) over the intersection features B of
-the edges it followed (eq. 9).
+to find the Bumps (eq. 8, at O'' and after the third move), and tabulates P_0(Bump | B)
+over the intersection features B of the edges it followed (eq. 9).
 
 Each edge is one trial of the log: it starts from the arm node and object pose where the
 previous one ended (the experimenter stands a knocked object up again somewhere new), so a
@@ -38,7 +38,7 @@ from pps_drake.experiments.results import (
 from pps_drake.experiments.world import resimulated_if_diverged, trial_world
 from pps_drake.graph.pps_graph import PpsGraph
 from pps_drake.learning.bump_table import BumpTable, features_of
-from pps_drake.learning.events import equal_z_threshold, is_bump
+from pps_drake.learning.events import edge_bump, equal_z_threshold
 from pps_drake.progress import bar as progress_bar
 from pps_drake.scenario import LoadScenario
 from pps_drake.systems.pps_agent import Task
@@ -141,7 +141,9 @@ def learn(
             fits[c] = {"a": a, "low": vars(low), "high": vars(high)}
         except ValueError as e:
             unlearned[c] = str(e)
-    perceived = [is_bump(r["ious"][0], thresholds) for r in records]
+    perceived = [
+        edge_bump(r["ious"][0], (r.get("ious_after") or [None])[0], thresholds) for r in records
+    ]
     table = BumpTable()
     for r, bumped in zip(records, perceived, strict=True):
         table.record(r["features"][0], bumped)

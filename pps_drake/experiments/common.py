@@ -104,6 +104,7 @@ def run_edges(world: TrialWorld, count: int | None = None) -> list[dict]:
                     "features": record.features,
                     "d": record.d,
                     "ious": record.ious,
+                    "ious_after": record.ious_after,
                     "perceived_bump": record.bumped,
                     "moved": [bool(moved(before[n], after[n])) for n in world.names],
                     "poses_after": {n: pose_to_list(after[n]) for n in world.names},

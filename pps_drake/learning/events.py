@@ -72,3 +72,14 @@ def persistent_change(iou_value: float | None, threshold: float) -> bool:
 def is_bump(ious: Mapping[str, float | None], thresholds: Mapping[str, float]) -> bool:
     """Bump ≡ A_1 ∨ A_2 ∨ A_3 (eq. 8), over the cameras that have a threshold."""
     return any(persistent_change(ious.get(c), a) for c, a in thresholds.items())
+
+
+def edge_bump(
+    ious: Mapping[str, float | None],
+    ious_after: Mapping[str, float | None] | None,
+    thresholds: Mapping[str, float],
+) -> bool:
+    """The Bump of an edge's forward-back-forward traversal: eq. 8 over IOU(O, O'') at n_i,
+    or over IOU(O'', O''') where the look after the third move finds the object changed
+    (``ious_after``; None for a record without that look)."""
+    return is_bump(ious, thresholds) or is_bump(ious_after or {}, thresholds)

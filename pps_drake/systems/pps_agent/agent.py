@@ -202,6 +202,9 @@ class PpsAgent(Babbling, Reaching, Grasping, LeafSystem):
         if kind == "edge_judge":
             self._edge_judge(memory)
             return False
+        if kind == "edge_judge_third":
+            self._edge_judge_third(memory)
+            return False
         if kind == "edge_end":
             memory.current.t_end = t
             memory.log.append(memory.current)

@@ -15,9 +15,10 @@ from pps_drake.agent.perception import (
     others,
     persistence_ious,
     segment,
+    third_move_ious,
     track,
 )
-from pps_drake.learning.events import is_bump
+from pps_drake.learning.events import edge_bump, is_bump
 from pps_drake.learning.features import d_vector, edge_features
 from pps_drake.perception.masks import ARM_EDGE_PX, near
 from pps_drake.systems.pps_agent.state import EdgeRecord, Memory, Task
@@ -44,6 +45,8 @@ class Babbling:
             ("look", "O''"),
             ("edge_judge",),
             ("move", j),
+            ("look", "O'''"),
+            ("edge_judge_third",),
             ("edge_end",),
         ]
 
@@ -96,21 +99,50 @@ class Babbling:
             t_start=t,
         )
 
+    def _arm_near(self, *nodes: int) -> ObjectViews:
+        """Per camera, the arm's stored segment R(n) at ``nodes`` grown by its flickering
+        edge (ARM_EDGE_PX)."""
+        arm = {}
+        for c in self.cameras:
+            robot = self.graph.cameras[c].robot
+            if robot is not None:
+                arm[c] = near(np.logical_or.reduce([robot[n] for n in nodes]), ARM_EDGE_PX)
+        return arm
+
+    def _covered(
+        self, k: int, first: list[ObjectViews], then: list[ObjectViews], arm: ObjectViews
+    ) -> ObjectViews:
+        """What object k is not judged on: the other objects at either look (the target
+        pushed in front of an obstacle that stayed put) and ``arm``."""
+        covered = others(first, k, then)
+        for c in first[k].keys() & arm.keys():
+            covered[c] = covered[c] | arm[c] if c in covered else arm[c]
+        return covered
+
     def _edge_judge(self, memory: Memory) -> None:
+        """The Bump of each object from O and O'' at n_i (eq. 8), on its pixels that
+        neither another object nor the arm's edge at n_i (which flickers with image noise
+        where an object shows beside it) covers."""
         record = memory.current
-        # Each object is judged on its pixels that neither another object (at either look:
-        # the target pushed in front of an obstacle that stayed put) nor the arm's edge at
-        # n_i (which flickers with image noise where an object shows beside it) covers.
-        arm = {
-            c: near(self.graph.cameras[c].robot[record.i], ARM_EDGE_PX)
-            for c in self.cameras
-            if self.graph.cameras[c].robot is not None
-        }
+        arm = self._arm_near(record.i)
         pairs = zip(memory.edge_start, memory.objects, strict=True)
         for k, (before, after) in enumerate(pairs):
-            covered = others(memory.edge_start, k, memory.objects)
-            for c in before.keys() & arm.keys():
-                covered[c] = covered[c] | arm[c] if c in covered else arm[c]
-            ious = persistence_ious(before, after, covered)
+            ious = persistence_ious(
+                before, after, self._covered(k, memory.edge_start, memory.objects, arm)
+            )
             record.ious.append(ious)
             record.bumped.append(bool(is_bump(ious, memory.knowledge.thresholds)))
+        memory.edge_judged = [dict(views) for views in memory.objects]
+
+    def _edge_judge_third(self, memory: Memory) -> None:
+        """The third move (forward to n_j again), which O'' does not see (§II.C): an object
+        whose silhouette at O''' differs from the one at O'' beyond the threshold (eq. 8), on
+        the pixels the arm leaves free at both n_i and n_j, was bumped on this edge too."""
+        record = memory.current
+        arm = self._arm_near(record.i, record.j)
+        pairs = zip(memory.edge_judged, memory.objects, strict=True)
+        for k, (judged, after) in enumerate(pairs):
+            covered = self._covered(k, memory.edge_judged, memory.objects, arm)
+            ious = third_move_ious(judged, after, covered)
+            record.ious_after.append(ious)
+            record.bumped[k] = edge_bump(record.ious[k], ious, memory.knowledge.thresholds)

@@ -31,7 +31,9 @@ class EdgeRecord:
     features: list[list[str]]  # B per object (eq. 9), from the look before the move
     d: list[list[float]]  # D per object (eq. 10)
     ious: list[dict[str, float | None]]  # IOU(O, O'') per object and camera
-    bumped: list[bool]  # perceived Bump per object (eq. 8)
+    bumped: list[bool]  # perceived Bump per object: eq. 8, or after the third move
+    # IOU(O'', O''') per object and camera: the third move, forward to n_j again
+    ious_after: list[dict[str, float | None]] = field(default_factory=list)
     t_start: float = 0.0
     t_end: float = 0.0
 
@@ -69,7 +71,8 @@ class Memory:
     busy_until: float = 0.0
     objects: list[ObjectViews] = field(default_factory=list)
     colours: list[ObjectColours] = field(default_factory=list)  # each object's, first seen
-    edge_start: list[ObjectViews] | None = None
+    edge_start: list[ObjectViews] | None = None  # the objects as O saw them
+    edge_judged: list[ObjectViews] | None = None  # and as O'' saw them
     current: EdgeRecord | None = None
     log: list[EdgeRecord] = field(default_factory=list)
     plan: list[int] = field(default_factory=list)
