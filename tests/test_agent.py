@@ -107,21 +107,33 @@ DEV_AGENT = Path(__file__).parent / "data/reach_agent_dev_seed1.json"
 # from camera0, and the target's component then holds the arm's grey edge too; given to the
 # obstacle by its colour's being nearer than the blue target's, it made the obstacle seem to
 # have moved. Only pixels of an object's own colour go by colour.
+# Development seed 2, environment 19: the target (the blue block) is pushed in front of the
+# small obstacle (the green cube) in camera0; the block's shaded edge, of neither colour,
+# went by nearness to the last silhouettes to the cube (IOU 0.52). It goes with the pixels
+# of the block's colour beside it.
+DEV_AGENT_2 = Path(__file__).parent / "data/reach_agent_dev_seed2.json"
+
+
 @pytest.mark.slow
 @pytest.mark.parametrize(
-    "env, role, names",
-    [(1, 1, ("yellow_cylinder", "red_block")), (2, 1, ("blue_tall_block", "yellow_cylinder"))],
+    "seed, env, role, names",
+    [
+        (1, 1, 1, ("yellow_cylinder", "red_block")),
+        (1, 2, 1, ("blue_tall_block", "yellow_cylinder")),
+        (2, 19, 0, ("blue_tall_block", "green_cube")),
+    ],
 )
 def test_a_target_pushed_against_an_obstacle_that_stayed_put_leaves_it_unbumped(
-    graph, env, role, names
+    graph, seed, env, role, names
 ):
     from pps_drake.agent.knowledge import load_knowledge
     from pps_drake.experiments.reach_avoid import environments, trial
     from pps_drake.scenario import LoadScenario
 
     setting = setting_for(graph, LoadScenario("reach"))  # the experiment's objects
-    knowledge = load_knowledge(DEV_AGENT)
-    record = trial(setting, graph, knowledge, environments(setting, 25, 1)[env], env, role)
+    knowledge = load_knowledge({1: DEV_AGENT, 2: DEV_AGENT_2}[seed])
+    environment = environments(setting, 25, seed)[env]
+    record = trial(setting, graph, knowledge, environment, env, role)
     assert (record["target"], record["obstacle"]) == names
     assert record["ground_truth"] == {"reach": True, "avoid": True, "both": True}
     final = record["edges"][-1]
@@ -143,7 +155,7 @@ def test_an_obstacle_knocked_by_the_third_move_is_perceived_bumped(graph):
     from pps_drake.scenario import LoadScenario
 
     setting = setting_for(graph, LoadScenario("reach"))
-    knowledge = load_knowledge(Path(__file__).parent / "data/reach_agent_dev_seed2.json")
+    knowledge = load_knowledge(DEV_AGENT_2)
     record = trial(setting, graph, knowledge, environments(setting, 25, 2)[8], 8, 1)
     assert (record["target"], record["obstacle"]) == ("blue_tall_block", "yellow_cylinder")
     assert record["ground_truth"]["avoid"] is False

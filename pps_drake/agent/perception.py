@@ -112,23 +112,33 @@ def split_merged(
 
     Where the ``image`` and every such object's colour are known and those colours lie
     COLOUR_APART or more apart, a pixel of one object's colour (within COLOUR_MATCH, and
-    half as far from it as from any other's) goes instead to that object: a target pushed
-    against an obstacle that stayed put keeps its own pixels even where they lie nearer the
-    obstacle's silhouette."""
+    half as far from it as from any other's) goes instead to that object, and a pixel of
+    neither colour (a shaded edge, the arm's grey) to the object whose pixels of its colour
+    lie nearest: a target pushed against an obstacle that stayed put keeps its own pixels
+    even where they lie nearer the obstacle's silhouette."""
     owners = [k for k, m in enumerate(before) if np.any(m & component)]
     owners = sorted(set(owners) | set(lost)) if owners else []
     if len(owners) < 2:
         return [component]
-    distances = np.stack(
-        [cv2.distanceTransform((~before[k]).astype(np.uint8), cv2.DIST_L2, 5) for k in owners]
-    )
-    nearest = np.argmin(distances, axis=0)
+    seeds = [before[k] for k in owners]
     tints = [colours[k] if colours and k < len(colours) else None for k in owners]
+    matched = None
     if image is not None and all(t is not None for t in tints) and _apart(tints):
         by_colour = np.stack([colour_distance(image, t) for t in tints])
         first, second = np.sort(by_colour, axis=0)[:2]
-        matched = (first < COLOUR_MATCH) & (first <= 0.5 * second)
-        nearest = np.where(matched, np.argmin(by_colour, axis=0), nearest)
+        matched = component & (first < COLOUR_MATCH) & (first <= 0.5 * second)
+        owner = np.argmin(by_colour, axis=0)
+        # The rest go by nearness to what this look's colours gave each object (to its
+        # last silhouette where they gave it nothing): a target's shaded edge goes with it.
+        seeds = [
+            own if (own := matched & (owner == n)).any() else seed for n, seed in enumerate(seeds)
+        ]
+    distances = np.stack(
+        [cv2.distanceTransform((~seed).astype(np.uint8), cv2.DIST_L2, 5) for seed in seeds]
+    )
+    nearest = np.argmin(distances, axis=0)
+    if matched is not None:
+        nearest = np.where(matched, owner, nearest)
     parts = [component & (nearest == k) for k in range(len(owners))]
     return sorted((p for p in parts if p.any()), key=np.count_nonzero, reverse=True)
 
