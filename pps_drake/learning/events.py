@@ -8,7 +8,14 @@ from dataclasses import dataclass
 
 import numpy as np
 
-SIGMA_FLOOR = 1e-3  # a cluster of identical values still has a usable normal fit
+# The least spread a cluster's normal fit is given: the IOU of a silhouette of a hundred
+# pixels (the objects show 20-200 at 160x120) moves in steps of 0.01, so a common cluster
+# of identical values (an object alone and at rest, every IOU 1.0 after the edge
+# tolerance) says nothing finer than two of those steps about how far a still object's IOU
+# strays when another object or the arm covers part of it. With the floor at 0.001 such a
+# babble learned thresholds of 0.993, and a still obstacle at IOU 0.96-0.99 beside a pushed
+# target counted as bumped (development seed 3).
+SIGMA_FLOOR = 0.02
 # Two clusters count as separate modes when Ashman's D = √2 |μ1 − μ2| / √(σ1² + σ2²) > 4
 # (2-means splits a single normal sample into halves with D ≈ 2.7);
 # below that the "rare cluster" is only the tail of noise around IOU ≈ 1.
