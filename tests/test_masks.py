@@ -315,12 +315,16 @@ def test_the_third_move_is_judged_where_the_arm_left_the_object_free_at_both_nod
     arm_at_ni = box(0, 50, 50, 70)  # the arm hides the block's top left at n_i
     arm_at_nj = box(0, 45, 70, 90)  # and its top right at n_j
     covered = {"c": arm_at_ni | arm_at_nj}
+    far = {"c": box(0, 20, 0, 20)}  # the arm at n_j, grown, well away from the block
     at_o2 = {"c": block & ~arm_at_ni}
     # It stayed put: the pixels seen at both looks agree, whatever the arm hides at n_j.
-    assert third_move_ious(at_o2, {"c": block & ~arm_at_nj}, covered)["c"] == 1.0
+    assert third_move_ious(at_o2, {"c": block & ~arm_at_nj}, covered, far)["c"] == 1.0
     # Knocked along by the third move: its free pixels changed.
     moved = box(40, 60, 75, 95)
-    assert third_move_ious(at_o2, {"c": moved & ~arm_at_nj}, covered)["c"] < 0.5
+    assert third_move_ious(at_o2, {"c": moved & ~arm_at_nj}, covered, far)["c"] < 0.5
     # Hidden at n_i and seen at n_j is no change: that camera is not judged.
     hidden = {"c": np.zeros((H, W), bool)}
-    assert third_move_ious(hidden, {"c": block}, covered)["c"] is None
+    assert third_move_ious(hidden, {"c": block}, covered, far)["c"] is None
+    # Nor where the arm at n_j stands against it.
+    against = {"c": arm_at_nj}
+    assert third_move_ious(at_o2, {"c": moved & ~arm_at_nj}, covered, against)["c"] is None

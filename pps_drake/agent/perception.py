@@ -201,18 +201,21 @@ def persistence_ious(
 
 
 def third_move_ious(
-    judged: ObjectViews, after: ObjectViews, covered: ObjectViews
+    judged: ObjectViews, after: ObjectViews, covered: ObjectViews, arm_after: ObjectViews
 ) -> dict[str, float | None]:
     """IOU(O''_k(n_i, c), O'''_k(n_j, c)): the object as the edge's judgement left it at
     n_i and as the look after the third move (forward to n_j again) finds it, over the
     pixels ``covered`` leaves free (the arm's at both nodes, the other objects). The two
     looks see the arm in different places, so a camera is judged only where the object
     showed MIN_OBJECT_AREA free pixels at O'' (None elsewhere): one the arm hid at n_i and
-    shows at n_j has not moved by that."""
+    shows at n_j has not moved by that. Nor is it judged where it touches ``arm_after`` (the
+    arm at n_j and a margin): where the arm stands against an object, their blended edge
+    changes by more than the arm's stored segment holds."""
     ious = persistence_ious(judged, after, covered)
     for c, mask in judged.items():
         free = mask & ~covered[c] if c in covered else mask
-        if np.count_nonzero(free) < MIN_OBJECT_AREA:
+        touching = c in arm_after and np.any(mask & arm_after[c])
+        if np.count_nonzero(free) < MIN_OBJECT_AREA or touching:
             ious[c] = None
     return ious
 

@@ -99,14 +99,14 @@ class Babbling:
             t_start=t,
         )
 
-    def _arm_near(self, *nodes: int) -> ObjectViews:
-        """Per camera, the arm's stored segment R(n) at ``nodes`` grown by its flickering
-        edge (ARM_EDGE_PX)."""
+    def _arm_near(self, *nodes: int, px: int = ARM_EDGE_PX) -> ObjectViews:
+        """Per camera, the arm's stored segment R(n) at ``nodes`` grown by ``px`` (by
+        default its flickering edge, ARM_EDGE_PX)."""
         arm = {}
         for c in self.cameras:
             robot = self.graph.cameras[c].robot
             if robot is not None:
-                arm[c] = near(np.logical_or.reduce([robot[n] for n in nodes]), ARM_EDGE_PX)
+                arm[c] = near(np.logical_or.reduce([robot[n] for n in nodes]), px)
         return arm
 
     def _covered(
@@ -140,9 +140,10 @@ class Babbling:
         the pixels the arm leaves free at both n_i and n_j, was bumped on this edge too."""
         record = memory.current
         arm = self._arm_near(record.i, record.j)
+        against = self._arm_near(record.j, px=2 * ARM_EDGE_PX)
         pairs = zip(memory.edge_judged, memory.objects, strict=True)
         for k, (judged, after) in enumerate(pairs):
             covered = self._covered(k, memory.edge_judged, memory.objects, arm)
-            ious = third_move_ious(judged, after, covered)
+            ious = third_move_ious(judged, after, covered, against)
             record.ious_after.append(ious)
             record.bumped[k] = edge_bump(record.ious[k], ious, memory.knowledge.thresholds)
