@@ -15,8 +15,10 @@ look whether the object followed the hand in the reflex's grip, let go (``ungras
 did or the hand has closed, go back along the path and look at the target again.
 
 Every edge is traversed forward-back-forward (§II.C): the agent looks at n_i (O_k(n_i, c)),
-moves to n_j, back to n_i, looks again (O''_k(n_i, c)), and moves to n_j once more; a Bump
-is judged from the two looks at n_i (eq. 8).
+moves to n_j, back to n_i, looks again (O''_k(n_i, c)), moves to n_j once more and looks a
+third time (O'''_k(n_j, c)); a Bump is judged from the two looks at n_i (eq. 8), or from
+O'' and O''' on the pixels the arm leaves free at both nodes (the third move, which the
+paper's agent does not observe).
 
 Its plan lives in abstract state (``Memory``) and is advanced by a periodic update. The
 graph is the system's own; the trial's ``Task`` and what the agent has learned so far

@@ -1,7 +1,7 @@
 """Babbling (reach paper §II.C-D): random edges traversed forward-back-forward, the
-looks at n_i before and after, and the Bump judged from them (eq. 8), with the edge's
-feature set B (eq. 9) and D (eq. 10). Mixed into ``PpsAgent``: it uses the agent's graph,
-cameras and image ports."""
+looks at n_i before and after and at n_j after the third move, and the Bump judged from
+them (eq. 8), with the edge's feature set B (eq. 9) and D (eq. 10). Mixed into
+``PpsAgent``: it uses the agent's graph, cameras and image ports."""
 
 from __future__ import annotations
 
