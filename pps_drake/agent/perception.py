@@ -211,11 +211,10 @@ def third_move_ious(
     shows at n_j has not moved by that. Nor is it judged where it touches ``arm_after`` (the
     arm at n_j and a margin): where the arm stands against an object, their blended edge
     changes by more than the arm's stored segment holds."""
-    ious = persistence_ious(judged, after, covered)
+    ious = persistence_ious(judged, after, covered)  # None where too little is left free
     for c, mask in judged.items():
-        free = mask & ~covered[c] if c in covered else mask
         touching = c in arm_after and np.any(mask & arm_after[c])
-        if np.count_nonzero(free) < MIN_OBJECT_AREA or touching:
+        if np.count_nonzero(mask) < MIN_OBJECT_AREA or touching:
             ious[c] = None
     return ious
 
