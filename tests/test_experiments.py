@@ -60,6 +60,13 @@ def test_babble_from_the_command_line(learning_graph_file, tmp_path):
     assert results["trials"] == 3
     learned = load_knowledge(agent).thresholds
     assert results["thresholds"] == learned and all(0 < a < 1 for a in learned.values())
+    # Every camera has its own threshold, the pooled one (saying why its own failed), or none.
+    pooled, unlearned = results["thresholds_pooled"], results["thresholds_not_learned"]
+    assert set(learned) | set(unlearned) == {"camera0", "camera1", "camera2"}
+    assert not set(learned) & set(unlearned)
+    for camera, fit in results["threshold_fits"].items():
+        assert fit["source"] == ("pooled" if camera in pooled else "own")
+        assert fit["a"] == learned[camera]
     assert (out / "fig5_thresholds.png").stat().st_size > 0
     assert (out / "fig6_p_bump_given_b.png").stat().st_size > 0
     lines = (out / "trials.jsonl").read_text().splitlines()

@@ -8,7 +8,13 @@ import pytest
 
 from pps_drake.graph.percepts import MOMENTS, moment_codes
 from pps_drake.learning.bump_table import BumpTable
-from pps_drake.learning.events import equal_z_threshold, is_bump, persistent_change, two_clusters
+from pps_drake.learning.events import (
+    camera_thresholds,
+    equal_z_threshold,
+    is_bump,
+    persistent_change,
+    two_clusters,
+)
 from pps_drake.learning.features import (
     ARM_CONTACT,
     SYNCHRONOUS,
@@ -58,6 +64,33 @@ def test_threshold_needs_two_clusters():
         equal_z_threshold(np.full(10, 0.97))
     low, high = two_clusters(np.array([0.1, 0.12, 0.9, 0.95, 0.97]))
     assert list(low) == [0.1, 0.12] and len(high) == 3
+
+
+def test_a_camera_with_too_few_rare_moves_takes_the_pooled_threshold():
+    rng = np.random.default_rng(3)
+
+    def babble(rare):
+        return np.concatenate([np.clip(rng.normal(0.995, 0.005, 60), 0, 1), rare])
+
+    values = {
+        "camera0": np.clip(rng.normal(0.97, 0.03, 60), 0, 1),  # saw no Bump: noise alone
+        "camera1": babble(rng.normal(0.3, 0.05, 6)),
+        "camera2": babble(rng.normal(0.25, 0.05, 6)),
+    }
+    with pytest.raises(ValueError, match="not bimodal"):
+        equal_z_threshold(values["camera0"])
+    thresholds, fits, reasons = camera_thresholds(values)
+    assert list(reasons) == ["camera0"] and "not bimodal" in reasons["camera0"]
+    assert [fits[c]["source"] for c in sorted(fits)] == ["pooled", "own", "own"]
+    pooled, _, _ = equal_z_threshold(np.concatenate(list(values.values())))
+    assert thresholds["camera0"] == pytest.approx(pooled)
+    assert thresholds["camera1"] == pytest.approx(equal_z_threshold(values["camera1"])[0])
+    # A still object's IOU in camera0 stays unchanged; a moved one is now seen there.
+    assert not is_bump({"camera0": 0.99}, thresholds) and is_bump({"camera0": 0.5}, thresholds)
+    # Noise alone in every camera: nothing to learn, pooled or not.
+    noise = {c: np.clip(rng.normal(0.97, 0.03, 60), 0, 1) for c in ("camera0", "camera1")}
+    thresholds, fits, reasons = camera_thresholds(noise)
+    assert thresholds == {} and fits == {} and sorted(reasons) == ["camera0", "camera1"]
 
 
 def test_bump_rule_with_undefined_iou():

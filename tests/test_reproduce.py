@@ -258,6 +258,28 @@ def test_the_report_says_when_babbling_never_met_the_object(tmp_path):
     assert "no move moved" not in write_report(tmp_path, steps, log, QUICK).read_text()
 
 
+def test_the_report_says_which_cameras_thresholds_were_pooled(tmp_path):
+    from pps_drake.report.reproduction import write_report
+
+    folder = tmp_path / "reach" / "seed5" / "exp2_babble"
+    folder.mkdir(parents=True)
+    count = {"count": 5, "n": 72, "rate": 5 / 72}
+    results = {
+        "experiment": "babble", "seed": 5, "trials": 72, "figures": [],
+        "metrics": {"bump": {"ground_truth": count, "perceived": count, "paper": None}},
+        "thresholds": {"camera0": 0.8812, "camera1": 0.9440},
+        "thresholds_pooled": {"camera0": "not bimodal"},
+        "thresholds_not_learned": {"camera2": "not bimodal"},
+    }  # fmt: skip
+    (folder / "results.json").write_text(json.dumps(results))
+    log = {"settings": {"papers": ["reach"], "seeds": [5], "scale": "quick"}, "steps": {}}
+    text = write_report(tmp_path, plan(("reach",), [5], QUICK), log, QUICK).read_text()
+    assert (
+        "seed 5: change thresholds camera0 0.88 (all cameras pooled), camera1 0.94, "
+        "camera2 not learned" in text
+    )
+
+
 def test_the_report_puts_experiment_6_of_every_sampled_graph_in_one_table(tmp_path):
     from pps_drake.report.reproduction import write_report
     from pps_drake.reproduce import exp6_graphs

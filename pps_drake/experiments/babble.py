@@ -2,7 +2,8 @@
 
 The agent follows random edges of its graph forward-back-forward with one object in the
 scene, recording IOU(O_k(n_i, c), O''_k(n_i, c)) per camera. Afterwards it learns a
-threshold a_c per camera by the equal-z-score rule, takes a second pass through its records
+threshold a_c per camera by the equal-z-score rule (a camera whose own values do not
+separate takes the threshold of all cameras' values pooled), takes a second pass through its records
 to find the Bumps (eq. 8, at O'' and after the third move), and tabulates P_0(Bump | B)
 over the intersection features B of the edges it followed (eq. 9).
 
@@ -38,7 +39,7 @@ from pps_drake.experiments.results import (
 from pps_drake.experiments.world import resimulated_if_diverged, trial_world
 from pps_drake.graph.pps_graph import PpsGraph
 from pps_drake.learning.bump_table import BumpTable, features_of
-from pps_drake.learning.events import edge_bump, equal_z_threshold
+from pps_drake.learning.events import camera_thresholds, edge_bump
 from pps_drake.progress import bar as progress_bar
 from pps_drake.scenario import LoadScenario
 from pps_drake.systems.pps_agent import Task
@@ -133,14 +134,7 @@ def learn(
         c: np.array([r["ious"][0][c] for r in records if r["ious"][0][c] is not None])
         for c in cameras
     }
-    thresholds, fits, unlearned = {}, {}, {}
-    for c in cameras:
-        try:
-            a, low, high = equal_z_threshold(values[c])
-            thresholds[c] = a
-            fits[c] = {"a": a, "low": vars(low), "high": vars(high)}
-        except ValueError as e:
-            unlearned[c] = str(e)
+    thresholds, fits, reasons = camera_thresholds(values)
     perceived = [
         edge_bump(r["ious"][0], (r.get("ious_after") or [None])[0], thresholds) for r in records
     ]
@@ -172,7 +166,8 @@ def learn(
         },
         thresholds=thresholds,
         threshold_fits=fits,
-        thresholds_not_learned=unlearned,
+        thresholds_pooled={c: why for c, why in reasons.items() if c in thresholds},
+        thresholds_not_learned={c: why for c, why in reasons.items() if c not in thresholds},
         p0_bump_given_b={
             k: {
                 "p": table.p_bump_given_b(features_of(k)),

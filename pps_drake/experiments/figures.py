@@ -22,13 +22,15 @@ def _save(fig, path: Path) -> Path:
 
 
 def figure_5(values: dict[str, np.ndarray], fits: dict[str, dict], path: Path) -> Path:
-    """Fig. 5: per camera, the histogram of IOU(O_k(n_i, c), O''_k(n_i, c)) with a_c."""
+    """Fig. 5: per camera, the histogram of IOU(O_k(n_i, c), O''_k(n_i, c)) with a_c (marked
+    where it was learned from all cameras' values pooled)."""
     cameras = sorted(values)
     fig, axes = plt.subplots(1, len(cameras), figsize=(4 * len(cameras), 3.2), squeeze=False)
     for ax, c in zip(axes[0], cameras, strict=True):
         ax.hist(values[c], bins=np.linspace(0, 1, 41), color="tab:blue")
         if c in fits:
-            ax.axvline(fits[c]["a"], color="tab:red", label=f"a = {fits[c]['a']:.3f}")
+            pooled = " (all cameras)" if fits[c].get("source") == "pooled" else ""
+            ax.axvline(fits[c]["a"], color="tab:red", label=f"a = {fits[c]['a']:.3f}{pooled}")
             ax.legend(loc="upper left")
         ax.set_yscale("log")
         ax.set_xlabel("IOU(O, O'')")

@@ -90,3 +90,39 @@ def edge_bump(
     or over IOU(O'', O''') where the look after the third move finds the object changed
     (``ious_after``; None for a record without that look)."""
     return is_bump(ious, thresholds) or is_bump(ious_after or {}, thresholds)
+
+
+def camera_thresholds(
+    values: Mapping[str, np.ndarray],
+) -> tuple[dict[str, float], dict[str, dict], dict[str, str]]:
+    """a_c for each camera by the equal-z rule of Fig. 5 on that camera's IOU values.
+
+    A camera whose own values do not separate (a babble of a few dozen moves sees a Bump in
+    it only a handful of times) takes the threshold of every camera's values pooled: the
+    same measure of the same silhouettes, with three cameras' rare moves to fit the low
+    cluster. Without any threshold a camera could not see a Bump at all, and a reach seen
+    only there would go unnoticed. Returns (thresholds, fits, reasons): each fit holds
+    ``a``, the ``low`` and ``high`` clusters and ``source`` ("own" or "pooled"); ``reasons``
+    says why a camera's own values gave no threshold, for those pooled or left without one.
+    """
+    thresholds: dict[str, float] = {}
+    fits: dict[str, dict] = {}
+    reasons: dict[str, str] = {}
+    for camera in sorted(values):
+        try:
+            a, low, high = equal_z_threshold(values[camera])
+        except ValueError as e:
+            reasons[camera] = str(e)
+            continue
+        thresholds[camera] = a
+        fits[camera] = {"a": a, "low": vars(low), "high": vars(high), "source": "own"}
+    if reasons:
+        pooled = np.concatenate([np.asarray(values[c], dtype=float) for c in sorted(values)])
+        try:
+            a, low, high = equal_z_threshold(pooled)
+        except ValueError:
+            return thresholds, fits, reasons
+        for camera in reasons:
+            thresholds[camera] = a
+            fits[camera] = {"a": a, "low": vars(low), "high": vars(high), "source": "pooled"}
+    return thresholds, fits, reasons

@@ -362,7 +362,7 @@ def _ablation(doc: Document, folders: list[tuple[int, Path]]) -> None:
 
 def _notes(doc: Document, runs: list[tuple[int, Path, dict]]) -> None:
     """What an experiment learned beside its rates: Naive Bayes's accuracy beside the share
-    of the majority class, the adopted opening, the wrist's offset, the change threshold."""
+    of the majority class, the adopted opening, the wrist's offset, the change thresholds."""
     notes = []
     for seed, _, data in runs:
         nb = data.get("naive_bayes")
@@ -400,6 +400,8 @@ def _notes(doc: Document, runs: list[tuple[int, Path, dict]]) -> None:
                 "truth): the change thresholds split image noise, and what the agent learned "
                 "after them is noise too; babble longer (--trials) or at another seed"
             )
+        if data.get("experiment") == "babble" and isinstance(data.get("thresholds"), dict):
+            notes.append(f"seed {seed}: change thresholds {_camera_thresholds(data)}")
         threshold = data.get("threshold")
         if isinstance(threshold, dict) and "a" in threshold:
             a = threshold["a"]
@@ -407,6 +409,19 @@ def _notes(doc: Document, runs: list[tuple[int, Path, dict]]) -> None:
             notes.append(f"seed {seed}: change threshold a = {value} ({threshold['fit']})")
     if notes:
         doc.bullets(notes)
+
+
+def _camera_thresholds(babble: dict) -> str:
+    """A babble's a_c per camera, each marked where it came from all cameras pooled or
+    was not learned (``learning.events.camera_thresholds``)."""
+    pooled = babble.get("thresholds_pooled") or {}
+    unlearned = babble.get("thresholds_not_learned") or {}
+    parts = [
+        f"{camera} {a:.2f}" + (" (all cameras pooled)" if camera in pooled else "")
+        for camera, a in sorted(babble["thresholds"].items())
+    ]
+    parts += [f"{camera} not learned" for camera in sorted(unlearned)]
+    return ", ".join(parts)
 
 
 def _graphs(doc: Document, root: Path, log: dict) -> None:
