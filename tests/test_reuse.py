@@ -62,6 +62,7 @@ def test_a_reach_avoid_trial_in_a_used_world_is_as_in_a_new_one(graph):
     assert len(json.loads(used)["edges"]) >= 1  # the agent planned and moved
 
 
+@pytest.mark.slow  # three grasp trials in the RGB-D workcell: over a minute on 2 cores
 def test_a_grasp_trial_in_a_used_world_is_as_in_a_new_one():
     from test_grasp_agent import down_at_block_setting
 
