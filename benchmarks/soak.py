@@ -28,7 +28,7 @@ from pps_drake.experiments.babble import trial
 from pps_drake.experiments.common import experiment_objects, setting_for
 from pps_drake.graph.build import BuildSettings, build_graph
 from pps_drake.graph.store import load_graph
-from pps_drake.learning.events import edge_bump, equal_z_threshold
+from pps_drake.learning.events import camera_thresholds, edge_bump
 from pps_drake.scenario import LoadScenario
 
 MAX_GROWTH_MB = 100.0  # resident memory growth allowed from the first report to the last
@@ -44,13 +44,11 @@ def resident_mb() -> float:
 
 def bumps_against_truth(records: list[dict], cameras: list[str]) -> dict:
     """Thresholds learned from the records' IOUs, then perceived Bumps against the plant's."""
-    thresholds = {}
-    for c in cameras:
-        values = np.array([r["ious"][0][c] for r in records if r["ious"][0][c] is not None])
-        try:
-            thresholds[c] = equal_z_threshold(values)[0]
-        except ValueError:
-            pass
+    values = {
+        c: np.array([r["ious"][0][c] for r in records if r["ious"][0][c] is not None])
+        for c in cameras
+    }
+    thresholds, _, _ = camera_thresholds(values)
     perceived = [edge_bump(r["ious"][0], r["ious_after"][0], thresholds) for r in records]
     perceived = np.array(perceived, bool)
     moved = np.array([r["moved"][0] for r in records], bool)

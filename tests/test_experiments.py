@@ -63,7 +63,8 @@ def test_babble_from_the_command_line(learning_graph_file, tmp_path):
     # Every camera has its own threshold, the pooled one (saying why its own failed), or none.
     pooled, unlearned = results["thresholds_pooled"], results["thresholds_not_learned"]
     assert set(learned) | set(unlearned) == {"camera0", "camera1", "camera2"}
-    assert not set(learned) & set(unlearned)
+    assert not set(learned) & set(unlearned) and set(pooled) <= set(learned)
+    assert set(results["threshold_fits"]) == set(learned)
     for camera, fit in results["threshold_fits"].items():
         assert fit["source"] == ("pooled" if camera in pooled else "own")
         assert fit["a"] == learned[camera]

@@ -66,7 +66,7 @@ def test_threshold_needs_two_clusters():
     assert list(low) == [0.1, 0.12] and len(high) == 3
 
 
-def test_a_camera_with_too_few_rare_moves_takes_the_pooled_threshold():
+def test_a_camera_that_saw_no_bump_takes_the_pooled_threshold():
     rng = np.random.default_rng(3)
 
     def babble(rare):
@@ -87,10 +87,18 @@ def test_a_camera_with_too_few_rare_moves_takes_the_pooled_threshold():
     assert thresholds["camera1"] == pytest.approx(equal_z_threshold(values["camera1"])[0])
     # A still object's IOU in camera0 stays unchanged; a moved one is now seen there.
     assert not is_bump({"camera0": 0.99}, thresholds) and is_bump({"camera0": 0.5}, thresholds)
-    # Noise alone in every camera: nothing to learn, pooled or not.
+    # Noise alone in every camera: nothing to learn, pooled or not, and the reasons say both.
     noise = {c: np.clip(rng.normal(0.97, 0.03, 60), 0, 1) for c in ("camera0", "camera1")}
     thresholds, fits, reasons = camera_thresholds(noise)
     assert thresholds == {} and fits == {} and sorted(reasons) == ["camera0", "camera1"]
+    assert all("all cameras pooled: " in why for why in reasons.values())
+    # One camera separates, the pooled values do not: it keeps its own, the other has none.
+    mixed = {"camera0": noise["camera0"], "camera1": babble([0.86, 0.88, 0.9])}
+    with pytest.raises(ValueError):
+        equal_z_threshold(np.concatenate(list(mixed.values())))
+    thresholds, fits, reasons = camera_thresholds(mixed)
+    assert list(thresholds) == ["camera1"] and fits["camera1"]["source"] == "own"
+    assert list(reasons) == ["camera0"]
 
 
 def test_bump_rule_with_undefined_iou():

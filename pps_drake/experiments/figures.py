@@ -29,7 +29,7 @@ def figure_5(values: dict[str, np.ndarray], fits: dict[str, dict], path: Path) -
     for ax, c in zip(axes[0], cameras, strict=True):
         ax.hist(values[c], bins=np.linspace(0, 1, 41), color="tab:blue")
         if c in fits:
-            pooled = " (all cameras)" if fits[c].get("source") == "pooled" else ""
+            pooled = " (all cameras pooled)" if fits[c].get("source") == "pooled" else ""
             ax.axvline(fits[c]["a"], color="tab:red", label=f"a = {fits[c]['a']:.3f}{pooled}")
             ax.legend(loc="upper left")
         ax.set_yscale("log")

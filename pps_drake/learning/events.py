@@ -98,12 +98,14 @@ def camera_thresholds(
     """a_c for each camera by the equal-z rule of Fig. 5 on that camera's IOU values.
 
     A camera whose own values do not separate (a babble of a few dozen moves sees a Bump in
-    it only a handful of times) takes the threshold of every camera's values pooled: the
-    same measure of the same silhouettes, with three cameras' rare moves to fit the low
-    cluster. Without any threshold a camera could not see a Bump at all, and a reach seen
-    only there would go unnoticed. Returns (thresholds, fits, reasons): each fit holds
-    ``a``, the ``low`` and ``high`` clusters and ``source`` ("own" or "pooled"); ``reasons``
-    says why a camera's own values gave no threshold, for those pooled or left without one.
+    it only a handful of times) takes the threshold fitted to every camera's values pooled:
+    the same IOU of the same objects' silhouettes seen from the other viewpoints, whose
+    views of the same few Bumps fill the low cluster. Without any threshold a camera could
+    not see a Bump at all, and a reach seen only there would go unnoticed; it stays
+    without one when the pooled values do not separate either. Returns (thresholds, fits,
+    reasons), in camera order: each fit holds ``a``, the ``low`` and ``high`` clusters and
+    ``source`` ("own" or "pooled"); ``reasons`` says why a camera's own values gave no
+    threshold (and the pooled ones, where they gave none either).
     """
     thresholds: dict[str, float] = {}
     fits: dict[str, dict] = {}
@@ -120,9 +122,10 @@ def camera_thresholds(
         pooled = np.concatenate([np.asarray(values[c], dtype=float) for c in sorted(values)])
         try:
             a, low, high = equal_z_threshold(pooled)
-        except ValueError:
-            return thresholds, fits, reasons
-        for camera in reasons:
-            thresholds[camera] = a
-            fits[camera] = {"a": a, "low": vars(low), "high": vars(high), "source": "pooled"}
-    return thresholds, fits, reasons
+        except ValueError as e:
+            reasons = {camera: f"{why}; all cameras pooled: {e}" for camera, why in reasons.items()}
+        else:
+            for camera in reasons:
+                thresholds[camera] = a
+                fits[camera] = {"a": a, "low": vars(low), "high": vars(high), "source": "pooled"}
+    return dict(sorted(thresholds.items())), dict(sorted(fits.items())), reasons
