@@ -15,7 +15,7 @@ Experiment 6's trials per minute, with the machine they ran on.
   (tracemalloc, on a plan apart from the timed ones), beside the graph and its index.
 - Trials (``sim_realtime``, ``exp6_trials_per_minute``): Experiment 6 on the graph just
   built (seed 9), one process for the simulated-time rate, one worker per core for the
-  trial rate. The agent is ``--agent`` (default: the agent of results/, seed 131, as
+  trial rate. The agent is ``--agent`` (default: the agent of results/, seed 1201, as
   Experiment 4 left it), whose cameras match the reach scenario's.
 
 The full run takes about half an hour on 2 cores (mostly the exact build); ``--quick``
@@ -42,7 +42,7 @@ from pps_drake.graph.store import load_graph
 from pps_drake.learning.edge_index import EdgeIndex
 from pps_drake.scenario import LoadScenario
 
-AGENT = Path(__file__).parent.parent / "results/reach/seed131/agent_exp6.json"
+AGENT = Path(__file__).parent.parent / "results/reach/seed1201/agent_exp6.json"
 SIZES = (1, 3, 10, 30)  # copies of the 1001-node graph
 
 
