@@ -52,6 +52,7 @@ def _screenshot(html, png, profile):
     return cv2.imread(str(png))[..., ::-1]  # RGB
 
 
+@pytest.mark.slow  # a reach trial recorded, then drawn by headless Chromium
 def test_a_logged_trial_replays_into_html_that_a_browser_draws(learning_graph_file, tmp_path):
     out = tmp_path / "babble"
     common = ("--scenario", "reach", "--graph", learning_graph_file)

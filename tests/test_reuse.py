@@ -50,6 +50,7 @@ def test_a_babble_edge_in_a_used_world_is_as_in_a_new_one(graph):
     assert used == new
 
 
+@pytest.mark.slow  # two reach-avoid trials, each twice
 def test_a_reach_avoid_trial_in_a_used_world_is_as_in_a_new_one(graph):
     setting = setting_for(graph)
     knowledge = load_knowledge(AGENT)
