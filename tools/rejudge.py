@@ -20,7 +20,8 @@ from pathlib import Path
 import numpy as np
 
 from pps_drake.experiments.reach import outcome
-from pps_drake.learning.events import edge_bump, equal_z_threshold
+from pps_drake.experiments.reach_avoid import judge_trial
+from pps_drake.learning.events import camera_thresholds, edge_bump
 
 
 def records(folder: Path) -> list[dict]:
@@ -41,11 +42,9 @@ def full_alike(trials: list[dict], thresholds: dict[str, float]) -> int:
 
 
 def reach_avoid_alike(trials: list[dict], thresholds: dict[str, float]) -> tuple[int, int]:
-    reach = avoid = 0
-    for r in trials:
-        judged = [bumps(e, thresholds) for e in r["edges"]]
-        reach += (outcome([b[0] for b in judged]) == "full") == r["ground_truth"]["reach"]
-        avoid += (not any(b[1] for b in judged)) == r["ground_truth"]["avoid"]
+    judged = [(judge_trial([bumps(e, thresholds) for e in r["edges"]]), r) for r in trials]
+    reach = sum(j["reach"] == r["ground_truth"]["reach"] for j, r in judged)
+    avoid = sum(j["avoid"] == r["ground_truth"]["avoid"] for j, r in judged)
     return reach, avoid
 
 
@@ -59,7 +58,8 @@ def main() -> None:
     own = json.loads((args.babble / "results.json").read_text())["thresholds"]
     cameras = sorted(babble[0]["ious"][0])
     values = [r["ious"][0][c] for r in babble for c in cameras if r["ious"][0][c] is not None]
-    pooled = equal_z_threshold(np.array(values))[0]
+    # The pooled threshold, as camera_thresholds gives a camera whose own values are empty.
+    pooled = camera_thresholds({"pooled": np.array(values), "empty": np.array([])})[0]["empty"]
     sets = {"all own": dict(own), "all pooled": {c: pooled for c in cameras}}
     for n in range(1, len(cameras)):
         for kept in itertools.combinations(cameras, n):

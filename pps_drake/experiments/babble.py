@@ -3,8 +3,8 @@
 The agent follows random edges of its graph forward-back-forward with one object in the
 scene, recording IOU(O_k(n_i, c), O''_k(n_i, c)) per camera. Afterwards it learns a
 threshold a_c per camera by the equal-z-score rule (a camera whose own values do not
-separate takes the threshold of all cameras' values pooled), takes a second pass through its records
-to find the Bumps (eq. 8, at O'' and after the third move), and tabulates P_0(Bump | B)
+separate takes the threshold of all cameras' values pooled), takes a second pass through its
+records to find the Bumps (eq. 8, at O'' and after the third move), and tabulates P_0(Bump | B)
 over the intersection features B of the edges it followed (eq. 9).
 
 Each edge is one trial of the log: it starts from the arm node and object pose where the

@@ -114,8 +114,8 @@ def trial(
         "plan": memory.plan,
         "plan_info": memory.plan_info,
         "edges": edges,
-        "perceived": _judge([x["perceived_bump"] for x in edges]),
-        "ground_truth": _judge([x["moved"] for x in edges]),
+        "perceived": judge_trial([x["perceived_bump"] for x in edges]),
+        "ground_truth": judge_trial([x["moved"] for x in edges]),
     }
 
 
@@ -195,7 +195,7 @@ def run(
     return finish(knowledge, log.records, graph, seed, out, scenario_name, rate, synchronous)
 
 
-def _judge(bumps: list[list[bool]]) -> dict[str, bool]:
+def judge_trial(bumps: list[list[bool]]) -> dict[str, bool]:
     """Per trial: reach (target Bumped on the final edge only), avoid (obstacle never
     Bumped), both. Object 0 is the target, 1 the obstacle."""
     reach = outcome([b[0] for b in bumps]) == "full"
