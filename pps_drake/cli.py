@@ -60,14 +60,18 @@ class _Stderr(logging.Handler):
 def configure_logging(verbose: bool = False, quiet: bool = False) -> None:
     """The package's messages on stderr: INFO by default, DEBUG with ``-v``, warnings and
     errors only with ``-q`` (which also turns off the progress bars, here and in the
-    processes this one starts)."""
+    processes this one starts). Drake's messages: warnings and errors, INFO with ``-v``."""
     level = logging.DEBUG if verbose else logging.WARNING if quiet else logging.INFO
     for handler in list(log.handlers):
         log.removeHandler(handler)
     log.addHandler(_Stderr())
     log.setLevel(level)
     log.propagate = False
-    logging.getLogger("drake").setLevel(logging.WARNING if quiet else logging.INFO)
+    import pydrake.common  # noqa: F401  (its first import sets the "drake" logger's level)
+
+    # Drake's own INFO lines (its collision checker's context counts, Meshcat's URL) are its
+    # internals: shown with -v only.
+    logging.getLogger("drake").setLevel(logging.INFO if verbose else logging.WARNING)
     if quiet:
         os.environ["TQDM_DISABLE"] = "1"
 

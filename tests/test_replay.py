@@ -63,7 +63,9 @@ def test_a_logged_trial_replays_into_html_that_a_browser_draws(learning_graph_fi
     result = _cli("replay", out, "--trial", 1, "--graph", learning_graph_file, "--html", html)
     assert result.returncode == 0, result.stderr
     assert "agrees with the logged trial" in result.stdout
-    assert json.loads((out / "rerun_1.json").read_text())["agrees"]
+    assert "http" not in result.stdout + result.stderr  # no server to visit: Meshcat's URL
+    assert not (out / "rerun_1.json").exists()  # the experiment's folder is only read
+    assert json.loads(html.with_suffix(".json").read_text())["agrees"]
     assert html.stat().st_size > 100_000  # the meshes and the recording are in the file
     # Meshcat's commands are embedded as base64 msgpack: one sets the animation, which an
     # empty recording would leave at about 100 bytes; the trial's frames make it large.
@@ -102,3 +104,14 @@ def test_a_trial_is_found_by_its_number_and_a_gap_is_named(tmp_path):
     with pytest.raises(AgentFileError, match="lacks a trial before 2"):
         logged_trial(tmp_path, "reach", records, 2)
     assert logged_trial(tmp_path, "babble", [{"edge": 4}, {"edge": 5}], 1) == {"edge": 5}
+
+
+def test_the_chosen_path_of_each_kind_of_record_is_a_list_of_nodes():
+    from pps_drake.experiments.replay import chosen_path
+
+    edges = np.array([[0, 1], [1, 0], [1, 2], [2, 1], [0, 2]])
+    assert chosen_path({"edge": 2, "i": 1, "j": 2}, edges) == [1, 2]  # a babble move
+    assert chosen_path({"start_node": 0, "plan": [0, 2]}, edges) == [0, 1, 2]  # edge rows
+    assert chosen_path({"start_node": 2, "plan": []}, edges) == [2]  # planned nothing
+    grasp = {"plan": {"path": [0, 1], "n_f": 2, "q_final": None}}
+    assert chosen_path(grasp, edges) == [0, 1, 2]

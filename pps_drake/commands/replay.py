@@ -15,10 +15,18 @@ def add(commands) -> None:
         description="Runs trial N of the experiment logged in DIR (babble, reach, "
         "reach-avoid, grasp-reach or grasp) again, as --rerun does, with the scene recorded "
         "in Meshcat, the agent's path (its nodes' fingertips) and the target marked, and "
-        "saves the recording as one HTML file that a browser plays offline.",
+        "saves the recording as one HTML file that a browser plays offline; the re-run's "
+        "record (and whether it agrees with the logged one) goes beside it, FILE with .json "
+        "for .html. DIR is only read.",
     )
     see.add_argument("dir", help="the experiment's --out folder (holds trials.jsonl)")
-    see.add_argument("--trial", type=non_negative, required=True, metavar="N")
+    see.add_argument(
+        "--trial",
+        type=non_negative,
+        required=True,
+        metavar="N",
+        help="the trial to run again: its number in DIR/trials.jsonl, from 0",
+    )
     see.add_argument("--graph", required=True, help="the graph file the experiment used")
     see.add_argument("--scenario", help="the experiment's scenario (default: the graph's)")
     see.add_argument("--agent", help="the agent file a grasp log ran with (grasp only)")
@@ -38,6 +46,6 @@ def run(args) -> int:
     graph = load_graph(args.graph)
     path, agree = replay(graph, Path(args.dir), args.trial, html, scenario, knowledge)
     verdict = "agrees with" if agree else "differs from"
-    print(f"trial {args.trial} re-run into {path}; it {verdict} the logged trial")
-    print(f"recording: {html} (open it in a browser)")
+    print(f"recording: {html} (open it in a browser, no server needed)")
+    print(f"trial {args.trial} re-run, its record in {path}; it {verdict} the logged trial")
     return 0

@@ -10,6 +10,7 @@ sees only its images and joint angles.
 from __future__ import annotations
 
 import json
+import logging
 from pathlib import Path
 
 import numpy as np
@@ -29,21 +30,23 @@ TARGET_COLOUR = Rgba(0.0, 0.85, 0.9, 0.45)  # cyan, translucent
 MARKS = "/replay"  # the scene-tree folder of the marks
 
 
-def chosen_path(record: dict) -> list[int]:
+def chosen_path(record: dict, edges: np.ndarray) -> list[int]:
     """The graph nodes the trial's agent moved through: the plan of a reach or reach-avoid
-    trial from its start, the edge of a babble move, a grasp plan's path and n_f (eq. 4's
-    off-graph final configuration is not a node: the path ends at n_p then)."""
+    trial from its start (its plan is a list of edge rows of ``edges``, (E, 2) node pairs),
+    the edge of a babble move, a grasp plan's path and n_f (eq. 4's off-graph final
+    configuration is not a node: the path ends at n_p then)."""
     if "edge" in record and "i" in record:
         return [int(record["i"]), int(record["j"])]
     plan = record.get("plan") or []
     if isinstance(plan, dict):  # a grasp trial's
         n_f = plan.get("n_f") if plan.get("q_final") is None else None
         return [int(n) for n in plan.get("path", [])] + ([int(n_f)] if n_f is not None else [])
-    plan = [int(n) for n in plan]
+    steps = [tuple(int(n) for n in edges[int(e)]) for e in plan]
     start = record.get("start_node")
-    if start is not None and (not plan or plan[0] != start):
-        plan = [int(start), *plan]
-    return plan
+    nodes = [steps[0][0]] if steps else ([] if start is None else [int(start)])
+    if start is not None and nodes[0] != int(start):
+        nodes.insert(0, int(start))
+    return nodes + [j for _, j in steps]
 
 
 def target_of(record: dict) -> tuple[str, tuple[float, float]] | None:
@@ -65,7 +68,7 @@ def target_of(record: dict) -> tuple[str, tuple[float, float]] | None:
 def mark(meshcat: Meshcat, graph: PpsGraph, scenario: Scenario, record: dict) -> None:
     """Draws the chosen path (a line through its nodes' fingertips, a sphere at each) and a
     translucent sphere over the target into ``meshcat`` under ``MARKS``."""
-    path = chosen_path(record)
+    path = chosen_path(record, graph.edges)
     if path:
         tips = fingertip_positions(robot_plant(scenario), graph.q[path])
         meshcat.SetLine(f"{MARKS}/path", np.asarray(tips.T, order="F"), 4.0, PATH_COLOUR)
@@ -84,6 +87,18 @@ def mark(meshcat: Meshcat, graph: PpsGraph, scenario: Scenario, record: dict) ->
     meshcat.SetCameraPose(look_at + 1.1 * (camera - look_at) + [0, 0, 0.25], look_at)
 
 
+def _offline_meshcat() -> Meshcat:
+    """A Meshcat to record into. Its server is never visited (the recording is saved as a
+    file), so the URL Drake logs as it starts is held back."""
+    drake = logging.getLogger("drake")
+    level = drake.level
+    drake.setLevel(max(level, logging.WARNING))
+    try:
+        return Meshcat(MeshcatParams(host="localhost"))
+    finally:
+        drake.setLevel(level)
+
+
 def replay(
     graph: PpsGraph,
     out: Path,
@@ -93,13 +108,16 @@ def replay(
     knowledge: Knowledge | None = None,
 ) -> tuple[Path, bool]:
     """Runs trial ``index`` of the log in ``out`` again, watched, and writes the recording
-    with the marks to ``html``; returns (the re-run's record file, whether it agrees with
-    the logged trial). ``knowledge``: the agent of a ``grasp`` log."""
+    with the marks to ``html`` and the re-run's record beside it (``html`` with ``.json``
+    for ``.html``; the experiment's folder is left as it was); returns (the record's file,
+    whether it agrees with the logged trial). ``knowledge``: the agent of a ``grasp`` log."""
     name = logged_experiment(out)
     check_rerun(out, index)  # before Meshcat starts
-    meshcat = Meshcat(MeshcatParams(host="localhost"))
+    meshcat = _offline_meshcat()
     with watched_in(meshcat):
-        path, agree = rerun(name, graph, out, index, scenario, knowledge)
+        path, agree = rerun(
+            name, graph, out, index, scenario, knowledge, record_path=html.with_suffix(".json")
+        )
     record = json.loads(path.read_text())["record"]
     shown = scenario or LoadScenarioText(graph.info.scenario_yaml, source="graph file scenario")
     mark(meshcat, graph, shown, record)

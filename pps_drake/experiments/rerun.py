@@ -74,10 +74,11 @@ def rerun(
     index: int,
     scenario: Scenario | None = None,
     knowledge: Knowledge | None = None,
+    record_path: Path | None = None,
 ) -> tuple[Path, bool]:
     """Re-runs trial ``index`` (its objects those of ``scenario``, else of the graph's;
-    ``knowledge``: the agent of a ``grasp`` log); returns (path of the new record, outcomes
-    agree)."""
+    ``knowledge``: the agent of a ``grasp`` log) and writes its record to ``record_path``
+    (default ``out/rerun_N.json``); returns (path of the new record, outcomes agree)."""
     header, records = _log(out)
     if name not in RERUNNABLE:
         raise ExperimentError(
@@ -93,9 +94,10 @@ def rerun(
         )
     logged = logged_trial(out, name, records, index)
     seed = header["seed"]
+    record_path = record_path or out / f"rerun_{index}.json"
     if name in ("grasp-reach", "grasp"):
         record, keys = _grasp_trial(name, graph, logged, seed, scenario, knowledge)
-        return _write(out, index, logged, record, keys)
+        return _write(record_path, index, logged, record, keys)
     setting = setting_for(graph, scenario)
     if name == "babble":
         from pps_drake.experiments import babble
@@ -127,7 +129,7 @@ def rerun(
         synchronous = header.get("synchronous", True)
         record = reach_avoid.trial(setting, graph, knowledge, env[e], e, role, synchronous)
         keys = ("plan", "perceived", "ground_truth")
-    return _write(out, index, logged, record, keys)
+    return _write(record_path, index, logged, record, keys)
 
 
 def _grasp_trial(name, graph, logged: dict, seed: int, scenario, knowledge):
@@ -156,13 +158,13 @@ def _grasp_trial(name, graph, logged: dict, seed: int, scenario, knowledge):
     return record, ("plan", "truth", "perceived_grasp")
 
 
-def _write(out: Path, index: int, logged: dict, record: dict, keys) -> tuple[Path, bool]:
-    """``out/rerun_N.json``: the re-run's record, and whether it agrees on ``keys``."""
+def _write(path: Path, index: int, logged: dict, record: dict, keys) -> tuple[Path, bool]:
+    """The re-run's record and whether it agrees on ``keys``, written to ``path``."""
     logged = json.loads(json.dumps(logged))
     fresh = json.loads(json.dumps(record, default=str))
     agree = all(logged.get(k) == fresh.get(k) for k in keys)
     path = write_json(
-        out / f"rerun_{index}.json",
+        path,
         {"trial": index, "agrees_on": list(keys), "agrees": agree, "record": record},
     )
     return path, agree
