@@ -10,7 +10,13 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from pps_drake.learning.bump_table import BumpTable  # noqa: E402
+from pps_drake.learning.bump_table import BumpTable, features_of  # noqa: E402
+from pps_drake.learning.features import (  # noqa: E402
+    ARM_CONTACT,
+    COVER,
+    SYNCHRONOUS,
+    SYNCHRONOUS_COVER,
+)
 
 
 def _save(fig, path: Path) -> Path:
@@ -39,6 +45,18 @@ def figure_5(values: dict[str, np.ndarray], fits: dict[str, dict], path: Path) -
     return _save(fig, path)
 
 
+_FEATURE_WORDS = {SYNCHRONOUS: "sync", SYNCHRONOUS_COVER: "cover", ARM_CONTACT: "arm"}
+
+
+def _feature_label(name: str) -> str:
+    """A feature set's ``BumpTable`` key as a short tick label: its cameras on one line
+    (``B0 B2``; ``none`` for the empty set), each further feature on a line of its own."""
+    features = sorted(features_of(name))
+    cameras = [f.replace("camera", "B") for f in features if f not in _FEATURE_WORDS]
+    words = [_FEATURE_WORDS[f] for f in _FEATURE_WORDS if f in features]
+    return "\n".join([" ".join(cameras) or "none", *words])
+
+
 def figure_6(p0: BumpTable, p1: BumpTable | None, path: Path) -> Path:
     """Fig. 6: P(Bump | B) for each feature set B, after babbling (P_0) and after reach
     practice (P_1)."""
@@ -58,13 +76,19 @@ def figure_6(p0: BumpTable, p1: BumpTable | None, path: Path) -> Path:
                 va="bottom",
                 fontsize=7,
             )
-    ax.set_xticks(
-        x + width * (len(tables) - 1) / 2, [k.replace("camera", "B") for k in keys], rotation=30
-    )
+    ax.set_xticks(x + width * (len(tables) - 1) / 2, [_feature_label(k) for k in keys])
+    ax.tick_params(axis="x", labelsize=8)
     ax.set_ylabel("P(Bump | B)")
     ax.set_ylim(0, 1.1)
     ax.legend()
     ax.set_title("P(Bump | B) (numbers: moves)")
+    ax.set_xlabel(
+        "B: the cameras c whose swept region G(e, c) meets the object (B0 = camera0, ...; "
+        "none: no camera).\nsync: in all of them at one moment of the move; cover: then "
+        f"over at least {COVER:.0%} of its silhouette in each; arm: the rest of the arm meets it",
+        fontsize=8,
+    )
+    fig.tight_layout()
     return _save(fig, path)
 
 

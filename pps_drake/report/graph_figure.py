@@ -26,10 +26,12 @@ def plot_graph(graph: PpsGraph, path: str | Path) -> Path:
     scenario = LoadScenarioText(graph.info.scenario_yaml, source="graph file scenario")
     p = fingertip_positions(robot_plant(scenario), graph.q)
     undirected = np.unique(np.sort(graph.edges, axis=1), axis=0)
-    fig = plt.figure(figsize=(12, 9))
     title = (
         f"{graph.info.kind} PPS Graph: {graph.num_nodes} nodes, {graph.num_edges} directed edges"
     )
+    if _flat(p):
+        return _plot_flat(p, undirected, title, path)
+    fig = plt.figure(figsize=(12, 9))
     fig.suptitle(title)
     ax = fig.add_subplot(2, 2, 1, projection="3d")
     for i, j in undirected:
@@ -43,14 +45,39 @@ def plot_graph(graph: PpsGraph, path: str | Path) -> Path:
         [(0, 1, "(b) top: x-y"), (0, 2, "(c) side: x-z"), (1, 2, "(d) front: y-z")]
     ):
         ax2 = fig.add_subplot(2, 2, k + 2)
-        ax2.add_collection(
-            LineCollection(p[undirected][:, :, [a, b]], colors="0.75", linewidths=0.4)
-        )
-        ax2.scatter(p[:, a], p[:, b], s=6, color="tab:red")
-        ax2.set_xlabel("xyz"[a] + " (m)")
-        ax2.set_ylabel("xyz"[b] + " (m)")
-        ax2.set_aspect("equal", adjustable="datalim")
+        _projection(ax2, p, undirected, a, b)
         ax2.set_title(name)
+    return _save(fig, path)
+
+
+FLAT = 0.1  # a graph whose heights span less than this share of its width is drawn from above
+
+
+def _flat(p: np.ndarray) -> bool:
+    """Whether the nodes' fingertips lie nearly in one horizontal plane (the Learning
+    Graph's, 2 cm above the table), where side views and a 3D view show only a line."""
+    return bool(np.ptp(p[:, 2]) < FLAT * max(np.ptp(p[:, 0]), np.ptp(p[:, 1]), 1e-9))
+
+
+def _projection(ax, p: np.ndarray, undirected: np.ndarray, a: int, b: int) -> None:
+    ax.add_collection(LineCollection(p[undirected][:, :, [a, b]], colors="0.75", linewidths=0.4))
+    ax.scatter(p[:, a], p[:, b], s=6, color="tab:red")
+    ax.set_xlabel("xyz"[a] + " (m)")
+    ax.set_ylabel("xyz"[b] + " (m)")
+    ax.set_aspect("equal", adjustable="datalim")
+
+
+def _plot_flat(p: np.ndarray, undirected: np.ndarray, title: str, path: str | Path) -> Path:
+    """A flat graph from above alone, its heights in the title, a small one's nodes numbered."""
+    fig, ax = plt.subplots(figsize=(7, 6))
+    _projection(ax, p, undirected, 0, 1)
+    if len(p) <= 30:
+        for n, (x, y, _) in enumerate(p):
+            ax.annotate(str(n), (x, y), xytext=(4, 4), textcoords="offset points", fontsize=8)
+    low, high = p[:, 2].min(), p[:, 2].max()
+    ax.set_title(
+        f"{title}\nfingertips from above (all at z {low:.3f}-{high:.3f} m: side views omitted)"
+    )
     return _save(fig, path)
 
 
