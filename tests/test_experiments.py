@@ -36,6 +36,24 @@ def _check_schema(results, experiment, names):
             assert abs(gt - seen) <= agreement["n"] - agreement["count"]
 
 
+def test_a_babble_too_short_to_learn_says_so_and_what_to_do(learning_graph_file, tmp_path):
+    """With -q only the summary is printed (none of Drake's INFO lines), and a babble that
+    learned no change threshold says so and names the command that would."""
+    args = ["--graph", str(learning_graph_file), "--agent", str(tmp_path / "agent.json")]
+    result = subprocess.run(
+        [sys.executable, "-m", "pps_drake.cli", "-q", "experiment", "babble", *args,
+         "--trials", "1", "--seed", "5", "--out", str(tmp_path / "b")],
+        capture_output=True,
+        text=True,
+        timeout=900,
+    )  # fmt: skip
+    assert result.returncode == 0, result.stderr
+    assert result.stderr == ""
+    assert load_knowledge(tmp_path / "agent.json").thresholds == {}
+    assert "no change threshold learned in 1 move " in result.stdout
+    assert "--trials 72 resumes this run" in result.stdout
+
+
 def test_babble_from_the_command_line(learning_graph_file, tmp_path):
     agent = tmp_path / "agent.json"
     out = tmp_path / "babble"

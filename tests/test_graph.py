@@ -446,3 +446,27 @@ def test_the_grasp_scenario_builds_its_own_graph_by_default(tmp_path):
     assert ratio is None or 0 < ratio < 5
     assert info["n_j"] == len(jacobian_nodes(graph.q, percepts.hand_centre, graph.neighbours, 40))
     assert sum(info["degree_histogram"]) == 40
+
+
+def test_a_plan_starts_in_the_largest_component_not_at_an_isolated_node():
+    """The node nearest the start configuration may have no edges (a sampled graph of 98
+    components was seen); the start is then the nearest node of the largest component."""
+    q = np.array([[0.0] * 7, [0.05] + [0.0] * 6, [1.0] * 7, [1.1] + [1.0] * 6, [1.2] + [1.0] * 6])
+    edges = np.array([[0, 1], [1, 0], [2, 3], [3, 2], [3, 4], [4, 3]])
+    graph = PpsGraph(q, edges, {}, None)
+    assert [c.tolist() for c in graph.components()] == [[2, 3, 4], [0, 1]]
+    assert graph.nearest_connected_node(np.zeros(7)) == 2  # not 0: its component is smaller
+    alone = PpsGraph(q, edges[2:], {}, None)  # nodes 0 and 1 without edges
+    assert [len(c) for c in alone.components()] == [3, 1, 1]
+    assert alone.nearest_connected_node(np.full(7, 1.09)) == 3
+
+
+def test_graph_info_counts_components(learning_graph_file):
+    result = subprocess.run(
+        [sys.executable, "-m", "pps_drake.cli", "graph-info", str(learning_graph_file), "--json"],
+        capture_output=True,
+        text=True,
+    )
+    assert result.returncode == 0, result.stderr
+    info = json.loads(result.stdout)
+    assert info["components"] == 1 and info["largest_component"] == 9

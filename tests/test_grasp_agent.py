@@ -191,3 +191,17 @@ def test_a_block_beside_the_arm_is_judged_on_its_pixels_clear_of_the_arm():
     assert record["target_pixels"] < 70  # a block seen whole covers about a hundred
     # The agent: the same block at both looks and at the end, where the arm leaves it clear.
     assert record["start_iou"] > 0.95 and record["end_iou"] > 0.95
+
+
+def test_a_practice_that_plans_nothing_stops_after_its_first_batch():
+    import pytest
+
+    from pps_drake.experiments.grasp import PRACTICE_BATCH, _check_plans
+    from pps_drake.experiments.results import ExperimentError
+
+    graph = PpsGraph(np.zeros((3, 7)), np.array([[1, 2], [2, 1]]), {}, None)
+    nothing = [{"trial": t, "plan": None} for t in range(PRACTICE_BATCH)]
+    _check_plans(nothing[:-1], graph, "g.h5", 0)  # the first batch is not over yet
+    with pytest.raises(ExperimentError, match="planned no grasp in its first 10 trials from home"):
+        _check_plans(nothing, graph, "g.h5", 0)
+    _check_plans([*nothing[1:], {"trial": 0, "plan": {"path": [1]}}], graph, "g.h5", 0)

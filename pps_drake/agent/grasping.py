@@ -13,6 +13,7 @@ from dataclasses import dataclass, field
 import networkx as nx
 import numpy as np
 
+from pps_drake.agent.methods import BY_NAME, GRASP_METHODS, METHODS
 from pps_drake.graph.pps_graph import PpsGraph
 from pps_drake.learning.approach import ApproachModel
 from pps_drake.perception.masks import (
@@ -45,11 +46,8 @@ from pps_drake.planning.grasp import (
 )
 from pps_drake.planning.wrist import cross_angle, target_axis, wrist_joint
 
-METHODS = ("baseline", "cosine", "cosine-jacobian", "cosine-servo", "wrist", "closed-loop")
-"""§IV, eq. 3, eqs. 3–4, and ours: eq. 3's final edge, then eq. 4 closed on the hand as seen;
-the same with the wrist turned as learned from the agent's grasps (§V.A's third condition);
-the closed loop on hand and target (re-aimed at every look, halted by the beam, retried)."""
-SERVOING = ("cosine-servo", "wrist", "closed-loop")  # the final move is PpsAgent's servo
+# The methods, named and described in ``agent.methods``.
+SERVOING = tuple(m.name for m in GRASP_METHODS if m.final_move == "servo")  # PpsAgent's servo
 
 # The closed-loop final move of ``cosine-servo`` (chosen on development seeds).
 SERVO_GAIN = 0.8  # share of the eq.-4 step taken before looking again
@@ -221,7 +219,8 @@ class GraspPlanner:
             n_p, n_f, value = top[k]
             base = base | {"approach": {"rank_by_eq3": k, "log_ratio": float(scores[k])}}
         plan = GraspPlan(method, paths[n_p], n_f, None, len(nodes), base | {"eq3": value})
-        if method == "cosine-jacobian" and len(self.n_j):  # cosine-servo: PpsAgent's steps
+        # Eq. 4's move, planned here; a servo's steps are PpsAgent's, at every look.
+        if BY_NAME[method].final_move == "jacobian" and len(self.n_j):
             plan.q_final, plan.info["jacobian_node"] = self._jacobian_final(n_p, target.centre)
         return self._describe(plan, target)
 

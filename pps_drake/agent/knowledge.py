@@ -20,6 +20,17 @@ FORMAT = "pps_drake.agent"
 FORMAT_VERSION = 1
 
 
+# What an experiment may require of the agent file (``Knowledge.require``), and the
+# experiment that learns it.
+LEARNED_BY = {
+    "thresholds": "babble",
+    "naive_bayes": "reach",
+    "grasp_practice": "grasp-reach",
+    "grasp_opening": "grasp-openness",
+    "grasp_wrist": "grasp-wrist",
+}
+
+
 class AgentFileError(ValueError):
     """An agent file that is unreadable, foreign, or lacks what an experiment needs."""
 
@@ -41,23 +52,20 @@ class Knowledge:
     # offset to the target's axis, grasp-wrist).
     grasp: dict = field(default_factory=dict)
 
-    def require(self, what: str, experiment: str, path: str | Path) -> None:
-        """Raises AgentFileError naming the experiment to run first."""
-        have = {
+    def has(self, what: str) -> bool:
+        """Whether the agent has learned ``what`` (a key of LEARNED_BY)."""
+        return {
             "thresholds": bool(self.thresholds),
             "naive_bayes": self.naive_bayes is not None,
             "grasp_practice": "practice" in self.grasp,
             "grasp_opening": "opening" in self.grasp,
             "grasp_wrist": "wrist" in self.grasp,
         }[what]
-        if not have:
-            first = {
-                "thresholds": "babble",
-                "naive_bayes": "reach",
-                "grasp_practice": "grasp-reach",
-                "grasp_opening": "grasp-openness",
-                "grasp_wrist": "grasp-wrist",
-            }[what]
+
+    def require(self, what: str, experiment: str, path: str | Path) -> None:
+        """Raises AgentFileError naming the experiment to run first."""
+        if not self.has(what):
+            first = LEARNED_BY[what]
             ran = [h for h in self.history if h.get("experiment") == first]
             if ran:  # it ran, and learned nothing of this
                 trials = sum(h.get("trials", h.get("edges", 0)) or 0 for h in ran)

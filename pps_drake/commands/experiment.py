@@ -7,6 +7,7 @@ import os
 import time
 from pathlib import Path
 
+from pps_drake.agent.methods import CHOICES
 from pps_drake.commands.args import add_command, count, non_negative, output_folder
 
 log = logging.getLogger(__name__)
@@ -20,7 +21,6 @@ NAMES = (
     "grasp-wrist",
     "grasp",
 )
-METHODS = ("baseline", "cosine", "cosine-jacobian", "closed-loop", "cosine-servo", "wrist", "all")
 # Defaults named in --help, kept here rather than imported (importing them would load the
 # renderer on every command); tests/test_cli_errors.py checks them against their sources.
 WRIST_OFFSETS = tuple(range(0, 180, 15))  # experiments.grasp.WRIST_OFFSETS
@@ -59,7 +59,7 @@ def add(commands) -> None:
     )
     experiment.add_argument(
         "--method",
-        choices=METHODS,
+        choices=CHOICES,
         default="all",
         help="grasp: the final-edge method(s) of Experiment 2",
     )

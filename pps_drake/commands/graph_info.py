@@ -25,6 +25,7 @@ def run(args) -> int:
     if args.plot:
         output_file(args.plot, "--plot", ".png")
     graph = load_graph(args.file)
+    components = graph.components()
     info = {
         "file": str(args.file),
         "kind": graph.info.kind,
@@ -32,6 +33,9 @@ def run(args) -> int:
         "edges": graph.num_edges,
         "dropped_edges": graph.info.dropped_edges,
         "degree": graph.degree_stats(),
+        # Edges taken both ways; a plan starts in the largest (PpsGraph.nearest_connected_node).
+        "components": len(components),
+        "largest_component": len(components[0]) if components else 0,
         "cameras": sorted(graph.cameras),
         # Whether edges carry when in the move each pixel was covered (synchronous contact).
         "moments": all(p.moments is not None for p in graph.cameras.values()),
@@ -62,6 +66,10 @@ def run(args) -> int:
         print(
             f"  edge length    median {_rad(info['median_edge_rad'])}; nearest node: "
             f"median {_rad(info['median_nearest_rad'])}"
+        )
+        print(
+            f"  components     {info['components']} (the largest {info['largest_component']}"
+            " nodes: plans start in it)"
         )
         print(f"  cameras        {', '.join(info['cameras'])}")
         print(f"  moments        {_moments_text(info['moments'], graph.info.settings)}")

@@ -41,8 +41,9 @@ def setting_for(graph: PpsGraph, scenario: Scenario | None = None) -> Setting:
     if graph.info.kind == "learning":
         home = 0
     else:
-        # n_1 of a sampled graph: the node nearest the Learning Graph's n_1 in joint space.
-        home = int(np.argmin(np.linalg.norm(graph.q - q_learning[0], axis=1)))
+        # n_1 of a sampled graph: the node nearest the Learning Graph's n_1 in joint space,
+        # within the graph's largest component (so that a plan from it can reach).
+        home = graph.nearest_connected_node(q_learning[0])
     return Setting(scenario, graph, tips.min(axis=0), tips.max(axis=0), home)
 
 

@@ -28,10 +28,12 @@ import numpy as np
 
 from pps_drake.agent.grasping import GraspPlanner
 from pps_drake.agent.knowledge import AgentFileError, Knowledge
+from pps_drake.agent.methods import BY_NAME, GRASP_METHODS
 from pps_drake.experiments import grasp_figures
 from pps_drake.experiments.grasp_trial import grasp_placement, grasp_setting, run_grasp_trial
 from pps_drake.experiments.parallel import run_jobs
 from pps_drake.experiments.results import (
+    ExperimentError,
     TrialLog,
     judged,
     metric,
@@ -57,15 +59,9 @@ PLACEMENTS = 40
 WRIST_PRACTICE = 10  # placements of the wrist practice, each at every offset
 WRIST_OFFSETS = tuple(range(0, 180, 15))  # degrees from the target's axis
 WRIST_PLACEMENTS = 1000  # its placements' indices start here, apart from Experiment 2's
-PAPER = {
+PAPER = {  # Experiment 2's methods: agent.methods (ours, beyond the paper: no number of its own)
     "grasp-reach": {"reach": 0.90, "grasp": 0.10, "palmar_bump": 0.0},
-    "baseline": {"reach": 0.90, "grasp": 0.10, "palmar_bump": 0.0},
-    "cosine": {"reach": 0.825, "grasp": 0.10, "palmar_bump": 0.125},
-    "cosine-jacobian": {"reach": 0.975, "grasp": 0.45, "palmar_bump": 0.225},
-    # ours, beyond the paper: no number of its own
-    "cosine-servo": {"reach": None, "grasp": None, "palmar_bump": None},
-    "wrist": {"reach": None, "grasp": None, "palmar_bump": None},
-    "closed-loop": {"reach": None, "grasp": None, "palmar_bump": None},
+    **{m.name: m.paper_rates() for m in GRASP_METHODS},
     "grasp-wrist": {"reach": None, "grasp": None, "palmar_bump": None},
 }
 # Fig. 3: no grasp repeats below 70 % open, 17 % at 70 %, every one at 100 %.
@@ -123,7 +119,8 @@ def perceived(record: dict, threshold: float | None, shift: float | None = None)
     return {"grasp": grasp, "reach": bool(grasp or changed or moved)}
 
 
-PLANNED_FINAL = ("baseline", "cosine", "cosine-jacobian")  # the final move fixed at planning
+# The final move fixed at planning (not the agent's servo).
+PLANNED_FINAL = tuple(m.name for m in GRASP_METHODS if m.final_move != "servo")
 
 
 def landing_summary(records: list[dict]) -> dict:
@@ -252,6 +249,7 @@ def run_practice(
         n = min(limit, len(log.records) + PRACTICE_BATCH) if not trials else limit
         jobs = [(task, _placement(seed, t, setting), {}) for t in range(n)]
         _run_trials(graph_path, knowledge, jobs, log, workers, "grasp-reach practice", scenario)
+        _check_plans(log.records, graph, graph_path, setting.home)
     records = log.records
     a, fit = _practice_threshold(records)
     shift, shift_fit = _practice_shift(records)
@@ -298,6 +296,20 @@ def run_practice(
         approach={k: v for k, v in approach.items() if k != "model"},
         home_node=setting.home,
         placement_region=setting.region(),
+    )
+
+
+def _check_plans(records: list[dict], graph, graph_path, home: int) -> None:
+    """Stops a practice whose first batch planned nothing from its home node (the agent's
+    own account: no record has a plan), rather than running to its limit."""
+    if len(records) < PRACTICE_BATCH or any(r.get("plan") for r in records):
+        return
+    components = graph.components()
+    raise ExperimentError(
+        f"grasp-reach: the agent planned no grasp in its first {len(records)} trials from "
+        f"home node {home} of {graph_path} ({len(graph.out_edges(home))} edges out; the graph "
+        f"has {len(components)} components, the largest {len(components[0])} of "
+        f"{graph.num_nodes} nodes): build the graph with more --nodes or another --seed"
     )
 
 
@@ -502,7 +514,7 @@ def run_methods(
         rows[m] = _rates(rs, thresholds, PAPER[m])
         for key, value in rows[m].items():
             metrics[f"{m}.{key}"] = value
-        if m == "cosine-jacobian":  # only eq. 4's off-graph move is checked
+        if BY_NAME[m].final_move == "jacobian":  # only eq. 4's off-graph move is checked
             struck = sum(r["truth"]["struck_table"] for r in rs)
             metrics[f"{m}.struck_table"] = metric(struck, len(rs))
         if m in PLANNED_FINAL:

@@ -65,7 +65,8 @@ class GraspSetting:
 
 
 def grasp_setting(graph: PpsGraph, objects_from: Scenario | None = None) -> GraspSetting:
-    """Home is the node nearest the scenario's initial arm configuration. Targets go on the
+    """Home is the node of the graph's largest component nearest the scenario's initial arm
+    configuration (``PpsGraph.nearest_connected_node``). Targets go on the
     table where the graph's hand reaches: the 10th-90th percentiles of (x, y) of the nodes
     whose fingertips are within NEAR_TABLE above the table top (experimenter's kinematics;
     at least the MIN_REGION_NODES lowest over the table). The target is the first object of
@@ -77,7 +78,7 @@ def grasp_setting(graph: PpsGraph, objects_from: Scenario | None = None) -> Gras
             "the scenario has no objects; the grasp experiments place its first, the target"
         )
     target = next(iter(scenario.objects))
-    home = int(np.argmin(np.linalg.norm(graph.q - np.array(scenario.initial_arm_position), axis=1)))
+    home = graph.nearest_connected_node(np.array(scenario.initial_arm_position))
     plant = robot_plant(scenario)
     tips = fingertip_positions(plant, graph.q)
     x_table, y_table = scenario.table_position

@@ -6,7 +6,7 @@ import json
 import logging
 from pathlib import Path
 
-from pps_drake.agent.knowledge import AgentFileError, load_knowledge, save_knowledge
+from pps_drake.agent.knowledge import LEARNED_BY, AgentFileError, load_knowledge, save_knowledge
 from pps_drake.experiments.results import ExperimentError
 from pps_drake.graph.store import load_graph
 from pps_drake.scenario import DumpScenario, LoadScenario, LoadScenarioText
@@ -52,7 +52,7 @@ def _check_graph_serves(name: str, graph, graph_path) -> None:
 def _run_grasp(
     name, scenario, graph, graph_path, knowledge, agent_path, trials, seed, out, workers, method
 ):
-    from pps_drake.agent.grasping import METHODS
+    from pps_drake.agent.methods import BY_NAME, GRASP_METHODS
     from pps_drake.experiments import grasp
 
     if name == "grasp-reach":
@@ -68,14 +68,17 @@ def _run_grasp(
             graph, graph_path, knowledge, trials, seed, out, scenario, workers
         )
     if method == "all":  # every method the agent can make: wrist once it has practised
-        methods = tuple(m for m in METHODS if m != "wrist" or "wrist" in knowledge.grasp)
-        if "wrist" not in methods:
-            log.warning(
-                "grasp: the wrist method is left out until `experiment grasp-wrist` has run"
-            )
+        methods = tuple(m.name for m in GRASP_METHODS if not m.needs or knowledge.has(m.needs))
+        for m in GRASP_METHODS:
+            if m.name not in methods:
+                log.warning(
+                    "grasp: the %s method is left out until `experiment %s` has run",
+                    m.name,
+                    LEARNED_BY[m.needs],
+                )
     else:
-        if method == "wrist":
-            knowledge.require("grasp_wrist", name, agent_path)
+        if BY_NAME[method].needs:
+            knowledge.require(BY_NAME[method].needs, name, agent_path)
         methods = (method,)
     return grasp.run_methods(
         graph, graph_path, knowledge, trials, seed, out, scenario, workers, methods
@@ -173,6 +176,18 @@ def _summary(name: str, info: dict) -> list[str]:
     if (naive_bayes.get("planning_model") or {}).get("fitted") is False:
         why = naive_bayes["planning_model"]["why"]
         lines.append(f"  no Naive Bayes model learned ({why}); reach-avoid needs one")
+    not_learned = results.get("thresholds_not_learned") or {}
+    if not_learned and not results.get("thresholds"):
+        lines.append(
+            f"  no change threshold learned in {results['trials']} move"
+            f"{'s' * (results['trials'] != 1)} (no camera's IOUs "
+            "formed two clusters: the object moved too rarely); reach and reach-avoid need one: "
+            f"babble longer: the same command with --trials "
+            f"{max(DEFAULT_TRIALS['babble'], 2 * results['trials'])} resumes this run (the "
+            f"paper's {DEFAULT_TRIALS['babble']} moves are the default)"
+        )
+    elif not_learned:
+        lines += [f"  no change threshold in {c}: {why}" for c, why in sorted(not_learned.items())]
     if "accuracy_why" in naive_bayes:
         lines.append(f"  nb_accuracy not measured: {naive_bayes['accuracy_why']}")
     for metric, entry in results["metrics"].items():

@@ -180,6 +180,26 @@ class PpsGraph:
         distance, _ = cKDTree(self.q).query(self.q, k=2)
         return distance[:, 1]
 
+    def components(self) -> list[np.ndarray]:
+        """The connected components (each edge taken both ways, as the reach paper's edges
+        are symmetric), largest first (ties: lowest node first), each its sorted nodes."""
+        from scipy.sparse import coo_matrix
+        from scipy.sparse.csgraph import connected_components
+
+        n = self.num_nodes
+        i, j = self.edges.T if self.num_edges else (np.zeros(0, int), np.zeros(0, int))
+        adjacency = coo_matrix((np.ones(len(i)), (i, j)), shape=(n, n))
+        _, labels = connected_components(adjacency, directed=True, connection="weak")
+        parts = [np.flatnonzero(labels == k) for k in np.unique(labels)]
+        return sorted(parts, key=lambda nodes: (-len(nodes), int(nodes[0])))
+
+    def nearest_connected_node(self, q: np.ndarray) -> int:
+        """The node of the largest component nearest ``q`` in joint space: a start from
+        which a plan can reach most of the graph (the node nearest ``q`` may have no edges
+        at all in a sampled graph)."""
+        largest = self.components()[0]
+        return int(largest[np.argmin(np.linalg.norm(self.q[largest] - q, axis=1))])
+
     def neighbours(self, i: int) -> np.ndarray:
         """N(n_i): the nodes one edge away from n_i (grasp paper §V.A)."""
         return self.edges[self.out_edges(i), 1]

@@ -16,6 +16,7 @@ from dataclasses import dataclass, field
 from importlib import metadata
 from pathlib import Path
 
+from pps_drake.agent.methods import GRASP_METHODS
 from pps_drake.experiments.results import pool_results, wilson_interval
 from pps_drake.graph.store import GraphFileError, graph_summary
 from pps_drake.run_plan import FULL, LITERAL, OURS, exp6_graphs
@@ -91,13 +92,8 @@ DEPARTURES = [
     "A perceived grasp needs the Palmar reflex holding (the gripper's state) as well as the "
     "object gone from its place and its colour touching the hand; a grasp by ground truth "
     "needs the hand to have retreated 2 cm or more with the object in it.",
-    "cosine-servo (ours): eq. 4 closed on the hand as the camera sees it, in small steps.",
-    "closed-loop (ours): cosine-servo re-aimed at the target as it is seen at every look "
-    "(found again by its colour), the arm halted when the beam breaks, and, when an attempt "
-    "ends without the reflex, a back-off to n_p and a new final edge, twice at most.",
-    "wrist (ours): the third grasp condition of the grasp paper's §V.A, learned from the "
-    "agent's own grasps: the wrist turned so that the opening lies at a learned angle to the "
-    "block's main axis.",
+    # Our grasp methods, beyond the paper's, each with its own line.
+    *(m.departure for m in GRASP_METHODS if m.departure),
 ]
 
 

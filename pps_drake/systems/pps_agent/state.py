@@ -49,7 +49,7 @@ class Task:
     seed: int = 0
     # Babbling along these edges in turn instead of random ones (an experimenter's script).
     edges: tuple[int, ...] = ()
-    # Grasp trials: the method of agent.grasping.METHODS, the gripper opening in [0, 1]
+    # Grasp trials: the method of agent.methods.METHODS, the gripper opening in [0, 1]
     # during the approach, and optionally a trajectory to repeat instead of planning one
     # (Experiment 1): ``replay`` = {"path": [...], "n_f": int | None, "q_final": [...] | None}.
     method: str = "baseline"

@@ -1,0 +1,115 @@
+"""The grasp methods of Experiment 2 (grasp paper §V–VI, Figs. 4–5), each named once, here.
+
+A method's entry says what the rest of the package asks of it: its name (``--method``, the
+trials' ``method``, the results' ``NAME.reach`` ...), its final move, the paper's rates
+(None for ours), its line in the report, and what the agent must have learned before it.
+The command line, the experiment, the results and the report read this tuple. What a
+method does is code keyed by its name: its plan in ``agent.grasping.GraspPlanner.plan``,
+its final move in ``systems.pps_agent.grasp`` (docs/extending.md). Plain data: the
+command line imports it without loading the simulator.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Literal, NamedTuple
+
+
+class PaperRates(NamedTuple):
+    """Grasp paper Fig. 4: the share of the 40 trials that reached, grasped and bumped."""
+
+    reach: float
+    grasp: float
+    palmar_bump: float
+
+
+@dataclass(frozen=True)
+class GraspMethod:
+    """One method of Experiment 2.
+
+    - ``final_move``: ``"edge"`` the final edge e(n_p, n_f) of the graph, planned
+      (``agent.grasping.GraspPlanner.plan``); ``"jacobian"`` the off-graph move to q_p +
+      v_pt Ĵ⁺ (eq. 4), planned; ``"servo"`` the agent's closed loop of looks and small steps
+      from n_p (``systems.pps_agent.grasp``, ``_servo``).
+    - ``paper``: Fig. 4's rates; None for ours, beyond the paper (results say ``paper: null``).
+    - ``departure``: ours only, the report's line under "How our method departs from the
+      papers'".
+    - ``needs``: what ``Knowledge.require`` must find in the agent file first (None:
+      nothing beyond the adopted opening); ``--method all`` leaves the method out until then.
+    """
+
+    name: str
+    summary: str
+    final_move: Literal["edge", "jacobian", "servo"]
+    paper: PaperRates | None = None
+    departure: str | None = None
+    needs: str | None = None
+
+    @property
+    def ours(self) -> bool:
+        return self.paper is None
+
+    def paper_rates(self) -> dict[str, float | None]:
+        """The paper's rates by metric, None each for ours."""
+        if self.paper is None:
+            return dict.fromkeys(PaperRates._fields)
+        return self.paper._asdict()
+
+
+GRASP_METHODS = (
+    GraspMethod(
+        "baseline",
+        "§IV: the least-cost path to n_f, eq. 1's best candidate",
+        "edge",
+        PaperRates(0.90, 0.10, 0.0),
+    ),
+    GraspMethod(
+        "cosine",
+        "eq. 3: the final edge whose cosines best align the fingers with the target",
+        "edge",
+        PaperRates(0.825, 0.10, 0.125),
+    ),
+    GraspMethod(
+        "cosine-jacobian",
+        "eqs. 3-4: eq. 3's n_p, then eq. 4's move by the local Jacobian, off the graph",
+        "jacobian",
+        PaperRates(0.975, 0.45, 0.225),
+    ),
+    GraspMethod(
+        "cosine-servo",
+        "ours: eq. 3's final edge, then eq. 4 closed on the hand as seen",
+        "servo",
+        departure="cosine-servo (ours): eq. 4 closed on the hand as the camera sees it, in "
+        "small steps.",
+    ),
+    GraspMethod(
+        "wrist",
+        "ours: cosine-servo with the wrist turned as learned from the agent's grasps (§V.A's "
+        "third condition)",
+        "servo",
+        departure="wrist (ours): the third grasp condition of the grasp paper's §V.A, learned "
+        "from the agent's own grasps: the wrist turned so that the opening lies at a learned "
+        "angle to the block's main axis.",
+        needs="grasp_wrist",
+    ),
+    GraspMethod(
+        "closed-loop",
+        "ours: the servo closed on hand and target (re-aimed at every look, halted by the "
+        "beam, retried)",
+        "servo",
+        departure="closed-loop (ours): cosine-servo re-aimed at the target as it is seen at "
+        "every look (found again by its colour), the arm halted when the beam breaks, and, "
+        "when an attempt ends without the reflex, a back-off to n_p and a new final edge, "
+        "twice at most.",
+    ),
+)
+"""In the order Experiment 2 runs them, and its results and figures list them."""
+
+METHODS = tuple(m.name for m in GRASP_METHODS)
+BY_NAME = {m.name: m for m in GRASP_METHODS}
+# --help lists the paper's in its order, then ours by name.
+CHOICES = (
+    *(m.name for m in GRASP_METHODS if not m.ours),
+    *sorted(m.name for m in GRASP_METHODS if m.ours),
+    "all",
+)
