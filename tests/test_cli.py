@@ -81,13 +81,19 @@ def test_every_option_with_a_default_names_it_in_help():
     from pps_drake.cli import build_parser
     from pps_drake.commands.args import HelpFormatter
 
-    parser = build_parser()
-    commands = next(a for a in parser._actions if isinstance(a, argparse._SubParsersAction))
+    def parsers(parser, name=""):  # every command's parser, experiment NAME's too
+        for action in parser._actions:
+            if isinstance(action, argparse._SubParsersAction):
+                for sub_name, sub in action.choices.items():
+                    yield f"{name} {sub_name}".strip(), sub
+                    yield from parsers(sub, f"{name} {sub_name}".strip())
+
     named = 0
-    for name, sub in commands.choices.items():
+    for name, sub in parsers(build_parser()):
         formatter = HelpFormatter(name)
         for action in sub._actions:
-            if action.default in (None, False, argparse.SUPPRESS) or not action.help:
+            hidden = action.help == argparse.SUPPRESS
+            if action.default in (None, False, argparse.SUPPRESS) or not action.help or hidden:
                 continue
             assert "default" in formatter._get_help_string(action), (name, action.dest)
             named += 1

@@ -395,21 +395,33 @@ def test_help_names_every_argument_and_its_defaults():
     assert experiment_command.WRIST_OFFSETS == grasp.WRIST_OFFSETS
     helps = {}
     commands = ("sim", "build-graph", "experiment", "pool", "graph-info", "reproduce")
-    results = _cli_all(*([c, "--help"] for c in commands))
-    for command, result in zip(commands, results, strict=True):
+    names = experiment_command.NAMES
+    asked = [[c] for c in commands] + [["experiment", name] for name in names]
+    results = _cli_all(*([*c, "--help"] for c in asked))
+    for command, result in zip(asked, results, strict=True):
         assert result.returncode == 0, result.stderr
         # One line, without the hyphens argparse breaks lines at.
-        helps[command] = re.sub(r"(\w)- (\w)", r"\1-\2", " ".join(result.stdout.split()))
+        helps[" ".join(command)] = re.sub(r"(\w)- (\w)", r"\1-\2", " ".join(result.stdout.split()))
     build, experiment = helps["build-graph"], helps["experiment"]
     assert "FRAME_STEP)" not in build and "default 0.1)" in build
     assert "--seed SEED seed of the sampled nodes" in build
     assert "--kind {sampled,learning} sampled:" in build
     assert "--swept {exact,hull,none} the gripper's swept regions" in build
-    assert "NAME the experiment: babble" in experiment
-    assert "--seed SEED seed of" in experiment
-    assert "babble 72 edges, reach 100, reach-avoid 25 environments" in experiment
-    assert "grasp-reach until 6 grasps (at most 300), grasp-wrist 10 placements at 12" in experiment
-    assert "grasp 40 placements per method" in experiment
+    assert all(f" {name} " in experiment for name in names)
+    assert "experiment NAME --help" in experiment
+    # Each experiment's own page: its --trials, its own options and not the others'.
+    one = {name: helps[f"experiment {name}"] for name in names}
+    assert all("--seed SEED seed of" in page and "(default 0)" in page for page in one.values())
+    assert "--trials TRIALS edges to babble (default the paper's 72)" in one["babble"]
+    assert "reaches (default the paper's 100)" in one["reach"]
+    assert "environments of two trials each (default the paper's 25)" in one["reach-avoid"]
+    assert "(default: until 6 grasps, at most 300)" in one["grasp-reach"]
+    assert "placements, at 12 offsets each (default 10)" in one["grasp-wrist"]
+    assert "placements per method (default the paper's 40)" in one["grasp"]
+    assert "--trials" not in one["grasp-openness"]
+    assert "--method" in one["grasp"] and "--method" not in one["babble"]
+    assert "--without-synchronous" in one["reach-avoid"]
+    assert "--without-synchronous" not in one["grasp"]
     assert "babble (Experiments 2-3) -> reach (Experiment 4) -> reach-avoid" in experiment
     assert "grasp-reach (practice until 6 grasps) -> grasp-openness" in experiment
     assert "Rerunning the same command into the same --out resumes it" in experiment

@@ -20,7 +20,9 @@ def _method_choices() -> list[str]:
     parser = build_parser()
     commands = next(a for a in parser._actions if isinstance(a, argparse._SubParsersAction))
     experiment = commands.choices["experiment"]
-    return list(next(a for a in experiment._actions if a.dest == "method").choices)
+    names = next(a for a in experiment._actions if isinstance(a, argparse._SubParsersAction))
+    grasp = names.choices["grasp"]
+    return list(next(a for a in grasp._actions if a.dest == "method").choices)
 
 
 def test_the_registry_is_well_formed():
