@@ -387,7 +387,7 @@ def test_grasp_experiments_from_the_command_line(grasp_chain_graph, tmp_path):
     names = [
         f"{m}.{k}"
         for m in ("baseline", "cosine", "cosine-jacobian", "cosine-servo", "closed-loop")
-        for k in ("reach", "grasp")
+        for k in ("reach", "grasp", "grasp_first")
     ]
     _check_schema(results, "grasp", names)
     assert results["paper_experiment"] == 2 and results["trials"] == 5
@@ -397,6 +397,11 @@ def test_grasp_experiments_from_the_command_line(grasp_chain_graph, tmp_path):
     records = [json.loads(line) for line in (out / "trials.jsonl").read_text().splitlines()[1:]]
     measures = results["measures"]
     assert measures["placements_with_candidate"]["n"] == 1
+    for m in ("baseline", "closed-loop"):  # one attempt, and closed-loop's up to three
+        first, within = (results["metrics"][f"{m}.{k}"] for k in ("grasp_first", "grasp"))
+        assert first["ground_truth"]["count"] <= within["ground_truth"]["count"]
+        assert first["paper"] is None and measures[f"{m}.attempts"]["n"] == 1
+    assert measures["baseline.attempts"]["trials_by_attempts"]["1"] == 1
     landing = measures["cosine-jacobian.landing_error_cm"]
     cj = [r["truth"] for r in records if r["method"] == "cosine-jacobian" and r["truth"]["planned"]]
     assert landing["n"] == len(cj) and "cosine-servo.landing_error_cm" not in measures

@@ -205,3 +205,22 @@ def test_a_practice_that_plans_nothing_stops_after_its_first_batch():
     with pytest.raises(ExperimentError, match="planned no grasp in its first 10 trials from home"):
         _check_plans(nothing, graph, "g.h5", 0)
     _check_plans([*nothing[1:], {"trial": 0, "plan": {"path": [1]}}], graph, "g.h5", 0)
+
+
+def test_first_attempts_are_counted_apart_from_retried_grasps():
+    """closed-loop's trial records the attempts that ended without the reflex; a grasp
+    after one of them is a grasp within its attempts, not on the first."""
+    from pps_drake.experiments.grasp import _first_attempt, attempts_summary, attempts_used
+
+    def trial(grasp: bool, failed: int) -> dict:
+        attempts = [{"n_p": 1, "n_f": 2, "why": "no reflex"}] * failed
+        return {"truth": {"grasp": grasp}, "perceived_grasp": grasp, "attempts": attempts}
+
+    records = [trial(True, 0), trial(True, 1), trial(True, 2), trial(False, 3), trial(False, 0)]
+    assert [attempts_used(r) for r in records] == [1, 2, 3, 3, 1]
+    first = _first_attempt(records, (None, None))
+    assert first["ground_truth"]["count"] == 1 and first["ground_truth"]["n"] == 5
+    assert first["perceived"]["count"] == 1 and first["agreement"]["count"] == 5
+    summary = attempts_summary(records)
+    assert summary["trials_by_attempts"] == {"1": 2, "2": 1, "3": 2} and summary["mean"] == 2.0
+    assert _first_attempt([{"truth": {"grasp": True}}], (None, None))["ground_truth"]["count"] == 1

@@ -26,7 +26,7 @@ from pathlib import Path
 
 import numpy as np
 
-from pps_drake.agent.grasping import GraspPlanner
+from pps_drake.agent.grasping import RETRIES, GraspPlanner
 from pps_drake.agent.knowledge import AgentFileError, Knowledge
 from pps_drake.agent.methods import BY_NAME, GRASP_METHODS
 from pps_drake.experiments import grasp_figures
@@ -147,6 +147,36 @@ def _rates(records: list[dict], thresholds: tuple, paper: dict) -> dict:
         "grasp": judged([t["grasp"] for t in truth], [s["grasp"] for s in seen], paper["grasp"]),
         # The agent has no percept of a Palmar bump of its own: ground truth only.
         "palmar_bump": metric(sum(t["palmar_bump"] for t in truth), n, paper=paper["palmar_bump"]),
+    }
+
+
+def attempts_used(record: dict) -> int:
+    """The final-edge attempts a trial made: one, and one more for each that ended without
+    the reflex holding (``closed-loop``'s ``attempts``, RETRIES more at most)."""
+    failed = len(record.get("attempts") or [])
+    return min(failed + 1, RETRIES + 1)
+
+
+def _first_attempt(records: list[dict], thresholds: tuple) -> dict:
+    """A grasp on the first final-edge attempt, both ways: a grasp with no attempt before
+    it ended without the reflex. The paper's methods make one attempt (it equals their
+    ``grasp``); the paper gives no number of its own for it."""
+    first = [not r.get("attempts") for r in records]
+    truth = [r["truth"]["grasp"] and f for r, f in zip(records, first, strict=True)]
+    seen = [
+        perceived(r, *thresholds)["grasp"] and f for r, f in zip(records, first, strict=True)
+    ]
+    return judged(truth, seen, None)
+
+
+def attempts_summary(records: list[dict]) -> dict:
+    """How many final-edge attempts the trials made: the count of trials at each number,
+    and the mean."""
+    used = [attempts_used(r) for r in records]
+    return {
+        "trials_by_attempts": {str(k): used.count(k) for k in range(1, RETRIES + 2)},
+        "mean": float(np.mean(used)) if used else None,
+        "n": len(used),
     }
 
 
@@ -514,6 +544,8 @@ def run_methods(
         rows[m] = _rates(rs, thresholds, PAPER[m])
         for key, value in rows[m].items():
             metrics[f"{m}.{key}"] = value
+        metrics[f"{m}.grasp_first"] = _first_attempt(rs, thresholds)
+        measures[f"{m}.attempts"] = attempts_summary(rs)
         if BY_NAME[m].final_move == "jacobian":  # only eq. 4's off-graph move is checked
             struck = sum(r["truth"]["struck_table"] for r in rs)
             metrics[f"{m}.struck_table"] = metric(struck, len(rs))

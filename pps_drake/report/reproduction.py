@@ -218,8 +218,14 @@ def _pooled(runs: list[tuple[int, Path, dict]]) -> dict:
 def metric_words(name: str) -> str:
     """A metric's name in words: ``cosine-jacobian.palmar_bump`` as "cosine-jacobian:
     Palmar bump", ``grasp@70`` as "grasp at 70 % open"."""
-    words = {"palmar_bump": "Palmar bump", "struck_table": "struck the table"}
+    words = {
+        "palmar_bump": "Palmar bump",
+        "struck_table": "struck the table",
+        "grasp_first": "grasp on the first attempt",
+    }
     method, _, key = name.rpartition(".")
+    if method and key == "grasp":  # an Experiment 2 method's: beside grasp_first
+        key = "grasp (within its attempts)"
     key = words.get(key, key.replace("_", " "))
     if "@" in key:
         what, _, opening = key.partition("@")
