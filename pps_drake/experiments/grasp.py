@@ -163,9 +163,7 @@ def _first_attempt(records: list[dict], thresholds: tuple) -> dict:
     ``grasp``); the paper gives no number of its own for it."""
     first = [not r.get("attempts") for r in records]
     truth = [r["truth"]["grasp"] and f for r, f in zip(records, first, strict=True)]
-    seen = [
-        perceived(r, *thresholds)["grasp"] and f for r, f in zip(records, first, strict=True)
-    ]
+    seen = [perceived(r, *thresholds)["grasp"] and f for r, f in zip(records, first, strict=True)]
     return judged(truth, seen, None)
 
 
