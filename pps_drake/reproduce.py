@@ -29,6 +29,7 @@ from pathlib import Path
 
 from pps_drake.files import write_atomically
 from pps_drake.graph.store import GraphFileError, graph_summary
+from pps_drake.provenance import code_state, provenance
 from pps_drake.run_plan import FULL, QUICK, Exp6Graph, Scale, exp6_graphs  # noqa: F401
 from pps_drake.scenario import LoadScenario, builtin_scenarios
 
@@ -221,6 +222,7 @@ class StepLog:
         self, step: Step, outcome: str, seconds: float, note: str = "", graph: dict | None = None
     ) -> None:
         entry = {"outcome": outcome, "seconds": round(seconds, 1), "command": step.command}
+        entry["provenance"] = provenance(["pps-drake", *step.args])
         if note:
             entry["note"] = note
         previous = self.data["steps"].get(step.key, {})
@@ -497,6 +499,12 @@ def reproduce(
         settings["scenario"] = name
     steps = plan(papers, list(seeds), scale, workers, settings.get("scenario"))
     log = StepLog.open(out / STEPS_FILE, settings)
+    code = code_state()
+    if code["dirty"]:
+        say(
+            f"warning: the checkout at {code['commit']} has uncommitted changes; the results "
+            "will not say which code made them (each step records provenance.dirty true)"
+        )
     chains: dict[tuple[str, int], list[tuple[int, Step]]] = {}
     for number, step in enumerate(steps, 1):
         chains.setdefault((step.paper, step.seed), []).append((number, step))

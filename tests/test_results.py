@@ -96,3 +96,21 @@ def test_pool_from_the_command_line(tmp_path, capsys):
     missing = str(tmp_path / "nowhere" / "results.json")
     assert main(["pool", paths[0], missing]) == 2
     assert missing in capsys.readouterr().err
+
+
+def test_results_say_which_code_made_them(tmp_path):
+    """results.json carries the commit of the checkout it ran from (40 hex digits), whether
+    tracked files had changed, the versions and the command line."""
+    import re
+
+    from pps_drake.experiments.results import write_results
+    from pps_drake.provenance import CHECKOUT
+
+    path = write_results(tmp_path, experiment="x", trials=0)
+    record = json.loads(path.read_text())["provenance"]
+    assert {"commit", "dirty", "package", "drake", "python", "command"} <= set(record)
+    assert record["drake"] and record["python"].startswith("3.")
+    if (CHECKOUT / ".git").exists():  # run from a checkout, as the tests are
+        assert re.fullmatch(r"[0-9a-f]{40}", record["commit"]) and isinstance(record["dirty"], bool)
+    else:  # an installed package has no history beside it
+        assert record["commit"] is None

@@ -12,6 +12,7 @@ from pathlib import Path
 import numpy as np
 
 from pps_drake.files import write_atomically
+from pps_drake.provenance import provenance
 
 log = logging.getLogger(__name__)
 
@@ -149,7 +150,8 @@ def write_json(path: Path, data: dict) -> Path:
 
 
 def write_results(out: Path, **fields) -> Path:
-    return write_json(out / "results.json", fields)
+    """``out/results.json``: ``fields`` and the ``provenance`` of the code that made them."""
+    return write_json(out / "results.json", {**fields, "provenance": provenance()})
 
 
 def _plain(value):

@@ -507,6 +507,16 @@ def _machine() -> list[str]:
     ]
 
 
+def _code(provenance: dict | None) -> str:
+    """The commit a step ran at, short, marked where the tree had uncommitted changes."""
+    if not provenance:
+        return "not recorded"
+    commit = provenance.get("commit")
+    if commit is None:
+        return f"installed package {provenance.get('package')}"
+    return commit[:10] + (" (uncommitted changes)" if provenance.get("dirty") else "")
+
+
 def _minutes(seconds: float) -> str:
     return f"{seconds / 60:.1f} min"
 
@@ -585,8 +595,9 @@ def write_report(root: Path, steps: list, log: dict, scale) -> Path:
         if entry.get("note"):
             outcome += f": {entry['note']}"
         seconds = entry.get("seconds")
-        rows.append([step.command, outcome, "" if seconds is None else _minutes(seconds)])
-    doc.table(["command (in the run's folder)", "outcome", "wall time"], rows)
+        rows.append([step.command, outcome, "" if seconds is None else _minutes(seconds),
+                     _code(entry.get("provenance"))])  # fmt: skip
+    doc.table(["command (in the run's folder)", "outcome", "wall time", "code"], rows)
     md = root / "report.md"
     md.write_text(doc.markdown())
     (root / "report.html").write_text(doc.html("pps_drake: both papers reproduced"))
