@@ -329,6 +329,16 @@ def _nodes_and_edges(
     if done:
         stored = checkpoint.get("graph", 0)
         return stored["q"], stored["edges"], int(stored["dropped"]), stored.get("sampled")
+    q, edges, dropped, sampled = sample_topology(scenario, settings, jobs, progress)
+    checkpoint.put("graph", 0, q=q, edges=edges, dropped=np.array(dropped), sampled=sampled)
+    return q, edges, dropped, sampled
+
+
+def sample_topology(
+    scenario: Scenario, settings: BuildSettings, jobs: int = 1, progress: bool = False
+) -> tuple[np.ndarray, np.ndarray, int, np.ndarray | None]:
+    """A graph's nodes and edges before any percept is rendered (the build's first stage):
+    q (N, 7), edges (E, 2), the edges dropped in collision, and the sampling's counts."""
     dropped = 0
     sampled = None
     if settings.kind == "learning":
@@ -366,7 +376,6 @@ def _nodes_and_edges(
         edges = radius_edges(q, settings.radius) if settings.radius else knn_edges(q, settings.k)
         edges, dropped = drop_colliding_edges(checker, q, edges)
         sampled = np.array([stats[key] for key in SAMPLED_COUNTS if key in stats])
-    checkpoint.put("graph", 0, q=q, edges=edges, dropped=np.array(dropped), sampled=sampled)
     return q, edges, dropped, sampled
 
 
