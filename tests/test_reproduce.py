@@ -404,3 +404,26 @@ def test_the_report_opens_with_its_verdict_and_folds_fig_3s_table(tmp_path):
     threshold["a"] = None  # a tiny practice may learn none
     (folder / "results.json").write_text(json.dumps(results))
     assert "a = not learned (two)" in write_report(tmp_path, steps, log, FULL).read_text()
+
+
+def test_verdict_notes_say_where_a_match_is_thin():
+    from pathlib import Path
+
+    from pps_drake.report.reproduction import verdict_note
+
+    def gt(count, n):
+        return {"ground_truth": {"count": count, "n": n}}
+
+    metrics = {
+        "cosine-jacobian.grasp": gt(20, 40),
+        "cosine-jacobian.grasp_first": gt(20, 40),
+        "cosine-jacobian.struck_table": gt(40, 40),
+    }
+    note = verdict_note("cosine-jacobian.grasp", metrics, [])
+    assert note == "first attempt 20/40; struck the table in 40/40"
+    assert verdict_note("baseline.reach", metrics, []) == ""
+    runs = [(1, Path("a"), {"naive_bayes": {"examples": 100, "positives": 89}})]
+    assert verdict_note("nb_accuracy", {}, runs) == "always naming the majority class: 89.0%"
+    assert verdict_note("grasp@100", {}, [(1, Path("b"), {})]).startswith("cannot fail as run")
+    repeated = [(1, Path("b"), {"measures": {"repeats_per_opening": 3}})]
+    assert verdict_note("grasp@100", {}, repeated) == ""

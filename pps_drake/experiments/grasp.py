@@ -60,7 +60,9 @@ WRIST_PRACTICE = 10  # placements of the wrist practice, each at every offset
 WRIST_OFFSETS = tuple(range(0, 180, 15))  # degrees from the target's axis
 WRIST_PLACEMENTS = 1000  # its placements' indices start here, apart from Experiment 2's
 PAPER = {  # Experiment 2's methods: agent.methods (ours, beyond the paper: no number of its own)
-    "grasp-reach": {"reach": 0.90, "grasp": 0.10, "palmar_bump": 0.0},
+    # The practice is the reach paper's reaching (its 90% reach, §III); the paper gives no
+    # rate for its accidental grasps or Palmar bumps (Fig. 4's baseline row is Experiment 2).
+    "grasp-reach": {"reach": 0.90, "grasp": None, "palmar_bump": None},
     **{m.name: m.paper_rates() for m in GRASP_METHODS},
     "grasp-wrist": {"reach": None, "grasp": None, "palmar_bump": None},
 }

@@ -270,27 +270,62 @@ def fold_closed(metrics: dict) -> dict:
     return {name: {"paper": 0.0, **folded}} | rest
 
 
-def _verdicts(doc: Document, sections: list[tuple[str, str, dict]]) -> None:
+PRACTICE_OPENING_KEY = "grasp@100"  # Experiment 1's row at the practice's own opening
+
+
+def verdict_note(name: str, metrics: dict, runs: list[tuple[int, Path, dict]]) -> str:
+    """What a verdict row's reader should know beside it: a grasp method's first attempt
+    and within its attempts, how often it struck the table; the Naive Bayes beside always
+    naming the majority class; a row that cannot fail as run."""
+    notes = []
+    method, _, key = name.rpartition(".")
+    if method and key == "grasp":
+        first = (metrics.get(f"{method}.grasp_first") or {}).get("ground_truth")
+        if first:
+            notes.append(f"first attempt {first['count']}/{first['n']}")
+        struck = (metrics.get(f"{method}.struck_table") or {}).get("ground_truth")
+        if struck:
+            notes.append(f"struck the table in {struck['count']}/{struck['n']}")
+    if name == "nb_accuracy":
+        shares = [
+            max(nb["positives"], nb["examples"] - nb["positives"]) / nb["examples"]
+            for _, _, data in runs
+            if (nb := data.get("naive_bayes") or {}).get("examples")
+        ]
+        if shares:
+            notes.append(f"always naming the majority class: {_percent(sum(shares) / len(shares))}")
+    if name == PRACTICE_OPENING_KEY and not any(
+        (data.get("measures") or {}).get("repeats_per_opening") for _, _, data in runs
+    ):
+        notes.append(
+            "cannot fail as run: a repeat at the practice's opening replays its source trial"
+        )
+    return "; ".join(notes)
+
+
+def _verdicts(doc: Document, sections: list[tuple[str, str, dict, list]]) -> None:
     """The verdict table: one row per number the papers give (``sections``: paper, the
-    experiment's title, its pooled metrics)."""
+    experiment's title, its pooled metrics, its runs), with a note where a row needs one."""
     rows = []
-    for paper, title, pooled in sections:
+    for paper, title, pooled, runs in sections:
         metrics = fold_closed(pooled["metrics"])
         for name, m in metrics.items():
             if m.get("paper") is None:
                 continue
             word, _ = verdict(m["ground_truth"], m["paper"])
             rows.append([paper, title, metric_words(name), _percent(m["paper"]),
-                         _counted(m["ground_truth"]), word])  # fmt: skip
+                         _counted(m["ground_truth"]), word,
+                         verdict_note(name, pooled["metrics"], runs)])  # fmt: skip
     if not rows:
         return
     doc.heading(2, "Verdict")
     doc.para(
         "Every number the papers report, beside ours by ground truth (pooled over the seeds, "
         "with its 95% Wilson interval). matches: the paper's number lies within our interval; "
-        "above, below: our whole interval lies above or below it."
+        "above, below: our whole interval lies above or below it. The note says where a "
+        "match is thinner than it looks."
     )
-    doc.table(["paper", "experiment", "metric", "paper's", "ours [95%]", "verdict"], rows)
+    doc.table(["paper", "experiment", "metric", "paper's", "ours [95%]", "verdict", "note"], rows)
 
 
 def _experiment_section(
@@ -568,7 +603,7 @@ def write_report(root: Path, steps: list, log: dict, scale) -> Path:
             ]
             if runs:
                 found[paper, name] = (runs, _pooled(runs))
-    _verdicts(doc, [(p, t, found[p, n][1]) for p in settings["papers"]
+    _verdicts(doc, [(p, t, found[p, n][1], found[p, n][0]) for p in settings["papers"]
                     for n, t in EXPERIMENTS[p] if (p, n) in found])  # fmt: skip
     for paper in settings["papers"]:
         doc.heading(2, PAPER_TITLES[paper])
