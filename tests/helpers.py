@@ -33,3 +33,22 @@ def move_linearly(simulator: Simulator, workcell, qa, qb, duration: float, dt: f
         simulator.AdvanceTo(t0 + k * duration / steps)
         worst = max(worst, float(np.abs(measured.Eval(context) - target).max()))
     return worst
+
+
+def save_grasp_chain(scenario, path) -> None:
+    """A three-node grasp graph of ``scenario`` (home, above the test block's place, down at
+    it), rendered as a build renders its nodes, saved to ``path``: a grasp graph whose
+    trials plan, in seconds (a sampled one takes minutes)."""
+    from test_grasp_agent import BLOCK_HEIGHT, BLOCK_XY, _chain_graph
+
+    from pps_drake.graph.store import save_graph
+
+    plant = robot_plant(scenario)
+    centre = scenario.table_top_height + BLOCK_HEIGHT / 2
+    across = {"fingers_along": [1, 0, 0], "along_tolerance": 0.05}
+    q_home = np.array(scenario.initial_arm_position)
+    q_above = gripper_down_at(plant, [*BLOCK_XY, centre + 0.15], q_home, **across)
+    q_down = gripper_down_at(
+        plant, [*BLOCK_XY, centre + 0.015 - PAD_CENTRE_BEHIND_TIP], q_above, **across
+    )
+    save_graph(_chain_graph(scenario, [q_home, q_above, q_down]), path)

@@ -327,24 +327,14 @@ def test_placements_keep_clear_of_the_arm_at_the_start_node(learning_graph_file)
 @pytest.fixture(scope="module")
 def grasp_chain_graph(tmp_path_factory):
     """A three-node grasp graph (home, above the block's place, down at it) as a file."""
-    from helpers import PAD_CENTRE_BEHIND_TIP, gripper_down_at, robot_plant
-    from test_grasp_agent import BLOCK_HEIGHT, BLOCK_XY, _chain_graph
+    from helpers import save_grasp_chain
 
-    from pps_drake.graph.store import save_graph
     from pps_drake.scenario import LoadScenario
 
     scenario = LoadScenario("grasp")
     scenario.objects = {}
-    plant = robot_plant(scenario)
-    centre = scenario.table_top_height + BLOCK_HEIGHT / 2
-    across = {"fingers_along": [1, 0, 0], "along_tolerance": 0.05}
-    q_home = np.array(scenario.initial_arm_position)
-    q_above = gripper_down_at(plant, [*BLOCK_XY, centre + 0.15], q_home, **across)
-    q_down = gripper_down_at(
-        plant, [*BLOCK_XY, centre + 0.015 - PAD_CENTRE_BEHIND_TIP], q_above, **across
-    )
     path = tmp_path_factory.mktemp("grasp") / "chain.h5"
-    save_graph(_chain_graph(scenario, [q_home, q_above, q_down]), path)
+    save_grasp_chain(scenario, path)
     return path
 
 

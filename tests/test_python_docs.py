@@ -11,7 +11,6 @@ import subprocess
 import sys
 from pathlib import Path
 
-import numpy as np
 import pytest
 
 import pps_drake
@@ -52,21 +51,9 @@ def _grasp_chain(path: Path) -> None:
     """A three-node grasp graph (home, above a block's place, down at it), rendered as a
     build renders its nodes: a grasp graph whose trials plan, in seconds (a sampled one
     takes minutes; docs/grasp.md)."""
-    from helpers import PAD_CENTRE_BEHIND_TIP, gripper_down_at, robot_plant
-    from test_grasp_agent import BLOCK_HEIGHT, BLOCK_XY, _chain_graph
+    from helpers import save_grasp_chain
 
-    from pps_drake.graph.store import save_graph
-
-    scenario = pps_drake.LoadScenario("grasp")  # its objects stay in the file's scenario
-    plant = robot_plant(scenario)
-    centre = scenario.table_top_height + BLOCK_HEIGHT / 2
-    across = {"fingers_along": [1, 0, 0], "along_tolerance": 0.05}
-    q_home = np.array(scenario.initial_arm_position)
-    q_above = gripper_down_at(plant, [*BLOCK_XY, centre + 0.15], q_home, **across)
-    q_down = gripper_down_at(
-        plant, [*BLOCK_XY, centre + 0.015 - PAD_CENTRE_BEHIND_TIP], q_above, **across
-    )
-    save_graph(_chain_graph(scenario, [q_home, q_above, q_down]), path)
+    save_grasp_chain(pps_drake.LoadScenario("grasp"), path)  # its objects stay in the file
 
 
 @pytest.fixture(scope="module")
