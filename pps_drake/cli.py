@@ -94,7 +94,11 @@ def _known_errors() -> tuple[type[Exception], ...]:
 
 
 def main(argv: list[str] | None = None) -> int:
+    from pps_drake.provenance import capture
+
+    argv = sys.argv[1:] if argv is None else list(argv)
     args = build_parser().parse_args(argv)
+    capture(argv)
     configure_logging(getattr(args, "verbose", False), getattr(args, "quiet", False))
     try:
         return args.run(args)

@@ -5,7 +5,6 @@ the code that produced it."""
 
 from __future__ import annotations
 
-import functools
 import subprocess
 import sys
 from importlib.metadata import PackageNotFoundError, version
@@ -14,7 +13,6 @@ from pathlib import Path
 CHECKOUT = Path(__file__).resolve().parents[1]  # the source tree, where run from one
 
 
-@functools.cache
 def code_state() -> dict:
     """``commit`` (40 hex digits) and ``dirty`` (tracked files changed beside it) of the
     checkout the package runs from; both None for an installed package, which has no
@@ -46,15 +44,28 @@ def _version(package: str) -> str | None:
         return None
 
 
+_CAPTURED: dict | None = None  # this command's, taken as it started (``capture``)
+
+
+def capture(argv: list[str]) -> None:
+    """Takes this command's provenance as it starts (``cli.main``): the code that runs is
+    the code of that moment, whatever lands in the tree while it runs."""
+    global _CAPTURED
+    _CAPTURED = provenance(["pps-drake", *argv])
+
+
 def provenance(argv: list[str] | None = None) -> dict:
     """The provenance record: ``commit``, ``dirty``, ``package``, ``drake``, ``python`` and
-    ``command`` (``argv``, default this process's)."""
+    ``command``. Without ``argv``, the command's own as ``capture`` took it at its start
+    (where nothing captured it, as in a Python session: the state now, ``command`` None)."""
     from pps_drake import __version__
 
+    if argv is None and _CAPTURED is not None:
+        return dict(_CAPTURED)
     return {
         **code_state(),
         "package": __version__,
         "drake": _version("drake"),
         "python": sys.version.split()[0],
-        "command": list(sys.argv if argv is None else argv),
+        "command": None if argv is None else list(argv),
     }

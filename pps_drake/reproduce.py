@@ -219,13 +219,23 @@ class StepLog:
         return self.data["steps"].get(key, {}).get("outcome") == "done"
 
     def record(
-        self, step: Step, outcome: str, seconds: float, note: str = "", graph: dict | None = None
+        self,
+        step: Step,
+        outcome: str,
+        seconds: float,
+        note: str = "",
+        graph: dict | None = None,
+        code: dict | None = None,
     ) -> None:
+        """``code``: the step's provenance, taken as it started; a step recorded again
+        without one keeps the provenance it had."""
         entry = {"outcome": outcome, "seconds": round(seconds, 1), "command": step.command}
-        entry["provenance"] = provenance(["pps-drake", *step.args])
+        previous = self.data["steps"].get(step.key, {})
+        code = code or previous.get("provenance")
+        if code is not None:
+            entry["provenance"] = code
         if note:
             entry["note"] = note
-        previous = self.data["steps"].get(step.key, {})
         if "graph" in previous:  # built before: the run's results came from that graph
             entry["seconds"], entry["graph"] = previous["seconds"], previous["graph"]
         elif graph is not None:
@@ -499,10 +509,10 @@ def reproduce(
         settings["scenario"] = name
     steps = plan(papers, list(seeds), scale, workers, settings.get("scenario"))
     log = StepLog.open(out / STEPS_FILE, settings)
-    code = code_state()
-    if code["dirty"]:
+    tree = code_state()
+    if tree["dirty"]:
         say(
-            f"warning: the checkout at {code['commit']} has uncommitted changes; the results "
+            f"warning: the checkout at {tree['commit']} has uncommitted changes; the results "
             "will not say which code made them (each step records provenance.dirty true)"
         )
     chains: dict[tuple[str, int], list[tuple[int, Step]]] = {}
@@ -511,7 +521,7 @@ def reproduce(
     waiting = list(chains.values())  # each chain's steps still to look at, in order
     runner = LocalEngine() if engine == "local" else RayEngine()
     out.mkdir(parents=True, exist_ok=True)
-    running: dict = {}  # handle -> (step, the rest of its chain)
+    running: dict = {}  # handle -> (step, the rest of its chain, its provenance)
 
     def start(chain: list[tuple[int, Step]]) -> None:
         while chain:
@@ -526,7 +536,8 @@ def reproduce(
             if log.done(step.key) and not needed_again(step, later, out):
                 continue
             say(f"[{number}/{len(steps)}] {step.command}")
-            running[runner.submit(step, out, step_cpus(step, workers))] = (step, chain)
+            code = provenance(["pps-drake", *step.args])  # the code the step starts with
+            running[runner.submit(step, out, step_cpus(step, workers))] = (step, chain, code)
             return
 
     try:
@@ -536,12 +547,12 @@ def reproduce(
             if not running:
                 continue
             handle, (outcome, note, seconds) = runner.next_done(list(running))
-            step, rest = running.pop(handle)
+            step, rest, code = running.pop(handle)
             graph = None
             if outcome == "done" and step.args[0] == "build-graph":
                 recorded = log.data["steps"].get(step.key, {}).get("graph")
                 outcome, note, graph = built_graph(step, out, recorded)
-            log.record(step, outcome, seconds, note, graph)
+            log.record(step, outcome, seconds, note, graph, code)
             if outcome == "done":
                 waiting.insert(0, rest)  # the chain goes on before the next one starts
                 continue

@@ -76,6 +76,8 @@ def test_babble_from_the_command_line(learning_graph_file, tmp_path):
     results = json.loads((out / "results.json").read_text())
     _check_schema(results, "babble", ["bump"])
     assert results["trials"] == 3
+    # The command that made it, as it started (pps_drake.provenance).
+    assert results["provenance"]["command"][:3] == ["pps-drake", "experiment", "babble"]
     learned = load_knowledge(agent).thresholds
     assert results["thresholds"] == learned and all(0 < a < 1 for a in learned.values())
     # Every camera has its own threshold, the pooled one (saying why its own failed), or none.

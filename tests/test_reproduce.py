@@ -409,7 +409,7 @@ def test_the_report_opens_with_its_verdict_and_folds_fig_3s_table(tmp_path):
 def test_verdict_notes_say_where_a_match_is_thin():
     from pathlib import Path
 
-    from pps_drake.report.reproduction import verdict_note
+    from pps_drake.report.reproduction import metric_words, verdict_note
 
     def gt(count, n):
         return {"ground_truth": {"count": count, "n": n}}
@@ -418,12 +418,17 @@ def test_verdict_notes_say_where_a_match_is_thin():
         "cosine-jacobian.grasp": gt(20, 40),
         "cosine-jacobian.grasp_first": gt(20, 40),
         "cosine-jacobian.struck_table": gt(40, 40),
+        "closed-loop.grasp": gt(33, 40),
+        "closed-loop.grasp_first": gt(22, 40),
     }
     note = verdict_note("cosine-jacobian.grasp", metrics, [])
-    assert note == "first attempt 20/40; struck the table in 40/40"
+    assert note == "one final-edge attempt; struck the table in 40/40"
+    assert verdict_note("closed-loop.grasp", metrics, []) == (
+        "first attempt 22/40, within its 3 attempts 33/40"
+    )
+    assert metric_words("closed-loop.grasp") == "closed-loop: grasp (within its attempts)"
+    assert metric_words("baseline.grasp") == "baseline: grasp"
     assert verdict_note("baseline.reach", metrics, []) == ""
     runs = [(1, Path("a"), {"naive_bayes": {"examples": 100, "positives": 89}})]
     assert verdict_note("nb_accuracy", {}, runs) == "always naming the majority class: 89.0%"
-    assert verdict_note("grasp@100", {}, [(1, Path("b"), {})]).startswith("cannot fail as run")
-    repeated = [(1, Path("b"), {"measures": {"repeats_per_opening": 3}})]
-    assert verdict_note("grasp@100", {}, repeated) == ""
+    assert "perceived 100% by construction" in verdict_note("grasp@100", {}, [])

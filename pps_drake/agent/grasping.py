@@ -61,7 +61,8 @@ SERVO_ASTRAY = 1.5  # times its first distance from the stand-off: the servo has
 HAND_TOUCH_PX = 3  # an object this near the gripper's mask touches the hand (followed_hand)
 RETREAT_PX = 12  # the retreat ends where the stored hand is seen this far from the target
 # ``closed-loop`` (chosen on development seeds): the target re-found at every look by its colour.
-RETRIES = 2  # attempts after the first, each from n_p along another final edge
+# closed-loop's attempts after the first, each from n_p along another final edge.
+RETRIES = BY_NAME["closed-loop"].retries
 TARGET_COLOUR_TOLERANCE = 0.08  # chromaticity distance from the target's colour at the first look
 TARGET_SEARCH_PX = 6  # the target is sought this near its last mask
 TARGET_LEFT = 0.5  # share of its last mask's unoccluded pixels that left: it has moved

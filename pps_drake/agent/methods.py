@@ -36,6 +36,8 @@ class GraspMethod:
       papers'".
     - ``needs``: what ``Knowledge.require`` must find in the agent file first (None:
       nothing beyond the adopted opening); ``--method all`` leaves the method out until then.
+    - ``retries``: final-edge attempts after the first that one that ends without the
+      reflex may make (0: one attempt, as every method of the paper).
     """
 
     name: str
@@ -44,6 +46,7 @@ class GraspMethod:
     paper: PaperRates | None = None
     departure: str | None = None
     needs: str | None = None
+    retries: int = 0
 
     @property
     def ours(self) -> bool:
@@ -101,6 +104,7 @@ GRASP_METHODS = (
         "every look (found again by its colour), the arm halted when the beam breaks, and, "
         "when an attempt ends without the reflex, a back-off to n_p and a new final edge, "
         "twice at most.",
+        retries=2,
     ),
 )
 """In the order Experiment 2 runs them, and its results and figures list them."""

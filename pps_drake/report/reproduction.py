@@ -16,7 +16,7 @@ from dataclasses import dataclass, field
 from importlib import metadata
 from pathlib import Path
 
-from pps_drake.agent.methods import GRASP_METHODS
+from pps_drake.agent.methods import BY_NAME, GRASP_METHODS
 from pps_drake.experiments.results import pool_results, wilson_interval
 from pps_drake.graph.store import GraphFileError, graph_summary
 from pps_drake.run_plan import FULL, LITERAL, OURS, exp6_graphs
@@ -224,7 +224,7 @@ def metric_words(name: str) -> str:
         "grasp_first": "grasp on the first attempt",
     }
     method, _, key = name.rpartition(".")
-    if method and key == "grasp":  # an Experiment 2 method's: beside grasp_first
+    if method in BY_NAME and BY_NAME[method].retries and key == "grasp":  # beside grasp_first
         key = "grasp (within its attempts)"
     key = words.get(key, key.replace("_", " "))
     if "@" in key:
@@ -274,15 +274,23 @@ PRACTICE_OPENING_KEY = "grasp@100"  # Experiment 1's row at the practice's own o
 
 
 def verdict_note(name: str, metrics: dict, runs: list[tuple[int, Path, dict]]) -> str:
-    """What a verdict row's reader should know beside it: a grasp method's first attempt
-    and within its attempts, how often it struck the table; the Naive Bayes beside always
-    naming the majority class; a row that cannot fail as run."""
+    """What a verdict row's reader should know beside it: how many final-edge attempts a
+    grasp method makes (its first attempt beside within them, for one that retries), how
+    often it struck the table; the Naive Bayes beside always naming the majority class;
+    Experiment 1's row at the practice's opening, which repeats the practice's perceived
+    grasps."""
     notes = []
     method, _, key = name.rpartition(".")
-    if method and key == "grasp":
+    if method in BY_NAME and key == "grasp":
         first = (metrics.get(f"{method}.grasp_first") or {}).get("ground_truth")
-        if first:
-            notes.append(f"first attempt {first['count']}/{first['n']}")
+        within = (metrics.get(name) or {}).get("ground_truth")
+        if BY_NAME[method].retries and first and within:
+            notes.append(
+                f"first attempt {first['count']}/{first['n']}, within its "
+                f"{BY_NAME[method].retries + 1} attempts {within['count']}/{within['n']}"
+            )
+        elif not BY_NAME[method].retries:
+            notes.append("one final-edge attempt")
         struck = (metrics.get(f"{method}.struck_table") or {}).get("ground_truth")
         if struck:
             notes.append(f"struck the table in {struck['count']}/{struck['n']}")
@@ -294,11 +302,10 @@ def verdict_note(name: str, metrics: dict, runs: list[tuple[int, Path, dict]]) -
         ]
         if shares:
             notes.append(f"always naming the majority class: {_percent(sum(shares) / len(shares))}")
-    if name == PRACTICE_OPENING_KEY and not any(
-        (data.get("measures") or {}).get("repeats_per_opening") for _, _, data in runs
-    ):
+    if name == PRACTICE_OPENING_KEY:
         notes.append(
-            "cannot fail as run: a repeat at the practice's opening replays its source trial"
+            "repeats the practice's perceived grasps at their own placements and opening: "
+            "perceived 100% by construction; ground truth counts how many of them were real"
         )
     return "; ".join(notes)
 
@@ -547,8 +554,8 @@ def _code(provenance: dict | None) -> str:
     if not provenance:
         return "not recorded"
     commit = provenance.get("commit")
-    if commit is None:
-        return f"installed package {provenance.get('package')}"
+    if commit is None:  # an installed package, or a checkout git could not read
+        return f"no commit (package {provenance.get('package')})"
     return commit[:10] + (" (uncommitted changes)" if provenance.get("dirty") else "")
 
 
