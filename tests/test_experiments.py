@@ -362,6 +362,19 @@ def test_grasp_experiments_from_the_command_line(grasp_chain_graph, tmp_path):
     assert knowledge.grasp["practice"]["sources"] == [
         r["trial"] for r in records[1:] if r["perceived_grasp"]
     ]
+    if knowledge.grasp["practice"]["sources"]:  # Experiment 1 re-places each source's block
+        result = _experiment("grasp-openness", *common, "--out", str(tmp_path / "e1"))
+        assert result.returncode == 0, result.stderr
+        e1 = json.loads((tmp_path / "e1" / "results.json").read_text())
+        assert e1["measures"]["repeats_per_opening"] == 3
+        sources = len(knowledge.grasp["practice"]["sources"])
+        assert e1["trials"] == 21 * 3 * sources
+        repeats = [
+            json.loads(x) for x in (tmp_path / "e1" / "trials.jsonl").read_text().splitlines()
+        ]
+        placements = {tuple(r["placement"]) for r in repeats[1:]}
+        assert len(placements) == 3 * sources  # three re-placements, each at every opening
+        knowledge = load_knowledge(agent)
     knowledge.grasp["opening"] = 1.0  # as if Experiment 1 had adopted it
     save_knowledge(knowledge, agent)
     result = _experiment("grasp", *common, "--method", "wrist", "--out", str(tmp_path / "w2"))

@@ -224,3 +224,19 @@ def test_first_attempts_are_counted_apart_from_retried_grasps():
     summary = attempts_summary(records)
     assert summary["trials_by_attempts"] == {"1": 2, "2": 1, "3": 2} and summary["mean"] == 2.0
     assert _first_attempt([{"truth": {"grasp": True}}], (None, None))["ground_truth"]["count"] == 1
+
+
+def test_a_repeat_puts_the_block_back_a_few_millimetres_off_its_source():
+    """Experiment 1's repeats are new trials, not their source again: each re-placement is
+    within REPLACE_XY and REPLACE_YAW of the source, differs from it and from the others,
+    and is the same for the same seed."""
+    from pps_drake.experiments.grasp import REPEATS, REPLACE_XY, REPLACE_YAW, replaced
+
+    source = [0.7, 0.3, 1.0]
+    placements = [replaced(source, 4, 17, k) for k in range(REPEATS)]
+    assert placements == [replaced(source, 4, 17, k) for k in range(REPEATS)]
+    assert len({tuple(p) for p in placements}) == REPEATS
+    for x, y, yaw in placements:
+        offset = np.hypot(x - source[0], y - source[1])
+        assert 0 < offset <= REPLACE_XY and abs(yaw - source[2]) <= REPLACE_YAW
+    assert replaced(source, 5, 17, 0) != placements[0]  # another seed, another placement

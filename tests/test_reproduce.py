@@ -431,4 +431,9 @@ def test_verdict_notes_say_where_a_match_is_thin():
     assert verdict_note("baseline.reach", metrics, []) == ""
     runs = [(1, Path("a"), {"naive_bayes": {"examples": 100, "positives": 89}})]
     assert verdict_note("nb_accuracy", {}, runs) == "always naming the majority class: 89.0%"
-    assert "perceived 100% by construction" in verdict_note("grasp@100", {}, [])
+    assert "perceived 100% by construction" in verdict_note("grasp@100", {}, [(1, Path("b"), {})])
+    repeated = [(1, Path("b"), {"measures": {"repeats_per_opening": 3}})]
+    assert (
+        verdict_note("grasp@100", {}, repeated)
+        == "each source grasp re-placed 3 times, a few mm off"
+    )

@@ -5,7 +5,9 @@
   SOURCE_GRASPS accidental grasps (or ``--trials`` trials). The agent learns its camera's
   persistent-change threshold a_c from the practice (reach paper Fig. 5's rule).
 - ``grasp-openness`` (Experiment 1, Fig. 3): every trajectory that grasped in practice is
-  repeated with the opening at 0, 5, ..., 100 %, target pose and trajectory fixed; the agent
+  repeated with the opening at 0, 5, ..., 100 %, the trajectory fixed and the block put
+  back REPEATS times a few millimetres and degrees off its source's place (``replaced``; in
+  a deterministic simulation the block exactly in place would repeat its source); the agent
   adopts the opening that repeated most of them (ties to the wider).
 - ``grasp-wrist`` (ours, beyond the paper: its third grasp condition, §V.A): as Experiment 1
   repeats a trajectory at every opening, the ``wrist`` method's reach to each of
@@ -55,6 +57,12 @@ SOURCE_GRASPS = 6
 PRACTICE_LIMIT = 300  # trials of practice at most
 PRACTICE_BATCH = 10  # practice runs in batches; it stops after the batch with the 6th grasp
 OPENINGS = tuple(range(0, 101, 5))  # % (Fig. 3)
+# Experiment 1's repeats of each source grasp: the block put back as a person would, a few
+# millimetres and degrees off its source's placement (the same re-placements at every
+# opening), so that a repeat is a new trial and not its source again.
+REPEATS = 3
+REPLACE_XY = 0.004  # m, at most from the source's place
+REPLACE_YAW = np.radians(3.0)  # rad, at most from the source's yaw
 PLACEMENTS = 40
 WRIST_PRACTICE = 10  # placements of the wrist practice, each at every offset
 WRIST_OFFSETS = tuple(range(0, 180, 15))  # degrees from the target's axis
@@ -366,7 +374,8 @@ def _trials_until(records: list[dict], count: int) -> int | None:
 
 
 def run_openness(graph, graph_path, knowledge: Knowledge, seed, out: Path, scenario, workers):
-    """Experiment 1: the practice's grasping trajectories at every opening (Fig. 3)."""
+    """Experiment 1: the practice's grasping trajectories at every opening (Fig. 3), each
+    source grasp's block re-placed REPEATS times."""
     digest = graph.digest()
     practice = knowledge.grasp["practice"]
     source_log = Path(practice["out"]) / "trials.jsonl"
@@ -385,18 +394,24 @@ def run_openness(graph, graph_path, knowledge: Knowledge, seed, out: Path, scena
     header = {
         "experiment": "grasp-openness",
         "graph": digest,
+        "seed": seed,
         "sources": practice["sources"],
+        "repeats": REPEATS,
+        "replace": {"xy_m": REPLACE_XY, "yaw_rad": REPLACE_YAW},
     }
     log = TrialLog(out / "trials.jsonl", header)
     start, done_before = time.perf_counter(), len(log.records)
     jobs = []
     for source in sources:
         replay = {k: source["plan"][k] for k in ("path", "n_f", "q_final")}
-        for opening in OPENINGS:
-            task = Task("grasp", method="baseline", opening=opening / 100, seed=seed, replay=replay)
-            jobs.append(
-                (task, source["placement"], {"source": source["trial"], "opening_percent": opening})
-            )
+        for k in range(REPEATS):
+            placement = replaced(source["placement"], seed, source["trial"], k)
+            for opening in OPENINGS:
+                task = Task(
+                    "grasp", method="baseline", opening=opening / 100, seed=seed, replay=replay
+                )
+                fields = {"source": source["trial"], "repeat": k, "opening_percent": opening}
+                jobs.append((task, placement, fields))
     _run_trials(graph_path, knowledge, jobs, log, workers, "grasp-openness", scenario)
     records = log.records
     thresholds = _thresholds(knowledge, graph)
@@ -427,7 +442,21 @@ def run_openness(graph, graph_path, knowledge: Knowledge, seed, out: Path, scena
         source_grasps=len(sources),
         adopted_opening=adopted,
         metrics=metrics,
+        measures={"repeats_per_opening": REPEATS, "trials_per_opening": len(sources) * REPEATS},
     )
+
+
+def replaced(placement: list[float], seed: int, source: int, k: int) -> list[float]:
+    """Repeat ``k``'s placement of a source grasp's block: its source's (x, y, yaw) moved
+    uniformly within REPLACE_XY and turned within REPLACE_YAW, drawn from the seed."""
+    rng = np.random.default_rng([seed, source, k, 1])
+    radius, angle = REPLACE_XY * np.sqrt(rng.random()), rng.uniform(0, 2 * np.pi)
+    x, y, yaw = placement
+    return [
+        float(x + radius * np.cos(angle)),
+        float(y + radius * np.sin(angle)),
+        float(yaw + rng.uniform(-REPLACE_YAW, REPLACE_YAW)),
+    ]
 
 
 def run_wrist_practice(

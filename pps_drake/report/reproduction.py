@@ -302,11 +302,14 @@ def verdict_note(name: str, metrics: dict, runs: list[tuple[int, Path, dict]]) -
         ]
         if shares:
             notes.append(f"always naming the majority class: {_percent(sum(shares) / len(shares))}")
-    if name == PRACTICE_OPENING_KEY:
+    repeats = [(data.get("measures") or {}).get("repeats_per_opening") for _, _, data in runs]
+    if name == PRACTICE_OPENING_KEY and not all(repeats):
         notes.append(
             "repeats the practice's perceived grasps at their own placements and opening: "
             "perceived 100% by construction; ground truth counts how many of them were real"
         )
+    elif name.startswith("grasp@") and repeats and all(repeats):
+        notes.append(f"each source grasp re-placed {min(repeats)} times, a few mm off")
     return "; ".join(notes)
 
 
