@@ -10,7 +10,7 @@ from __future__ import annotations
 import importlib
 from typing import TYPE_CHECKING
 
-from pps_drake.processes import end_with_parent
+from pps_drake.processes import drake_log_level_of_parent, end_with_parent
 
 __version__ = "0.1.0"
 
@@ -100,4 +100,5 @@ def __dir__() -> list[str]:
 
 # A worker process (graph builds, parallel trials) imports the package first: from then on
 # it ends when its parent does, however the parent ended.
-end_with_parent()
+if end_with_parent():
+    drake_log_level_of_parent()

@@ -18,6 +18,7 @@ from pps_drake.commands import (
     sim,
 )
 from pps_drake.commands.args import HelpFormatter, UsageError, verbosity
+from pps_drake.processes import DRAKE_LOG
 
 COMMANDS = (sim, build_graph, experiment, pool, reproduce, replay, graph_info)
 log = logging.getLogger("pps_drake")
@@ -71,7 +72,9 @@ def configure_logging(verbose: bool = False, quiet: bool = False) -> None:
 
     # Drake's own INFO lines (its collision checker's context counts, Meshcat's URL) are its
     # internals: shown with -v only.
-    logging.getLogger("drake").setLevel(logging.INFO if verbose else logging.WARNING)
+    drake = logging.INFO if verbose else logging.WARNING
+    logging.getLogger("drake").setLevel(drake)
+    os.environ[DRAKE_LOG] = logging.getLevelName(drake)  # for the workers it starts
     if quiet:
         os.environ["TQDM_DISABLE"] = "1"
 

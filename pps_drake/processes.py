@@ -15,6 +15,20 @@ import threading
 import time
 
 PERIOD = 0.5  # s between looks at the parent
+DRAKE_LOG = "PPS_DRAKE_DRAKE_LOG"  # the "drake" logger's level a command set, for its workers
+
+
+def drake_log_level_of_parent() -> None:
+    """In a worker, Drake's logger at the level its command set (``cli.configure_logging``
+    leaves it in DRAKE_LOG), so that a worker says no more than its parent. Drake's first
+    import sets the logger's level, so it is imported first."""
+    level = os.environ.get(DRAKE_LOG)
+    if level:
+        import logging
+
+        import pydrake.common  # noqa: F401
+
+        logging.getLogger("drake").setLevel(level)
 
 
 def end_with_parent(period: float = PERIOD) -> bool:

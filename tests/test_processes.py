@@ -48,3 +48,20 @@ def test_a_killed_builds_workers_end_too(tmp_path):
     while any(_alive(w) for w in workers) and time.monotonic() < deadline:
         time.sleep(0.2)
     assert not [w for w in workers if _alive(w)], "workers outlived their killed parent"
+
+
+def test_a_worker_takes_its_commands_drake_log_level(monkeypatch):
+    """-q holds back Drake's INFO lines in the worker processes a command starts too."""
+    import logging
+
+    from pps_drake.processes import DRAKE_LOG, drake_log_level_of_parent
+
+    monkeypatch.setenv(DRAKE_LOG, "WARNING")
+    drake = logging.getLogger("drake")
+    before = drake.level
+    try:
+        drake.setLevel(logging.INFO)
+        drake_log_level_of_parent()
+        assert drake.level == logging.WARNING
+    finally:
+        drake.setLevel(before)
