@@ -473,6 +473,68 @@ class RayEngine:
             self._ray.shutdown()
 
 
+REPORTS = ("report.md", "report.html")
+
+
+def check_adoptable(out: Path, steps: list[Step]) -> None:
+    """Raises ReproduceError unless ``out`` is a folder this run may take as its own: one
+    with a steps.json (``StepLog.open`` checks its settings), or one without that holds
+    nothing but what a reproduce run of these ``steps`` writes before its first steps.json
+    (each step's log in ``logs/`` as the step starts, then what the step makes) or after it
+    (a run whose steps.json was removed to run every step again). A step's outputs are
+    adopted only where its log shows that reproduce ran it: a user's ``learning.h5`` is
+    not taken for a finished step 1, nor their ``agent.json`` extended, nor their
+    ``report.md`` overwritten. Checked before anything is written."""
+    if not out.is_dir() or (out / STEPS_FILE).exists() or (out / STEPS_FILE).is_symlink():
+        return
+    begun = [step for step in steps if step_log(step, out).is_file()]
+    ours: set[str] = set()  # paths (relative to out) of files and folders the run made
+    for step in begun:
+        ours.add(step.key)
+        if step.args[0] == "experiment":
+            for flag in ("--agent", "--graph"):
+                if flag in step.args:
+                    ours.add(step.args[step.args.index(flag) + 1])
+    for step in steps:  # copies of an agent file the run made (they keep no log)
+        if step.args[0] == "copy" and step.args[1] in ours:
+            ours.add(step.args[2])
+    logs = {step_log(step, out).stem for step in steps}  # its .log and .seconds, by step
+
+    def strays(path: Path) -> list[str]:
+        """The paths at or under ``path`` (relative to out) that the run did not make."""
+        relative = path.relative_to(out).as_posix()
+        if relative in ours or path.name.endswith(".lock"):
+            return []
+        if any(relative.startswith(f"{p}.") for p in ours):
+            return []  # beside a step's output: a build's .partial, a .tmp
+        folder = path.is_dir() and not path.is_symlink()
+        if path.parent == out:
+            if path.name == "logs" and folder:
+                return [
+                    entry.relative_to(out).as_posix()
+                    for entry in sorted(path.iterdir())
+                    if not entry.is_file() or not any(entry.name.startswith(f"{s}.") for s in logs)
+                ]
+            if path.name.startswith(f"{STEPS_FILE}."):  # steps.json's .tmp, as it is written
+                return []
+            if path.name in REPORTS and begun:  # the report of a run whose steps.json was removed
+                return []
+        if folder:  # reach/, reach/seed1/: the run's if all in them is
+            return [stray for entry in sorted(path.iterdir()) for stray in strays(entry)]
+        return [relative]
+
+    foreign = [stray for entry in sorted(out.iterdir()) for stray in strays(entry)]
+    if foreign:
+        named = ", ".join(foreign[:3]) + (
+            f" and {len(foreign) - 3} more" if len(foreign) > 3 else ""
+        )
+        raise ReproduceError(
+            f"--out {out}: holds {named} but no {STEPS_FILE}, so it is not a folder pps-drake "
+            "reproduce made; give an empty or new --out (or the folder of an earlier reproduce "
+            "run); nothing was written"
+        )
+
+
 def reproduce(
     out: Path,
     papers: tuple[str, ...] = PAPERS,
@@ -508,6 +570,7 @@ def reproduce(
         LoadScenario(name)  # a bad file fails here, naming what is wrong
         settings["scenario"] = name
     steps = plan(papers, list(seeds), scale, workers, settings.get("scenario"))
+    check_adoptable(out, steps)
     log = StepLog.open(out / STEPS_FILE, settings)
     tree = code_state()
     if tree["dirty"]:

@@ -9,6 +9,7 @@ contribution is recorded with the experiment, seed and graph that produced it.
 from __future__ import annotations
 
 import json
+import math
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -126,39 +127,248 @@ class Knowledge:
 
     @classmethod
     def from_dict(cls, data: dict, path: str | Path = "agent file") -> Knowledge:
-        if not isinstance(data, dict):
-            raise AgentFileError(
-                f"{path}: the JSON is {_kind(data)}, expected an object (an agent file "
-                "written by `pps-drake experiment`)"
-            )
-        if data.get("format") != FORMAT:
-            raise AgentFileError(
-                f"{path}: key 'format' is {data.get('format')!r}, expected {FORMAT!r}"
-            )
-        if data.get("format_version") != FORMAT_VERSION:
-            raise AgentFileError(f"{path}: key 'format_version' is {data.get('format_version')!r}")
-        thresholds = _typed(data, "thresholds", dict, path, required=True)
-        for camera, value in thresholds.items():
-            if isinstance(value, bool) or not isinstance(value, (int, float)):
-                raise AgentFileError(
-                    f"{path}: key 'thresholds.{camera}' is {_kind(value)}, expected a number"
-                )
+        """The agent of an agent file's contents; AgentFileError names the key of the first
+        value that is not what the agent could have learned (``validate``)."""
+        validate(data, path)
         try:
             return cls(
-                thresholds={str(k): float(v) for k, v in thresholds.items()},
-                bump_table=BumpTable.from_dict(_typed(data, "bump_table", dict, path, True)),
-                p0=BumpTable.from_dict(data["p0"]) if _typed(data, "p0", dict, path) else None,
+                thresholds={str(k): float(v) for k, v in data["thresholds"].items()},
+                bump_table=BumpTable.from_dict(data["bump_table"]),
+                p0=BumpTable.from_dict(data["p0"]) if data.get("p0") else None,
                 naive_bayes=GaussianNaiveBayes.from_dict(data["naive_bayes"])
-                if _typed(data, "naive_bayes", dict, path)
+                if data.get("naive_bayes")
                 else None,
-                cameras=[str(c) for c in _typed(data, "cameras", list, path) or []],
-                history=list(_typed(data, "history", list, path) or []),
-                grasp=dict(_typed(data, "grasp", dict, path) or {}),
+                cameras=list(data.get("cameras") or []),
+                history=[dict(h) for h in data.get("history") or []],
+                grasp=dict(data.get("grasp") or {}),
             )
         except (AttributeError, KeyError, TypeError, ValueError) as e:
             raise AgentFileError(
                 f"{path}: malformed agent file ({type(e).__name__}: {e})"
             ) from None
+
+
+# ----------------------------------------------------------------- the one validator
+def validate(data, path: str | Path = "agent file") -> None:
+    """Raises AgentFileError unless ``data`` is an agent file's contents as an experiment
+    writes them: every learned value within what it can be, so that a bad value is named
+    when the file is read (or about to be written), not met trials later. In one line: the
+    file, the key path, the value and what it should be, e.g.
+    ``agent.json: key 'thresholds.camera1' = nan: expected a number in (0, 1]``.
+
+    Checked: the change thresholds a_c, IOUs (learning.events: an IOU below a_c is a
+    persistent change) of the reach cameras and of the grasp camera, in (0, 1]; the grasp
+    practice's centre-shift thresholds (scaled pixels), finite and not negative; the
+    P(Bump | B) tables' counts, whole numbers not negative, with no more Bumps than moves
+    in any set B; the Naive Bayes models' means, variances (positive), prior (in [0, 1])
+    and temperature (positive), finite, means and variances of one shape (2, F); the
+    adopted opening (a fraction open, in [0, 1]) and the wrist's offset (finite); the
+    history's entries, objects naming their experiment; and no NaN or infinity anywhere,
+    which standard JSON cannot hold."""
+    if not isinstance(data, dict):
+        raise AgentFileError(
+            f"{path}: the JSON is {_kind(data)}, expected an object (an agent file "
+            "written by `pps-drake experiment`)"
+        )
+    if data.get("format") != FORMAT:
+        raise AgentFileError(f"{path}: key 'format' is {data.get('format')!r}, expected {FORMAT!r}")
+    if data.get("format_version") != FORMAT_VERSION:
+        raise AgentFileError(f"{path}: key 'format_version' is {data.get('format_version')!r}")
+    check = _Checker(path)
+    thresholds = _typed(data, "thresholds", dict, path, required=True)
+    check.per_camera("thresholds", thresholds, check.iou)
+    check.bump_table("bump_table", _typed(data, "bump_table", dict, path, required=True))
+    p0 = _typed(data, "p0", dict, path)
+    if p0:
+        check.bump_table("p0", p0)
+    model = _typed(data, "naive_bayes", dict, path)
+    if model:
+        check.naive_bayes("naive_bayes", model)
+    for i, camera in enumerate(_typed(data, "cameras", list, path) or []):
+        check.string(f"cameras[{i}]", camera)
+    for i, entry in enumerate(_typed(data, "history", list, path) or []):
+        check.history_entry(f"history[{i}]", entry)
+    grasp = _typed(data, "grasp", dict, path)
+    if grasp:
+        check.grasp(grasp)
+    check.finite_everywhere("", data)
+
+
+def _is_number(value) -> bool:
+    return isinstance(value, (int, float)) and not isinstance(value, bool)
+
+
+def _finite(value) -> bool:
+    """Whether a number is finite as a float (an integer too large for one is not)."""
+    try:
+        return math.isfinite(value)
+    except OverflowError:
+        return False
+
+
+def _shown(value) -> str:
+    """A value as a message shows it: a number as itself (nan, inf, -0.5), else its kind."""
+    if isinstance(value, int) and not isinstance(value, bool) and not _finite(value):
+        return f"an integer of {len(str(abs(value)))} digits"
+    return repr(value) if _is_number(value) else _kind(value)
+
+
+class _Checker:
+    """The checks of ``validate``, each naming ``path`` and the key path of what it checks."""
+
+    def __init__(self, path):
+        self.path = path
+
+    def fail(self, key: str, value, expected: str) -> None:
+        raise AgentFileError(f"{self.path}: key {key!r} = {_shown(value)}: expected {expected}")
+
+    def need(self, data: dict, key: str, part: str, expected: str):
+        """``data[part]``, which the object at ``key`` must hold."""
+        if part not in data:
+            raise AgentFileError(f"{self.path}: key '{key}.{part}' is missing: expected {expected}")
+        return data[part]
+
+    def number(self, key, value, expected, ok=lambda v: True) -> None:
+        if not _is_number(value) or not _finite(value) or not ok(value):
+            self.fail(key, value, expected)
+
+    def iou(self, key, value) -> None:
+        """A change threshold a_c: an IOU (eq. 8), in (0, 1]."""
+        self.number(key, value, "a number in (0, 1]", lambda v: 0 < v <= 1)
+
+    def non_negative(self, key, value) -> None:
+        self.number(key, value, "a finite number, 0 or more", lambda v: v >= 0)
+
+    def fraction(self, key, value) -> None:
+        self.number(key, value, "a number in [0, 1]", lambda v: 0 <= v <= 1)
+
+    def positive(self, key, value) -> None:
+        self.number(key, value, "a finite number above 0", lambda v: v > 0)
+
+    def count(self, key, value) -> None:
+        if not isinstance(value, int) or isinstance(value, bool) or value < 0:
+            self.fail(key, value, "a whole number, 0 or more")
+
+    def string(self, key, value) -> None:
+        if not isinstance(value, str):
+            self.fail(key, value, "a string")
+
+    def object(self, key, value) -> dict:
+        if not isinstance(value, dict):
+            self.fail(key, value, "an object")
+        return value
+
+    def array(self, key, value) -> list:
+        if not isinstance(value, list):
+            self.fail(key, value, "a list")
+        return value
+
+    def per_camera(self, key, values: dict, check) -> None:
+        for camera, value in self.object(key, values).items():
+            check(f"{key}.{camera}", value)
+
+    def bump_table(self, key, table: dict) -> None:
+        """P(Bump | B) counts: moves and Bumps per set B, no more Bumps than moves."""
+        moves = self.object(f"{key}.moves", table.get("moves", {}))
+        bumps = self.object(f"{key}.bumps", table.get("bumps", {}))
+        for name, n in moves.items():
+            self.count(f"{key}.moves.{name}", n)
+        for name, b in bumps.items():
+            self.count(f"{key}.bumps.{name}", b)
+            n = moves.get(name, 0)
+            if b > n:
+                self.fail(
+                    f"{key}.bumps.{name}",
+                    b,
+                    f"at most the moves of the same set ({key}.moves.{name} = {n}): "
+                    "a move bumps once or not at all",
+                )
+
+    def naive_bayes(self, key, model: dict) -> None:
+        """eq. 11's model: per-class means and variances (2 rows of F, F the same in each),
+        prior, temperature."""
+        width = None
+        for part in ("mean", "var"):
+            table = self.array(f"{key}.{part}", self.need(model, key, part, "2 lists of numbers"))
+            if len(table) != 2:
+                self.fail(f"{key}.{part}", table, "2 lists of numbers (no bump, bump)")
+            for c, row in enumerate(table):
+                row_key = f"{key}.{part}[{c}]"
+                self.array(row_key, row)
+                if width is None:
+                    width = len(row)
+                if not row or len(row) != width:
+                    expected = (
+                        f"{width} numbers, one per feature as in {key}.mean[0]"
+                        if width
+                        else "one number per feature"
+                    )
+                    raise AgentFileError(
+                        f"{self.path}: key {row_key!r} = a list of {len(row)}: expected {expected}"
+                    )
+                for f, value in enumerate(row):
+                    check = self.positive if part == "var" else self.number_any
+                    check(f"{row_key}[{f}]", value)
+        self.fraction(f"{key}.prior", self.need(model, key, "prior", "a number in [0, 1]"))
+        if "temperature" in model:
+            self.positive(f"{key}.temperature", model["temperature"])
+
+    def number_any(self, key, value) -> None:
+        self.number(key, value, "a finite number")
+
+    def history_entry(self, key, entry) -> None:
+        """An experiment's contribution: which experiment, at which seed, in which graph."""
+        self.object(key, entry)
+        experiment = self.need(entry, key, "experiment", "the experiment that contributed")
+        self.string(f"{key}.experiment", experiment)
+        if entry.get("seed") is not None:
+            self.count(f"{key}.seed", entry["seed"])
+        if entry.get("graph") is not None:
+            self.string(f"{key}.graph", entry["graph"])
+        for part in ("trials", "edges"):
+            if entry.get(part) is not None:
+                self.count(f"{key}.{part}", entry[part])
+
+    def grasp(self, grasp: dict) -> None:
+        """The grasp paper's skills (``Knowledge.grasp``), each as its experiment wrote it."""
+        if grasp.get("thresholds") is not None:
+            self.per_camera("grasp.thresholds", grasp["thresholds"], self.iou)
+        if grasp.get("shift_thresholds") is not None:  # centre shifts, scaled pixels: not IOUs
+            self.per_camera("grasp.shift_thresholds", grasp["shift_thresholds"], self.non_negative)
+        if "practice" in grasp:
+            practice = self.object("grasp.practice", grasp["practice"])
+            out = self.need(practice, "grasp.practice", "out", "the practice's --out folder")
+            self.string("grasp.practice.out", out)
+            sources = self.need(practice, "grasp.practice", "sources", "a list of trials")
+            for i, trial in enumerate(self.array("grasp.practice.sources", sources)):
+                self.count(f"grasp.practice.sources[{i}]", trial)
+        if grasp.get("approach") is not None:
+            approach = self.object("grasp.approach", grasp["approach"])
+            if "model" in approach:
+                key = "grasp.approach"
+                self.naive_bayes(f"{key}.model", self.object(f"{key}.model", approach["model"]))
+                auc = self.need(approach, key, "held_out_auc", "a number in [0, 1]")
+                self.fraction(f"{key}.held_out_auc", auc)
+                for part in ("trials", "grasps"):
+                    value = self.need(approach, key, part, "a whole number, 0 or more")
+                    self.count(f"{key}.{part}", value)
+        if "opening" in grasp:  # the adopted opening, a fraction of fully open
+            self.fraction("grasp.opening", grasp["opening"])
+        if "wrist" in grasp:
+            wrist = self.object("grasp.wrist", grasp["wrist"])
+            offset = self.need(wrist, "grasp.wrist", "offset", "a number (rad)")
+            self.number("grasp.wrist.offset", offset, "a finite number (rad)")
+
+    def finite_everywhere(self, key: str, value) -> None:
+        """No NaN or infinity at any depth: standard JSON has neither."""
+        if isinstance(value, float) and not math.isfinite(value):
+            self.fail(key, value, "a finite number")
+        elif isinstance(value, dict):
+            for name, item in value.items():
+                self.finite_everywhere(f"{key}.{name}" if key else str(name), item)
+        elif isinstance(value, list):
+            for i, item in enumerate(value):
+                self.finite_everywhere(f"{key}[{i}]", item)
 
 
 def _kind(value) -> str:
@@ -178,7 +388,7 @@ def _typed(data: dict, key: str, kind: type, path, required: bool = False):
     value = data[key]
     if not isinstance(value, kind):
         expected = {dict: "an object", list: "a list"}[kind]
-        raise AgentFileError(f"{path}: key {key!r} is {_kind(value)}, expected {expected}")
+        raise AgentFileError(f"{path}: key {key!r} = {_shown(value)}: expected {expected}")
     return value
 
 
@@ -210,13 +420,17 @@ def load_knowledge(path: str | Path, missing_ok: bool = False) -> Knowledge:
         raise AgentFileError(f"{path}: no such agent file")
     try:
         data = json.loads(path.read_text())
-    except json.JSONDecodeError as e:
-        raise AgentFileError(f"{path}: not JSON ({e})") from None
     except (OSError, UnicodeDecodeError) as e:
         raise AgentFileError(f"{path}: cannot be read ({e})") from None
+    except ValueError as e:  # not JSON, or a number Python will not read (over 4300 digits)
+        raise AgentFileError(f"{path}: not JSON ({e})") from None
     return Knowledge.from_dict(data, path)
 
 
 def save_knowledge(knowledge: Knowledge, path: str | Path) -> None:
-    """Writes the agent file atomically."""
-    write_atomically(Path(path), json.dumps(knowledge.to_dict(), indent=1, sort_keys=True))
+    """Writes the agent file atomically, as standard JSON: the agent is checked first by the
+    validator that reads it (``validate``), so that what is written can be read again and
+    a NaN never reaches the file (AgentFileError names it; the file stays as it was)."""
+    data = knowledge.to_dict()
+    validate(data, path)
+    write_atomically(Path(path), json.dumps(data, indent=1, sort_keys=True, allow_nan=False))

@@ -1,0 +1,347 @@
+"""Files that runs share, resume or reuse (issue 45, classes 3, 4 and 6), through the real
+command line: an agent file whose values the agent could not have learned, runs of
+different settings given to ``pool``, and a folder ``reproduce`` did not make. Each is
+refused in one line naming the file, key or value and what to do (exit code 2), with
+every file the user had left as it was.
+
+Every command here fails before any simulation, or finishes from what is on disk."""
+
+import json
+import re
+import subprocess
+import sys
+
+import pytest
+from test_cli_errors import (  # noqa: F401  (tiny_graph, reach_agent: fixtures)
+    _all_fail,
+    _babble_log,
+    _cli,
+    _fails,
+    reach_agent,
+    tiny_graph,
+)
+
+from pps_drake.agent.knowledge import AgentFileError, Knowledge, load_knowledge, save_knowledge
+from pps_drake.experiments.results import metric
+
+
+def _standard_json(text: str):
+    """``text`` parsed as standard JSON: NaN and Infinity, which Python's json writes by
+    default, are refused."""
+
+    def refuse(constant):
+        raise ValueError(f"{constant} is not standard JSON")
+
+    return json.loads(text, parse_constant=refuse)
+
+
+# ----------------------------------------------------------------- class 4: agent files
+def test_agent_files_with_values_no_agent_learns_are_refused_and_left_as_they_were(
+    tiny_graph,  # noqa: F811  (the fixtures of test_cli_errors)
+    reach_agent,  # noqa: F811
+    tmp_path,
+):
+    data = json.loads(reach_agent.read_text())
+    bumps = {"moves": {"camera0": 3, "{}": 5}, "bumps": {"camera0": 1, "{}": 0}}
+    contents = {  # file: (its text, the words its one-line error names)
+        "nan.json": (
+            json.dumps(data | {"thresholds": data["thresholds"] | {"camera1": float("nan")}}),
+            ["'thresholds.camera1'", "= nan", "expected a number in (0, 1]"],
+        ),
+        "infinity.json": (
+            json.dumps(data | {"thresholds": data["thresholds"] | {"camera2": float("inf")}}),
+            ["'thresholds.camera2'", "= inf", "(0, 1]"],
+        ),
+        "negative.json": (
+            json.dumps(data | {"thresholds": data["thresholds"] | {"camera0": -0.5}}),
+            ["'thresholds.camera0'", "= -0.5", "(0, 1]"],
+        ),
+        "above_one.json": (
+            json.dumps(data | {"thresholds": data["thresholds"] | {"camera0": 1.5}}),
+            ["'thresholds.camera0'", "= 1.5", "(0, 1]"],
+        ),
+        "negative_bumps.json": (
+            json.dumps(data | {"bump_table": bumps | {"bumps": {"camera0": -1}}}),
+            ["'bump_table.bumps.camera0'", "= -1", "a whole number, 0 or more"],
+        ),
+        "more_bumps_than_moves.json": (
+            json.dumps(data | {"p0": bumps | {"bumps": {"camera0": 4}}}),
+            ["'p0.bumps.camera0'", "= 4", "at most", "p0.moves.camera0 = 3"],
+        ),
+        "bad_history.json": (
+            json.dumps(data | {"history": [{"experiment": "babble", "seed": 1, "edges": "x"}]}),
+            ["'history[0].edges'", "the string 'x'", "a whole number"],
+        ),
+    }
+    cases = []
+    for name, (text, words) in contents.items():
+        (tmp_path / name).write_text(text)
+        command = ["experiment", "reach", "--graph", tiny_graph, "--agent", tmp_path / name]
+        cases.append(([*command, "--out", tmp_path / "out"], [tmp_path / name, *words]))
+    assert "NaN" in contents["nan.json"][0] and "Infinity" in contents["infinity.json"][0]
+    _all_fail(cases)
+    for name, (text, _) in contents.items():
+        assert (tmp_path / name).read_text() == text, name
+    assert not (tmp_path / "out").exists()
+
+
+def test_the_naive_bayes_model_and_the_grasp_skills_are_checked_by_what_they_hold(tmp_path):
+    """The Naive Bayes numbers must be finite (variances positive); the grasp camera's a_c
+    is an IOU like the reach cameras', but the practice's shift thresholds are centre
+    shifts in scaled pixels: any finite value of 0 or more."""
+    path = tmp_path / "agent.json"
+    model = {"mean": [[0.0, 1.0], [2.0, 3.0]], "var": [[1.0, 1.0], [1.0, 1.0]], "prior": 0.2}
+    grasp = {"thresholds": {"camera0": 0.8}, "shift_thresholds": {"camera0": 2.5}}
+    knowledge = Knowledge.from_dict(
+        Knowledge(cameras=["camera0"], grasp=grasp).to_dict() | {"naive_bayes": model}
+    )
+    save_knowledge(knowledge, path)
+    assert load_knowledge(path).grasp["shift_thresholds"] == {"camera0": 2.5}
+    good = knowledge.to_dict()
+    bad = {
+        "naive_bayes.mean[1][0]": good | {"naive_bayes": model | {"mean": [[0, 1], [None, 3]]}},
+        "naive_bayes.var[0][1]": good | {"naive_bayes": model | {"var": [[1, 0.0], [1, 1]]}},
+        "naive_bayes.var[1]": good | {"naive_bayes": model | {"var": [[1, 1], [1]]}},
+        "naive_bayes.prior": good | {"naive_bayes": model | {"prior": float("nan")}},
+        "grasp.thresholds.camera0": good | {"grasp": grasp | {"thresholds": {"camera0": 2.5}}},
+        "grasp.shift_thresholds.camera0": good
+        | {"grasp": grasp | {"shift_thresholds": {"camera0": -1.0}}},
+        "grasp.wrist.smoothed_grasp_rate": good
+        | {"grasp": grasp | {"wrist": {"offset": 0.5, "smoothed_grasp_rate": float("inf")}}},
+    }
+    for key, data in bad.items():
+        with pytest.raises(AgentFileError, match=rf"^{re.escape(f'{path}: key {key!r} = ')}"):
+            Knowledge.from_dict(data, path)
+
+
+def test_the_agent_file_is_written_as_standard_json_and_a_nan_never_reaches_it(
+    tiny_graph,  # noqa: F811
+    tmp_path,
+):
+    out, agent = tmp_path / "babble", tmp_path / "agent.json"
+    _babble_log(tiny_graph, out, seed=1, edges=2)  # finished: the run only learns from it
+    result = _cli(
+        "experiment", "babble", "--graph", tiny_graph, "--agent", agent, "--seed", 1,
+        "--trials", 2, "--out", out,
+    )  # fmt: skip
+    assert result.returncode == 0, result.stderr
+    assert _standard_json(agent.read_text())["format"] == "pps_drake.agent"
+    # An agent that learned a NaN is refused before the file is touched.
+    before = agent.read_text()
+    knowledge = load_knowledge(agent)
+    knowledge.thresholds = {"camera0": float("nan")}
+    with pytest.raises(AgentFileError, match=r"key 'thresholds.camera0' = nan: expected"):
+        save_knowledge(knowledge, agent)
+    assert agent.read_text() == before
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["agent.json", "babble"]
+
+
+# ----------------------------------------------------------------- class 6: pool
+def _results(folder, seed=1, count=30, n=50, header=None, **extra):
+    """A reach-avoid results.json as Experiment 6 writes it, in ``folder``; ``header``:
+    the trial log's header beside it."""
+    data = {
+        "experiment": "reach-avoid",
+        "scenario": "reach",
+        "graph": f"digest{seed}",
+        "seed": seed,
+        "trials": n,
+        "graph_kind": "sampled",
+        "paper_experiment": 6,
+        "metrics": {
+            "reach": metric(count, n, count, paper=0.9),
+            "avoid": metric(count, n, count, paper=0.74),
+        },
+        "synchronous": True,
+    } | extra
+    folder.mkdir(parents=True, exist_ok=True)
+    path = folder / "results.json"
+    path.write_text(json.dumps(data))
+    if header is not None:
+        (folder / "trials.jsonl").write_text(json.dumps({"header": header}) + "\n")
+    return path
+
+
+def _steps_file(root, graphs):
+    """A reproduce run's steps.json keeping each graph's summary: ``graphs`` maps a step key
+    to (digest, swept)."""
+    steps = {
+        key: {
+            "outcome": "done",
+            "seconds": 1.0,
+            "command": "pps-drake build-graph",
+            "graph": {
+                "kind": "sampled",
+                "digest": digest,
+                "settings": {"kind": "sampled", "nodes": 150, "swept": swept, "seed": seed},
+            },
+        }
+        for seed, (key, (digest, swept)) in enumerate(graphs.items(), 1)
+    }
+    root.mkdir(parents=True, exist_ok=True)
+    (root / "steps.json").write_text(json.dumps({"settings": {}, "steps": steps}))
+
+
+def test_pool_refuses_runs_of_different_settings_naming_both_files_and_the_key(tmp_path):
+    a = _results(tmp_path / "a", 1)
+    cases = [  # (the other run, the words its refusal names besides both files)
+        (_results(tmp_path / "nosync", 2, synchronous=False), ["synchronous False", "True"]),
+        (_results(tmp_path / "scenario", 2, scenario="my.yaml"), ["scenario 'my.yaml'"]),
+        (_results(tmp_path / "exp5", 2, paper_experiment=5), ["paper_experiment 5"]),
+    ]
+    extra = _results(tmp_path / "extra", 2)
+    data = json.loads(extra.read_text())
+    data["metrics"]["both"] = metric(20, 50, 20)
+    extra.write_text(json.dumps(data))
+    cases.append((extra, ["metric 'both'", "trial schemas"]))
+    unjudged = _results(tmp_path / "unjudged", 2)
+    data = json.loads(unjudged.read_text())
+    data["metrics"]["avoid"] = metric(30, 50)  # not judged as perceived
+    unjudged.write_text(json.dumps(data))
+    cases.append((unjudged, ["metric 'avoid'", "judged as perceived", "trial schemas"]))
+    cases.append((_results(tmp_path / "again", 1), ["seed 1"]))  # the same trials again
+    impossible = _results(
+        tmp_path / "impossible", 2, metrics={"reach": metric(13, 8), "avoid": metric(1, 8)}
+    )
+    before = {path: path.read_text() for path in [a, impossible, *(p for p, _ in cases)]}
+    _all_fail(
+        [(["pool", a, path], [path, a, *words]) for path, words in cases]
+        + [(["pool", a, impossible], [impossible, "metrics.reach.ground_truth counts 13 of 8"])]
+    )
+    assert all(path.read_text() == text for path, text in before.items())
+    # The same settings at other seeds pool.
+    result = _cli("pool", a, _results(tmp_path / "b", 2, count=40), _results(tmp_path / "c", 3))
+    assert result.returncode == 0, result.stderr
+    assert "3 runs" in result.stdout and "100/150" in result.stdout
+
+
+def test_pool_refuses_graphs_of_other_settings_found_by_their_digest(tmp_path):
+    """Results name their graph by digest: its settings come from the --graph file of the
+    command that wrote them, or from the summary a reproduce run's steps.json keeps."""
+    import h5py
+
+    from pps_drake.graph.store import FORMAT
+
+    # A reproduce run kept without its graphs: the hull graph's Experiment 6 and ours.
+    run = tmp_path / "run"
+    _steps_file(
+        run,
+        {"reach/seed1/sampled.h5": ("d1", "exact"), "reach/seed2/literal.h5": ("d2", "hull")},
+    )
+    exact = _results(run / "reach/seed1/exp6", 1, graph="d1")
+    hull = _results(run / "reach/seed2/exp6_literal", 2, graph="d2")
+    # A run whose graph file is where its command named it (relative to where it ran).
+    graph = tmp_path / "graphs" / "hull3.h5"
+    graph.parent.mkdir()
+    with h5py.File(graph, "w") as f:
+        f.attrs.update(format=FORMAT, complete=True, digest="d3")
+        f.attrs["settings"] = json.dumps({"kind": "sampled", "nodes": 150, "swept": "hull"})
+    command = ["pps-drake", "experiment", "reach-avoid", "--graph", "graphs/hull3.h5"]
+    named = _results(tmp_path / "named", 3, graph="d3", provenance={"command": command})
+    refusal = ["its graph's setting swept is 'hull'", "'exact'", "--mixed-graphs"]
+    result = subprocess.run(
+        [sys.executable, "-m", "pps_drake.cli", "pool", exact, named],
+        capture_output=True,
+        text=True,
+        timeout=120,
+        cwd=tmp_path,
+    )
+    _fails(result, named, exact, *refusal)
+    _fails(_cli("pool", exact, hull), hull, exact, *refusal)
+    # Graphs of one setting pool (their seeds differ), and so do others when asked.
+    assert _cli("pool", hull, named).returncode == 0
+    asked = _cli("pool", exact, hull, "--mixed-graphs")
+    assert asked.returncode == 0, asked.stderr
+    # A run whose graph is found nowhere is pooled with a word that it was not compared.
+    lost = _results(tmp_path / "lost", 4, graph="d4")
+    result = _cli("pool", exact, lost)
+    assert result.returncode == 0, result.stderr
+    assert f"graph settings of {lost} are not found" in result.stderr
+
+
+def test_pool_refuses_runs_whose_trials_were_made_another_way(tmp_path):
+    header = {"experiment": "grasp-openness", "seed": 1, "repeats": 3, "replace": {"xy_m": 0.004}}
+    a = _results(tmp_path / "a", 1, header=header)
+    b = _results(tmp_path / "b", 2, header=header | {"seed": 2, "repeats": 5})
+    _fails(_cli("pool", a, b), tmp_path / "b" / "trials.jsonl", "trial design repeats 5", "3")
+    c = _results(tmp_path / "c", 3, header=header | {"seed": 3, "sources": [4, 9]})
+    assert _cli("pool", a, c).returncode == 0  # which grasps it repeats is the seed's
+
+
+# ----------------------------------------------------------------- class 3: reproduce
+def _reproduce(out):
+    """``reproduce --quick --paper reach`` into ``out``: a refusal is at once; a run that
+    is not refused would take minutes, and is stopped."""
+    command = [sys.executable, "-m", "pps_drake.cli", "reproduce", "--quick", "--paper", "reach"]
+    return subprocess.run(
+        [*command, "--out", str(out)], capture_output=True, text=True, timeout=120
+    )
+
+
+def _contents(folder):
+    return {
+        p.relative_to(folder).as_posix(): p.read_bytes() for p in folder.rglob("*") if p.is_file()
+    }
+
+
+@pytest.mark.parametrize(
+    "files",
+    [
+        {"report.md": "# my own notes\n"},
+        {"learning.h5": "not a graph"},
+        {"reach/seed1/learning.h5": "someone else's graph"},
+        {"reach/seed1/agent.json": '{"format": "pps_drake.agent"}'},
+        # A step's log of another run's settings (seed 2) is not this run's either.
+        {"logs/reach_seed2_learning.h5.log": "$ pps-drake build-graph\n"},
+    ],
+    ids=["report", "graph", "step-1-graph", "agent", "other-log"],
+)
+def test_reproduce_refuses_a_folder_it_did_not_make(tmp_path, files):
+    out = tmp_path / "mine"
+    for name, text in files.items():
+        (out / name).parent.mkdir(parents=True, exist_ok=True)
+        (out / name).write_text(text)
+    before = _contents(out)
+    result = _reproduce(out)
+    _fails(
+        result, f"--out {out.resolve()}", next(iter(files)), "no steps.json", "empty or new --out"
+    )
+    assert _contents(out) == before
+    assert sorted(p.relative_to(out).as_posix() for p in out.rglob("*") if p.is_file()) == sorted(
+        files
+    )
+
+
+def test_reproduce_adopts_an_empty_folder_or_one_it_began():
+    """What a run writes before its first steps.json (a step's log as it starts, then a
+    build's checkpoint), and a run whose steps.json was removed, are its own."""
+    import tempfile
+    from pathlib import Path
+
+    from pps_drake.reproduce import QUICK, ReproduceError, check_adoptable, plan
+
+    steps = plan(("reach",), [1], QUICK)
+    with tempfile.TemporaryDirectory() as folder:
+        out = Path(folder)
+        check_adoptable(out, steps)  # empty
+        check_adoptable(out / "new", steps)  # not there yet
+        (out / "logs").mkdir()
+        (out / "logs" / "reach_seed1_learning.h5.log").write_text("$ pps-drake build-graph\n")
+        (out / "logs" / "reach_seed1_learning.h5.seconds").write_text("31.0")
+        (out / "reach" / "seed1").mkdir(parents=True)
+        (out / "reach" / "seed1" / "learning.h5.partial").write_bytes(b"checkpoint")
+        check_adoptable(out, steps)  # killed in step 1
+        (out / "reach" / "seed1" / "learning.h5").write_bytes(b"built")
+        (out / "reach" / "seed1" / "agent.json").write_text("{}")  # a babble began it
+        with pytest.raises(ReproduceError, match="reach/seed1/agent.json"):
+            check_adoptable(out, steps)
+        (out / "logs" / "reach_seed1_exp2_babble.log").write_text("$ pps-drake experiment\n")
+        (out / "reach" / "seed1" / "exp2_babble").mkdir()
+        (out / "reach" / "seed1" / "agent_exp6.json").write_text("{}")  # a copy of it
+        (out / "report.md").write_text("# pps_drake: both papers reproduced\n")
+        check_adoptable(out, steps)  # a run whose steps.json was removed
+        (out / "reach" / "seed1" / "notes.txt").write_text("mine")
+        with pytest.raises(ReproduceError, match=r"holds reach/seed1/notes\.txt but no"):
+            check_adoptable(out, steps)
+        (out / "steps.json").write_text("{}")  # with a steps.json: StepLog.open's to judge
+        check_adoptable(out, steps)
