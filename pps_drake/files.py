@@ -1,21 +1,29 @@
-"""Writing files so that a crash never leaves a half-written one."""
+"""Writing files so that a crash never leaves a half-written one, and locks that keep two
+runs from writing one folder or file at once."""
 
 from __future__ import annotations
 
+import contextlib
+import fcntl
 import os
 import tempfile
+from collections.abc import Callable, Iterator
 from pathlib import Path
 
 
 def write_atomically(path: Path, text: str) -> Path:
     """Writes ``text`` to ``path`` through a temporary file beside it and a rename, making
-    the folder if needed: a reader sees the old file or the new one, never a part."""
-    path = Path(path)
+    the folder if needed: a reader sees the old file or the new one, never a part. A
+    ``path`` that is a symbolic link is written through: the link is kept and its target
+    replaced. Returns ``path`` as given."""
+    given = path = Path(path)
+    if path.is_symlink():
+        path = Path(os.path.realpath(path))
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_name(path.name + ".tmp")
     tmp.write_text(text)
     os.replace(tmp, path)
-    return path
+    return given
 
 
 def unwritable(path: Path, folder: bool = False) -> str | None:
@@ -35,3 +43,80 @@ def unwritable(path: Path, folder: bool = False) -> str | None:
     except OSError as e:
         return f"cannot be written: {e.strerror or e} ({e.filename or path})"
     return None
+
+
+@contextlib.contextmanager
+def hold_lock(lock: Path, refusal: Callable[[str], Exception]) -> Iterator[Path]:
+    """Holds the lock file ``lock`` (an exclusive ``fcntl.flock``) for the ``with`` block,
+    or raises ``refusal(why)`` at once when another process holds it (``why`` names it).
+    The operating system releases the lock when the process ends, however it ends, so a
+    killed run leaves no stale lock. Folders made to hold the lock file, and the file,
+    are removed again on release (a folder only if it is then empty), so a run refused
+    later leaves nothing behind. The lock is not inherited across ``exec``."""
+    lock = Path(lock)
+    made = []
+    for folder in reversed([lock.parent, *lock.parent.parents]):
+        if not folder.exists():
+            try:
+                folder.mkdir()
+            except FileExistsError:
+                continue
+            except OSError as e:
+                _remove_empty(made)
+                why = f"cannot make {folder} for its lock file: {e.strerror or e}"
+                raise refusal(why) from None
+            made.append(folder)
+    try:
+        fd = _acquire(lock)
+    except OSError as e:
+        _remove_empty(made)
+        raise refusal(f"cannot lock it: {e.strerror or e} ({lock})") from None
+    if isinstance(fd, str):
+        _remove_empty(made)
+        raise refusal(fd)
+    try:
+        yield lock
+    finally:
+        with contextlib.suppress(OSError):
+            os.unlink(lock)  # while still held: a process that meets it next makes a new one
+        os.close(fd)
+        _remove_empty(made)
+
+
+def _acquire(lock: Path) -> int | str:
+    """The open, locked descriptor of ``lock`` (the holder's process id written in it), or
+    why it is held."""
+    while True:
+        fd = os.open(lock, os.O_RDWR | os.O_CREAT | os.O_CLOEXEC, 0o644)
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            holder = os.read(fd, 32).decode(errors="replace").strip()
+            os.close(fd)
+            process = f"process {holder}" if holder.isdigit() else "another process"
+            return f"another pps-drake run ({process}) is using it (lock {lock})"
+        except BaseException:
+            os.close(fd)
+            raise
+        # The holder before may have removed the file between our open and our lock: the
+        # lock counts only on the file that is at the path now.
+        try:
+            now = os.stat(lock)
+        except FileNotFoundError:
+            os.close(fd)
+            continue
+        mine = os.fstat(fd)
+        if (mine.st_dev, mine.st_ino) != (now.st_dev, now.st_ino):
+            os.close(fd)
+            continue
+        os.ftruncate(fd, 0)
+        os.write(fd, f"{os.getpid()}\n".encode())
+        return fd
+
+
+def _remove_empty(folders: list[Path]) -> None:
+    for folder in reversed(folders):
+        try:
+            folder.rmdir()
+        except OSError:
+            return

@@ -231,6 +231,7 @@ def test_reach_and_reach_avoid_from_the_command_line(
         assert result.returncode == 0, result.stderr
         results = json.loads((out / "results.json").read_text())
         results.pop("trials_per_minute")
+        assert results.pop("provenance")["command"][-1] == str(out)  # its own command line
         runs[workers] = (results, (out / "trials.jsonl").read_text())
     assert runs["2"] == runs["1"]
     _check_schema(results, "reach-avoid", ["reach", "avoid", "both"])

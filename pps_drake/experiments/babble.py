@@ -30,6 +30,7 @@ from pps_drake.experiments.common import (
 from pps_drake.experiments.figures import figure_5, figure_6
 from pps_drake.experiments.results import (
     ExperimentError,
+    Identity,
     TrialLog,
     judged,
     pose_from_list,
@@ -95,13 +96,15 @@ def run(
     out: Path,
     scenario_name: str,
     progress: bool = True,
+    identity: Identity | None = None,
 ) -> tuple[Knowledge, dict]:
+    """``identity``: what made the folder besides these arguments (``TrialLog``)."""
     setting = setting_for(graph, LoadScenario(scenario_name))
     rng = np.random.default_rng(seed)
     objects = experiment_objects(setting)
     name = objects[int(rng.integers(len(objects)))]
     header = {"experiment": "babble", "graph": graph.digest(), "seed": seed, "object": name}
-    log = TrialLog(out / "trials.jsonl", header)
+    log = TrialLog(out / "trials.jsonl", header, identity)
     start = len(log.records)
     if start > trials:
         raise ExperimentError(

@@ -23,6 +23,7 @@ the same for any number of workers.
 
 from __future__ import annotations
 
+import os
 import time
 from pathlib import Path
 
@@ -36,6 +37,7 @@ from pps_drake.experiments.grasp_trial import grasp_placement, grasp_setting, ru
 from pps_drake.experiments.parallel import run_jobs
 from pps_drake.experiments.results import (
     ExperimentError,
+    Identity,
     TrialLog,
     judged,
     metric,
@@ -269,14 +271,22 @@ def _thresholds(knowledge: Knowledge, graph) -> tuple[float | None, float | None
 
 # ----------------------------------------------------------------- experiments
 def run_practice(
-    graph, graph_path, knowledge: Knowledge, trials, seed, out: Path, scenario, workers
+    graph,
+    graph_path,
+    knowledge: Knowledge,
+    trials,
+    seed,
+    out: Path,
+    scenario,
+    workers,
+    identity: Identity | None = None,
 ):
     """grasp-reach: practice until SOURCE_GRASPS perceived grasps (``trials`` caps it)."""
     digest = graph.digest()
     setting = grasp_setting(graph, LoadScenario(scenario))
     limit = trials or PRACTICE_LIMIT
     header = {"experiment": "grasp-reach", "graph": digest, "seed": seed, "limit": limit}
-    log = TrialLog(out / "trials.jsonl", header)
+    log = TrialLog(out / "trials.jsonl", header, identity)
     start, done_before = time.perf_counter(), len(log.records)
     task = Task("grasp", method="baseline", opening=PRACTICE_OPENING, seed=seed)
 
@@ -299,7 +309,8 @@ def run_practice(
     knowledge.grasp["practice"] = {
         "seed": seed,
         "graph": digest,
-        "out": str(out),
+        # Absolute: grasp-openness reads the log from any working folder.
+        "out": os.path.abspath(out),
         "sources": [r["trial"] for r in records if r.get("perceived_grasp")],
     }
     approach = _learn_approach(graph, records, seed)
@@ -373,7 +384,16 @@ def _trials_until(records: list[dict], count: int) -> int | None:
     return None
 
 
-def run_openness(graph, graph_path, knowledge: Knowledge, seed, out: Path, scenario, workers):
+def run_openness(
+    graph,
+    graph_path,
+    knowledge: Knowledge,
+    seed,
+    out: Path,
+    scenario,
+    workers,
+    identity: Identity | None = None,
+):
     """Experiment 1: the practice's grasping trajectories at every opening (Fig. 3), each
     source grasp's block re-placed REPEATS times."""
     digest = graph.digest()
@@ -399,7 +419,7 @@ def run_openness(graph, graph_path, knowledge: Knowledge, seed, out: Path, scena
         "repeats": REPEATS,
         "replace": {"xy_m": REPLACE_XY, "yaw_rad": REPLACE_YAW},
     }
-    log = TrialLog(out / "trials.jsonl", header)
+    log = TrialLog(out / "trials.jsonl", header, identity)
     start, done_before = time.perf_counter(), len(log.records)
     jobs = []
     for source in sources:
@@ -460,7 +480,15 @@ def replaced(placement: list[float], seed: int, source: int, k: int) -> list[flo
 
 
 def run_wrist_practice(
-    graph, graph_path, knowledge: Knowledge, trials, seed, out: Path, scenario, workers
+    graph,
+    graph_path,
+    knowledge: Knowledge,
+    trials,
+    seed,
+    out: Path,
+    scenario,
+    workers,
+    identity: Identity | None = None,
 ):
     """grasp-wrist (ours): the ``wrist`` method's reach to each of ``trials`` placements at
     the adopted opening, repeated at every offset of WRIST_OFFSETS; the agent adopts the
@@ -476,7 +504,7 @@ def run_wrist_practice(
         "placements": n,
         "offsets": list(WRIST_OFFSETS),
     }
-    log = TrialLog(out / "trials.jsonl", header)
+    log = TrialLog(out / "trials.jsonl", header, identity)
     start, done_before = time.perf_counter(), len(log.records)
     jobs = [
         (
@@ -536,7 +564,16 @@ def run_wrist_practice(
 
 
 def run_methods(
-    graph, graph_path, knowledge: Knowledge, trials, seed, out: Path, scenario, workers, methods
+    graph,
+    graph_path,
+    knowledge: Knowledge,
+    trials,
+    seed,
+    out: Path,
+    scenario,
+    workers,
+    methods,
+    identity: Identity | None = None,
 ):
     """Experiment 2: the same placements for every method at the adopted opening."""
     digest = graph.digest()
@@ -551,7 +588,7 @@ def run_methods(
         "methods": list(methods),
         "opening": opening,
     }
-    log = TrialLog(out / "trials.jsonl", header)
+    log = TrialLog(out / "trials.jsonl", header, identity)
     start, done_before = time.perf_counter(), len(log.records)
     placements = [_placement(seed, t, setting) for t in range(n)]
     learned = (knowledge.grasp.get("wrist") or {}).get("offset")

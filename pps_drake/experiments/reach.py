@@ -28,7 +28,9 @@ from pps_drake.experiments.common import (
 )
 from pps_drake.experiments.figures import figure_6, rate_bars
 from pps_drake.experiments.results import (
+    Identity,
     TrialLog,
+    check_agent_before,
     judged,
     metric,
     rate_per_minute,
@@ -114,16 +116,22 @@ def run(
     out: Path,
     scenario_name: str,
     progress: bool = True,
+    identity: Identity | None = None,
 ) -> tuple[Knowledge, dict]:
+    """``identity``: what made the folder besides these arguments (``TrialLog``). A folder
+    begun before holds the agent its run began with (``agent_before.json``): the run goes
+    on from it, once the given agent is found to be that one (or the one the run left)."""
     setting = setting_for(graph, LoadScenario(scenario_name))
     header = {"experiment": "reach", "graph": graph.digest(), "seed": seed, "trials": trials}
     before_path = out / "agent_before.json"
+    if not (out / "trials.jsonl").exists():  # a leftover of another run: before the log is made
+        check_agent_before(before_path, identity)
+    log = TrialLog(out / "trials.jsonl", header, identity)
+    check_agent_before(before_path, identity)
     if before_path.exists():
         knowledge = Knowledge.from_dict(json.loads(before_path.read_text()), before_path)
     else:
-        out.mkdir(parents=True, exist_ok=True)
         write_json(before_path, knowledge.to_dict())
-    log = TrialLog(out / "trials.jsonl", header)
     for record in log.records:
         _learn_from_trial(knowledge, record)
     start = time.perf_counter()

@@ -29,7 +29,9 @@ from pps_drake.experiments.figures import rate_bars
 from pps_drake.experiments.parallel import run_jobs
 from pps_drake.experiments.reach import outcome
 from pps_drake.experiments.results import (
+    Identity,
     TrialLog,
+    check_agent_before,
     judged,
     rate_per_minute,
     write_json,
@@ -154,10 +156,12 @@ def run(
     graph_path: Path | None = None,
     workers: int = 1,
     synchronous: bool = True,
+    identity: Identity | None = None,
 ) -> tuple[Knowledge, dict]:
     """``trials`` is the number of environments (two trials each); with ``workers`` > 1
     (and the graph's ``graph_path``) they run in worker processes. ``synchronous`` off: the
-    agent plans without synchronous contact (an ablation; recorded in the log's header)."""
+    agent plans without synchronous contact (an ablation; recorded in the log's header).
+    ``identity``: what made the folder besides these arguments (``TrialLog``)."""
     scenario = LoadScenario(scenario_name)
     setting = setting_for(graph, scenario)
     header = {
@@ -168,10 +172,12 @@ def run(
     }
     if not synchronous:
         header["synchronous"] = False
-    log = TrialLog(out / "trials.jsonl", header)
     before_path = out / "agent_before.json"
+    if not (out / "trials.jsonl").exists():  # a leftover of another run: before the log is made
+        check_agent_before(before_path, identity)
+    log = TrialLog(out / "trials.jsonl", header, identity)
+    check_agent_before(before_path, identity)
     if not before_path.exists():
-        out.mkdir(parents=True, exist_ok=True)
         write_json(before_path, knowledge.to_dict())
     jobs = [((e, role), {}) for e in range(trials) for role in (0, 1)]
     start, done_before = time.perf_counter(), len(log.records)

@@ -3,10 +3,12 @@ log ``DIR/trials.jsonl`` that is both the record and the checkpoint of a batch."
 
 from __future__ import annotations
 
+import hashlib
 import json
 import logging
 import os
 from collections.abc import Sequence
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -202,9 +204,77 @@ def read_trials(path: Path) -> list[dict]:
     return read_log(path)[1:]
 
 
-def _differences(stored: dict, header: dict) -> str:
-    keys = [k for k in {**stored, **header} if stored.get(k) != header.get(k)]
-    return "; ".join(f"{k} {_short(stored.get(k))}, not {_short(header.get(k))}" for k in keys)
+# What made a run folder besides its experiment's own settings, in its log's header: the
+# workcell (``scenario``, a digest of its content) and the agent it began with (``agent``,
+# ``agent_digest``), each checked on resume as the header's other keys are; the option
+# that sets each, named when they differ. A log written before a key was recorded does not
+# say, and is not checked on it.
+IDENTITY = {"scenario": "--scenario", "agent": "--agent"}
+# The options that set a header's keys, named in a refusal in this order.
+OPTIONS = {
+    "graph": "--graph",
+    "seed": "--seed",
+    "trials": "--trials",
+    "limit": "--trials",
+    "environments": "--trials",
+    "placements": "--trials",
+    "methods": "--method",
+    "synchronous": "--without-synchronous",
+    **IDENTITY,
+}
+
+
+@dataclass(frozen=True)
+class Identity:
+    """What made a run folder (``values``: keys of IDENTITY), for its log's header; ``also``:
+    per key, further values that match the one recorded (the agent the run itself left
+    behind, given again to finish or extend its results)."""
+
+    values: dict
+    also: dict = field(default_factory=dict)
+
+
+def agent_digest(agent: dict) -> str:
+    """A digest of what an agent has learned (``Knowledge.to_dict()``, or an agent file's
+    JSON), without its history: agents that learned the same have one digest, whatever
+    their history, and a run that only adds to the history leaves it as it was."""
+    learned = dict(json.loads(json.dumps(agent, default=_plain)))
+    learned.pop("history", None)
+    text = json.dumps(learned, sort_keys=True, separators=(",", ":"))
+    return hashlib.sha256(text.encode()).hexdigest()[:16]
+
+
+def check_agent_before(path: Path, identity: Identity | None) -> None:
+    """Raises ExperimentError when ``path`` (a folder's ``agent_before.json``, the agent its
+    run began with) holds another agent than the one given (``identity``), before the run
+    reads it or writes over the given one: the run's own agent, finished, matches too."""
+    if identity is None or "agent" not in identity.values or not path.exists():
+        return
+    try:
+        began = agent_digest(json.loads(path.read_text()))
+    except (OSError, ValueError, TypeError, AttributeError) as e:
+        raise ExperimentError(
+            f"{path}: cannot be read as an agent file ({e}); the folder is damaged: use "
+            "another --out"
+        ) from None
+    given = identity.values["agent"]
+    if began != given and given not in identity.also.get("agent", ()):
+        raise ExperimentError(
+            f"{path} holds the agent this folder's run began with: agent {began!r}, not "
+            f"{given!r} (this --agent's); rerun it with the --agent it began with to resume "
+            "it, or use another --out"
+        )
+
+
+def _differences(stored: dict, header: dict, keys: list[str]) -> str:
+    def one(k: str) -> str:
+        text = f"{k} {_short(stored.get(k))}, not {_short(header.get(k))}"
+        if k in IDENTITY:  # digests: say what they are of
+            option = IDENTITY[k]
+            text += f" (the {option} it began with, not this {option}'s)"
+        return text
+
+    return "; ".join(one(k) for k in keys)
 
 
 def _short(value) -> str:
@@ -216,14 +286,23 @@ class TrialLog:
     torn last line (the process killed while writing it) is dropped, with a word on stderr,
     and its trial runs again."""
 
-    def __init__(self, path: Path, header: dict):
+    def __init__(self, path: Path, header: dict, identity: Identity | None = None):
+        """``header``: the experiment's own settings; ``identity``: what made the folder,
+        written with them in a new log and checked in an old one where it was recorded."""
         self.path = path
         self.records: list[dict] = []
         if path.is_dir():
             raise ExperimentError(f"{path}: is a directory, not a trial log")
+        identity, also = (identity.values, identity.also) if identity else ({}, {})
+        header = {**header, **identity}
         lines: list[dict] = []
         if path.exists():
             lines, end = _read_lines(path)
+            stored = lines[0].get("header") if lines else None
+            if lines and not isinstance(stored, dict):
+                raise ExperimentError(f"{path}: line 1 is not a trial log's header")
+            if lines:  # checked before the torn line is dropped: a refusal changes nothing
+                self._check(stored, header, identity, also)
             size = path.stat().st_size
             if end < size:
                 with path.open("r+b") as f:
@@ -237,19 +316,28 @@ class TrialLog:
                     kept,
                 )
         if lines:
-            stored = lines[0].get("header")
-            if stored != header:
-                if not isinstance(stored, dict):
-                    raise ExperimentError(f"{path}: line 1 is not a trial log's header")
-                raise ExperimentError(
-                    f"{path} holds another run of {stored.get('experiment')}: "
-                    f"{_differences(stored, header)}; rerun it with the same --graph, --seed "
-                    "and --trials to resume it, or use another --out"
-                )
             self.records = lines[1:]
         else:
             path.parent.mkdir(parents=True, exist_ok=True)
             path.write_text(json.dumps({"header": header}, default=_plain) + "\n")
+
+    def _check(self, stored: dict, header: dict, identity: dict, also: dict) -> None:
+        def differs(k: str) -> bool:
+            if k in IDENTITY:
+                if k not in stored or k not in identity:  # a log older than the key, or
+                    return False  # a caller that does not say
+                return stored[k] != header[k] and header[k] not in also.get(k, ())
+            return stored.get(k) != header.get(k)
+
+        keys = [k for k in {**stored, **header} if differs(k)]
+        if keys:
+            given = {**stored, **header}
+            options = list(dict.fromkeys(o for k, o in OPTIONS.items() if k in given))
+            raise ExperimentError(
+                f"{self.path} holds another run of {stored.get('experiment')}: "
+                f"{_differences(stored, header, keys)}; rerun it with the same arguments "
+                f"({', '.join(options)}) to resume it, or use another --out"
+            )
 
     def append(self, record: dict) -> None:
         with self.path.open("a") as f:

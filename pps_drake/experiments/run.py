@@ -2,12 +2,28 @@
 
 from __future__ import annotations
 
+import contextlib
+import hashlib
 import json
 import logging
+import os
+import re
 from pathlib import Path
 
-from pps_drake.agent.knowledge import LEARNED_BY, AgentFileError, load_knowledge, save_knowledge
-from pps_drake.experiments.results import ExperimentError
+from pps_drake.agent.knowledge import (
+    LEARNED_BY,
+    AgentFileError,
+    Knowledge,
+    load_knowledge,
+    save_knowledge,
+)
+from pps_drake.experiments.results import (
+    ExperimentError,
+    Identity,
+    agent_digest,
+    write_json,
+)
+from pps_drake.files import hold_lock
 from pps_drake.graph.store import load_graph
 from pps_drake.scenario import DumpScenario, LoadScenario, LoadScenarioText
 
@@ -50,22 +66,36 @@ def _check_graph_serves(name: str, graph, graph_path) -> None:
 
 
 def _run_grasp(
-    name, scenario, graph, graph_path, knowledge, agent_path, trials, seed, out, workers, method
+    name,
+    scenario,
+    graph,
+    graph_path,
+    knowledge,
+    agent_path,
+    trials,
+    seed,
+    out,
+    workers,
+    method,
+    identity,
 ):
     from pps_drake.agent.methods import BY_NAME, GRASP_METHODS
     from pps_drake.experiments import grasp
 
     if name == "grasp-reach":
         return grasp.run_practice(
-            graph, graph_path, knowledge, trials, seed, out, scenario, workers
+            graph, graph_path, knowledge, trials, seed, out, scenario, workers, identity
         )
     knowledge.require("grasp_practice", name, agent_path)
     if name == "grasp-openness":
-        return grasp.run_openness(graph, graph_path, knowledge, seed, out, scenario, workers)
+        _check_practice_graph(knowledge, agent_path, graph, graph_path)
+        return grasp.run_openness(
+            graph, graph_path, knowledge, seed, out, scenario, workers, identity
+        )
     knowledge.require("grasp_opening", name, agent_path)
     if name == "grasp-wrist":
         return grasp.run_wrist_practice(
-            graph, graph_path, knowledge, trials, seed, out, scenario, workers
+            graph, graph_path, knowledge, trials, seed, out, scenario, workers, identity
         )
     if method == "all":  # every method the agent can make: wrist once it has practised
         methods = tuple(m.name for m in GRASP_METHODS if not m.needs or knowledge.has(m.needs))
@@ -81,8 +111,98 @@ def _run_grasp(
             knowledge.require(BY_NAME[method].needs, name, agent_path)
         methods = (method,)
     return grasp.run_methods(
-        graph, graph_path, knowledge, trials, seed, out, scenario, workers, methods
+        graph, graph_path, knowledge, trials, seed, out, scenario, workers, methods, identity
     )
+
+
+def _check_practice_graph(knowledge: Knowledge, agent_path, graph, graph_path) -> None:
+    """grasp-openness repeats the practice's trajectories, paths of the practice's graph's
+    nodes: in another graph they are other moves. Refused before anything is written."""
+    practised = knowledge.grasp["practice"].get("graph")
+    digest = graph.digest()
+    if practised != digest:
+        raise AgentFileError(
+            f"{agent_path}: key 'grasp.practice.graph' is {practised!r}, but --graph "
+            f"{graph_path} is {digest!r}: the agent practised in another graph, whose "
+            "trajectories grasp-openness repeats; pass that graph as --graph, or practise "
+            "in this one (`pps-drake experiment grasp-reach`)"
+        )
+
+
+# The files a run writes into its --out (besides figures, *.png; atomic writes' *.tmp; and
+# re-runs' rerun_N.json): --agent may name none of them.
+RUN_FILES = ("trials.jsonl", "results.json", "agent_before.json", ".lock")
+
+
+def _run_writes(name: str) -> bool:
+    return (
+        name in RUN_FILES
+        or name.endswith((".png", ".tmp"))
+        or re.fullmatch(r"rerun_\d+\.json", name) is not None
+    )
+
+
+def _check_agent_outside_run(agent_path: Path, out: Path) -> None:
+    """Refuses an --agent that names one of the files the run writes in --out (its log, its
+    results, ...): the run would write over the one with the other."""
+    agent = Path(os.path.realpath(agent_path))
+    if agent.parent == Path(os.path.realpath(out)) and _run_writes(agent.name):
+        raise ExperimentError(
+            f"--agent {agent_path} is {agent.name} of --out {out}, a file the run writes "
+            "there; name an agent file outside the run's folder (e.g. "
+            f"{Path(out).parent / 'agent.json'})"
+        )
+
+
+def _locks(out: Path, agent_path: Path | None) -> contextlib.ExitStack:
+    """Holds the run folder's lock (``DIR/.lock``) and the agent file's (``AGENT.lock``,
+    beside the file a link names), so that a second run into either is refused at once
+    rather than mixing its trials into the log or its learning into the agent."""
+    stack = contextlib.ExitStack()
+    with stack:
+        stack.enter_context(
+            hold_lock(
+                Path(out) / ".lock",
+                lambda why: ExperimentError(
+                    f"--out {out}: {why}; wait for that run to end, or use another --out"
+                ),
+            )
+        )
+        if agent_path is not None:
+            agent = Path(os.path.realpath(agent_path))
+            stack.enter_context(
+                hold_lock(
+                    agent.with_name(agent.name + ".lock"),
+                    lambda why: ExperimentError(
+                        f"--agent {agent_path}: {why}; wait for that run to end, or use "
+                        "another --agent file"
+                    ),
+                )
+            )
+        return stack.pop_all()
+
+
+def _scenario_digest(name: str) -> str:
+    return hashlib.sha256(DumpScenario(LoadScenario(name)).encode()).hexdigest()[:16]
+
+
+def _agent_left(out: Path) -> str | None:
+    """The agent this folder's run left behind (results.json's ``agent.left``), if any."""
+    try:
+        left = json.loads((Path(out) / "results.json").read_text())["agent"]["left"]
+    except (OSError, ValueError, KeyError, TypeError):
+        return None
+    return left if isinstance(left, str) else None
+
+
+def _record_agent(out: Path, began: str, agent_path) -> None:
+    """Adds to results.json the agent the run began with and the one it left (the agent file
+    read back as the next run reads it): given again, the latter resumes this folder too."""
+    path = Path(out) / "results.json"
+    left = agent_digest(load_knowledge(agent_path).to_dict())
+    results = json.loads(path.read_text())
+    results["agent"] = {"began_with": began, "left": left}
+    write_json(path, results)
 
 
 def run_experiment(
@@ -98,6 +218,9 @@ def run_experiment(
     method: str = "all",
     synchronous: bool = True,
 ) -> list[str]:
+    """Runs experiment ``name`` into the folder ``out``, reading and extending the agent
+    file ``agent_path``; both are locked while it runs (a re-run of one trial locks the
+    folder only, and leaves the agent file as it was)."""
     if trials is not None and trials < 1:
         raise ExperimentError(f"--trials {trials}: expected at least 1")
     if trials is not None and name == "grasp-openness":
@@ -107,6 +230,8 @@ def run_experiment(
         )
     if not synchronous and name != "reach-avoid":
         raise ExperimentError(f"--without-synchronous applies to reach-avoid only, not {name}")
+    out, agent_path = Path(out), Path(agent_path)
+    _check_agent_outside_run(agent_path, out)
     graph = load_graph(graph_path)
     _check_scenario(scenario, graph, graph_path)
     _check_graph_serves(name, graph, graph_path)
@@ -117,12 +242,45 @@ def run_experiment(
     new_ok = new_ok and not (rerun is not None and name == "grasp")
     knowledge = load_knowledge(agent_path, missing_ok=new_ok)
     knowledge.check_cameras(graph.cameras, graph_path, agent_path)
+    with _locks(out, None if rerun is not None else agent_path):
+        # Read again now that no other run can write it: the agent as this run begins.
+        knowledge = load_knowledge(agent_path, missing_ok=new_ok)
+        knowledge.check_cameras(graph.cameras, graph_path, agent_path)
+        return _run_locked(
+            name, scenario, graph, graph_path, knowledge, agent_path, trials, seed, out, rerun,
+            workers, method, synchronous,
+        )  # fmt: skip
+
+
+def _run_locked(
+    name,
+    scenario,
+    graph,
+    graph_path,
+    knowledge,
+    agent_path,
+    trials,
+    seed,
+    out,
+    rerun,
+    workers,
+    method,
+    synchronous,
+) -> list[str]:
     if rerun is not None:
         from pps_drake.experiments.rerun import rerun as rerun_trial
 
         path, agree = rerun_trial(name, graph, out, rerun, LoadScenario(scenario), knowledge)
         verdict = "agrees with" if agree else "differs from"
         return [f"{name}: trial {rerun} re-run into {path}; it {verdict} the logged trial"]
+    # What made the folder, checked on resume (``TrialLog``): the workcell and the agent
+    # as it began; the agent the run itself left matches too (the same command again).
+    began = agent_digest(knowledge.to_dict())
+    left = _agent_left(out)
+    identity = Identity(
+        {"scenario": _scenario_digest(scenario), "agent": began},
+        {"agent": (left,)} if left else {},
+    )
     if name in GRASP_EXPERIMENTS:
         knowledge, info = _run_grasp(
             name,
@@ -136,19 +294,25 @@ def run_experiment(
             out,
             workers,
             method,
+            identity,
         )
         save_knowledge(knowledge, agent_path)
+        _record_agent(out, _began_with(out, began), agent_path)
         return _summary(name, info)
     trials = trials or DEFAULT_TRIALS[name]
     if name == "babble":
         from pps_drake.experiments import babble
 
-        knowledge, info = babble.run(graph, knowledge, trials, seed, out, scenario)
+        knowledge, info = babble.run(
+            graph, knowledge, trials, seed, out, scenario, identity=identity
+        )
     elif name == "reach":
         from pps_drake.experiments import reach
 
         knowledge.require("thresholds", name, agent_path)
-        knowledge, info = reach.run(graph, knowledge, trials, seed, out, scenario)
+        knowledge, info = reach.run(
+            graph, knowledge, trials, seed, out, scenario, identity=identity
+        )
     else:
         from pps_drake.experiments import reach_avoid
 
@@ -164,9 +328,21 @@ def run_experiment(
             graph_path=graph_path,
             workers=workers,
             synchronous=synchronous,
+            identity=identity,
         )
     save_knowledge(knowledge, agent_path)
+    _record_agent(out, _began_with(out, began), agent_path)
     return _summary(name, info)
+
+
+def _began_with(out: Path, given: str) -> str:
+    """The agent the folder's run began with, as its log's header records it (the given
+    one when the header is older than the record)."""
+    try:
+        with (Path(out) / "trials.jsonl").open() as log:
+            return json.loads(log.readline())["header"].get("agent", given)
+    except (OSError, ValueError, KeyError, TypeError, AttributeError):
+        return given
 
 
 def _summary(name: str, info: dict) -> list[str]:

@@ -10,6 +10,7 @@ output file, so a build stopped by Ctrl-C or kill loses at most the item in prog
 
 from __future__ import annotations
 
+import functools
 import io
 import json
 import os
@@ -21,6 +22,7 @@ from pathlib import Path
 
 import numpy as np
 
+from pps_drake.files import hold_lock
 from pps_drake.graph import learning_graph, workers
 from pps_drake.graph.percepts import FRAME_STEP
 from pps_drake.graph.pps_graph import KINDS, SWEPT_METHODS, CameraPercepts, GraphInfo, PpsGraph
@@ -383,6 +385,26 @@ def _bar(total: int, done: int, desc: str, progress: bool):
     return progress_bar(total, done, desc, progress, unit="item")
 
 
+def _one_build_per_file(build):
+    """Holds ``OUT.lock`` (beside the graph file) while ``build`` runs: a second build of
+    the same --out, or its --resume, is refused at once rather than breaking the first."""
+
+    @functools.wraps(build)
+    def locked(scenario, settings, out, *args, **kwargs):
+        out = Path(out)
+
+        def refusal(why: str) -> BuildError:
+            return BuildError(
+                f"--out {out}: {why}; wait for that build to end, or choose another --out"
+            )
+
+        with hold_lock(out.with_name(out.name + ".lock"), refusal):
+            return build(scenario, settings, out, *args, **kwargs)
+
+    return locked
+
+
+@_one_build_per_file
 def build_graph(
     scenario: Scenario,
     settings: BuildSettings,
