@@ -221,19 +221,22 @@ class GraspPlanner:
             base = base | {"approach": {"rank_by_eq3": k, "log_ratio": float(scores[k])}}
         plan = GraspPlan(method, paths[n_p], n_f, None, len(nodes), base | {"eq3": value})
         # Eq. 4's move, planned here; a servo's steps are PpsAgent's, at every look.
-        if BY_NAME[method].final_move == "jacobian" and len(self.n_j):
+        if BY_NAME[method].final_move == "jacobian" and len(self.n_j_tips):
             plan.q_final, plan.info["jacobian_node"] = self._jacobian_final(n_p, target.centre)
         return self._describe(plan, target)
 
     def _jacobian_final(self, n_p: int, c_t: np.ndarray) -> tuple[np.ndarray, int]:
-        """q_p + v_pt Ĵ(n_p)⁺ (eq. 4), Ĵ at n_p or, where n_p ∉ N_J, at the nearest node of
-        N_J in joint space (§V.D)."""
+        """q_p + v_pt Ĵ(n_p)⁺ (eq. 4), the hand's point the grippers' centre: "the center of
+        mass of the grippers" of the grasp paper's Fig. 1, the fingertip halves' centre
+        (``tips``), which the move brings onto the target's centre c_t. (The whole gripper's
+        centroid lies behind the fingers, towards the wrist: brought onto c_t, it drives the
+        fingertips past the target into the table.) Ĵ, the tips' local Jacobian, at n_p or,
+        where n_p ∉ N_J, at the nearest node of N_J in joint space (§V.D)."""
         q = self.graph.q
-        node = n_p
-        if n_p not in set(self.n_j.tolist()):
-            node = self._nearest(self.n_j, q[n_p])
-        J = node_jacobian(q, self.percepts.hand_centre, node, self._neighbours[node])
-        v_pt = c_t - self.percepts.hand_centre[n_p]
+        n_j = self.n_j_tips
+        node = n_p if n_p in set(n_j.tolist()) else self._nearest(n_j, q[n_p])
+        J = node_jacobian(q, self.tips, node, self._neighbours[node])
+        v_pt = scaled(c_t, self.k) - self.tips[n_p]
         return jacobian_target(q[n_p], v_pt, J, self.lower, self.upper), node
 
     def approach(self, n_p: int, n_f: int, c_t: np.ndarray) -> np.ndarray:
