@@ -69,6 +69,7 @@ def _records(log: Path) -> list[dict]:
 
 
 # ----------------------------------------------------------------- class 1: locks
+@pytest.mark.slow  # command-line runs of 10-25 s
 def test_a_run_folder_and_an_agent_file_take_one_run_at_a_time(learning_graph_file, tmp_path):
     """Two identical babbles into one --out, or two experiments extending one --agent (the
     second through a link to it), would interleave their trials or lose one's learning: the
@@ -110,6 +111,7 @@ def test_a_run_folder_and_an_agent_file_take_one_run_at_a_time(learning_graph_fi
     assert _files(out) == before and agent.read_text() == learned
 
 
+@pytest.mark.slow  # command-line runs of 10-25 s
 def test_a_graph_being_built_takes_no_second_build(tmp_path):
     """A second build-graph of an --out being built, and its --resume, are refused at once
     (the --resume would have broken the first); the first finishes its file."""
@@ -136,6 +138,7 @@ def test_a_graph_being_built_takes_no_second_build(tmp_path):
 
 
 # ----------------------------------------------------------------- class 2: identity
+@pytest.mark.slow  # command-line runs of 10-25 s
 def test_reach_resumes_only_with_the_agent_it_began_with(learning_graph_file, tmp_path):
     """A reach folder holds the agent it began with (agent_before.json): given another
     --agent, it is refused, and the other agent is never overwritten with the old one; the
@@ -178,6 +181,7 @@ def test_reach_avoid_resumes_only_with_the_agent_it_began_with(learning_graph_fi
     assert b.read_bytes() == other and _files(out) == begun
 
 
+@pytest.mark.slow  # command-line runs of 10-25 s
 def test_grasp_openness_resumes_only_at_its_seed_and_in_its_practices_graph(grasp_graph, tmp_path):
     """The practice's folder is stored as an absolute path (grasp-openness finds its log from
     any working folder, class 10); Experiment 1's folder resumes only at its --seed; and the
@@ -260,6 +264,7 @@ def test_the_agent_may_not_be_one_of_the_runs_own_files(tiny_graph, tmp_path):
     assert (tmp_path / "to_log.json").is_symlink()
 
 
+@pytest.mark.slow  # command-line runs of 10-25 s
 def test_an_agent_file_that_is_a_link_is_written_through(tiny_graph, tmp_path):
     """The link is kept and its target updated, the first time (no target yet) and after."""
     shared = tmp_path / "shared"
