@@ -6,7 +6,9 @@ from __future__ import annotations
 import argparse
 import logging
 import os
+import signal
 import sys
+import threading
 
 from pps_drake.commands import (
     build_graph,
@@ -96,6 +98,47 @@ def _known_errors() -> tuple[type[Exception], ...]:
     return (UsageError, *loaded)
 
 
+_RESUME = {
+    "experiment": "; finished work is kept (rerun the same command to resume)",
+    "build-graph": "; finished work is kept (add --resume to finish it)",
+}
+
+
+class _Interrupts:
+    """Ctrl-C (SIGINT) while a command runs. The first raises KeyboardInterrupt, as Python's
+    own handler does: the command stops cleanly, keeping its finished work, which can take
+    a while (a worker pool lets each worker finish its item; at exit, Python joins them).
+    A second ends every worker process at once (SIGKILL) and the command with exit code
+    130: nothing the first had kept is lost (checkpoints are committed per item)."""
+
+    def __init__(self, command: str) -> None:
+        self.command = command
+        self.interrupted = False
+        self.previous = None
+
+    def __enter__(self) -> "_Interrupts":
+        if threading.current_thread() is threading.main_thread():
+            self.previous = signal.signal(signal.SIGINT, self._handle)
+        return self
+
+    def __exit__(self, kind, error, traceback) -> None:
+        # Once interrupted, the process is on its way out (Python still joins the workers
+        # at exit): a second Ctrl-C must still end it. Otherwise, as it was.
+        if self.previous is not None and not self.interrupted and kind is None:
+            signal.signal(signal.SIGINT, self.previous)
+
+    def _handle(self, signum, frame) -> None:
+        if not self.interrupted:
+            self.interrupted = True
+            raise KeyboardInterrupt
+        if "multiprocessing" in sys.modules:
+            for child in sys.modules["multiprocessing"].active_children():
+                child.kill()
+        line = f"pps-drake: interrupted again: stopped at once{_RESUME.get(self.command, '')}\n"
+        os.write(2, line.encode())
+        os._exit(130)
+
+
 def main(argv: list[str] | None = None) -> int:
     from pps_drake.provenance import capture
 
@@ -103,20 +146,18 @@ def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     capture(argv)
     configure_logging(getattr(args, "verbose", False), getattr(args, "quiet", False))
-    try:
-        return args.run(args)
-    except Exception as e:
-        if not isinstance(e, _known_errors()):
-            raise
-        log.error("pps-drake: error: %s", e)
-        return 2
-    except KeyboardInterrupt:
-        again = {
-            "experiment": "; finished work is kept (rerun the same command to resume)",
-            "build-graph": "; finished work is kept (add --resume to finish it)",
-        }.get(args.command, "")
-        log.error("pps-drake: interrupted%s", again)
-        return 130
+    with _Interrupts(args.command) as interrupts:
+        try:
+            return args.run(args)
+        except Exception as e:
+            if not isinstance(e, _known_errors()):
+                raise
+            log.error("pps-drake: error: %s", e)
+            return 2
+        except KeyboardInterrupt:
+            interrupts.interrupted = True  # raised by another handler's Ctrl-C
+            log.error("pps-drake: interrupted%s", _RESUME.get(args.command, ""))
+            return 130
 
 
 if __name__ == "__main__":

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import functools
 from pathlib import Path
-from urllib.parse import unquote, urlparse
 
 from pydrake.multibody.parsing import PackageMap, Parser
 
@@ -36,7 +35,8 @@ def resolve_model_url(url: str) -> Path:
     if url.startswith(prefix):
         return models_dir() / url[len(prefix) :]
     if url.startswith("file://"):
-        return Path(unquote(urlparse(url).path))
+        # Drake takes what follows ``file://`` as the path itself (it decodes no %-escapes).
+        return Path(url[len("file://") :])
     if url.startswith("package://"):
         raise ValueError(f"{url!r} is not in package {PACKAGE!r} (no other packages are available)")
     return Path(url)
@@ -45,13 +45,15 @@ def resolve_model_url(url: str) -> Path:
 def as_url(path_or_url: str, base: Path) -> str:
     """A model named the ways a user writes it, as a URL Drake loads: ``package://`` and
     ``file://`` URLs as they are; a plain path, ``~`` expanded and a relative one taken from
-    ``base`` (the scenario file's folder), as ``file:///absolute/path``."""
+    ``base`` (the scenario file's folder), as ``file:///absolute/path``: the path as it is,
+    spaces and non-ASCII letters too, since Drake decodes no %-escapes (``Path.as_uri``'s
+    ``my%20dir`` would name a folder that does not exist)."""
     if path_or_url.startswith(("package://", "file://")):
         return path_or_url
     path = Path(path_or_url).expanduser()
     if not path.is_absolute():
         path = base / path
-    return path.resolve().as_uri()
+    return f"file://{path.resolve()}"
 
 
 @functools.cache
@@ -69,3 +71,53 @@ def model_bodies(url: str) -> tuple[str, ...]:
         reason = " ".join(str(e).split())
         raise ValueError(f"Drake cannot load it: {reason[:300]}") from None
     return tuple(plant.get_body(b).name() for m in instances for b in plant.GetBodyIndices(m))
+
+
+# Each shape's sizes (SDFormat: child elements; URDF: attributes), and how many numbers each
+# holds. SDFormat replaces a size <= 0 with its default (a box of 1 m) and Drake a mass <= 0
+# with 1 kg, each with a warning only: named here instead, before a wrong object is simulated.
+_SHAPE_SIZES = {
+    "box": {"size": 3},
+    "sphere": {"radius": 1},
+    "cylinder": {"radius": 1, "length": 1},
+    "capsule": {"radius": 1, "length": 1},
+    "ellipsoid": {"radii": 3},
+}
+
+
+def object_model_problem(path: Path) -> str | None:
+    """What makes the model file at ``path`` no physical object, or None: a mass that is not
+    a positive number, or a shape with a size that is not (``<box><size>0 ...``). A file
+    that is not XML is left for Drake to name."""
+    import xml.etree.ElementTree as ET
+
+    try:
+        root = ET.parse(path).getroot()
+    except (ET.ParseError, OSError):
+        return None
+
+    def numbers(text: str | None) -> list[float] | None:
+        try:
+            return [float(v) for v in (text or "").split()]
+        except ValueError:
+            return None
+
+    for element in root.iter():
+        tag = element.tag.rsplit("}", 1)[-1]
+        if tag == "mass":
+            text = element.get("value", element.text)
+            values = numbers(text)
+            if not values or len(values) != 1 or not values[0] > 0 or values[0] == float("inf"):
+                return f"<mass> is {(text or '').strip()!r}; expected a positive mass (kg)"
+        for name, count in _SHAPE_SIZES.get(tag, {}).items():
+            child = element.find(name) if element.get(name) is None else None
+            text = element.get(name) if child is None else child.text
+            if text is None:
+                continue  # SDFormat's own default
+            values = numbers(text)
+            if values is None or len(values) != count or not all(0 < v < float("inf") for v in values):
+                return (
+                    f"<{tag}> {name} is {text.strip()!r}; expected {count} positive "
+                    f"size{'s' if count > 1 else ''} (m)"
+                )
+    return None

@@ -25,7 +25,7 @@ from pydrake.multibody.plant import MultibodyPlantConfig
 from pydrake.systems.sensors import CameraConfig
 from pydrake.visualization import VisualizationConfig
 
-from pps_drake.models import as_url, model_bodies, resolve_model_url
+from pps_drake.models import as_url, model_bodies, object_model_problem, resolve_model_url
 
 SCENARIO_DIR = Path(__file__).parent / "scenarios"
 ARM_DOF = 7
@@ -325,6 +325,14 @@ def _check_camera(camera: CameraConfig, key: str, fail) -> None:
         fail(f"{key}.fps", camera.fps, "a positive frame rate")
 
 
+# Names the workcell gives its own models (``workcell.WorkcellDirectives``), and Drake's own
+# model instances: an object cannot take one.
+RESERVED_NAMES = ("baxter", "table", "room", "world", "WorldModelInstance", "DefaultModelInstance")
+# A camera's or object's name is part of file names (``camera0_color.png``), HDF5 keys
+# (``camera0/rgb``) and Drake's scoped names (``red_block::red_block``): letters, digits,
+# ``_``, ``.`` and ``-``, not first.
+NAME = re.compile(r"\w[\w.-]*")
+
 ROOM = ((-1.0, 3.5), (-1.5, 3.3))  # m: x and y within the room's walls and floor (data/room)
 
 
@@ -334,6 +342,19 @@ def ValidateScenario(scenario: Scenario, source: str = "scenario") -> None:
     def fail(key: str, value, expected: str):
         raise ScenarioError(f"{source}: key {key!r} has value {value!r}; expected {expected}")
 
+    for kind, names in (("objects", scenario.objects), ("cameras", scenario.cameras)):
+        for name in names:
+            if not (isinstance(name, str) and NAME.fullmatch(name)):
+                raise ScenarioError(
+                    f"{source}: key '{kind}.{name}': {name!r} cannot name a file or a graph "
+                    "entry; use letters, digits, '_', '.' and '-' (not first) only"
+                )
+    for name in scenario.objects:
+        if name in RESERVED_NAMES:
+            raise ScenarioError(
+                f"{source}: key 'objects.{name}': the workcell has its own model named {name!r}; "
+                "give the object another name"
+            )
     for key in ("robot_model", "table_model", "room_model"):
         _check_model(getattr(scenario, key), key, source)
     for name, placement in scenario.objects.items():
@@ -380,6 +401,11 @@ def ValidateScenario(scenario: Scenario, source: str = "scenario") -> None:
         fail("graph.radius", scenario.graph.radius, "0 (k nearest neighbours) or a radius > 0 rad")
     if scenario.plant_config.time_step <= 0:
         fail("plant_config.time_step", scenario.plant_config.time_step, "a discrete plant (> 0)")
+    if not scenario.cameras:
+        raise ScenarioError(
+            f"{source}: key 'cameras' has no camera; the agent perceives through cameras: "
+            f"add at least one, as {SCENARIO_DIR / 'reach.yaml'} does"
+        )
 
 
 def default_object_model(name: str) -> str:
@@ -457,6 +483,9 @@ def _check_model(url: str, key: str, source: str, one_body: bool = False) -> Non
         raise ScenarioError(f"{source}: key {key!r} names model {url!r}, but {path} does not exist")
     if not one_body:
         return
+    problem = object_model_problem(path)
+    if problem:
+        raise ScenarioError(f"{source}: key {key!r}: model {path}: {problem}; fix the model file")
     try:
         bodies = model_bodies(url)
     except ValueError as e:

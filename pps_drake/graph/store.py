@@ -102,8 +102,9 @@ def _require(f: h5py.File, key: str, path: Path):
     return f.attrs[key]
 
 
-def load_graph(path: str | Path, verify: bool = True) -> PpsGraph:
-    """Reads a graph file; raises GraphFileError naming the file and what is wrong."""
+def load_graph(path: str | Path, verify: bool = True, need_edges: bool = True) -> PpsGraph:
+    """Reads a graph file; raises GraphFileError naming the file and what is wrong: also a
+    graph with no edges, which no experiment can move along, unless ``need_edges`` is false."""
     path = Path(path)
     if path.is_dir():
         raise GraphFileError(f"{path}: is a directory, not a graph file (.h5 from build-graph)")
@@ -154,6 +155,11 @@ def load_graph(path: str | Path, verify: bool = True) -> PpsGraph:
         stored_digest = str(_require(f, "digest", path))
     graph = PpsGraph(q=q, edges=edges, cameras=cameras, info=info)
     _check_shapes(graph, path)
+    if need_edges and not graph.num_edges:
+        raise GraphFileError(
+            f"{path}: the graph has {graph.num_nodes} nodes and no edges, so nothing can move "
+            "along it; build it again with more nodes (build-graph --nodes)"
+        )
     if verify and graph.digest() != stored_digest:
         raise GraphFileError(
             f"{path}: contents do not match the stored digest; the file is damaged"
@@ -204,7 +210,7 @@ def graph_summary(path: str | Path) -> dict:
     if summary.pop("depth"):
         from pps_drake.graph.statistics import graph_statistics
 
-        summary["statistics"] = graph_statistics(load_graph(path, verify=False))
+        summary["statistics"] = graph_statistics(load_graph(path, verify=False, need_edges=False))
     return summary
 
 
