@@ -116,7 +116,7 @@ class _Interrupts:
         self.interrupted = False
         self.previous = None
 
-    def __enter__(self) -> "_Interrupts":
+    def __enter__(self) -> _Interrupts:
         if threading.current_thread() is threading.main_thread():
             self.previous = signal.signal(signal.SIGINT, self._handle)
         return self
@@ -124,7 +124,7 @@ class _Interrupts:
     def __exit__(self, kind, error, traceback) -> None:
         # Once interrupted, the process is on its way out (Python still joins the workers
         # at exit): a second Ctrl-C must still end it. Otherwise, as it was.
-        if self.previous is not None and not self.interrupted and kind is None:
+        if self.previous is not None and not self.interrupted:
             signal.signal(signal.SIGINT, self.previous)
 
     def _handle(self, signum, frame) -> None:
@@ -132,8 +132,11 @@ class _Interrupts:
             self.interrupted = True
             raise KeyboardInterrupt
         if "multiprocessing" in sys.modules:
-            for child in sys.modules["multiprocessing"].active_children():
+            children = sys.modules["multiprocessing"].active_children()
+            for child in children:
                 child.kill()
+            for child in children:
+                child.join(timeout=2)
         line = f"pps-drake: interrupted again: stopped at once{_RESUME.get(self.command, '')}\n"
         os.write(2, line.encode())
         os._exit(130)

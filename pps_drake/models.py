@@ -115,7 +115,11 @@ def object_model_problem(path: Path) -> str | None:
             if text is None:
                 continue  # SDFormat's own default
             values = numbers(text)
-            if values is None or len(values) != count or not all(0 < v < float("inf") for v in values):
+            if (
+                values is None
+                or len(values) != count
+                or not all(0 < v < float("inf") for v in values)
+            ):
                 return (
                     f"<{tag}> {name} is {text.strip()!r}; expected {count} positive "
                     f"size{'s' if count > 1 else ''} (m)"

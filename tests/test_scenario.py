@@ -127,7 +127,10 @@ def test_a_users_model_loads_by_the_paths_a_user_writes(tmp_path, monkeypatch):
     model = _brick(folder)
     for written in ("my_brick.sdf", "./my_brick.sdf", str(model), model.as_uri()):
         path = folder / "scenario.yaml"
-        path.write_text(f"objects: {{brick: {{model: '{written}', x: 0.7, y: 0.4}}}}")
+        path.write_text(
+            f"objects: {{brick: {{model: '{written}', x: 0.7, y: 0.4}}}}\n"
+            "cameras: {camera0: {name: camera0, width: 160, height: 120}}\n"
+        )
         monkeypatch.chdir(tmp_path)  # a relative path is the scenario file's, not the cwd's
         scenario = LoadScenario(str(path))
         assert scenario.objects["brick"].model == model.resolve().as_uri()
