@@ -247,6 +247,7 @@ def _cli_in(cwd: Path, *args):
 
 
 # ----------------------------------------------------------------- class 5: the agent file
+@pytest.mark.slow  # command-line runs of about 10 s
 def test_the_agent_may_not_be_one_of_the_runs_own_files(tiny_graph, tmp_path):
     out = tmp_path / "babble"
     _babble_log(tiny_graph, out, seed=1, edges=2)

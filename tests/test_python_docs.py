@@ -15,6 +15,8 @@ import pytest
 
 import pps_drake
 
+pytestmark = pytest.mark.slow  # the page's inputs made by real commands: about 40 s
+
 DOC = Path(__file__).parents[1] / "docs" / "python.md"
 
 

@@ -39,6 +39,7 @@ def graph(learning_graph_file):
     return load_graph(learning_graph_file)
 
 
+@pytest.mark.slow  # two babble worlds, about 11 s
 def test_a_babble_edge_in_a_used_world_is_as_in_a_new_one(graph):
     setting = setting_for(graph)
     knowledge = Knowledge(cameras=sorted(graph.cameras))
