@@ -114,3 +114,13 @@ def test_results_say_which_code_made_them(tmp_path):
         assert re.fullmatch(r"[0-9a-f]{40}", record["commit"]) and isinstance(record["dirty"], bool)
     else:  # an installed package has no history beside it
         assert record["commit"] is None
+
+
+def test_an_agents_digest_is_what_it_learned_not_where_it_practised():
+    from pps_drake.experiments.results import agent_digest
+
+    def agent(out, sources):
+        return {"history": [{"x": out}], "grasp": {"practice": {"out": out, "sources": sources}}}
+
+    assert agent_digest(agent("/a/practice", [1])) == agent_digest(agent("/b/practice", [1]))
+    assert agent_digest(agent("/a/practice", [1])) != agent_digest(agent("/a/practice", [2]))

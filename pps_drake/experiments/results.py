@@ -237,9 +237,16 @@ class Identity:
 def agent_digest(agent: dict) -> str:
     """A digest of what an agent has learned (``Knowledge.to_dict()``, or an agent file's
     JSON), without its history: agents that learned the same have one digest, whatever
-    their history, and a run that only adds to the history leaves it as it was."""
+    their history, and a run that only adds to the history leaves it as it was. Where its
+    grasp practices were logged (their ``out`` folders) is not something learned either:
+    the same practice run in another folder gives the same digest."""
     learned = dict(json.loads(json.dumps(agent, default=_plain)))
     learned.pop("history", None)
+    if isinstance(learned.get("grasp"), dict):
+        learned["grasp"] = {
+            k: {kk: vv for kk, vv in v.items() if kk != "out"} if isinstance(v, dict) else v
+            for k, v in learned["grasp"].items()
+        }
     text = json.dumps(learned, sort_keys=True, separators=(",", ":"))
     return hashlib.sha256(text.encode()).hexdigest()[:16]
 
