@@ -4,6 +4,7 @@
 from __future__ import annotations
 
 import argparse
+import errno
 import logging
 import os
 import signal
@@ -151,7 +152,20 @@ def main(argv: list[str] | None = None) -> int:
     configure_logging(getattr(args, "verbose", False), getattr(args, "quiet", False))
     with _Interrupts(args.command) as interrupts:
         try:
-            return args.run(args)
+            code = args.run(args)
+            sys.stdout.flush()  # a full disk or a closed pipe shows here, not at exit
+            return code
+        except BrokenPipeError:
+            # The reader stopped reading (``| head``): nothing more to say, to anyone.
+            os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+            return 1
+        except OSError as e:
+            if e.errno != errno.ENOSPC:
+                raise
+            log.error(
+                "pps-drake: error: cannot write %s: %s", e.filename or "the output", e.strerror
+            )
+            return 1
         except Exception as e:
             if not isinstance(e, _known_errors()):
                 raise

@@ -59,10 +59,12 @@ def as_url(path_or_url: str, base: Path) -> str:
 @functools.cache
 def model_bodies(url: str) -> tuple[str, ...]:
     """The names of the bodies (links) of the model at ``url``, parsed by Drake alone in a
-    plant of its own. Raises ValueError with Drake's reason when Drake cannot load it."""
-    from pydrake.multibody.plant import MultibodyPlant
+    plant of its own, with a scene graph, so that its meshes are found as well. Raises
+    ValueError with Drake's reason when Drake cannot load it."""
+    from pydrake.multibody.plant import AddMultibodyPlantSceneGraph
+    from pydrake.systems.framework import DiagramBuilder
 
-    plant = MultibodyPlant(0.0)
+    plant, _ = AddMultibodyPlantSceneGraph(DiagramBuilder(), 0.0)
     parser = Parser(plant)
     add_package(parser.package_map())
     try:

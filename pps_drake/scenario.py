@@ -253,11 +253,18 @@ def _check_node(node, schema, key: str, source: str) -> None:
 
 
 def _load(source: str, *, data: str | None, filename: Path | None, defaults: Scenario) -> Scenario:
-    text = data if data is not None else filename.read_text()
+    try:
+        text = data if data is not None else filename.read_text(encoding="utf-8")
+    except UnicodeDecodeError as e:
+        raise ScenarioError(
+            f"{source}: not UTF-8 text (byte {e.start}); save it as UTF-8"
+        ) from None
     try:
         parsed = yaml.load(text, Loader=_TagTolerantLoader)
     except yaml.YAMLError as e:
         raise ScenarioError(f"{source}: not valid YAML: {e}") from None
+    except RecursionError:
+        raise ScenarioError(f"{source}: nested too deeply to be a scenario") from None
     _check_node(parsed if parsed is not None else {}, Scenario, "", source)
     try:
         return yaml_load_typed(

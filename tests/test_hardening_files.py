@@ -90,7 +90,9 @@ def test_the_naive_bayes_model_and_the_grasp_skills_are_checked_by_what_they_hol
     is an IOU like the reach cameras', but the practice's shift thresholds are centre
     shifts in scaled pixels: any finite value of 0 or more."""
     path = tmp_path / "agent.json"
-    model = {"mean": [[0.0, 1.0], [2.0, 3.0]], "var": [[1.0, 1.0], [1.0, 1.0]], "prior": 0.2}
+    # eq. 10's seven features for the one camera the agent learned with
+    model = {"mean": [[0.0, 1.0] + [0.0] * 5, [2.0, 3.0] + [0.0] * 5], "prior": 0.2}
+    model["var"] = [[1.0] * 7, [1.0] * 7]
     grasp = {"thresholds": {"camera0": 0.8}, "shift_thresholds": {"camera0": 2.5}}
     knowledge = Knowledge.from_dict(
         Knowledge(cameras=["camera0"], grasp=grasp).to_dict() | {"naive_bayes": model}
@@ -99,9 +101,12 @@ def test_the_naive_bayes_model_and_the_grasp_skills_are_checked_by_what_they_hol
     assert load_knowledge(path).grasp["shift_thresholds"] == {"camera0": 2.5}
     good = knowledge.to_dict()
     bad = {
-        "naive_bayes.mean[1][0]": good | {"naive_bayes": model | {"mean": [[0, 1], [None, 3]]}},
-        "naive_bayes.var[0][1]": good | {"naive_bayes": model | {"var": [[1, 0.0], [1, 1]]}},
-        "naive_bayes.var[1]": good | {"naive_bayes": model | {"var": [[1, 1], [1]]}},
+        "naive_bayes.mean[1][0]": good
+        | {"naive_bayes": model | {"mean": [[0] * 7, [None] + [3] * 6]}},
+        "naive_bayes.var[0][1]": good
+        | {"naive_bayes": model | {"var": [[1, 0.0] + [1] * 5, [1] * 7]}},
+        "naive_bayes.var[1]": good | {"naive_bayes": model | {"var": [[1] * 7, [1]]}},
+        "naive_bayes.mean[0]": good | {"naive_bayes": model | {"mean": [[0, 1], [2, 3]]}},
         "naive_bayes.prior": good | {"naive_bayes": model | {"prior": float("nan")}},
         "grasp.thresholds.camera0": good | {"grasp": grasp | {"thresholds": {"camera0": 2.5}}},
         "grasp.shift_thresholds.camera0": good
@@ -345,3 +350,57 @@ def test_reproduce_adopts_an_empty_folder_or_one_it_began():
             check_adoptable(out, steps)
         (out / "steps.json").write_text("{}")  # with a steps.json: StepLog.open's to judge
         check_adoptable(out, steps)
+
+
+def test_damaged_inputs_are_refused_in_one_line_and_left_as_they_were(tmp_path, tiny_graph):  # noqa: F811
+    """Issue 45, class 9: a build checkpoint sqlite cannot read, a scenario that is not UTF-8
+    or nested past any scenario, out-of-range numbers, a graph whose attributes are
+    malformed or were edited."""
+    import shutil
+
+    import h5py
+
+    partial = tmp_path / "g.h5.partial"
+    partial.write_bytes(b"not a database" * 300)
+    latin = tmp_path / "latin.yaml"
+    latin.write_bytes(b"\xff\xfeobjects: {}\n")
+    deep = tmp_path / "deep.yaml"
+    deep.write_text("objects: " + "[" * 5000 + "]" * 5000 + "\n")
+    settings = tmp_path / "settings.h5"
+    shutil.copy(tiny_graph, settings)
+    with h5py.File(settings, "a") as f:
+        f.attrs["settings"] = "[1, 2]"
+    edited = tmp_path / "edited.h5"
+    shutil.copy(tiny_graph, edited)
+    with h5py.File(edited, "a") as f:
+        f.attrs["scenario_yaml"] = str(f.attrs["scenario_yaml"]).replace("0.", "1.", 1)
+    before = {p: p.read_bytes() for p in (partial, latin, deep, settings, edited)}
+    g = tmp_path / "g.h5"
+    _all_fail([
+        (("build-graph", "--nodes", 3, "--k", 2, "--swept", "hull", "--out", g, "--resume"),
+         [partial.name, "not a readable build checkpoint", "delete it"]),
+        (("build-graph", "--scenario", latin, "--kind", "learning", "--out", tmp_path / "l.h5"),
+         [latin.name, "UTF-8"]),
+        (("build-graph", "--scenario", deep, "--kind", "learning", "--out", tmp_path / "d.h5"),
+         [deep.name, "nested"]),
+        (("build-graph", "--seed", 2**64, "--out", tmp_path / "s.h5"), ["--seed", str(2**64)]),
+        (("build-graph", "--nodes", 10**30, "--out", tmp_path / "n.h5"), ["--nodes"]),
+        (("graph-info", settings), [settings.name, "'settings'", "a JSON object"]),
+        (("graph-info", edited), [edited.name, "attributes", "build it again"]),
+    ])  # fmt: skip
+    for path, content in before.items():
+        assert path.read_bytes() == content, path
+    assert not g.exists() and not (tmp_path / "l.h5").exists()
+
+
+def test_output_into_a_closed_pipe_or_a_full_disk_ends_without_a_traceback(tiny_graph):  # noqa: F811
+    command = [sys.executable, "-m", "pps_drake.cli", "graph-info", str(tiny_graph)]
+    piped = subprocess.run(
+        " ".join(f"'{c}'" for c in command) + " | head -c 10", shell=True, capture_output=True,
+        text=True, timeout=300,
+    )  # fmt: skip
+    assert "Traceback" not in piped.stderr and len(piped.stdout) == 10, piped.stderr
+    with open("/dev/full", "w") as full:
+        result = subprocess.run(command, stdout=full, stderr=subprocess.PIPE, text=True)
+    assert result.returncode == 1 and "Traceback" not in result.stderr, result.stderr
+    assert "No space left on device" in result.stderr

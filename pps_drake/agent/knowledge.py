@@ -181,11 +181,15 @@ def validate(data, path: str | Path = "agent file") -> None:
     p0 = _typed(data, "p0", dict, path)
     if p0:
         check.bump_table("p0", p0)
+    cameras = _typed(data, "cameras", list, path) or []
+    for i, camera in enumerate(cameras):
+        check.string(f"cameras[{i}]", camera)
     model = _typed(data, "naive_bayes", dict, path)
     if model:
-        check.naive_bayes("naive_bayes", model)
-    for i, camera in enumerate(_typed(data, "cameras", list, path) or []):
-        check.string(f"cameras[{i}]", camera)
+        from pps_drake.learning.features import D_FEATURES  # here: it loads OpenCV
+
+        # eq. 10's D features, so many per camera the agent learned with
+        check.naive_bayes("naive_bayes", model, D_FEATURES * len(cameras) if cameras else None)
     for i, entry in enumerate(_typed(data, "history", list, path) or []):
         check.history_entry(f"history[{i}]", entry)
     grasp = _typed(data, "grasp", dict, path)
@@ -284,10 +288,10 @@ class _Checker:
                     "a move bumps once or not at all",
                 )
 
-    def naive_bayes(self, key, model: dict) -> None:
-        """eq. 11's model: per-class means and variances (2 rows of F, F the same in each),
-        prior, temperature."""
-        width = None
+    def naive_bayes(self, key, model: dict, features: int | None = None) -> None:
+        """eq. 11's model: per-class means and variances (2 rows of F, F the same in each
+        and ``features`` where given), prior, temperature."""
+        width = features
         for part in ("mean", "var"):
             table = self.array(f"{key}.{part}", self.need(model, key, part, "2 lists of numbers"))
             if len(table) != 2:
@@ -298,11 +302,12 @@ class _Checker:
                 if width is None:
                     width = len(row)
                 if not row or len(row) != width:
-                    expected = (
-                        f"{width} numbers, one per feature as in {key}.mean[0]"
-                        if width
-                        else "one number per feature"
-                    )
+                    if features:
+                        expected = f"{width} numbers, one per feature of the cameras in 'cameras'"
+                    elif width:
+                        expected = f"{width} numbers, one per feature as in {key}.mean[0]"
+                    else:
+                        expected = "one number per feature"
                     raise AgentFileError(
                         f"{self.path}: key {row_key!r} = a list of {len(row)}: expected {expected}"
                     )

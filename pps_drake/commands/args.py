@@ -98,23 +98,25 @@ def positive_float(unit: str):
     return parse
 
 
-def whole(least: int, what: str):
-    """An argparse type: a whole number of at least ``least``."""
+def whole(least: int, what: str, most: int | None = None):
+    """An argparse type: a whole number of at least ``least`` (and at most ``most``)."""
 
     def parse(text: str) -> int:
         try:
             value = int(text)
         except ValueError:
             value = least - 1
-        if value < least:
+        if value < least or (most is not None and value > most):
             raise argparse.ArgumentTypeError(f"expected {what}, got {text!r}")
         return value
 
     return parse
 
 
-count = whole(1, "a whole number of at least 1")
-non_negative = whole(0, "a whole number of at least 0")
+MOST_TRIALS = 10**6  # a count beyond this is a typo: a million trials would run for months
+MOST_SEED = 2**63 - 1  # a seed is stored as a 64-bit integer (graph files, results)
+count = whole(1, f"a whole number from 1 to {MOST_TRIALS}", MOST_TRIALS)
+non_negative = whole(0, "a whole number from 0 to 2^63 - 1", MOST_SEED)
 
 
 def seed_list(text: str) -> list[int]:

@@ -41,7 +41,7 @@ def add(commands) -> None:
     # Unset flags take the scenario's own graph (Scenario.graph: reach 1001 nodes, k = 5,
     # uniform, exact swept regions; grasp 3000 nodes by radius, natural-near-surface, none).
     build.add_argument(
-        "--nodes", type=int, help="nodes of a sampled graph (default: the scenario's)"
+        "--nodes", type=count, help="nodes of a sampled graph (default: the scenario's)"
     )
     build.add_argument(
         "--k", type=int, help="join each node to its k nearest neighbours (default: the scenario's)"

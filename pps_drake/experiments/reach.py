@@ -28,6 +28,7 @@ from pps_drake.experiments.common import (
 )
 from pps_drake.experiments.figures import figure_6, rate_bars
 from pps_drake.experiments.results import (
+    ExperimentError,
     Identity,
     TrialLog,
     check_agent_before,
@@ -102,6 +103,11 @@ def knowledge_before(out: Path, records: list[dict], t: int) -> Knowledge:
     """The agent as it was when trial t began: the batch's starting agent file with the
     P(Bump | B) updates of trials 0..t-1 replayed."""
     path = out / "agent_before.json"
+    if not path.is_file():
+        raise ExperimentError(
+            f"{path} is missing: --rerun replays a trial from the agent the batch began with, "
+            "which the batch keeps there; without it the trial cannot be re-run"
+        )
     knowledge = Knowledge.from_dict(json.loads(path.read_text()), path)
     for record in records[:t]:
         _learn_from_trial(knowledge, record)

@@ -10,6 +10,7 @@ output file, so a build stopped by Ctrl-C or kill loses at most the item in prog
 
 from __future__ import annotations
 
+import contextlib
 import functools
 import io
 import json
@@ -182,17 +183,32 @@ class Checkpoint:
 
     def __init__(self, path: Path):
         self.path = path
-        self._db = sqlite3.connect(path)
-        self._db.execute("PRAGMA synchronous=NORMAL")
-        self._db.execute("CREATE TABLE IF NOT EXISTS meta (key TEXT PRIMARY KEY, value TEXT)")
-        self._db.execute(
-            "CREATE TABLE IF NOT EXISTS items (stage TEXT, idx INTEGER, blob BLOB, "
-            "PRIMARY KEY (stage, idx))"
-        )
-        self._db.commit()
+        with self._readable():
+            self._db = sqlite3.connect(path)
+            self._db.execute("PRAGMA synchronous=NORMAL")
+            self._db.execute("CREATE TABLE IF NOT EXISTS meta (key TEXT PRIMARY KEY, value TEXT)")
+            self._db.execute(
+                "CREATE TABLE IF NOT EXISTS items (stage TEXT, idx INTEGER, blob BLOB, "
+                "PRIMARY KEY (stage, idx))"
+            )
+            self._db.commit()
+            self._db.execute("SELECT count(*) FROM items").fetchone()  # reads every page
+
+    @contextlib.contextmanager
+    def _readable(self):
+        """A checkpoint sqlite cannot read (truncated, overwritten) is a BuildError that
+        says what to do, not a traceback."""
+        try:
+            yield
+        except (sqlite3.DatabaseError, ValueError, OSError) as e:
+            raise BuildError(
+                f"{self.path}: not a readable build checkpoint ({e}); delete it and build "
+                "again without --resume"
+            ) from None
 
     def meta(self, key: str) -> str | None:
-        row = self._db.execute("SELECT value FROM meta WHERE key=?", (key,)).fetchone()
+        with self._readable():
+            row = self._db.execute("SELECT value FROM meta WHERE key=?", (key,)).fetchone()
         return row[0] if row else None
 
     def set_meta(self, key: str, value: str) -> None:
@@ -200,13 +216,16 @@ class Checkpoint:
         self._db.commit()
 
     def done(self, stage: str) -> set[int]:
-        return {r[0] for r in self._db.execute("SELECT idx FROM items WHERE stage=?", (stage,))}
+        with self._readable():
+            rows = self._db.execute("SELECT idx FROM items WHERE stage=?", (stage,))
+            return {r[0] for r in rows}
 
     def get(self, stage: str, idx: int) -> dict[str, np.ndarray]:
-        row = self._db.execute(
-            "SELECT blob FROM items WHERE stage=? AND idx=?", (stage, idx)
-        ).fetchone()
-        return _unpack(row[0])
+        with self._readable():
+            row = self._db.execute(
+                "SELECT blob FROM items WHERE stage=? AND idx=?", (stage, idx)
+            ).fetchone()
+            return _unpack(row[0])
 
     def put(self, stage: str, idx: int, **arrays) -> None:
         self._db.execute(

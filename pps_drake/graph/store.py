@@ -23,6 +23,7 @@ digest stored in it is checked on load.
 
 from __future__ import annotations
 
+import hashlib
 import json
 import os
 from pathlib import Path
@@ -37,6 +38,9 @@ FORMAT_VERSION = 1
 _ARRAYS = ("rgb", "gripper", "robot")
 _DEPTH_ARRAYS = ("depth", "hand_centre")
 _OPTIONAL_ARRAYS = ("swept", "finger", "moments", "arm_moments")
+
+
+_MISSING = object()
 
 
 class GraphFileError(ValueError):
@@ -75,6 +79,7 @@ def save_graph(graph: PpsGraph, path: str | Path) -> str:
                 "dropped_edges": info.dropped_edges,
                 "sampled": json.dumps(info.sampled, sort_keys=True),
                 "digest": digest,
+                "info_digest": info_digest(info),
             }
         )
         _dataset(f, "q", graph.q)
@@ -121,7 +126,7 @@ def load_graph(path: str | Path, verify: bool = True, need_edges: bool = True) -
             raise GraphFileError(
                 f"{path}: attribute 'format' is {f.attrs.get('format')!r}, expected {FORMAT!r}"
             )
-        version = int(_require(f, "format_version", path))
+        version = _attribute(f, "format_version", path, int, "a whole number")
         if version != FORMAT_VERSION:
             raise GraphFileError(
                 f"{path}: format_version {version}, this pps_drake reads {FORMAT_VERSION}"
@@ -145,14 +150,15 @@ def load_graph(path: str | Path, verify: bool = True, need_edges: bool = True) -
             raise GraphFileError(f"{path}: damaged or incomplete data ({e})") from None
         info = GraphInfo(
             kind=kind,
-            seed=int(_require(f, "seed", path)),
-            scenario_yaml=str(_require(f, "scenario_yaml", path)),
-            settings=json.loads(_require(f, "settings", path)),
-            versions=json.loads(_require(f, "versions", path)),
-            dropped_edges=int(f.attrs.get("dropped_edges", 0)),
-            sampled=json.loads(f.attrs.get("sampled", "{}")),
+            seed=_attribute(f, "seed", path, int, "a whole number"),
+            scenario_yaml=_attribute(f, "scenario_yaml", path, str, "the scenario's YAML"),
+            settings=_attribute(f, "settings", path, _json_object, "a JSON object"),
+            versions=_attribute(f, "versions", path, _json_object, "a JSON object"),
+            dropped_edges=_attribute(f, "dropped_edges", path, int, "a whole number", 0),
+            sampled=_attribute(f, "sampled", path, _json_object, "a JSON object", {}),
         )
         stored_digest = str(_require(f, "digest", path))
+        stored_info = f.attrs.get("info_digest")  # graphs written before it have none
     graph = PpsGraph(q=q, edges=edges, cameras=cameras, info=info)
     _check_shapes(graph, path)
     if need_edges and not graph.num_edges:
@@ -164,7 +170,57 @@ def load_graph(path: str | Path, verify: bool = True, need_edges: bool = True) -
         raise GraphFileError(
             f"{path}: contents do not match the stored digest; the file is damaged"
         )
+    if verify and stored_info is not None and str(stored_info) != info_digest(info):
+        raise GraphFileError(
+            f"{path}: its attributes (the scenario, settings, versions) do not match their "
+            "stored digest; the file was edited or damaged: build it again"
+        )
     return graph
+
+
+def info_digest(info: GraphInfo) -> str:
+    """SHA-256 of how the graph was made (``GraphInfo``: kind, seed, the scenario's text,
+    settings, versions, the build's counts), kept beside the data's digest so that an
+    attribute edited in the file is found out. Not part of ``PpsGraph.digest``, the graph's
+    identity, which agents and run folders record."""
+    fields = {
+        "kind": info.kind,
+        "seed": info.seed,
+        "scenario_yaml": info.scenario_yaml,
+        "settings": info.settings,
+        "versions": info.versions,
+        "dropped_edges": info.dropped_edges,
+        "sampled": info.sampled,
+    }
+    return hashlib.sha256(json.dumps(fields, sort_keys=True).encode()).hexdigest()
+
+
+def _json_object(text) -> dict:
+    value = json.loads(text)
+    if not isinstance(value, dict):
+        raise ValueError(f"a JSON {type(value).__name__}")
+    return value
+
+
+def _attribute(f: h5py.File, key: str, path: Path, parse, expected: str, default=_MISSING):
+    """Attribute ``key`` read by ``parse``; GraphFileError naming it when it is missing
+    (without a ``default``) or ``parse`` refuses it."""
+    if key not in f.attrs and default is not _MISSING:
+        return default
+    value = _require(f, key, path)
+    if isinstance(value, np.generic):
+        value = value.item()
+    try:
+        if parse is int and not isinstance(value, int | str):
+            raise TypeError(type(value).__name__)
+        if parse is str and not isinstance(value, str):
+            raise TypeError(type(value).__name__)
+        return parse(value)
+    except (TypeError, ValueError, RecursionError) as e:
+        shown = repr(value) if len(repr(value)) < 60 else repr(value)[:57] + "..."
+        raise GraphFileError(
+            f"{path}: attribute {key!r} is {shown} ({e}); expected {expected}"
+        ) from None
 
 
 def _check_shapes(graph: PpsGraph, path: Path) -> None:
