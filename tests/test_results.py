@@ -5,7 +5,15 @@ import json
 import pytest
 
 from pps_drake.cli import main
-from pps_drake.experiments.results import judged, metric, pool_results, wilson_interval
+from pps_drake.experiments.results import (
+    cluster_interval,
+    judged,
+    judged_by_cluster,
+    metric,
+    pool_results,
+    wilson_interval,
+)
+from pps_drake.report.reproduction import verdict
 
 
 def _run(seed: int, reach: int, avoid: int, perceived_reach: int, n: int = 50, **extra) -> dict:
@@ -124,3 +132,29 @@ def test_an_agents_digest_is_what_it_learned_not_where_it_practised():
 
     assert agent_digest(agent("/a/practice", [1])) == agent_digest(agent("/b/practice", [1]))
     assert agent_digest(agent("/a/practice", [1])) != agent_digest(agent("/a/practice", [2]))
+
+
+def test_a_cluster_interval_widens_where_a_clusters_trials_share_their_fate():
+    # 14 repeats of each of 7 sources; 3 sources always grasp, 4 never: 42 of 98.
+    truth = [s < 3 for s in range(7) for _ in range(14)]
+    sources = [s for s in range(7) for _ in range(14)]
+    entry = judged_by_cluster(truth, truth, sources, "source trajectory")["ground_truth"]
+    assert entry["count"] == 42 and entry["n"] == 98
+    assert entry["by_cluster"][:4] == [[14, 14], [14, 14], [14, 14], [0, 14]]
+    low, high = entry["ci95_cluster"]
+    wilson_low, wilson_high = wilson_interval(42, 98)
+    assert low < wilson_low and high > wilson_high  # seven clusters are not 98 trials
+    assert entry["ci95_cluster"] == cluster_interval(entry["by_cluster"])  # seeded
+    # Trials that do not share their fate: about as wide as Wilson's.
+    mixed = [(t % 7) < 3 for t in range(98)]
+    independent = judged_by_cluster(mixed, mixed, sources, "source")["ground_truth"]
+    width = independent["ci95_cluster"][1] - independent["ci95_cluster"][0]
+    assert width < 1.3 * (wilson_high - wilson_low)
+    # Pooled over two runs, the clusters pool too; the report's verdict reads them.
+    run = {"experiment": "grasp-openness", "metrics": {"grasp@100": judged_by_cluster(
+        truth, truth, sources, "source trajectory", 1.0)}}  # fmt: skip
+    pooled = pool_results([("a", run | {"seed": 1}), ("b", run | {"seed": 2})])
+    ground = pooled["metrics"]["grasp@100"]["ground_truth"]
+    assert len(ground["by_cluster"]) == 14 and ground["cluster"] == "source trajectory"
+    assert verdict(ground, 1.0)[0] == "below"
+    assert cluster_interval([]) is None

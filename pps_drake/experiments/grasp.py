@@ -39,7 +39,9 @@ from pps_drake.experiments.results import (
     ExperimentError,
     Identity,
     TrialLog,
+    clustered,
     judged,
+    judged_by_cluster,
     metric,
     rate_per_minute,
     read_trials,
@@ -150,16 +152,27 @@ def landing_summary(records: list[dict]) -> dict:
     return out
 
 
-def _rates(records: list[dict], thresholds: tuple, paper: dict) -> dict:
+def _rates(
+    records: list[dict], thresholds: tuple, paper: dict, clusters: tuple[list, str] | None = None
+) -> dict:
+    """Reach, grasp and Palmar bump over ``records``; with ``clusters`` (one cluster per
+    record, and the clusters' name), each with its cluster interval as well."""
     n = len(records)
     truth = [r["truth"] for r in records]
     seen = [perceived(r, *thresholds) for r in records]
-    return {
-        "reach": judged([t["reach"] for t in truth], [s["reach"] for s in seen], paper["reach"]),
-        "grasp": judged([t["grasp"] for t in truth], [s["grasp"] for s in seen], paper["grasp"]),
-        # The agent has no percept of a Palmar bump of its own: ground truth only.
-        "palmar_bump": metric(sum(t["palmar_bump"] for t in truth), n, paper=paper["palmar_bump"]),
-    }
+
+    def rate(key: str) -> dict:
+        t, s = [x[key] for x in truth], [x[key] for x in seen]
+        if clusters is None:
+            return judged(t, s, paper[key])
+        return judged_by_cluster(t, s, *clusters, paper[key])
+
+    bumps = [t["palmar_bump"] for t in truth]
+    # The agent has no percept of a Palmar bump of its own: ground truth only.
+    palmar = metric(sum(bumps), n, paper=paper["palmar_bump"])
+    if clusters is not None:
+        palmar["ground_truth"] = clustered(palmar["ground_truth"], bumps, *clusters)
+    return {"reach": rate("reach"), "grasp": rate("grasp"), "palmar_bump": palmar}
 
 
 def attempts_used(record: dict) -> int:
@@ -440,7 +453,10 @@ def run_openness(
         rows = [r for r in records if r["opening_percent"] == opening]
         gt = [r["truth"]["grasp"] for r in rows]
         seen = [perceived(r, *thresholds)["grasp"] for r in rows]
-        metrics[f"grasp@{opening}"] = judged(gt, seen, PAPER_OPENNESS.get(opening))
+        sources_of = [r["source"] for r in rows]  # a source's repeats share its trajectory
+        metrics[f"grasp@{opening}"] = judged_by_cluster(
+            gt, seen, sources_of, "source trajectory", PAPER_OPENNESS.get(opening)
+        )
         curve[opening] = (sum(seen) / len(rows)) if rows else 0.0
     # The agent adopts the opening that repeated most grasps as it perceived them (ties: wider).
     adopted = max(OPENINGS, key=lambda o: (curve[o], o))
@@ -528,7 +544,9 @@ def run_wrist_practice(
     except ValueError as e:
         learned = {"offset": None, "why": str(e)}
     thresholds = _thresholds(knowledge, graph)
-    metrics = _rates(records, thresholds, PAPER["grasp-wrist"])
+    # The offsets tried at one placement share its block and its path to n_p.
+    by_placement = ([r["placement_index"] for r in records], "placement")
+    metrics = _rates(records, thresholds, PAPER["grasp-wrist"], by_placement)
     figures = [
         grasp_figures.wrist_offsets(records, learned["offset"], out / "fig_wrist.png"),
         grasp_figures.placements(

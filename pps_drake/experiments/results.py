@@ -61,6 +61,61 @@ def wilson_interval(count: int, n: int, confidence: float = 0.95) -> list[float]
     return [float(ci.low), float(ci.high)]
 
 
+CLUSTER_DRAWS = 4000  # bootstrap resamples of a cluster interval
+
+
+def cluster_interval(
+    by_cluster: Sequence[Sequence[int]], confidence: float = 0.95, draws: int = CLUSTER_DRAWS
+) -> list[float] | None:
+    """The interval of a rate whose trials come in correlated clusters (repeats of one
+    source trajectory, the offsets tried at one placement): a percentile bootstrap that
+    resamples whole clusters, ``by_cluster`` as (count, n) per cluster, the rate the sum of
+    counts over the sum of trials. The Wilson interval of the pooled count treats every
+    trial as independent and is too narrow when a cluster's trials share their fate.
+    Seeded, so the same clusters give the same interval. None without trials."""
+    parts = np.asarray(by_cluster, dtype=np.float64).reshape(-1, 2)
+    if not len(parts) or parts[:, 1].sum() == 0:
+        return None
+    rng = np.random.default_rng(0)
+    pick = rng.integers(0, len(parts), (draws, len(parts)))
+    counts, ns = parts[pick, 0].sum(axis=1), parts[pick, 1].sum(axis=1)
+    rates = np.divide(counts, ns, out=np.zeros_like(counts), where=ns > 0)
+    tail = 100 * (1 - confidence) / 2
+    return [float(np.percentile(rates, tail)), float(np.percentile(rates, 100 - tail))]
+
+
+def clustered(entry: dict | None, outcomes: Sequence[bool], clusters: Sequence, name: str):
+    """A metric's view (``_rate``'s dict) with its trials' clusters: ``by_cluster`` (count,
+    n) per cluster in first-seen order, the cluster's ``name`` and ``ci95_cluster``
+    (``cluster_interval``). ``outcomes`` and ``clusters`` run trial by trial."""
+    if entry is None:
+        return None
+    order: dict = {}
+    for outcome, cluster in zip(outcomes, clusters, strict=True):
+        count, n = order.get(cluster, (0, 0))
+        order[cluster] = (count + bool(outcome), n + 1)
+    by_cluster = [list(v) for v in order.values()]
+    return entry | {
+        "cluster": name,
+        "by_cluster": by_cluster,
+        "ci95_cluster": cluster_interval(by_cluster),
+    }
+
+
+def judged_by_cluster(
+    truth: Sequence[bool],
+    seen: Sequence[bool],
+    clusters: Sequence,
+    name: str,
+    paper: float | None = None,
+) -> dict:
+    """``judged``, each view with its cluster interval (``clustered``)."""
+    out = judged(truth, seen, paper)
+    out["ground_truth"] = clustered(out["ground_truth"], truth, clusters, name)
+    out["perceived"] = clustered(out["perceived"], seen, clusters, name)
+    return out
+
+
 # What runs pooled together must share: the same experiment of the same paper, scenario.
 POOL_KEYS = ("experiment", "paper_experiment", "scenario")
 
@@ -118,6 +173,13 @@ def pool_results(runs: Sequence[tuple[str, dict]], mixed_graphs: bool = False) -
                 continue
             count, n = sum(p["count"] for p in parts), sum(p["n"] for p in parts)
             pooled[view] = _rate(count, n) | {"ci95": wilson_interval(count, n)}
+            if all("by_cluster" in p for p in parts):  # clusters of different seeds differ
+                by_cluster = [c for p in parts for c in p["by_cluster"]]
+                pooled[view] |= {
+                    "cluster": parts[0]["cluster"],
+                    "by_cluster": by_cluster,
+                    "ci95_cluster": cluster_interval(by_cluster),
+                }
         # Runs written before agreement was recorded do not say.
         parts = [e.get("agreement") for e in entries]
         if all(p is not None for p in parts):

@@ -17,7 +17,7 @@ from importlib import metadata
 from pathlib import Path
 
 from pps_drake.agent.methods import BY_NAME, GRASP_METHODS
-from pps_drake.experiments.results import pool_results, wilson_interval
+from pps_drake.experiments.results import cluster_interval, pool_results, wilson_interval
 from pps_drake.graph.store import GraphFileError, graph_summary
 from pps_drake.run_plan import FULL, LITERAL, OURS, exp6_graphs
 
@@ -185,7 +185,10 @@ def _counted(entry: dict | None) -> str:
     if entry is None:
         return "–"
     text = f"{entry['count']}/{entry['n']} = {_percent(entry['rate'])}"
-    if entry.get("ci95"):
+    if entry.get("ci95_cluster"):  # correlated trials: the interval by their clusters
+        low, high = entry["ci95_cluster"]
+        text += f" [{100 * low:.0f}, {100 * high:.0f}] by {entry['cluster']}"
+    elif entry.get("ci95"):
         low, high = entry["ci95"]
         text += f" [{100 * low:.0f}, {100 * high:.0f}]"
     return text
@@ -241,7 +244,8 @@ def verdict(ground_truth: dict | None, paper: float | None) -> tuple[str, str]:
         return "not comparable", "the paper gives no number"
     if not ground_truth or not ground_truth.get("n"):
         return "not comparable", "no trials"
-    low, high = ground_truth.get("ci95") or (ground_truth["rate"],) * 2
+    interval = ground_truth.get("ci95_cluster") or ground_truth.get("ci95")
+    low, high = interval or (ground_truth["rate"],) * 2
     if low > paper:
         return "above", "our whole 95% interval lies above the paper's number"
     if high < paper:
@@ -264,6 +268,15 @@ def fold_closed(metrics: dict) -> dict:
         n = sum(metrics[k][kind]["n"] for k in closed)
         rate = count / n if n else None
         folded[kind] = {"count": count, "n": n, "rate": rate, "ci95": wilson_interval(count, n)}
+        parts = [metrics[k][kind].get("by_cluster") for k in closed]
+        if all(parts) and len({len(p) for p in parts}) == 1:  # the same sources, in order
+            per_source = zip(*parts, strict=True)
+            by_cluster = [[sum(c) for c in zip(*rows, strict=True)] for rows in per_source]
+            folded[kind] |= {
+                "cluster": metrics[closed[0]][kind]["cluster"],
+                "by_cluster": by_cluster,
+                "ci95_cluster": cluster_interval(by_cluster),
+            }
     openings = [k.partition("@")[2] for k in closed]
     name = f"grasp@{openings[0]}-{openings[-1]}"
     rest = {k: m for k, m in metrics.items() if k not in closed}
@@ -331,9 +344,12 @@ def _verdicts(doc: Document, sections: list[tuple[str, str, dict, list]]) -> Non
     doc.heading(2, "Verdict")
     doc.para(
         "Every number the papers report, beside ours by ground truth (pooled over the seeds, "
-        "with its 95% Wilson interval). matches: the paper's number lies within our interval; "
-        "above, below: our whole interval lies above or below it. The note says where a "
-        "match is thinner than it looks."
+        "with its 95% Wilson interval; where trials come in correlated clusters, Experiment "
+        "1's repeats of one source trajectory or the wrist practice's offsets at one "
+        "placement, the interval is a bootstrap over whole clusters, named beside it). "
+        "matches: the paper's number lies within our interval; above, below: our whole "
+        "interval lies above or below it. The note says where a match is thinner than it "
+        "looks."
     )
     doc.table(["paper", "experiment", "metric", "paper's", "ours [95%]", "verdict", "note"], rows)
 
