@@ -66,3 +66,34 @@ def test_a_real_grasp_trial_never_reads_the_scenario():
     task = Task("grasp", opening=1.0, replay={"path": [0], "n_f": 1, "q_final": None})
     record = run_grasp_trial(setting, Knowledge(), task, ObjectPlacement(*BLOCK_XY, 0.0))
     assert record["target_pixels"] > 0 and record["end_iou"] > 0.8
+
+
+@pytest.mark.slow
+def test_the_grasp_planners_never_read_the_scenario():
+    """closed-loop, cosine-jacobian and wrist plan for real (eqs. 1-4, the servo's looks, the
+    wrist's sweep) on a graph of rendered percepts whose experimenter-only info is trapped."""
+    from test_grasp_servo import _local_graph
+
+    from pps_drake.graph.percepts import PerceptRenderer
+
+    scenario = LoadScenario("grasp")
+    scenario.objects = {}
+    plant = robot_plant(scenario)
+    q_home = np.array(scenario.initial_arm_position)
+    q_centre = gripper_down_at(plant, [0.75, 0.45, scenario.table_top_height + 0.10], q_home)
+    rng = np.random.default_rng(4)
+    graph = _local_graph(scenario, plant, PerceptRenderer(scenario), q_centre, rng)
+    tips = fingertip_positions(plant, graph.q)
+    block = ObjectPlacement(x=float(np.median(tips[:, 0])), y=float(np.median(tips[:, 1])), yaw=0.3)
+    home = int(np.argmax(np.linalg.norm(tips[:, :2] - tips[:, :2].mean(axis=0), axis=1)))
+    setting = GraspSetting(
+        scenario, _trapped(graph), home, np.zeros(2), np.ones(2), FeasibilityChecker(scenario)
+    )
+    for method in ("closed-loop", "cosine-jacobian", "wrist"):
+        task = Task("grasp", method=method, opening=1.0, wrist_offset=np.pi / 2)
+        record = run_grasp_trial(setting, Knowledge(), task, block)
+        assert record["plan"] is not None and record["plan"]["n_f"] is not None, method
+        if method == "cosine-jacobian":
+            assert record["plan"]["q_final"] is not None
+        else:
+            assert record.get("servo"), method  # the servo looked and stepped
