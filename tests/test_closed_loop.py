@@ -5,11 +5,18 @@ import numpy as np
 from helpers import fingertip_positions, gripper_down_at, robot_plant
 from test_grasp_agent import BLOCK_HEIGHT, BLOCK_XY, _chain_graph
 
-from pps_drake.agent.grasping import TargetView, refind_target, target_moved
+from pps_drake.agent.grasping import (
+    CLEAR_PX,
+    GraspPlanner,
+    TargetView,
+    refind_target,
+    target_moved,
+)
 from pps_drake.agent.knowledge import Knowledge
 from pps_drake.agent.perception import segment
 from pps_drake.experiments.grasp_trial import TARGET, GraspSetting, run_grasp_trial
 from pps_drake.experiments.world import trial_world
+from pps_drake.graph.pps_graph import CameraPercepts, PpsGraph
 from pps_drake.graph.sampling import FeasibilityChecker
 from pps_drake.perception.masks import colour_of, gripper_segment
 from pps_drake.planning.grasp import best_aligned_edge
@@ -113,3 +120,61 @@ def test_an_edge_already_tried_is_left_out_of_the_next_choice():
     other = best_aligned_edge([2], neighbours, centres, fingers, c_t, exclude=[(1, 2)])
     assert other is not None and other[:2] == (3, 2)
     assert best_aligned_edge([2], neighbours, centres, fingers, c_t, [(1, 2), (3, 2)]) is None
+
+
+def _corridor_graph(n_p_arm_near: bool) -> tuple[PpsGraph, TargetView]:
+    """Five nodes on 20 x 20 images: home 0; node 1, a short way to n_p whose stored arm
+    lies over the target at its depth; node 2, a longer way clear of it; n_p 3 beside the
+    target (its arm 2 px off it when ``n_p_arm_near``); n_f 4, its gripper on the target."""
+    shape = (5, 20, 20)
+    gripper, robot = np.zeros(shape, bool), np.zeros(shape, bool)
+    depth = np.full(shape, 2.0, np.float32)
+    target = np.zeros(shape[1:], bool)
+    target[8:12, 8:12] = True
+    robot[1, 6:14, 6:14] = True  # over the target
+    robot[2, 0:3, 0:3] = True
+    if n_p_arm_near:
+        robot[3, 8:12, 14:18] = True
+    else:
+        robot[3, 0:3, 16:19] = True
+    gripper[3, 2:6, 8:12] = True  # above the target
+    gripper[4, 6:10, 8:12] = True  # on its top
+    for n in range(5):
+        depth[n][gripper[n] | robot[n]] = 1.0
+    centres = np.array([[2, 2, 1.2], [10, 10, 1.0], [1, 1, 1.3], [10, 4, 1.0], [10, 8, 1.0]])
+    fingers = np.array([[0, 4, 0.0]] * 5)  # pointing down the image, towards the target
+    percepts = CameraPercepts(
+        rgb=np.zeros((*shape, 3), np.uint8),
+        gripper=gripper,
+        robot=robot,
+        swept=None,
+        depth=depth,
+        hand_centre=centres,
+        finger=fingers,
+    )
+    q = np.zeros((5, 7))
+    q[1, 0], q[2, 1], q[3, 0], q[4, 0] = 1.0, 1.5, 2.0, 2.5
+    q[2, 0] = 0.5
+    pairs = [(0, 1), (1, 3), (0, 2), (2, 3), (3, 4)]
+    edges = np.array(sorted(pairs + [(j, i) for i, j in pairs]))
+    graph = PpsGraph(q=q, edges=edges, cameras={"camera0": percepts}, info=None)
+    target_depth = np.full(shape[1:], 2.0, np.float32)
+    target_depth[target] = 1.0
+    return graph, TargetView.from_image(target, target_depth)
+
+
+def test_the_path_to_n_p_keeps_the_arm_off_the_target():
+    for near_n_p in (False, True):
+        graph, target = _corridor_graph(near_n_p)
+        planner = GraspPlanner(graph, "camera0")
+        # The paper's cosine method takes the cheaper way, over the target.
+        assert planner.plan(0, target, "cosine").path == [0, 1, 3]
+        # closed-loop goes round it, and may end at an n_p whose arm lies beside it.
+        plan = planner.plan(0, target, "closed-loop")
+        assert plan.path == [0, 2, 3] and plan.n_f == 4 and plan.info["clear_path"] is True
+        assert CLEAR_PX >= 2
+    # With no clear way round, it takes the graph's own path and says so.
+    graph, target = _corridor_graph(False)
+    graph.edges = np.array([e for e in graph.edges if 2 not in e])
+    plan = GraspPlanner(graph, "camera0").plan(0, target, "closed-loop")
+    assert plan.path == [0, 1, 3] and plan.info["clear_path"] is False

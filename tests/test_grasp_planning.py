@@ -211,6 +211,9 @@ def test_tip_points_lie_half_a_finger_vector_ahead():
     tips = g.tip_points(c, v)
     assert tips[0] == pytest.approx([12.0, 19.0, 1.05])
     assert np.isnan(tips[1, 0])
+    ends = g.finger_ends(c, v)  # eq. 4's point: as far again beyond the tips' centre
+    assert ends[0] == pytest.approx([14.0, 18.0, 1.1])
+    assert ends[0] - tips[0] == pytest.approx(tips[0] - c[0])
 
 
 def test_servo_steps_converge_where_one_eq4_step_misses():

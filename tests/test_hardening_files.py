@@ -352,6 +352,7 @@ def test_reproduce_adopts_an_empty_folder_or_one_it_began():
         check_adoptable(out, steps)
 
 
+@pytest.mark.slow
 def test_damaged_inputs_are_refused_in_one_line_and_left_as_they_were(tmp_path, tiny_graph):  # noqa: F811
     """Issue 45, class 9: a build checkpoint sqlite cannot read, a scenario that is not UTF-8
     or nested past any scenario, out-of-range numbers, a graph whose attributes are

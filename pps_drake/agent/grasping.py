@@ -34,6 +34,7 @@ from pps_drake.planning.grasp import (
     approach_features,
     depth_scale,
     final_node,
+    finger_ends,
     held_out_error,
     jacobian_nodes,
     jacobian_target,
@@ -68,6 +69,7 @@ TARGET_SEARCH_PX = 6  # the target is sought this near its last mask
 TARGET_LEFT = 0.5  # share of its last mask's unoccluded pixels that left: it has moved
 REAIM_SHARE = 0.6  # re-aim only where this share of the target's first area is seen
 MIN_SEEN = 5  # pixels of the target's last mask the gripper leaves uncovered, to judge a move
+CLEAR_PX = 6  # pixels around the target that a clear path's stored arm keeps out of
 APPROACH_TOP = 10  # the best final edges by eq. 3 among which a trusted approach model chooses
 # The wrist sweep of ``wrist`` at the stand-off: looks at these turns of the wrist joint.
 WRIST_SWEEP = tuple(np.radians(np.arange(0, 180, 30)))
@@ -153,6 +155,8 @@ class GraspPlanner:
         # The fingertip halves' centres, which the closed-loop final move brings to c_t, and
         # the nodes where their Jacobian is defined (made on first use).
         self.tips = scaled(tip_points(centres, percepts.finger), self.k)
+        # The fingers' ends, between which the break beam lies: eq. 4's point (made on use).
+        self._ends: np.ndarray | None = None
         self._n_j_tips: np.ndarray | None = None
         self._wrist: int | None = None
         self._jacobian_errors: dict[int, float] = {}
@@ -205,11 +209,22 @@ class GraspPlanner:
             plan = GraspPlan("baseline", path[:-1], n_f, None, len(nodes), base)
             return self._describe(plan, target)
         c_t = scaled(target.centre, self.k)
+        if BY_NAME[method].clear_path:
+            clear = self.clear_paths(start, target, nodes)
+            base["clear_path"] = clear is not None
+            if clear is not None:
+                lengths, paths = clear
 
         def reachable_neighbours(n: int) -> np.ndarray:
             return np.array([m for m in self._neighbours[n] if m in lengths], int)
 
         edges = aligned_edges(nodes, reachable_neighbours, self.centres, self.fingers, c_t, exclude)
+        if not edges and base.get("clear_path"):  # no clear way to any n_p: the graph's own
+            base["clear_path"] = False
+            lengths, paths = nx.single_source_dijkstra(self.topology, start, weight="weight")
+            edges = aligned_edges(
+                nodes, reachable_neighbours, self.centres, self.fingers, c_t, exclude
+            )
         if not edges:
             return None
         n_p, n_f, value = edges[0]
@@ -225,19 +240,61 @@ class GraspPlanner:
             plan.q_final, plan.info["jacobian_node"] = self._jacobian_final(n_p, target.centre)
         return self._describe(plan, target)
 
+    def clear_paths(
+        self, start: int, target: TargetView, candidates: np.ndarray
+    ) -> tuple[dict, dict] | None:
+        """Least-cost paths from ``start`` that keep the hand and arm off the target (ours)
+        until their last node: through no candidate final node (its stored gripper meets
+        the target, §IV) and no node whose stored image of the rest of the arm meets the
+        target's mask, dilated by CLEAR_PX, at overlapping depths (the same test, asked of
+        the arm); ``start`` excepted. A path through such a node sweeps the block from its
+        place before the final move begins. A left-out node other than a candidate may
+        still end a path, one edge from a clear node: n_p lies beside the target. (lengths,
+        paths) as ``networkx.single_source_dijkstra`` gives them; None when no node is left
+        out."""
+        around = near(target.mask, CLEAR_PX)
+        arm, _ = reach_candidates(self.percepts.robot, self.percepts.depth, around, target.depth)
+        final = set(np.asarray(candidates).tolist())
+        blocked = (set(arm.tolist()) | final) - {start}
+        if not blocked:
+            return None
+        free = self.topology.subgraph(n for n in self.topology if n not in blocked)
+        lengths, paths = nx.single_source_dijkstra(free, start, weight="weight")
+        for b in blocked - final:
+            ways = [
+                (lengths[m] + self.graph.node_distance(m, b), m)
+                for m in self._neighbours[b]
+                if m in lengths
+            ]
+            if ways:
+                length, m = min(ways)
+                lengths[b], paths[b] = length, [*paths[m], b]
+        return lengths, paths
+
     def _jacobian_final(self, n_p: int, c_t: np.ndarray) -> tuple[np.ndarray, int]:
-        """q_p + v_pt Ĵ(n_p)⁺ (eq. 4), the hand's point the grippers' centre: "the center of
-        mass of the grippers" of the grasp paper's Fig. 1, the fingertip halves' centre
-        (``tips``), which the move brings onto the target's centre c_t. (The whole gripper's
-        centroid lies behind the fingers, towards the wrist: brought onto c_t, it drives the
-        fingertips past the target into the table.) Ĵ, the tips' local Jacobian, at n_p or,
-        where n_p ∉ N_J, at the nearest node of N_J in joint space (§V.D)."""
+        """q_p + v_pt Ĵ(n_p)⁺ (eq. 4), the hand's point the fingers' ends, c + v (``ends``):
+        where the break beam lies between them, which the move brings onto the target's
+        centre c_t, so that the fingers stand on either side of it. (The paper's hand point,
+        "the center of mass of the grippers" of its Fig. 1, lies behind the fingers' ends:
+        brought onto c_t, as the whole gripper's centroid or the fingertip halves' centre,
+        it drives the fingers past the target into the table.) Ĵ, the ends' local
+        Jacobian, at n_p or, where n_p ∉ N_J, at the nearest node of N_J in joint space
+        (§V.D)."""
         q = self.graph.q
         n_j = self.n_j_tips
         node = n_p if n_p in set(n_j.tolist()) else self._nearest(n_j, q[n_p])
-        J = node_jacobian(q, self.tips, node, self._neighbours[node])
-        v_pt = scaled(c_t, self.k) - self.tips[n_p]
+        J = node_jacobian(q, self.ends, node, self._neighbours[node])
+        v_pt = scaled(c_t, self.k) - self.ends[n_p]
         return jacobian_target(q[n_p], v_pt, J, self.lower, self.upper), node
+
+    @property
+    def ends(self) -> np.ndarray:
+        """The fingers' ends c_i + v_i of every node (scaled (u, v, d),
+        ``planning.grasp.finger_ends``)."""
+        if self._ends is None:
+            percepts = self.percepts
+            self._ends = scaled(finger_ends(percepts.hand_centre, percepts.finger), self.k)
+        return self._ends
 
     def approach(self, n_p: int, n_f: int, c_t: np.ndarray) -> np.ndarray:
         """The APPROACH_FEATURES of the final edge e(n_p, n_f) towards c_t (scaled)."""

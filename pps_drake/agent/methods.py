@@ -38,6 +38,8 @@ class GraspMethod:
       nothing beyond the adopted opening); ``--method all`` leaves the method out until then.
     - ``retries``: final-edge attempts after the first that one that ends without the
       reflex may make (0: one attempt, as every method of the paper).
+    - ``clear_path``: the path to n_p keeps the arm's stored images off the target
+      (``agent.grasping.GraspPlanner.clear_paths``).
     """
 
     name: str
@@ -47,6 +49,7 @@ class GraspMethod:
     departure: str | None = None
     needs: str | None = None
     retries: int = 0
+    clear_path: bool = False
 
     @property
     def ours(self) -> bool:
@@ -100,11 +103,13 @@ GRASP_METHODS = (
         "ours: the servo closed on hand and target (re-aimed at every look, halted by the "
         "beam, retried)",
         "servo",
-        departure="closed-loop (ours): cosine-servo re-aimed at the target as it is seen at "
-        "every look (found again by its colour), the arm halted when the beam breaks, and, "
-        "when an attempt ends without the reflex, a back-off to n_p and a new final edge, "
-        "twice at most.",
+        departure="closed-loop (ours): cosine-servo along a path to n_p that keeps the arm's "
+        "stored images off the target, re-aimed at the target as it is seen at every look "
+        "(found again by its colour), the arm halted when the beam breaks, and, when an "
+        "attempt ends without the reflex, a back-off to n_p and a new final edge, twice at "
+        "most.",
         retries=2,
+        clear_path=True,
     ),
 )
 """In the order Experiment 2 runs them, and its results and figures list them."""

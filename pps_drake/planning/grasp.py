@@ -341,6 +341,14 @@ def tip_points(centres: np.ndarray, fingers: np.ndarray) -> np.ndarray:
     return np.asarray(centres, dtype=np.float64) + 0.5 * np.asarray(fingers, dtype=np.float64)
 
 
+def finger_ends(centres: np.ndarray, fingers: np.ndarray) -> np.ndarray:
+    """The fingers' ends c_i + v_i of each hand ((N,3) or (3,), (u, v, d)): half a finger
+    vector beyond the fingertip half's centre (``tip_points``), where the gripper segment
+    ends and the break beam crosses between the pads. Eq. 4 brings this point onto the
+    target's centre (``agent.grasping.GraspPlanner``)."""
+    return np.asarray(centres, dtype=np.float64) + np.asarray(fingers, dtype=np.float64)
+
+
 def servo_step(
     q: np.ndarray,
     seen: np.ndarray,

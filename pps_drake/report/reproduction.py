@@ -82,10 +82,16 @@ DEPARTURES = [
     "The synchronous features: a move meets an object in two cameras or more only if it "
     "covers the object in them at the same moment.",
     "Naive Bayes's planning model is tempered (a temperature fitted by cross-validation).",
-    "The grasp graph is babbled around the arm's natural postures (the Learning Graph's), each "
-    "joint moved by a normal step of 0.35 rad, where the depth camera sees the hand near the "
-    "surface beneath it (natural-near-surface), and joins nodes closer than 0.57 rad; the "
-    "paper's graph came from the reach work's babbling.",
+    "The grasp graph is babbled around the Learning Graph's nine postures (the reach paper's "
+    "experimenter-guided poses, solved here with the gripper pointing down 2 cm above the "
+    "table), each joint moved by a normal step of 0.35 rad, where the depth camera sees the "
+    "hand near the surface beneath it (natural-near-surface), and joins nodes closer than "
+    "0.57 rad; the paper's graph came from the reach work's babbling. The grasp graph "
+    "inherits the downward hand; a graph babbled over the whole joint box has not been run "
+    "through the grasp chain with the current agent.",
+    "Eq. 4 brings the fingers' ends (c + v of the segmented gripper, where the break beam "
+    "crosses) onto the target's centre, with their local Jacobian; the paper's hand point, "
+    "the gripper's centre of mass, drove our fingers into the table in every trial.",
     "The grasp scenario's fingers press with the Baxter URDF's effort limit (a stiffer finger "
     "gain than the reach scenario's), so that a block between them does not slide out as the "
     "arm retreats.",
