@@ -18,8 +18,8 @@ from pps_drake.experiments.grasp_trial import TARGET, GraspSetting, run_grasp_tr
 from pps_drake.experiments.world import trial_world
 from pps_drake.graph.pps_graph import CameraPercepts, PpsGraph
 from pps_drake.graph.sampling import FeasibilityChecker
-from pps_drake.perception.masks import colour_of, gripper_segment
-from pps_drake.planning.grasp import best_aligned_edge
+from pps_drake.perception.masks import colour_of, gripper_segment, near
+from pps_drake.planning.grasp import best_aligned_edge, reach_candidates
 from pps_drake.scenario import LoadScenario, ObjectPlacement
 from pps_drake.systems.pps_agent import DECISION_PERIOD, Task
 
@@ -141,6 +141,8 @@ def _corridor_graph(n_p_arm_near: bool) -> tuple[PpsGraph, TargetView]:
     gripper[4, 6:10, 8:12] = True  # on its top
     for n in range(5):
         depth[n][gripper[n] | robot[n]] = 1.0
+    if n_p_arm_near:  # beside the target on the table, at the depth seen there now
+        depth[3][robot[3]] = 2.0
     centres = np.array([[2, 2, 1.2], [10, 10, 1.0], [1, 1, 1.3], [10, 4, 1.0], [10, 8, 1.0]])
     fingers = np.array([[0, 4, 0.0]] * 5)  # pointing down the image, towards the target
     percepts = CameraPercepts(
@@ -172,7 +174,11 @@ def test_the_path_to_n_p_keeps_the_arm_off_the_target():
         # closed-loop goes round it, and may end at an n_p whose arm lies beside it.
         plan = planner.plan(0, target, "closed-loop")
         assert plan.path == [0, 2, 3] and plan.n_f == 4 and plan.info["clear_path"] is True
-        assert CLEAR_PX >= 2
+        around = near(target.mask, CLEAR_PX)
+        met, _ = reach_candidates(
+            graph.cameras["camera0"].robot, graph.cameras["camera0"].depth, around, target.depth
+        )
+        assert (3 in met.tolist()) is near_n_p  # left out of the way, yet it ends the path
     # With no clear way round, it takes the graph's own path and says so.
     graph, target = _corridor_graph(False)
     graph.edges = np.array([e for e in graph.edges if 2 not in e])

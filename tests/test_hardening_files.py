@@ -395,12 +395,17 @@ def test_damaged_inputs_are_refused_in_one_line_and_left_as_they_were(tmp_path, 
 
 
 def test_output_into_a_closed_pipe_or_a_full_disk_ends_without_a_traceback(tiny_graph):  # noqa: F811
+    import os
+
     command = [sys.executable, "-m", "pps_drake.cli", "graph-info", str(tiny_graph)]
-    piped = subprocess.run(
-        " ".join(f"'{c}'" for c in command) + " | head -c 10", shell=True, capture_output=True,
-        text=True, timeout=300,
-    )  # fmt: skip
-    assert "Traceback" not in piped.stderr and len(piped.stdout) == 10, piped.stderr
+    read, write = os.pipe()
+    os.close(read)  # the reader has gone (``| head`` done): every write fails, EPIPE
+    try:
+        piped = subprocess.run(command, stdout=write, stderr=subprocess.PIPE, text=True)
+    finally:
+        os.close(write)
+    assert piped.returncode == 1, piped.stderr
+    assert "Traceback" not in piped.stderr and "BrokenPipe" not in piped.stderr, piped.stderr
     with open("/dev/full", "w") as full:
         result = subprocess.run(command, stdout=full, stderr=subprocess.PIPE, text=True)
     assert result.returncode == 1 and "Traceback" not in result.stderr, result.stderr

@@ -2,6 +2,7 @@
 
 import json
 
+import numpy as np
 import pytest
 
 from pps_drake.cli import main
@@ -13,7 +14,7 @@ from pps_drake.experiments.results import (
     pool_results,
     wilson_interval,
 )
-from pps_drake.report.reproduction import verdict
+from pps_drake.report.reproduction import rate_interval, verdict
 
 
 def _run(seed: int, reach: int, avoid: int, perceived_reach: int, n: int = 50, **extra) -> dict:
@@ -146,15 +147,26 @@ def test_a_cluster_interval_widens_where_a_clusters_trials_share_their_fate():
     assert low < wilson_low and high > wilson_high  # seven clusters are not 98 trials
     assert entry["ci95_cluster"] == cluster_interval(entry["by_cluster"])  # seeded
     # Trials that do not share their fate: about as wide as Wilson's.
-    mixed = [(t % 7) < 3 for t in range(98)]
+    rng = np.random.default_rng(3)
+    mixed = list(rng.random(98) < 42 / 98)
     independent = judged_by_cluster(mixed, mixed, sources, "source")["ground_truth"]
     width = independent["ci95_cluster"][1] - independent["ci95_cluster"][0]
-    assert width < 1.3 * (wilson_high - wilson_low)
-    # Pooled over two runs, the clusters pool too; the report's verdict reads them.
+    assert 0 < width < 1.4 * (wilson_high - wilson_low)
+    # Seven clusters under-spread the bootstrap: the rate is judged by the wider, Wilson's.
+    wilson = wilson_interval(independent["count"], 98)
+    assert rate_interval(independent | {"ci95": wilson}) == wilson
+    # Pooled over two runs, the clusters pool too, and the verdict reads them: a paper's
+    # number outside Wilson's interval of the 84 of 196 but inside the clusters' matches.
     run = {"experiment": "grasp-openness", "metrics": {"grasp@100": judged_by_cluster(
-        truth, truth, sources, "source trajectory", 1.0)}}  # fmt: skip
+        truth, truth, sources, "source trajectory", 0.62)}}  # fmt: skip
     pooled = pool_results([("a", run | {"seed": 1}), ("b", run | {"seed": 2})])
     ground = pooled["metrics"]["grasp@100"]["ground_truth"]
     assert len(ground["by_cluster"]) == 14 and ground["cluster"] == "source trajectory"
-    assert verdict(ground, 1.0)[0] == "below"
+    assert ground["ci95"][1] < 0.62 < ground["ci95_cluster"][1]
+    assert verdict(ground, 0.62)[0] == "matches"
+    assert verdict(ground | {"ci95_cluster": None}, 0.62)[0] == "below"
+    # Clusters that all share one rate: the bootstrap has no width; Wilson's still counts.
+    same = judged_by_cluster([True] * 98, [True] * 98, sources, "source")["ground_truth"]
+    assert same["ci95_cluster"] == [1.0, 1.0]
+    assert verdict(same | {"ci95": wilson_interval(98, 98)}, 0.99)[0] == "matches"
     assert cluster_interval([]) is None

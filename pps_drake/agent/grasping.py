@@ -260,11 +260,12 @@ class GraspPlanner:
             return None
         free = self.topology.subgraph(n for n in self.topology if n not in blocked)
         lengths, paths = nx.single_source_dijkstra(free, start, weight="weight")
-        for b in blocked - final:
+        clear = dict(lengths)  # a left-out node ends a path; it never leads on to another
+        for b in sorted(blocked - final):
             ways = [
-                (lengths[m] + self.graph.node_distance(m, b), m)
+                (clear[m] + self.graph.node_distance(m, b), int(m))
                 for m in self._neighbours[b]
-                if m in lengths
+                if m in clear
             ]
             if ways:
                 length, m = min(ways)

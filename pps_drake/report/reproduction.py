@@ -90,8 +90,9 @@ DEPARTURES = [
     "inherits the downward hand; a graph babbled over the whole joint box has not been run "
     "through the grasp chain with the current agent.",
     "Eq. 4 brings the fingers' ends (c + v of the segmented gripper, where the break beam "
-    "crosses) onto the target's centre, with their local Jacobian; the paper's hand point, "
-    "the gripper's centre of mass, drove our fingers into the table in every trial.",
+    "crosses) onto the target's centre, with their local Jacobian; the paper moves the "
+    "gripper segment's centre of mass, which drove our fingers into the table in all 40 "
+    "trials at a development seed (and the fingertip halves' centre in all 120 at three).",
     "The grasp scenario's fingers press with the Baxter URDF's effort limit (a stiffer finger "
     "gain than the reach scenario's), so that a block between them does not slide out as the "
     "arm retreats.",
@@ -191,13 +192,23 @@ def _counted(entry: dict | None) -> str:
     if entry is None:
         return "–"
     text = f"{entry['count']}/{entry['n']} = {_percent(entry['rate'])}"
-    if entry.get("ci95_cluster"):  # correlated trials: the interval by their clusters
-        low, high = entry["ci95_cluster"]
-        text += f" [{100 * low:.0f}, {100 * high:.0f}] by {entry['cluster']}"
-    elif entry.get("ci95"):
-        low, high = entry["ci95"]
+    interval = rate_interval(entry)
+    if interval:
+        low, high = interval
         text += f" [{100 * low:.0f}, {100 * high:.0f}]"
+        if entry.get("ci95_cluster"):
+            text += f" by {entry['cluster']}"
     return text
+
+
+def rate_interval(entry: dict) -> list[float] | None:
+    """The 95% interval a rate is judged by: Wilson's, or for trials in correlated clusters
+    the wider of Wilson's and the cluster bootstrap's (the bootstrap alone has no width
+    when every cluster shares one rate, every source grasping at 100 % open, say)."""
+    wilson, cluster = entry.get("ci95"), entry.get("ci95_cluster")
+    if wilson and cluster:
+        return [min(wilson[0], cluster[0]), max(wilson[1], cluster[1])]
+    return cluster or wilson
 
 
 def _seed_folders(root: Path, paper: str) -> list[tuple[int, Path]]:
@@ -250,8 +261,7 @@ def verdict(ground_truth: dict | None, paper: float | None) -> tuple[str, str]:
         return "not comparable", "the paper gives no number"
     if not ground_truth or not ground_truth.get("n"):
         return "not comparable", "no trials"
-    interval = ground_truth.get("ci95_cluster") or ground_truth.get("ci95")
-    low, high = interval or (ground_truth["rate"],) * 2
+    low, high = rate_interval(ground_truth) or (ground_truth["rate"],) * 2
     if low > paper:
         return "above", "our whole 95% interval lies above the paper's number"
     if high < paper:
