@@ -209,6 +209,7 @@ class GraspPlanner:
             plan = GraspPlan("baseline", path[:-1], n_f, None, len(nodes), base)
             return self._describe(plan, target)
         c_t = scaled(target.centre, self.k)
+        graph_paths = lengths, paths
         if BY_NAME[method].clear_path:
             clear = self.clear_paths(start, target, nodes)
             base["clear_path"] = clear is not None
@@ -221,7 +222,7 @@ class GraspPlanner:
         edges = aligned_edges(nodes, reachable_neighbours, self.centres, self.fingers, c_t, exclude)
         if not edges and base.get("clear_path"):  # no clear way to any n_p: the graph's own
             base["clear_path"] = False
-            lengths, paths = nx.single_source_dijkstra(self.topology, start, weight="weight")
+            lengths, paths = graph_paths
             edges = aligned_edges(
                 nodes, reachable_neighbours, self.centres, self.fingers, c_t, exclude
             )

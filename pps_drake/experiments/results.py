@@ -94,7 +94,12 @@ def clustered(entry: dict | None, outcomes: Sequence[bool], clusters: Sequence, 
     for outcome, cluster in zip(outcomes, clusters, strict=True):
         count, n = order.get(cluster, (0, 0))
         order[cluster] = (count + bool(outcome), n + 1)
-    by_cluster = [list(v) for v in order.values()]
+    return with_clusters(entry, [list(v) for v in order.values()], name)
+
+
+def with_clusters(entry: dict, by_cluster: list, name: str) -> dict:
+    """``entry`` with its trials' clusters: (count, n) per cluster ``by_cluster``, the
+    clusters' ``name`` and their interval ``ci95_cluster`` (``cluster_interval``)."""
     return entry | {
         "cluster": name,
         "by_cluster": by_cluster,
@@ -175,11 +180,7 @@ def pool_results(runs: Sequence[tuple[str, dict]], mixed_graphs: bool = False) -
             pooled[view] = _rate(count, n) | {"ci95": wilson_interval(count, n)}
             if all("by_cluster" in p for p in parts):  # clusters of different seeds differ
                 by_cluster = [c for p in parts for c in p["by_cluster"]]
-                pooled[view] |= {
-                    "cluster": parts[0]["cluster"],
-                    "by_cluster": by_cluster,
-                    "ci95_cluster": cluster_interval(by_cluster),
-                }
+                pooled[view] = with_clusters(pooled[view], by_cluster, parts[0]["cluster"])
         # Runs written before agreement was recorded do not say.
         parts = [e.get("agreement") for e in entries]
         if all(p is not None for p in parts):

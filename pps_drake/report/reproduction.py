@@ -17,7 +17,7 @@ from importlib import metadata
 from pathlib import Path
 
 from pps_drake.agent.methods import BY_NAME, GRASP_METHODS
-from pps_drake.experiments.results import cluster_interval, pool_results, wilson_interval
+from pps_drake.experiments.results import pool_results, wilson_interval, with_clusters
 from pps_drake.graph.store import GraphFileError, graph_summary
 from pps_drake.run_plan import FULL, LITERAL, OURS, exp6_graphs
 
@@ -288,11 +288,8 @@ def fold_closed(metrics: dict) -> dict:
         if all(parts) and len({len(p) for p in parts}) == 1:  # the same sources, in order
             per_source = zip(*parts, strict=True)
             by_cluster = [[sum(c) for c in zip(*rows, strict=True)] for rows in per_source]
-            folded[kind] |= {
-                "cluster": metrics[closed[0]][kind]["cluster"],
-                "by_cluster": by_cluster,
-                "ci95_cluster": cluster_interval(by_cluster),
-            }
+            name = metrics[closed[0]][kind]["cluster"]
+            folded[kind] = with_clusters(folded[kind], by_cluster, name)
     openings = [k.partition("@")[2] for k in closed]
     name = f"grasp@{openings[0]}-{openings[-1]}"
     rest = {k: m for k, m in metrics.items() if k not in closed}
@@ -362,7 +359,7 @@ def _verdicts(doc: Document, sections: list[tuple[str, str, dict, list]]) -> Non
         "Every number the papers report, beside ours by ground truth (pooled over the seeds, "
         "with its 95% Wilson interval; where trials come in correlated clusters, Experiment "
         "1's repeats of one source trajectory or the wrist practice's offsets at one "
-        "placement, the interval is a bootstrap over whole clusters, named beside it). "
+        "placement, the wider of that and a bootstrap over whole clusters, named beside it). "
         "matches: the paper's number lies within our interval; above, below: our whole "
         "interval lies above or below it. The note says where a match is thinner than it "
         "looks."
