@@ -256,3 +256,40 @@ def test_the_retreat_goes_back_until_the_hand_is_seen_clear_of_the_target():
     unseen = path.copy()
     unseen[2] = np.nan
     assert retreat_index(unseen, target, min_px=12) == 2  # a hand out of view is clear of it
+
+
+def test_the_planners_eq4_brings_the_fingers_ends_onto_the_target():
+    """GraspPlanner's eq.-4 move for a hand whose image is linear in q: the fingers' ends
+    c + v land on c_t, where the hand's centre c (the paper's point) stays a finger vector
+    short of it."""
+    from pps_drake.agent.grasping import GraspPlanner
+    from pps_drake.graph.pps_graph import CameraPercepts, PpsGraph
+
+    rng = np.random.default_rng(7)
+    n = 40
+    q = rng.uniform(-0.5, 0.5, size=(n, 7))
+    A = rng.normal(scale=20.0, size=(7, 3)) * [1.0, 1.0, 0.01]  # pixels and metres per rad
+    B = rng.normal(scale=2.0, size=(7, 3)) * [1.0, 1.0, 0.01]
+    centres = q @ A + [80.0, 60.0, 1.2]
+    fingers = q @ B + [0.0, 6.0, 0.02]
+    shape = (n, 4, 4)
+    percepts = CameraPercepts(
+        rgb=np.zeros((*shape, 3), np.uint8),
+        gripper=np.ones(shape, bool),
+        robot=np.ones(shape, bool),
+        swept=None,
+        depth=np.ones(shape, np.float32),
+        hand_centre=centres,
+        finger=fingers,
+    )
+    edges = np.array([(i, j) for i in range(n) for j in range(n) if i != j])
+    graph = PpsGraph(q=q, edges=edges, cameras={"camera0": percepts}, info=None)
+    planner = GraspPlanner(graph, "camera0")
+    c_t = (q[0] + 0.05) @ (A + B) + [80.0, 66.0, 1.22]  # the ends' image near n_p's
+    q_final, node = planner._jacobian_final(0, c_t)
+    assert node == 0  # n_p has a local model of its own
+    k = planner.k
+    ends = g.scaled(q_final @ (A + B) + [80.0, 6.0 + 60.0, 1.22], k)
+    np.testing.assert_allclose(ends, g.scaled(c_t, k), atol=1e-6)
+    centre = g.scaled(q_final @ A + [80.0, 60.0, 1.2], k)
+    assert np.linalg.norm(centre - g.scaled(c_t, k)) > 1.0
