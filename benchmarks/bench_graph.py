@@ -19,8 +19,9 @@ import numpy as np
 
 from pps_drake.graph.build import SAMPLING, BuildSettings, build_graph
 from pps_drake.graph.percepts import FRAME_STEP, PerceptRenderer, kinematic_swept
-from pps_drake.graph.sampling import FeasibilityChecker, knn_edges, sample_nodes
-from pps_drake.scenario import LoadScenario
+from pps_drake.graph.sampling import knn_edges, sample_nodes
+from pps_drake.workcell.collision import FeasibilityChecker
+from pps_drake.workcell.scenario import LoadScenario
 
 
 def _timed(function, *args):

@@ -28,12 +28,12 @@ import networkx as nx
 import numpy as np
 
 from pps_drake.agent.knowledge import load_knowledge
-from pps_drake.experimenter import stand_in_views
 from pps_drake.experiments.common import setting_for
 from pps_drake.graph.pps_graph import PpsGraph
 from pps_drake.graph.store import load_graph
 from pps_drake.learning.edge_index import EdgeIndex
 from pps_drake.planning.reach_avoid import plan_reach
+from pps_drake.workcell.experimenter import stand_in_views
 
 RADIUS = 4  # px: about the green cube's size in these cameras
 

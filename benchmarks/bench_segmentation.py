@@ -17,10 +17,17 @@ import argparse
 
 import numpy as np
 
-from pps_drake.graph.sampling import FeasibilityChecker, sample_nodes
+from pps_drake.graph.sampling import sample_nodes
 from pps_drake.perception.masks import gripper_segment, iou, robot_segments
-from pps_drake.scenario import LoadScenario
-from pps_drake.workcell import GRIPPER_BODIES, ROBOT, FixDefaultCommands, GetPlant, MakeWorkcell
+from pps_drake.workcell.collision import FeasibilityChecker
+from pps_drake.workcell.scenario import LoadScenario
+from pps_drake.workcell.workcell import (
+    GRIPPER_BODIES,
+    ROBOT,
+    FixDefaultCommands,
+    GetPlant,
+    MakeWorkcell,
+)
 
 
 def measure(name: str, samples: int, seed: int = 0) -> dict[tuple[str, str], list[float]]:

@@ -10,9 +10,9 @@ import time
 import numpy as np
 from pydrake.systems.analysis import Simulator
 
-from pps_drake.scenario import LoadScenario
-from pps_drake.sim import MakeScriptedSimulation
-from pps_drake.workcell import FixDefaultCommands, MakeWorkcell
+from pps_drake.workcell.scenario import LoadScenario
+from pps_drake.workcell.sim import MakeScriptedSimulation
+from pps_drake.workcell.workcell import FixDefaultCommands, MakeWorkcell
 
 
 def _rate(count: int, seconds: float) -> str:

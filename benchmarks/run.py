@@ -40,7 +40,7 @@ from pps_drake.experiments import reach_avoid
 from pps_drake.graph.build import BuildSettings, build_graph
 from pps_drake.graph.store import load_graph
 from pps_drake.learning.edge_index import EdgeIndex
-from pps_drake.scenario import LoadScenario
+from pps_drake.workcell.scenario import LoadScenario
 
 AGENT = Path(__file__).parent.parent / "results/reach/seed1201/agent_exp6.json"
 SIZES = (1, 3, 10, 30)  # copies of the 1001-node graph

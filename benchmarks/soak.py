@@ -29,7 +29,7 @@ from pps_drake.experiments.common import experiment_objects, setting_for
 from pps_drake.graph.build import BuildSettings, build_graph
 from pps_drake.graph.store import load_graph
 from pps_drake.learning.events import camera_thresholds, edge_bump
-from pps_drake.scenario import LoadScenario
+from pps_drake.workcell.scenario import LoadScenario
 
 MAX_GROWTH_MB = 100.0  # resident memory growth allowed from the first report to the last
 

@@ -17,11 +17,11 @@ __version__ = "0.1.0"
 # Public name -> the module that defines it.
 _EXPORTS = {
     # The workcell (docs/python.md, "The workcell").
-    "Scenario": "pps_drake.scenario",
-    "ObjectPlacement": "pps_drake.scenario",
-    "LoadScenario": "pps_drake.scenario",
-    "MakeWorkcell": "pps_drake.workcell",
-    "FixDefaultCommands": "pps_drake.workcell",
+    "Scenario": "pps_drake.workcell.scenario",
+    "ObjectPlacement": "pps_drake.workcell.scenario",
+    "LoadScenario": "pps_drake.workcell.scenario",
+    "MakeWorkcell": "pps_drake.workcell.workcell",
+    "FixDefaultCommands": "pps_drake.workcell.workcell",
     # The PPS Graph and planning a reach.
     "PpsGraph": "pps_drake.graph.pps_graph",
     "load_graph": "pps_drake.graph.store",
@@ -80,9 +80,9 @@ if TYPE_CHECKING:  # for type checkers and editors; at run time ``__getattr__`` 
     from pps_drake.graph.store import load_graph
     from pps_drake.learning.edge_index import EdgeIndex
     from pps_drake.planning.reach_avoid import plan_reach
-    from pps_drake.scenario import LoadScenario, ObjectPlacement, Scenario
     from pps_drake.systems.pps_agent import Task
-    from pps_drake.workcell import FixDefaultCommands, MakeWorkcell
+    from pps_drake.workcell.scenario import LoadScenario, ObjectPlacement, Scenario
+    from pps_drake.workcell.workcell import FixDefaultCommands, MakeWorkcell
 
 
 def __getattr__(name: str):

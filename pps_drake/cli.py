@@ -86,7 +86,7 @@ def configure_logging(verbose: bool = False, quiet: bool = False) -> None:
 # line, exit code 2. Each is looked up only if its module was loaded, since only then can
 # it have been raised; importing them all would cost every command a second.
 KNOWN_ERRORS = {
-    "pps_drake.scenario": "ScenarioError",
+    "pps_drake.workcell.scenario": "ScenarioError",
     "pps_drake.graph.build": "BuildError",
     "pps_drake.graph.store": "GraphFileError",
     "pps_drake.agent.knowledge": "AgentFileError",

@@ -31,7 +31,7 @@ from pps_drake.files import write_atomically
 from pps_drake.graph.store import GraphFileError, graph_summary
 from pps_drake.provenance import code_state, provenance
 from pps_drake.run_plan import FULL, QUICK, Exp6Graph, Scale, exp6_graphs  # noqa: F401
-from pps_drake.scenario import LoadScenario, builtin_scenarios
+from pps_drake.workcell.scenario import LoadScenario, builtin_scenarios
 
 PAPERS = ("reach", "grasp")
 STEPS_FILE = "steps.json"

@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 from pydrake.systems.analysis import Simulator
 
-from pps_drake.experimenter import fingertip_positions, gripper_down_at, robot_plant  # noqa: F401
-from pps_drake.workcell import ROBOT
+from pps_drake.workcell.experimenter import fingertip_positions, gripper_down_at, robot_plant  # noqa: F401
+from pps_drake.workcell.workcell import ROBOT
 
 # The left_gripper frame sits at the fingertips; the beam and the pad centres are this far
 # behind it along the gripper axis (m).

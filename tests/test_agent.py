@@ -6,12 +6,12 @@ import numpy as np
 import pytest
 
 from pps_drake.agent.knowledge import Knowledge
-from pps_drake.experimenter import fingertip_positions, robot_plant
 from pps_drake.experiments.common import run_edges, setting_for
 from pps_drake.experiments.world import trial_world
 from pps_drake.graph.store import load_graph
-from pps_drake.scenario import ObjectPlacement
 from pps_drake.systems.pps_agent import Task
+from pps_drake.workcell.experimenter import fingertip_positions, robot_plant
+from pps_drake.workcell.scenario import ObjectPlacement
 
 
 @pytest.fixture(scope="module")
@@ -83,8 +83,8 @@ def test_agent_inputs_are_images_and_joint_angles_only(graph):
 def test_a_grasp_agent_adds_depth_and_the_fingers_feel_only():
     from test_grasp_agent import _chain_graph
 
-    from pps_drake.scenario import LoadScenario
     from pps_drake.systems.pps_agent import PpsAgent
+    from pps_drake.workcell.scenario import LoadScenario
 
     scenario = LoadScenario("grasp")
     q_home = np.array(scenario.initial_arm_position)
@@ -128,7 +128,7 @@ def test_a_target_pushed_against_an_obstacle_that_stayed_put_leaves_it_unbumped(
 ):
     from pps_drake.agent.knowledge import load_knowledge
     from pps_drake.experiments.reach_avoid import environments, trial
-    from pps_drake.scenario import LoadScenario
+    from pps_drake.workcell.scenario import LoadScenario
 
     setting = setting_for(graph, LoadScenario("reach"))  # the experiment's objects
     knowledge = load_knowledge({1: DEV_AGENT, 2: DEV_AGENT_2}[seed])
@@ -152,7 +152,7 @@ def test_a_target_pushed_against_an_obstacle_that_stayed_put_leaves_it_unbumped(
 def test_an_obstacle_knocked_by_the_third_move_is_perceived_bumped(graph):
     from pps_drake.agent.knowledge import load_knowledge
     from pps_drake.experiments.reach_avoid import environments, trial
-    from pps_drake.scenario import LoadScenario
+    from pps_drake.workcell.scenario import LoadScenario
 
     setting = setting_for(graph, LoadScenario("reach"))
     knowledge = load_knowledge(DEV_AGENT_2)

@@ -10,7 +10,12 @@ import pytest
 
 from pps_drake.experiments.common import experiment_objects, setting_for
 from pps_drake.graph.store import load_graph
-from pps_drake.scenario import DumpScenario, LoadScenario, LoadScenarioText, ObjectPlacement
+from pps_drake.workcell.scenario import (
+    DumpScenario,
+    LoadScenario,
+    LoadScenarioText,
+    ObjectPlacement,
+)
 
 BOX = """<?xml version="1.0"?>
 <sdf version="1.9">
@@ -135,7 +140,7 @@ def test_the_reach_experiments_take_their_objects_from_the_scenario(tmp_path):
 
 def test_a_trial_runs_in_the_graphs_workcell_with_the_experiments_objects(learning_graph_file):
     from pps_drake.experiments.grasp_trial import grasp_setting
-    from pps_drake.workcell import GetPlant, MakeWorkcell
+    from pps_drake.workcell.workcell import GetPlant, MakeWorkcell
 
     graph = load_graph(learning_graph_file)
     built = LoadScenarioText(graph.info.scenario_yaml)

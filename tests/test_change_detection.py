@@ -5,8 +5,8 @@ import numpy as np
 import pytest
 
 from pps_drake.perception.masks import foreground_objects, iou
-from pps_drake.scenario import LoadScenario, ObjectPlacement
-from pps_drake.workcell import FixDefaultCommands, GetPlant, MakeWorkcell
+from pps_drake.workcell.scenario import LoadScenario, ObjectPlacement
+from pps_drake.workcell.workcell import FixDefaultCommands, GetPlant, MakeWorkcell
 
 OBJECTS = ["yellow_cylinder", "red_block", "blue_tall_block", "green_cube"]
 

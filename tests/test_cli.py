@@ -42,7 +42,7 @@ def test_sim_grasp_writes_color_and_depth(tmp_path):
 
 
 def test_depth_too_far_and_too_close_keep_drakes_16_bit_codes():
-    from pps_drake.sim import depth_millimetres
+    from pps_drake.workcell.sim import depth_millimetres
 
     depth = np.array([[0.0, 1.2345, np.inf, 70.0]], np.float32)
     assert depth_millimetres(depth).tolist() == [[0, 1234, 65535, 65535]]

@@ -16,7 +16,7 @@ import numpy as np
 import pytest
 
 from pps_drake.agent.knowledge import Knowledge, load_knowledge, save_knowledge
-from pps_drake.scenario import DumpScenario, LoadScenario, ObjectPlacement
+from pps_drake.workcell.scenario import DumpScenario, LoadScenario, ObjectPlacement
 
 
 def _command(args):
@@ -96,7 +96,7 @@ def _babble_log(graph_path, out, seed, edges, torn=""):
     """A babble log as a run of ``edges`` edges at ``seed`` leaves it (the records made
     up: no object ever moves), with ``torn`` appended as an unfinished last line."""
     from pps_drake.graph.store import load_graph
-    from pps_drake.scenario import LoadScenario
+    from pps_drake.workcell.scenario import LoadScenario
 
     graph = load_graph(graph_path)
     objects = list(LoadScenario("reach").objects)  # the babble's choice among them

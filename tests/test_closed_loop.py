@@ -17,11 +17,11 @@ from pps_drake.agent.perception import segment
 from pps_drake.experiments.grasp_trial import TARGET, GraspSetting, run_grasp_trial
 from pps_drake.experiments.world import trial_world
 from pps_drake.graph.pps_graph import CameraPercepts, PpsGraph
-from pps_drake.graph.sampling import FeasibilityChecker
 from pps_drake.perception.masks import colour_of, gripper_segment, near
 from pps_drake.planning.grasp import best_aligned_edge, reach_candidates
-from pps_drake.scenario import LoadScenario, ObjectPlacement
 from pps_drake.systems.pps_agent import DECISION_PERIOD, Task
+from pps_drake.workcell.collision import FeasibilityChecker
+from pps_drake.workcell.scenario import LoadScenario, ObjectPlacement
 
 
 def _through_block_setting(scenario):

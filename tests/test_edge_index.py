@@ -7,11 +7,11 @@ import cv2
 import numpy as np
 import pytest
 
-from pps_drake.experimenter import stand_in_views
 from pps_drake.graph.pps_graph import CameraPercepts
 from pps_drake.graph.store import load_graph
 from pps_drake.learning.edge_index import EdgeIndex, erosion_depth, separating_squares
 from pps_drake.learning.features import d_features, d_vector, edge_features
+from pps_drake.workcell.experimenter import stand_in_views
 
 
 def _blobs(rng, shape, count, radius):

@@ -307,10 +307,10 @@ class _ScriptedRng:
 
 
 def test_placements_keep_clear_of_the_arm_at_the_start_node(learning_graph_file):
-    from pps_drake.experimenter import touches_robot
     from pps_drake.experiments.common import random_placement, setting_for
     from pps_drake.graph.store import load_graph
-    from pps_drake.scenario import ObjectPlacement
+    from pps_drake.workcell.experimenter import touches_robot
+    from pps_drake.workcell.scenario import ObjectPlacement
 
     setting = setting_for(load_graph(learning_graph_file))
     q_home = setting.graph.q[setting.home]
@@ -332,7 +332,7 @@ def grasp_chain_graph(tmp_path_factory):
     """A three-node grasp graph (home, above the block's place, down at it) as a file."""
     from helpers import save_grasp_chain
 
-    from pps_drake.scenario import LoadScenario
+    from pps_drake.workcell.scenario import LoadScenario
 
     scenario = LoadScenario("grasp")
     scenario.objects = {}

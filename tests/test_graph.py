@@ -13,13 +13,6 @@ import h5py
 import numpy as np
 import pytest
 
-from pps_drake.experimenter import (
-    edges_clearance,
-    edges_touching,
-    fingertip_positions,
-    gripper_down_at,
-    robot_plant,
-)
 from pps_drake.graph import learning_graph
 from pps_drake.graph.build import (
     HAND_IN_VIEW_PIXELS,
@@ -30,7 +23,7 @@ from pps_drake.graph.build import (
 )
 from pps_drake.graph.percepts import PerceptRenderer, VideoRecorder, kinematic_swept
 from pps_drake.graph.pps_graph import PpsGraph
-from pps_drake.graph.sampling import FeasibilityChecker, sample_around, sample_near_surface
+from pps_drake.graph.sampling import sample_around, sample_near_surface
 from pps_drake.graph.store import GraphFileError, load_graph
 from pps_drake.perception.masks import (
     background_depth,
@@ -39,7 +32,15 @@ from pps_drake.perception.masks import (
     swept_hull,
     without_gripper,
 )
-from pps_drake.scenario import LoadScenario, ObjectPlacement
+from pps_drake.workcell.collision import FeasibilityChecker
+from pps_drake.workcell.experimenter import (
+    edges_clearance,
+    edges_touching,
+    fingertip_positions,
+    gripper_down_at,
+    robot_plant,
+)
+from pps_drake.workcell.scenario import LoadScenario, ObjectPlacement
 
 
 def _cli(*args, **kwargs):

@@ -11,10 +11,10 @@ from pps_drake.agent.knowledge import Knowledge
 from pps_drake.experiments.grasp_trial import TARGET, GraspSetting, run_grasp_trial
 from pps_drake.graph.percepts import PerceptRenderer
 from pps_drake.graph.pps_graph import CameraPercepts, GraphInfo, PpsGraph
-from pps_drake.graph.sampling import FeasibilityChecker
 from pps_drake.perception.masks import arm_segment, background_image
-from pps_drake.scenario import DumpScenario, LoadScenario, ObjectPlacement
 from pps_drake.systems.pps_agent import Task
+from pps_drake.workcell.collision import FeasibilityChecker
+from pps_drake.workcell.scenario import DumpScenario, LoadScenario, ObjectPlacement
 
 BLOCK_XY = (0.72, 0.45)
 BLOCK_HEIGHT = 0.06

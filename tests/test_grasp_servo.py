@@ -7,7 +7,6 @@ from helpers import gripper_down_at, robot_plant
 from test_grasp_agent import _percepts
 
 from pps_drake.agent.grasping import SERVO_DONE, SERVO_STEPS, GraspPlanner
-from pps_drake.experimenter import fingertip_positions
 from pps_drake.graph.percepts import PerceptRenderer
 from pps_drake.graph.pps_graph import GraphInfo, PpsGraph
 from pps_drake.perception.masks import (
@@ -17,7 +16,8 @@ from pps_drake.perception.masks import (
     without_depth_edges,
 )
 from pps_drake.planning.grasp import jacobian_target, node_jacobian, scaled, tip_points
-from pps_drake.scenario import DumpScenario, LoadScenario
+from pps_drake.workcell.experimenter import fingertip_positions
+from pps_drake.workcell.scenario import DumpScenario, LoadScenario
 
 NODES = 16
 SPREAD = 0.15  # rad: the graph's nodes around one pose above the table

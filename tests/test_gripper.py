@@ -11,9 +11,9 @@ from helpers import (
 )
 from pydrake.systems.analysis import Simulator
 
-from pps_drake.ground_truth import ObjectPoses, PoseChange
-from pps_drake.scenario import LoadScenario, ObjectPlacement
-from pps_drake.workcell import FixDefaultCommands, MakeWorkcell
+from pps_drake.workcell.ground_truth import ObjectPoses, PoseChange
+from pps_drake.workcell.scenario import LoadScenario, ObjectPlacement
+from pps_drake.workcell.workcell import FixDefaultCommands, MakeWorkcell
 
 CUBE_XY = (0.75, 0.55)
 CUBE_SIDE = 0.035

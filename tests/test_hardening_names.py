@@ -19,7 +19,7 @@ from test_cli_errors import _all_fail, _cli, _command
 from pps_drake.agent.knowledge import Knowledge, save_knowledge
 from pps_drake.graph.pps_graph import GraphInfo, PpsGraph
 from pps_drake.graph.store import save_graph
-from pps_drake.scenario import DumpScenario, LoadScenario, ObjectPlacement
+from pps_drake.workcell.scenario import DumpScenario, LoadScenario, ObjectPlacement
 
 
 def _brick(folder, name="brick.sdf", size="0.04 0.04 0.04", mass="0.1"):

@@ -20,7 +20,7 @@ import pytest
 from test_cli_errors import _babble_log, _cli, _cli_all, _command, _fails, grasp_graph, tiny_graph
 
 from pps_drake.agent.knowledge import load_knowledge
-from pps_drake.scenario import DumpScenario, LoadScenario
+from pps_drake.workcell.scenario import DumpScenario, LoadScenario
 
 __all__ = ["grasp_graph", "tiny_graph"]  # the fixtures, shared with test_cli_errors
 

@@ -2,8 +2,8 @@
 
 import numpy as np
 
-from pps_drake.scenario import LoadScenario
-from pps_drake.workcell import FixDefaultCommands, MakeWorkcell
+from pps_drake.workcell.scenario import LoadScenario
+from pps_drake.workcell.workcell import FixDefaultCommands, MakeWorkcell
 
 
 def _images(overrides, times, port="camera0.rgb_image"):

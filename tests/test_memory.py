@@ -6,8 +6,8 @@ import weakref
 
 import pytest
 
-from pps_drake.scenario import LoadScenario
-from pps_drake.workcell import MakeWorkcell
+from pps_drake.workcell.scenario import LoadScenario
+from pps_drake.workcell.workcell import MakeWorkcell
 
 
 def _freed(make) -> list[str]:

@@ -11,8 +11,8 @@ from pydrake.multibody.parsing import Parser
 from pydrake.multibody.plant import AddMultibodyPlantSceneGraph
 from pydrake.systems.framework import DiagramBuilder
 
-from pps_drake import models
-from pps_drake.workcell import ARM_JOINTS, FINGER_JOINTS, FINGER_TRAVEL
+from pps_drake.workcell import models
+from pps_drake.workcell.workcell import ARM_JOINTS, FINGER_JOINTS, FINGER_TRAVEL
 
 REPO = Path(__file__).resolve().parents[1]
 REFERENCE = REPO.parent / "shared" / "reference" / "baxter_description"

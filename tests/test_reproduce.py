@@ -318,7 +318,7 @@ METRICS = ("reach", "avoid", "both")
 
 
 def test_a_users_workcell_runs_the_papers_chain_in_place_of_the_built_in_one(tmp_path, monkeypatch):
-    from pps_drake.scenario import DumpScenario, LoadScenario, ScenarioError
+    from pps_drake.workcell.scenario import DumpScenario, LoadScenario, ScenarioError
 
     scenario = LoadScenario("grasp")
     for camera in scenario.cameras.values():

@@ -13,8 +13,8 @@ from pps_drake.experiments.common import setting_for
 from pps_drake.experiments.grasp_trial import run_grasp_trial
 from pps_drake.experiments.world import _reused, drop_trial_world
 from pps_drake.graph.store import load_graph
-from pps_drake.scenario import LoadScenario, ObjectPlacement
 from pps_drake.systems.pps_agent import Task
+from pps_drake.workcell.scenario import LoadScenario, ObjectPlacement
 
 # An agent after a practice and Experiment 4 in the reach scenario (thresholds, P(Bump | B)
 # and Naive Bayes), as the seed-51 run of both papers (drake 1.51) left it.

@@ -1,6 +1,6 @@
 import pytest
 
-from pps_drake.scenario import (
+from pps_drake.workcell.scenario import (
     DumpScenario,
     LoadScenario,
     ScenarioError,
@@ -120,7 +120,7 @@ def _brick(folder, links=("brick",), name="my_brick.sdf"):
 
 
 def test_a_users_model_loads_by_the_paths_a_user_writes(tmp_path, monkeypatch):
-    from pps_drake.workcell import GetPlant, MakeWorkcell
+    from pps_drake.workcell.workcell import GetPlant, MakeWorkcell
 
     folder = tmp_path / "mine"
     folder.mkdir()

@@ -5,8 +5,8 @@ import pytest
 from helpers import move_linearly
 from pydrake.systems.analysis import Simulator
 
-from pps_drake.scenario import LoadScenario
-from pps_drake.workcell import ROBOT, FixDefaultCommands, GetPlant, MakeWorkcell
+from pps_drake.workcell.scenario import LoadScenario
+from pps_drake.workcell.workcell import ROBOT, FixDefaultCommands, GetPlant, MakeWorkcell
 
 
 def _simulator(scenario):

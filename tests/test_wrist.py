@@ -12,7 +12,6 @@ from helpers import gripper_down_at, robot_plant
 from pydrake.math import RigidTransform, RotationMatrix
 
 from pps_drake.agent.grasping import TargetView
-from pps_drake.experimenter import FINGERTIP_FRAME
 from pps_drake.perception.masks import (
     gripper_segment,
     opening_vector,
@@ -21,8 +20,15 @@ from pps_drake.perception.masks import (
 )
 from pps_drake.planning import wrist as w
 from pps_drake.planning.grasp import scaled
-from pps_drake.scenario import LoadScenario
-from pps_drake.workcell import ROBOT, FixDefaultCommands, GetPlant, MakeWorkcell, finger_positions
+from pps_drake.workcell.experimenter import FINGERTIP_FRAME
+from pps_drake.workcell.scenario import LoadScenario
+from pps_drake.workcell.workcell import (
+    ROBOT,
+    FixDefaultCommands,
+    GetPlant,
+    MakeWorkcell,
+    finger_positions,
+)
 
 DOWN = np.array([0.1, 0.8, 0.6])  # fingers seen pointing down the image and away
 

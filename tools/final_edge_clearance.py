@@ -20,11 +20,11 @@ import logging
 
 import numpy as np
 
-from pps_drake.experimenter import edges_clearance
 from pps_drake.experiments.common import setting_for
 from pps_drake.graph.store import load_graph
 from pps_drake.learning.features import SYNCHRONOUS, SYNCHRONOUS_COVER
-from pps_drake.scenario import LoadScenario, ObjectPlacement, Scenario
+from pps_drake.workcell.experimenter import edges_clearance
+from pps_drake.workcell.scenario import LoadScenario, ObjectPlacement, Scenario
 
 
 def pixel_size(scenario: Scenario, p_WO) -> dict[str, float]:

@@ -24,7 +24,6 @@ import json
 import numpy as np
 
 from pps_drake.agent.knowledge import load_knowledge
-from pps_drake.experimenter import edges_touching
 from pps_drake.experiments.common import setting_for
 from pps_drake.experiments.reach_avoid import environments, set_up
 from pps_drake.graph.store import load_graph
@@ -33,7 +32,8 @@ from pps_drake.learning.edge_index import EdgeIndex
 from pps_drake.learning.features import SYNCHRONOUS, SYNCHRONOUS_COVER
 from pps_drake.planning.reach import candidate_final_edges
 from pps_drake.planning.reach_avoid import final_covers, p_bump_of_edges
-from pps_drake.scenario import LoadScenario
+from pps_drake.workcell.experimenter import edges_touching
+from pps_drake.workcell.scenario import LoadScenario
 
 
 def trial_row(setting, graph, knowledge, env: dict, e: int, role: int, dump=None) -> dict:

@@ -18,7 +18,7 @@ import numpy as np
 
 from pps_drake.graph.build import for_scenario, sample_topology
 from pps_drake.graph.pps_graph import PpsGraph
-from pps_drake.scenario import LoadScenario
+from pps_drake.workcell.scenario import LoadScenario
 
 
 def seed_range(text: str) -> list[int]:

@@ -19,10 +19,10 @@ import logging
 
 import numpy as np
 
-from pps_drake.experimenter import edges_clearance
 from pps_drake.experiments.results import read_trials
 from pps_drake.graph.store import load_graph
-from pps_drake.scenario import LoadScenario, LoadScenarioText, ObjectPlacement
+from pps_drake.workcell.experimenter import edges_clearance
+from pps_drake.workcell.scenario import LoadScenario, LoadScenarioText, ObjectPlacement
 
 
 def final_clearance(scenario, q: np.ndarray, record: dict, target: str) -> float | None:

@@ -14,9 +14,9 @@ from pathlib import Path
 
 import numpy as np
 
-from pps_drake.experimenter import gripper_down_at, robot_plant
-from pps_drake.graph.sampling import FeasibilityChecker
-from pps_drake.scenario import LoadScenario
+from pps_drake.workcell.collision import FeasibilityChecker
+from pps_drake.workcell.experimenter import gripper_down_at, robot_plant
+from pps_drake.workcell.scenario import LoadScenario
 
 OUT = Path(__file__).resolve().parents[1] / "pps_drake" / "graph" / "learning_graph.yaml"
 X_ROWS = (0.50, 0.65, 0.80)  # m, away from the robot

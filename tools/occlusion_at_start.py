@@ -19,8 +19,14 @@ import numpy as np
 from pps_drake.experiments.common import setting_for
 from pps_drake.experiments.reach_avoid import environments
 from pps_drake.graph.store import load_graph
-from pps_drake.scenario import ARM_DOF, LoadScenario
-from pps_drake.workcell import ROBOT, FixDefaultCommands, GetPlant, MakeWorkcell, finger_positions
+from pps_drake.workcell.scenario import ARM_DOF, LoadScenario
+from pps_drake.workcell.workcell import (
+    ROBOT,
+    FixDefaultCommands,
+    GetPlant,
+    MakeWorkcell,
+    finger_positions,
+)
 
 ARM_RAISED = np.array([0.8, -1.5, 0.0, 0.0, 0.0, 0.0, 0.0])  # above the cameras' views
 HIDDEN = 0.05  # a fraction of an object's pixels worth reporting

@@ -43,7 +43,7 @@ import sys
 from pathlib import Path
 
 from pps_drake.graph.store import load_graph, save_graph
-from pps_drake.scenario import DumpScenario, LoadScenario, LoadScenarioText
+from pps_drake.workcell.scenario import DumpScenario, LoadScenario, LoadScenarioText
 
 
 def _cpu_of_children() -> float:

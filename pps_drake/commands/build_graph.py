@@ -93,7 +93,7 @@ def add(commands) -> None:
 
 def run(args) -> int:
     from pps_drake.graph.build import build_graph, for_scenario
-    from pps_drake.scenario import LoadScenario
+    from pps_drake.workcell.scenario import LoadScenario
 
     output_file(args.out, "--out")
     scenario = LoadScenario(args.scenario, overrides=args.set)

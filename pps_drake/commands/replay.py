@@ -38,7 +38,7 @@ def run(args) -> int:
     from pps_drake.agent.knowledge import load_knowledge
     from pps_drake.experiments.replay import replay
     from pps_drake.graph.store import load_graph
-    from pps_drake.scenario import LoadScenario
+    from pps_drake.workcell.scenario import LoadScenario
 
     html = output_file(args.html, "--html", ".html")
     scenario = LoadScenario(args.scenario) if args.scenario else None

@@ -33,8 +33,8 @@ def add(commands) -> None:
 
 
 def run(args) -> int:
-    from pps_drake.scenario import LoadScenario
-    from pps_drake.sim import RunScriptedSimulation
+    from pps_drake.workcell.scenario import LoadScenario
+    from pps_drake.workcell.sim import RunScriptedSimulation
 
     output_folder(args.out)
     scenario = LoadScenario(args.scenario, overrides=args.set)

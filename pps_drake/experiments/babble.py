@@ -42,8 +42,8 @@ from pps_drake.graph.pps_graph import PpsGraph
 from pps_drake.learning.bump_table import BumpTable, features_of
 from pps_drake.learning.events import camera_thresholds, edge_bump
 from pps_drake.progress import bar as progress_bar
-from pps_drake.scenario import LoadScenario
 from pps_drake.systems.pps_agent import Task
+from pps_drake.workcell.scenario import LoadScenario
 
 PAPER_EDGES = 72
 

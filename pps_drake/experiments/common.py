@@ -7,12 +7,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from pps_drake.experimenter import fingertip_positions, robot_plant, touches_robot
 from pps_drake.experiments.results import ExperimentError, pose_to_list
 from pps_drake.experiments.world import TrialWorld, moved, trial_scenario
 from pps_drake.graph import learning_graph
 from pps_drake.graph.pps_graph import PpsGraph
-from pps_drake.scenario import ObjectPlacement, Scenario
+from pps_drake.workcell.experimenter import fingertip_positions, robot_plant, touches_robot
+from pps_drake.workcell.scenario import ObjectPlacement, Scenario
 
 KEEP_CLEAR = 0.08  # m: a new placement keeps this far (horizontally) from the fingertips
 EDGE_TIMEOUT = 30.0  # s of simulated time for one edge traversal

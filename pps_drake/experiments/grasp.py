@@ -52,8 +52,8 @@ from pps_drake.learning.approach import learn_approach
 from pps_drake.learning.events import equal_z_threshold, persistent_change
 from pps_drake.planning.grasp import APPROACH_FEATURES
 from pps_drake.planning.wrist import preferred_offset
-from pps_drake.scenario import LoadScenario, ObjectPlacement
 from pps_drake.systems.pps_agent import Task
+from pps_drake.workcell.scenario import LoadScenario, ObjectPlacement
 
 PRACTICE_OPENING = 1.0
 SHIFT_FLOOR = 0.05  # scaled pixels added before the logarithm of a centre's shift

@@ -16,7 +16,6 @@ from pydrake.multibody.plant import MultibodyPlant
 from pydrake.systems.framework import EventStatus
 
 from pps_drake.agent.knowledge import Knowledge
-from pps_drake.experimenter import fingertip_positions, robot_plant, touches_robot
 from pps_drake.experiments.results import ExperimentError, pose_to_list
 from pps_drake.experiments.world import (
     TrialWorld,
@@ -26,9 +25,10 @@ from pps_drake.experiments.world import (
     trial_world,
 )
 from pps_drake.graph.pps_graph import PpsGraph
-from pps_drake.graph.sampling import FeasibilityChecker
-from pps_drake.scenario import ObjectPlacement, Scenario
 from pps_drake.systems.pps_agent import Task
+from pps_drake.workcell.collision import FeasibilityChecker
+from pps_drake.workcell.experimenter import fingertip_positions, robot_plant, touches_robot
+from pps_drake.workcell.scenario import ObjectPlacement, Scenario
 
 TARGET = "red_block"  # the grasp scenario's target: the paper's block with a main axis
 HELD_TOLERANCE = 0.03  # m: a held object's centre keeps its place in the hand through the retreat

@@ -48,8 +48,8 @@ from pps_drake.learning.naive_bayes import (
     held_out_log_ratios,
 )
 from pps_drake.progress import bar as progress_bar
-from pps_drake.scenario import LoadScenario
 from pps_drake.systems.pps_agent import Task
+from pps_drake.workcell.scenario import LoadScenario
 
 PAPER = {"full": 0.65, "partial": 0.08, "either": 0.73, "nb_accuracy": 0.81}
 PAPER_PERCEIVED = {"full": 0.67, "partial": 0.16, "either": 0.83}

@@ -40,8 +40,8 @@ from pps_drake.experiments.results import (
 from pps_drake.experiments.world import resimulated_if_diverged, trial_world
 from pps_drake.graph.pps_graph import PpsGraph
 from pps_drake.graph.store import load_graph
-from pps_drake.scenario import LoadScenario
 from pps_drake.systems.pps_agent import Task
+from pps_drake.workcell.scenario import LoadScenario
 
 PAPER = {
     "learning": {"reach": 0.90, "avoid": 0.86, "both": 0.76},

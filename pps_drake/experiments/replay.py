@@ -18,12 +18,12 @@ from pydrake.geometry import Meshcat, MeshcatParams, Rgba, Sphere
 from pydrake.math import RigidTransform
 
 from pps_drake.agent.knowledge import Knowledge
-from pps_drake.experimenter import fingertip_positions, robot_plant
 from pps_drake.experiments.rerun import check_rerun, logged_experiment, rerun
 from pps_drake.experiments.world import watched_in
 from pps_drake.files import write_atomically
 from pps_drake.graph.pps_graph import PpsGraph
-from pps_drake.scenario import LoadScenarioText, Scenario
+from pps_drake.workcell.experimenter import fingertip_positions, robot_plant
+from pps_drake.workcell.scenario import LoadScenarioText, Scenario
 
 PATH_COLOUR = Rgba(1.0, 0.5, 0.0, 1.0)  # orange: no model of the workcells is
 TARGET_COLOUR = Rgba(0.0, 0.85, 0.9, 0.45)  # cyan, translucent

@@ -17,7 +17,7 @@ from pps_drake.agent.knowledge import AgentFileError, Knowledge
 from pps_drake.experiments.common import setting_for
 from pps_drake.experiments.results import ExperimentError, read_log, write_json
 from pps_drake.graph.pps_graph import PpsGraph
-from pps_drake.scenario import Scenario
+from pps_drake.workcell.scenario import Scenario
 
 
 def _log(out: Path) -> tuple[dict, list[dict]]:
@@ -136,8 +136,8 @@ def _grasp_trial(name, graph, logged: dict, seed: int, scenario, knowledge):
     """A grasp trial again, from its record (placement, method, opening, wrist offset): the
     practice's with a new agent, Experiment 2's with ``knowledge``."""
     from pps_drake.experiments.grasp_trial import grasp_setting, run_grasp_trial
-    from pps_drake.scenario import ObjectPlacement
     from pps_drake.systems.pps_agent import Task
+    from pps_drake.workcell.scenario import ObjectPlacement
 
     if name == "grasp-reach":
         knowledge = Knowledge(cameras=sorted(graph.cameras))

@@ -25,7 +25,7 @@ from pps_drake.experiments.results import (
 )
 from pps_drake.files import hold_lock
 from pps_drake.graph.store import load_graph
-from pps_drake.scenario import DumpScenario, LoadScenario, LoadScenarioText
+from pps_drake.workcell.scenario import DumpScenario, LoadScenario, LoadScenarioText
 
 log = logging.getLogger(__name__)
 

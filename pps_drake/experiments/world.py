@@ -19,17 +19,17 @@ from pydrake.visualization import VisualizationConfig
 
 from pps_drake.agent.knowledge import Knowledge
 from pps_drake.graph.pps_graph import PpsGraph
-from pps_drake.ground_truth import ObjectPoses, PoseChange
-from pps_drake.scenario import (
+from pps_drake.systems.pps_agent import PpsAgent, Task
+from pps_drake.workcell.ground_truth import ObjectPoses, PoseChange
+from pps_drake.workcell.scenario import (
     DumpScenario,
     LoadScenarioText,
     ObjectPlacement,
     Scenario,
     with_objects,
 )
-from pps_drake.sleeping import CHECK_PERIOD, SleepingObjects
-from pps_drake.systems.pps_agent import PpsAgent, Task
-from pps_drake.workcell import ROBOT, GetPlant, MakeWorkcell, finger_positions
+from pps_drake.workcell.sleeping import CHECK_PERIOD, SleepingObjects
+from pps_drake.workcell.workcell import ROBOT, GetPlant, MakeWorkcell, finger_positions
 
 # The experimenter's judgement of a Bump: the object moved or turned by more than this.
 MOVED_DISTANCE = 0.01  # m

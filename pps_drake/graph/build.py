@@ -28,7 +28,6 @@ from pps_drake.graph import learning_graph, workers
 from pps_drake.graph.percepts import FRAME_STEP
 from pps_drake.graph.pps_graph import KINDS, SWEPT_METHODS, CameraPercepts, GraphInfo, PpsGraph
 from pps_drake.graph.sampling import (
-    FeasibilityChecker,
     drop_colliding_edges,
     knn_edges,
     radius_edges,
@@ -48,7 +47,8 @@ from pps_drake.perception.masks import (
     without_gripper,
 )
 from pps_drake.progress import bar as progress_bar
-from pps_drake.scenario import DumpScenario, GraphDefaults, Scenario
+from pps_drake.workcell.collision import FeasibilityChecker
+from pps_drake.workcell.scenario import DumpScenario, GraphDefaults, Scenario
 
 # Time stamps (s) at which items are rendered: they fix each item's image noise.
 NODE_TIME = 1.0

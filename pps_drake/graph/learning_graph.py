@@ -12,7 +12,7 @@ from pathlib import Path
 import numpy as np
 import yaml
 
-from pps_drake.scenario import ARM_DOF
+from pps_drake.workcell.scenario import ARM_DOF
 
 LEARNING_GRAPH = Path(__file__).with_name("learning_graph.yaml")
 

@@ -21,8 +21,14 @@ from pps_drake.perception.masks import (
     swept_hull,
     without_depth_edges,
 )
-from pps_drake.scenario import ARM_DOF, Scenario
-from pps_drake.workcell import ROBOT, FixDefaultCommands, GetPlant, MakeWorkcell, finger_positions
+from pps_drake.workcell.scenario import ARM_DOF, Scenario
+from pps_drake.workcell.workcell import (
+    ROBOT,
+    FixDefaultCommands,
+    GetPlant,
+    MakeWorkcell,
+    finger_positions,
+)
 
 # Frames of the kinematic "video" are at most this far apart in joint space (rad); the
 # region between consecutive frames is filled by their convex hull. (The Learning Graph's

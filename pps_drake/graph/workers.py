@@ -15,7 +15,7 @@ from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 import numpy as np
 
 from pps_drake.graph.percepts import PerceptRenderer, VideoRecorder, kinematic_swept
-from pps_drake.scenario import LoadScenarioText
+from pps_drake.workcell.scenario import LoadScenarioText
 
 _STATE: dict[str, object] = {}
 

@@ -12,9 +12,9 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 from matplotlib.collections import LineCollection  # noqa: E402
 
-from pps_drake.experimenter import fingertip_positions, robot_plant  # noqa: E402
 from pps_drake.graph.pps_graph import PpsGraph  # noqa: E402
-from pps_drake.scenario import LoadScenarioText  # noqa: E402
+from pps_drake.workcell.experimenter import fingertip_positions, robot_plant  # noqa: E402
+from pps_drake.workcell.scenario import LoadScenarioText  # noqa: E402
 
 
 def plot_graph(graph: PpsGraph, path: str | Path) -> Path:

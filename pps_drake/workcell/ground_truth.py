@@ -10,7 +10,7 @@ import numpy as np
 from pydrake.math import RigidTransform
 from pydrake.systems.framework import Context, Diagram
 
-from pps_drake.workcell import GetPlant
+from pps_drake.workcell.workcell import GetPlant
 
 
 def ObjectPoses(workcell: Diagram, root_context: Context, names) -> dict[str, RigidTransform]:

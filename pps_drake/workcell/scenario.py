@@ -25,9 +25,9 @@ from pydrake.multibody.plant import MultibodyPlantConfig
 from pydrake.systems.sensors import CameraConfig
 from pydrake.visualization import VisualizationConfig
 
-from pps_drake.models import as_url, model_bodies, object_model_problem, resolve_model_url
+from pps_drake.workcell.models import as_url, model_bodies, object_model_problem, resolve_model_url
 
-SCENARIO_DIR = Path(__file__).parent / "scenarios"
+SCENARIO_DIR = Path(__file__).parents[1] / "scenarios"  # pps_drake/scenarios
 ARM_DOF = 7
 
 
@@ -128,7 +128,7 @@ class Scenario:
         )
     )
     # Objects at rest far from anything moving sleep (are locked) until something comes
-    # near (``pps_drake.sleeping``): a saving of the simulation's, like its time step.
+    # near (``pps_drake.workcell.sleeping``): a saving of the simulation's, like its time step.
     sleeping: bool = True
     arm_control: ArmControl = field(default_factory=ArmControl)
     # Left arm configuration at the start (rad): s0, s1, e0, e1, w0, w1, w2; the gripper
@@ -440,7 +440,7 @@ def _overlaps(scenario: Scenario) -> list[tuple[str, str, float]]:
     from pydrake.multibody.plant import AddMultibodyPlant
     from pydrake.systems.framework import DiagramBuilder
 
-    from pps_drake.models import add_package
+    from pps_drake.workcell.models import add_package
 
     builder = DiagramBuilder()
     plant, scene_graph = AddMultibodyPlant(MultibodyPlantConfig(time_step=0.0), builder)

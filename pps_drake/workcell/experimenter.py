@@ -13,10 +13,10 @@ from pydrake.multibody.parsing import Parser
 from pydrake.multibody.plant import MultibodyPlant
 from pydrake.solvers import Solve
 
-from pps_drake import models
-from pps_drake.graph.sampling import EDGE_STEP, FeasibilityChecker
-from pps_drake.scenario import ARM_DOF, Scenario, with_objects
-from pps_drake.workcell import finger_positions
+from pps_drake.workcell import models
+from pps_drake.workcell.collision import EDGE_STEP, FeasibilityChecker
+from pps_drake.workcell.scenario import ARM_DOF, Scenario, with_objects
+from pps_drake.workcell.workcell import finger_positions
 
 FINGERTIP_FRAME = "left_gripper"  # at the fingertips, on the gripper's axis
 

@@ -56,11 +56,11 @@ from pydrake.systems.rendering import MultibodyPositionToGeometryPose
 from pydrake.systems.sensors import RgbdSensor
 from pydrake.visualization import ApplyVisualizationConfig
 
-from pps_drake import models
-from pps_drake.scenario import ARM_DOF, Scenario, default_object_model
-from pps_drake.systems.break_beam import BreakBeam
-from pps_drake.systems.image_noise import ImageNoise
-from pps_drake.systems.palmar_reflex import PalmarReflex
+from pps_drake.workcell import models
+from pps_drake.workcell.break_beam import BreakBeam
+from pps_drake.workcell.image_noise import ImageNoise
+from pps_drake.workcell.palmar_reflex import PalmarReflex
+from pps_drake.workcell.scenario import ARM_DOF, Scenario, default_object_model
 
 ROBOT = "baxter"
 ARM_JOINTS = tuple(f"left_{j}" for j in ("s0", "s1", "e0", "e1", "w0", "w1", "w2"))

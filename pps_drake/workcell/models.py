@@ -7,7 +7,7 @@ from pathlib import Path
 
 from pydrake.multibody.parsing import PackageMap, Parser
 
-MODELS_DIR = Path(__file__).resolve().parent / "data"
+MODELS_DIR = Path(__file__).resolve().parents[1] / "data"  # pps_drake/data
 PACKAGE = "pps_drake"
 
 

@@ -16,8 +16,8 @@ from pydrake.systems.framework import Diagram, DiagramBuilder
 from pydrake.systems.primitives import ConstantVectorSource, TrajectorySource
 from pydrake.trajectories import PiecewisePolynomial
 
-from pps_drake.scenario import Scenario
-from pps_drake.workcell import ROBOT, MakeWorkcell
+from pps_drake.workcell.scenario import Scenario
+from pps_drake.workcell.workcell import ROBOT, MakeWorkcell
 
 # Joint-space excursion of the scripted motion from the initial configuration (rad).
 SCRIPTED_EXCURSION = np.array([0.35, 0.15, 0.0, -0.25, 0.0, 0.2, 0.3])

@@ -10,8 +10,8 @@ from pydrake.common.value import AbstractValue
 from pydrake.systems.framework import Context, LeafSystem
 from pydrake.systems.sensors import ImageDepth32F, ImageRgba8U
 
-from pps_drake.scenario import ImageNoiseConfig
-from pps_drake.systems.callbacks import weak
+from pps_drake.workcell.callbacks import weak
+from pps_drake.workcell.scenario import ImageNoiseConfig
 
 
 class ImageNoise(LeafSystem):
