@@ -112,10 +112,11 @@ def trials(graph, graph_path: Path, knowledge, work: Path, environments: int) ->
     """Simulated seconds per wall second in one process, and trials per minute with one
     worker per core (Experiment 6, seed 9). Each run starts afresh: an experiment resumes
     the log it finds in its folder, and a resumed run would time nothing."""
+    scenario = LoadScenario("reach")
     out = work / "exp6_one"
     shutil.rmtree(out, ignore_errors=True)
     start = time.perf_counter()
-    reach_avoid.run(graph, knowledge, 1, 9, out, "reach", progress=False)
+    reach_avoid.run(graph, knowledge, 1, 9, out, scenario, "reach", progress=False)
     wall = time.perf_counter() - start
     records = [json.loads(x) for x in (out / "trials.jsonl").read_text().splitlines()[1:]]
     simulated = sum(max(e["t_end"] for e in r["edges"]) for r in records if r["edges"])
@@ -128,6 +129,7 @@ def trials(graph, graph_path: Path, knowledge, work: Path, environments: int) ->
         environments,
         9,
         out,
+        scenario,
         "reach",
         progress=False,
         graph_path=graph_path,

@@ -1,3 +1,6 @@
+import copy
+import pickle
+
 import pytest
 
 from pps_drake.workcell.scenario import (
@@ -36,6 +39,22 @@ def test_dump_and_reload_round_trip(tmp_path):
     path.write_text(DumpScenario(scenario))
     again = LoadScenario(str(path))
     assert DumpScenario(again) == DumpScenario(scenario)
+
+
+def test_a_scenario_pickles_for_a_worker_process_with_its_objects_in_order():
+    """Drake's config structs do not pickle; a Scenario does, as its YAML text, and arrives
+    with its objects and cameras in the file's order (which the text sorts)."""
+    scenario = LoadScenario("reach", overrides="objects: {green_cube: {x: 0.7}}")
+    assert list(scenario.objects) != sorted(scenario.objects)  # the file's order, not sorted
+    again = pickle.loads(pickle.dumps(scenario))
+    assert DumpScenario(again) == DumpScenario(scenario)
+    assert list(again.objects) == list(scenario.objects)
+    assert list(again.cameras) == list(scenario.cameras)
+    assert again.objects == scenario.objects  # exactly, to the last bit
+    copied = copy.deepcopy(scenario)  # still field by field, not through the text
+    assert copied.cameras["camera0"] is not scenario.cameras["camera0"]
+    assert DumpScenario(copied) == DumpScenario(scenario)
+    assert list(copied.objects) == list(scenario.objects)
 
 
 @pytest.mark.parametrize(

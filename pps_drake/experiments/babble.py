@@ -43,7 +43,7 @@ from pps_drake.learning.bump_table import BumpTable, features_of
 from pps_drake.learning.events import camera_thresholds, edge_bump
 from pps_drake.progress import bar as progress_bar
 from pps_drake.systems.pps_agent import Task
-from pps_drake.workcell.scenario import LoadScenario
+from pps_drake.workcell.scenario import Scenario
 
 PAPER_EDGES = 72
 
@@ -94,12 +94,14 @@ def run(
     trials: int,
     seed: int,
     out: Path,
+    scenario: Scenario,
     scenario_name: str,
     progress: bool = True,
     identity: Identity | None = None,
 ) -> tuple[Knowledge, dict]:
-    """``identity``: what made the folder besides these arguments (``TrialLog``)."""
-    setting = setting_for(graph, LoadScenario(scenario_name))
+    """Babbles in the objects of ``scenario`` (named ``scenario_name`` in the results).
+    ``identity``: what made the folder besides these arguments (``TrialLog``)."""
+    setting = setting_for(graph, scenario)
     rng = np.random.default_rng(seed)
     objects = experiment_objects(setting)
     name = objects[int(rng.integers(len(objects)))]

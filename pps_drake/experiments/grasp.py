@@ -53,7 +53,7 @@ from pps_drake.learning.events import equal_z_threshold, persistent_change
 from pps_drake.planning.grasp import APPROACH_FEATURES
 from pps_drake.planning.wrist import preferred_offset
 from pps_drake.systems.pps_agent import Task
-from pps_drake.workcell.scenario import LoadScenario, ObjectPlacement
+from pps_drake.workcell.scenario import ObjectPlacement, Scenario
 
 PRACTICE_OPENING = 1.0
 SHIFT_FLOOR = 0.05  # scaled pixels added before the logarithm of a centre's shift
@@ -85,10 +85,9 @@ _WORKER: dict = {}
 
 
 # ----------------------------------------------------------------- running trials
-def _init_worker(graph_path: str, knowledge: dict, scenario: str) -> None:
+def _init_worker(graph_path: str, knowledge: dict, scenario: Scenario) -> None:
     graph = load_graph(graph_path, verify=False)
-    # By name or file, as the parent read it: the objects keep the file's order.
-    _WORKER["setting"] = grasp_setting(graph, LoadScenario(scenario))
+    _WORKER["setting"] = grasp_setting(graph, scenario)  # as the parent loaded it
     _WORKER["knowledge"] = Knowledge.from_dict(knowledge)
 
 
@@ -106,10 +105,10 @@ def _run_trials(
     log: TrialLog,
     workers: int,
     desc: str,
-    scenario: str,
+    scenario: Scenario,
 ) -> None:
     """Runs ``jobs`` (task, placement, fields for the log) after the ones already in the log
-    (``experiments.parallel.run_jobs``), in the objects of ``scenario`` (name or file)."""
+    (``experiments.parallel.run_jobs``), in the objects of ``scenario``."""
     run_jobs(
         [((task, placement), fields) for task, placement, fields in jobs],
         log,
@@ -290,13 +289,14 @@ def run_practice(
     trials,
     seed,
     out: Path,
-    scenario,
+    scenario: Scenario,
+    scenario_name: str,
     workers,
     identity: Identity | None = None,
 ):
     """grasp-reach: practice until SOURCE_GRASPS perceived grasps (``trials`` caps it)."""
     digest = graph.digest()
-    setting = grasp_setting(graph, LoadScenario(scenario))
+    setting = grasp_setting(graph, scenario)
     limit = trials or PRACTICE_LIMIT
     header = {"experiment": "grasp-reach", "graph": digest, "seed": seed, "limit": limit}
     log = TrialLog(out / "trials.jsonl", header, identity)
@@ -350,7 +350,7 @@ def run_practice(
         start,
         figures,
         paper_experiment=None,
-        scenario=scenario,
+        scenario=scenario_name,
         opening=PRACTICE_OPENING,
         trials_until_six_grasps=_trials_until(records, SOURCE_GRASPS),
         metrics=metrics,
@@ -403,7 +403,8 @@ def run_openness(
     knowledge: Knowledge,
     seed,
     out: Path,
-    scenario,
+    scenario: Scenario,
+    scenario_name: str,
     workers,
     identity: Identity | None = None,
 ):
@@ -474,7 +475,7 @@ def run_openness(
         start,
         [figure],
         paper_experiment=1,
-        scenario=scenario,
+        scenario=scenario_name,
         source_grasps=len(sources),
         adopted_opening=adopted,
         metrics=metrics,
@@ -502,7 +503,8 @@ def run_wrist_practice(
     trials,
     seed,
     out: Path,
-    scenario,
+    scenario: Scenario,
+    scenario_name: str,
     workers,
     identity: Identity | None = None,
 ):
@@ -510,7 +512,7 @@ def run_wrist_practice(
     the adopted opening, repeated at every offset of WRIST_OFFSETS; the agent adopts the
     offset at which it perceived grasps most often (``planning.wrist.preferred_offset``)."""
     digest = graph.digest()
-    setting = grasp_setting(graph, LoadScenario(scenario))
+    setting = grasp_setting(graph, scenario)
     n = trials or WRIST_PRACTICE
     opening = knowledge.grasp["opening"]
     header = {
@@ -566,7 +568,7 @@ def run_wrist_practice(
         start,
         figures,
         paper_experiment=None,
-        scenario=scenario,
+        scenario=scenario_name,
         opening=opening,
         metrics=metrics,
         wrist={
@@ -588,14 +590,15 @@ def run_methods(
     trials,
     seed,
     out: Path,
-    scenario,
+    scenario: Scenario,
+    scenario_name: str,
     workers,
     methods,
     identity: Identity | None = None,
 ):
     """Experiment 2: the same placements for every method at the adopted opening."""
     digest = graph.digest()
-    setting = grasp_setting(graph, LoadScenario(scenario))
+    setting = grasp_setting(graph, scenario)
     n = trials or PLACEMENTS
     opening = knowledge.grasp["opening"]
     header = {
@@ -667,7 +670,7 @@ def run_methods(
         start,
         figures,
         paper_experiment=2,
-        scenario=scenario,
+        scenario=scenario_name,
         placements=n,
         opening=opening,
         methods=list(methods),

@@ -64,15 +64,15 @@ class GraspSetting:
         }
 
 
-def grasp_setting(graph: PpsGraph, objects_from: Scenario | None = None) -> GraspSetting:
+def grasp_setting(graph: PpsGraph, scenario: Scenario | None = None) -> GraspSetting:
     """Home is the node of the graph's largest component nearest the scenario's initial arm
     configuration (``PpsGraph.nearest_connected_node``). Targets go on the
     table where the graph's hand reaches: the 10th-90th percentiles of (x, y) of the nodes
     whose fingertips are within NEAR_TABLE above the table top (experimenter's kinematics;
     at least the MIN_REGION_NODES lowest over the table). The target is the first object of
-    ``objects_from`` (the experiment's scenario), else of the scenario the graph was built in
+    ``scenario`` (the experiment's), else of the scenario the graph was built in
     (``trial_scenario``)."""
-    scenario = trial_scenario(graph, objects_from)
+    scenario = trial_scenario(graph, scenario)
     if not scenario.objects:
         raise ExperimentError(
             "the scenario has no objects; the grasp experiments place its first, the target"

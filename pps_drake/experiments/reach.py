@@ -49,7 +49,7 @@ from pps_drake.learning.naive_bayes import (
 )
 from pps_drake.progress import bar as progress_bar
 from pps_drake.systems.pps_agent import Task
-from pps_drake.workcell.scenario import LoadScenario
+from pps_drake.workcell.scenario import Scenario
 
 PAPER = {"full": 0.65, "partial": 0.08, "either": 0.73, "nb_accuracy": 0.81}
 PAPER_PERCEIVED = {"full": 0.67, "partial": 0.16, "either": 0.83}
@@ -120,14 +120,16 @@ def run(
     trials: int,
     seed: int,
     out: Path,
+    scenario: Scenario,
     scenario_name: str,
     progress: bool = True,
     identity: Identity | None = None,
 ) -> tuple[Knowledge, dict]:
-    """``identity``: what made the folder besides these arguments (``TrialLog``). A folder
+    """Reaches for the objects of ``scenario`` (named ``scenario_name`` in the results).
+    ``identity``: what made the folder besides these arguments (``TrialLog``). A folder
     begun before holds the agent its run began with (``agent_before.json``): the run goes
     on from it, once the given agent is found to be that one (or the one the run left)."""
-    setting = setting_for(graph, LoadScenario(scenario_name))
+    setting = setting_for(graph, scenario)
     header = {"experiment": "reach", "graph": graph.digest(), "seed": seed, "trials": trials}
     before_path = out / "agent_before.json"
     if not (out / "trials.jsonl").exists():  # a leftover of another run: before the log is made

@@ -41,7 +41,7 @@ from pps_drake.experiments.world import resimulated_if_diverged, trial_world
 from pps_drake.graph.pps_graph import PpsGraph
 from pps_drake.graph.store import load_graph
 from pps_drake.systems.pps_agent import Task
-from pps_drake.workcell.scenario import LoadScenario
+from pps_drake.workcell.scenario import Scenario
 
 PAPER = {
     "learning": {"reach": 0.90, "avoid": 0.86, "both": 0.76},
@@ -125,11 +125,10 @@ _WORKER: dict = {}
 
 
 def _init_worker(
-    graph_path: str, knowledge: dict, seed: int, count: int, scenario: str, synchronous: bool
+    graph_path: str, knowledge: dict, seed: int, count: int, scenario: Scenario, synchronous: bool
 ) -> None:
     graph = load_graph(graph_path, verify=False)
-    # By name or file, as the parent read it: the objects keep the file's order.
-    setting = setting_for(graph, LoadScenario(scenario))
+    setting = setting_for(graph, scenario)  # as the parent loaded it, objects in its order
     _WORKER.update(
         graph=graph,
         setting=setting,
@@ -151,6 +150,7 @@ def run(
     trials: int,
     seed: int,
     out: Path,
+    scenario: Scenario,
     scenario_name: str,
     progress: bool = True,
     graph_path: Path | None = None,
@@ -158,11 +158,11 @@ def run(
     synchronous: bool = True,
     identity: Identity | None = None,
 ) -> tuple[Knowledge, dict]:
-    """``trials`` is the number of environments (two trials each); with ``workers`` > 1
+    """Reach and avoid among the objects of ``scenario`` (named ``scenario_name`` in the
+    results). ``trials`` is the number of environments (two trials each); with ``workers`` > 1
     (and the graph's ``graph_path``) they run in worker processes. ``synchronous`` off: the
     agent plans without synchronous contact (an ablation; recorded in the log's header).
     ``identity``: what made the folder besides these arguments (``TrialLog``)."""
-    scenario = LoadScenario(scenario_name)
     setting = setting_for(graph, scenario)
     header = {
         "experiment": "reach-avoid",
@@ -194,7 +194,7 @@ def run(
         init, init_args = (lambda: None), ()
     else:
         init = _init_worker
-        init_args = (str(graph_path), knowledge.to_dict(), seed, trials, scenario_name, synchronous)
+        init_args = (str(graph_path), knowledge.to_dict(), seed, trials, scenario, synchronous)
     run_jobs(jobs, log, workers, init, init_args, _run_one, "reach-avoid trials", progress)
     minutes = (time.perf_counter() - start) / 60
     rate = rate_per_minute(len(log.records) - done_before, minutes)

@@ -25,17 +25,24 @@ from pps_drake.experiments.results import (
 )
 from pps_drake.files import hold_lock
 from pps_drake.graph.store import load_graph
-from pps_drake.workcell.scenario import DumpScenario, LoadScenario, LoadScenarioText
+from pps_drake.workcell.scenario import (
+    DumpScenario,
+    LoadScenario,
+    LoadScenarioText,
+    Scenario,
+    with_objects,
+)
 
 log = logging.getLogger(__name__)
 
 DEFAULT_TRIALS = {"babble": 72, "reach": 100, "reach-avoid": 25}
 
 
-def _check_scenario(name: str, graph, graph_path) -> None:
-    wanted = LoadScenario(name)
+def _check_scenario(scenario: Scenario, name: str, graph, graph_path) -> None:
+    """The graph was built in ``scenario`` (named ``name``), its objects aside."""
+    wanted = with_objects(scenario, {})
     built = LoadScenarioText(graph.info.scenario_yaml, source=f"{graph_path} scenario")
-    wanted.objects, built.objects = {}, {}
+    built.objects = {}
     if DumpScenario(wanted) != DumpScenario(built):
         raise AgentFileError(
             f"{graph_path} was built for another scenario than {name!r}; "
@@ -68,6 +75,7 @@ def _check_graph_serves(name: str, graph, graph_path) -> None:
 def _run_grasp(
     name,
     scenario,
+    scenario_name,
     graph,
     graph_path,
     knowledge,
@@ -84,19 +92,21 @@ def _run_grasp(
 
     if name == "grasp-reach":
         return grasp.run_practice(
-            graph, graph_path, knowledge, trials, seed, out, scenario, workers, identity
-        )
+            graph, graph_path, knowledge, trials, seed, out, scenario, scenario_name, workers,
+            identity,
+        )  # fmt: skip
     knowledge.require("grasp_practice", name, agent_path)
     if name == "grasp-openness":
         _check_practice_graph(knowledge, agent_path, graph, graph_path)
         return grasp.run_openness(
-            graph, graph_path, knowledge, seed, out, scenario, workers, identity
+            graph, graph_path, knowledge, seed, out, scenario, scenario_name, workers, identity
         )
     knowledge.require("grasp_opening", name, agent_path)
     if name == "grasp-wrist":
         return grasp.run_wrist_practice(
-            graph, graph_path, knowledge, trials, seed, out, scenario, workers, identity
-        )
+            graph, graph_path, knowledge, trials, seed, out, scenario, scenario_name, workers,
+            identity,
+        )  # fmt: skip
     if method == "all":  # every method the agent can make: wrist once it has practised
         methods = tuple(m.name for m in GRASP_METHODS if not m.needs or knowledge.has(m.needs))
         for m in GRASP_METHODS:
@@ -111,8 +121,9 @@ def _run_grasp(
             knowledge.require(BY_NAME[method].needs, name, agent_path)
         methods = (method,)
     return grasp.run_methods(
-        graph, graph_path, knowledge, trials, seed, out, scenario, workers, methods, identity
-    )
+        graph, graph_path, knowledge, trials, seed, out, scenario, scenario_name, workers,
+        methods, identity,
+    )  # fmt: skip
 
 
 def _check_practice_graph(knowledge: Knowledge, agent_path, graph, graph_path) -> None:
@@ -182,8 +193,8 @@ def _locks(out: Path, agent_path: Path | None) -> contextlib.ExitStack:
         return stack.pop_all()
 
 
-def _scenario_digest(name: str) -> str:
-    return hashlib.sha256(DumpScenario(LoadScenario(name)).encode()).hexdigest()[:16]
+def _scenario_digest(scenario: Scenario) -> str:
+    return hashlib.sha256(DumpScenario(scenario).encode()).hexdigest()[:16]
 
 
 def _agent_left(out: Path) -> str | None:
@@ -207,7 +218,7 @@ def _record_agent(out: Path, began: str, agent_path) -> None:
 
 def run_experiment(
     name,
-    scenario,
+    scenario_name,
     graph_path,
     agent_path,
     trials,
@@ -220,7 +231,9 @@ def run_experiment(
 ) -> list[str]:
     """Runs experiment ``name`` into the folder ``out``, reading and extending the agent
     file ``agent_path``; both are locked while it runs (a re-run of one trial locks the
-    folder only, and leaves the agent file as it was)."""
+    folder only, and leaves the agent file as it was). ``scenario_name``: the built-in name
+    or YAML file of the workcell (``--scenario``), loaded here once: the experiments and
+    their workers receive the ``Scenario``, and the results record the name."""
     if trials is not None and trials < 1:
         raise ExperimentError(f"--trials {trials}: expected at least 1")
     if trials is not None and name == "grasp-openness":
@@ -233,7 +246,8 @@ def run_experiment(
     out, agent_path = Path(out), Path(agent_path)
     _check_agent_outside_run(agent_path, out)
     graph = load_graph(graph_path)
-    _check_scenario(scenario, graph, graph_path)
+    scenario = LoadScenario(scenario_name)
+    _check_scenario(scenario, scenario_name, graph, graph_path)
     _check_graph_serves(name, graph, graph_path)
     # Babble and grasp-reach start an agent (the other grasp experiments then name
     # grasp-reach as the one to run first); reach and reach-avoid extend one.
@@ -247,14 +261,15 @@ def run_experiment(
         knowledge = load_knowledge(agent_path, missing_ok=new_ok)
         knowledge.check_cameras(graph.cameras, graph_path, agent_path)
         return _run_locked(
-            name, scenario, graph, graph_path, knowledge, agent_path, trials, seed, out, rerun,
-            workers, method, synchronous,
+            name, scenario, scenario_name, graph, graph_path, knowledge, agent_path, trials,
+            seed, out, rerun, workers, method, synchronous,
         )  # fmt: skip
 
 
 def _run_locked(
     name,
-    scenario,
+    scenario: Scenario,
+    scenario_name: str,
     graph,
     graph_path,
     knowledge,
@@ -270,7 +285,7 @@ def _run_locked(
     if rerun is not None:
         from pps_drake.experiments.rerun import rerun as rerun_trial
 
-        path, agree = rerun_trial(name, graph, out, rerun, LoadScenario(scenario), knowledge)
+        path, agree = rerun_trial(name, graph, out, rerun, scenario, knowledge)
         verdict = "agrees with" if agree else "differs from"
         return [f"{name}: trial {rerun} re-run into {path}; it {verdict} the logged trial"]
     # What made the folder, checked on resume (``TrialLog``): the workcell and the agent
@@ -285,6 +300,7 @@ def _run_locked(
         knowledge, info = _run_grasp(
             name,
             scenario,
+            scenario_name,
             graph,
             graph_path,
             knowledge,
@@ -304,14 +320,14 @@ def _run_locked(
         from pps_drake.experiments import babble
 
         knowledge, info = babble.run(
-            graph, knowledge, trials, seed, out, scenario, identity=identity
+            graph, knowledge, trials, seed, out, scenario, scenario_name, identity=identity
         )
     elif name == "reach":
         from pps_drake.experiments import reach
 
         knowledge.require("thresholds", name, agent_path)
         knowledge, info = reach.run(
-            graph, knowledge, trials, seed, out, scenario, identity=identity
+            graph, knowledge, trials, seed, out, scenario, scenario_name, identity=identity
         )
     else:
         from pps_drake.experiments import reach_avoid
@@ -325,6 +341,7 @@ def _run_locked(
             seed,
             out,
             scenario,
+            scenario_name,
             graph_path=graph_path,
             workers=workers,
             synchronous=synchronous,

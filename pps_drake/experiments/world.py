@@ -67,15 +67,15 @@ def moved(X_before: RigidTransform, X_after: RigidTransform) -> bool:
     return distance > MOVED_DISTANCE or angle > MOVED_ANGLE
 
 
-def trial_scenario(graph: PpsGraph, experiment: Scenario | None = None) -> Scenario:
+def trial_scenario(graph: PpsGraph, scenario: Scenario | None = None) -> Scenario:
     """The workcell a trial runs in: the scenario the graph was built in (its robot, cameras
     and physics, which the graph's percepts and a Learning Graph's simulated videos depend
-    on), with the objects of ``experiment``, the experiment's scenario, when given. (The
-    command line refuses an experiment scenario that differs from the graph's in anything
-    else, ``experiments.run``.)"""
+    on), with the objects of ``scenario``, the experiment's, when given. (The command line
+    refuses an experiment scenario that differs from the graph's in anything else,
+    ``experiments.run``.)"""
     built = LoadScenarioText(graph.info.scenario_yaml, source="graph file scenario")
-    if experiment is not None:
-        built.objects = copy.deepcopy(experiment.objects)
+    if scenario is not None:
+        built.objects = copy.deepcopy(scenario.objects)
     return built
 
 

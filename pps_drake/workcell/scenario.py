@@ -143,6 +143,21 @@ class Scenario:
     visualization: VisualizationConfig = field(default_factory=VisualizationConfig)
     graph: GraphDefaults = field(default_factory=GraphDefaults)
 
+    def __reduce__(self):
+        """Pickled as its YAML text (``DumpScenario``) and the order of its objects and
+        cameras, which the text sorts: Drake's config structs (``CameraConfig``,
+        ``MultibodyPlantConfig``, ...) do not pickle, and a worker process receives its
+        scenario so (``experiments.parallel``)."""
+        return _unpickled, (DumpScenario(self), list(self.objects), list(self.cameras))
+
+    def __deepcopy__(self, memo: dict) -> "Scenario":
+        """Field by field, as ``copy.deepcopy`` copies a dataclass (not through
+        ``__reduce__``'s text)."""
+        copied = Scenario.__new__(Scenario)
+        memo[id(self)] = copied
+        copied.__dict__.update(copy.deepcopy(self.__dict__, memo))
+        return copied
+
 
 def builtin_scenarios() -> list[str]:
     """Names of the scenarios shipped in ``pps_drake/scenarios``."""
@@ -291,6 +306,15 @@ def LoadScenario(name_or_path: str, overrides: str | None = None) -> Scenario:
         scenario = _load("scenario overrides", data=overrides, filename=None, defaults=scenario)
         _model_urls(scenario, Path.cwd())  # the command line's, from where it runs
     ValidateScenario(scenario, source=f"{path} with overrides" if overrides else str(path))
+    return scenario
+
+
+def _unpickled(text: str, objects: list[str], cameras: list[str]) -> Scenario:
+    """A pickled scenario (``Scenario.__reduce__``): its text, with its objects and cameras
+    in their order again. It was checked when it was loaded, and is not checked again."""
+    scenario = _load("a pickled scenario", data=text, filename=None, defaults=Scenario())
+    scenario.objects = {name: scenario.objects[name] for name in objects}
+    scenario.cameras = {name: scenario.cameras[name] for name in cameras}
     return scenario
 
 
