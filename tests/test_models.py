@@ -95,14 +95,20 @@ def test_srdf_filters_leave_random_configurations_collision_free():
 
 def test_a_built_wheel_ships_the_models_and_scenarios(tmp_path):
     """``pip install .`` (not editable) installs a wheel: it must hold every model file the
-    scenarios name (package://pps_drake/...) and the scenarios themselves."""
+    scenarios name (package://pps_drake/...) and the scenarios themselves. Built from a copy
+    of the tree: a build in the checkout leaves build/ there, whose files a later wheel of
+    the checkout would ship too, a module since moved or removed among them."""
+    import shutil
     import subprocess
     import sys
     import zipfile
 
+    source = tmp_path / "source"
+    ignore = shutil.ignore_patterns(".git", ".venv", "__pycache__", "*.egg-info", "build", "out")
+    shutil.copytree(REPO, source, ignore=ignore)
     result = subprocess.run(
         [sys.executable, "-m", "pip", "wheel", "--no-deps", "-q"]
-        + ["-w", str(tmp_path), str(REPO)],
+        + ["-w", str(tmp_path), str(source)],
         capture_output=True,
         text=True,
     )
