@@ -16,7 +16,6 @@ from pydrake.multibody.plant import MultibodyPlant
 from pydrake.systems.framework import EventStatus
 
 from pps_drake.agent.knowledge import Knowledge
-from pps_drake.experimenter import fingertip_positions, robot_plant, touches_robot
 from pps_drake.experiments.results import ExperimentError, pose_to_list
 from pps_drake.experiments.world import (
     TrialWorld,
@@ -26,9 +25,10 @@ from pps_drake.experiments.world import (
     trial_world,
 )
 from pps_drake.graph.pps_graph import PpsGraph
-from pps_drake.graph.sampling import FeasibilityChecker
-from pps_drake.scenario import ObjectPlacement, Scenario
 from pps_drake.systems.pps_agent import Task
+from pps_drake.workcell.collision import FeasibilityChecker
+from pps_drake.workcell.experimenter import fingertip_positions, robot_plant, touches_robot
+from pps_drake.workcell.scenario import ObjectPlacement, Scenario
 
 TARGET = "red_block"  # the grasp scenario's target: the paper's block with a main axis
 HELD_TOLERANCE = 0.03  # m: a held object's centre keeps its place in the hand through the retreat
@@ -64,15 +64,15 @@ class GraspSetting:
         }
 
 
-def grasp_setting(graph: PpsGraph, objects_from: Scenario | None = None) -> GraspSetting:
+def grasp_setting(graph: PpsGraph, scenario: Scenario | None = None) -> GraspSetting:
     """Home is the node of the graph's largest component nearest the scenario's initial arm
     configuration (``PpsGraph.nearest_connected_node``). Targets go on the
     table where the graph's hand reaches: the 10th-90th percentiles of (x, y) of the nodes
     whose fingertips are within NEAR_TABLE above the table top (experimenter's kinematics;
     at least the MIN_REGION_NODES lowest over the table). The target is the first object of
-    ``objects_from`` (the experiment's scenario), else of the scenario the graph was built in
+    ``scenario`` (the experiment's), else of the scenario the graph was built in
     (``trial_scenario``)."""
-    scenario = trial_scenario(graph, objects_from)
+    scenario = trial_scenario(graph, scenario)
     if not scenario.objects:
         raise ExperimentError(
             "the scenario has no objects; the grasp experiments place its first, the target"

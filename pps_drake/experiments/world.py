@@ -19,17 +19,17 @@ from pydrake.visualization import VisualizationConfig
 
 from pps_drake.agent.knowledge import Knowledge
 from pps_drake.graph.pps_graph import PpsGraph
-from pps_drake.ground_truth import ObjectPoses, PoseChange
-from pps_drake.scenario import (
+from pps_drake.systems.pps_agent import PpsAgent, Task
+from pps_drake.workcell.ground_truth import ObjectPoses, PoseChange
+from pps_drake.workcell.scenario import (
     DumpScenario,
     LoadScenarioText,
     ObjectPlacement,
     Scenario,
     with_objects,
 )
-from pps_drake.sleeping import CHECK_PERIOD, SleepingObjects
-from pps_drake.systems.pps_agent import PpsAgent, Task
-from pps_drake.workcell import ROBOT, GetPlant, MakeWorkcell, finger_positions
+from pps_drake.workcell.sleeping import CHECK_PERIOD, SleepingObjects
+from pps_drake.workcell.workcell import ROBOT, GetPlant, MakeWorkcell, finger_positions
 
 # The experimenter's judgement of a Bump: the object moved or turned by more than this.
 MOVED_DISTANCE = 0.01  # m
@@ -67,15 +67,15 @@ def moved(X_before: RigidTransform, X_after: RigidTransform) -> bool:
     return distance > MOVED_DISTANCE or angle > MOVED_ANGLE
 
 
-def trial_scenario(graph: PpsGraph, experiment: Scenario | None = None) -> Scenario:
+def trial_scenario(graph: PpsGraph, scenario: Scenario | None = None) -> Scenario:
     """The workcell a trial runs in: the scenario the graph was built in (its robot, cameras
     and physics, which the graph's percepts and a Learning Graph's simulated videos depend
-    on), with the objects of ``experiment``, the experiment's scenario, when given. (The
-    command line refuses an experiment scenario that differs from the graph's in anything
-    else, ``experiments.run``.)"""
+    on), with the objects of ``scenario``, the experiment's, when given. (The command line
+    refuses an experiment scenario that differs from the graph's in anything else,
+    ``experiments.run``.)"""
     built = LoadScenarioText(graph.info.scenario_yaml, source="graph file scenario")
-    if experiment is not None:
-        built.objects = copy.deepcopy(experiment.objects)
+    if scenario is not None:
+        built.objects = copy.deepcopy(scenario.objects)
     return built
 
 

@@ -25,9 +25,9 @@ from pydrake.multibody.plant import MultibodyPlantConfig
 from pydrake.systems.sensors import CameraConfig
 from pydrake.visualization import VisualizationConfig
 
-from pps_drake.models import as_url, model_bodies, object_model_problem, resolve_model_url
+from pps_drake.workcell.models import as_url, model_bodies, object_model_problem, resolve_model_url
 
-SCENARIO_DIR = Path(__file__).parent / "scenarios"
+SCENARIO_DIR = Path(__file__).parents[1] / "scenarios"  # pps_drake/scenarios
 ARM_DOF = 7
 
 
@@ -128,7 +128,7 @@ class Scenario:
         )
     )
     # Objects at rest far from anything moving sleep (are locked) until something comes
-    # near (``pps_drake.sleeping``): a saving of the simulation's, like its time step.
+    # near (``pps_drake.workcell.sleeping``): a saving of the simulation's, like its time step.
     sleeping: bool = True
     arm_control: ArmControl = field(default_factory=ArmControl)
     # Left arm configuration at the start (rad): s0, s1, e0, e1, w0, w1, w2; the gripper
@@ -142,6 +142,21 @@ class Scenario:
     image_noise: ImageNoiseConfig = field(default_factory=ImageNoiseConfig)
     visualization: VisualizationConfig = field(default_factory=VisualizationConfig)
     graph: GraphDefaults = field(default_factory=GraphDefaults)
+
+    def __reduce__(self):
+        """Pickled as its YAML text (``DumpScenario``) and the order of its objects and
+        cameras, which the text sorts: Drake's config structs (``CameraConfig``,
+        ``MultibodyPlantConfig``, ...) do not pickle, and a worker process receives its
+        scenario so (``experiments.parallel``)."""
+        return _unpickled, (DumpScenario(self), list(self.objects), list(self.cameras))
+
+    def __deepcopy__(self, memo: dict) -> "Scenario":
+        """Field by field, as ``copy.deepcopy`` copies a dataclass (not through
+        ``__reduce__``'s text)."""
+        copied = Scenario.__new__(Scenario)
+        memo[id(self)] = copied
+        copied.__dict__.update(copy.deepcopy(self.__dict__, memo))
+        return copied
 
 
 def builtin_scenarios() -> list[str]:
@@ -294,6 +309,15 @@ def LoadScenario(name_or_path: str, overrides: str | None = None) -> Scenario:
     return scenario
 
 
+def _unpickled(text: str, objects: list[str], cameras: list[str]) -> Scenario:
+    """A pickled scenario (``Scenario.__reduce__``): its text, with its objects and cameras
+    in their order again. It was checked when it was loaded, and is not checked again."""
+    scenario = _load("a pickled scenario", data=text, filename=None, defaults=Scenario())
+    scenario.objects = {name: scenario.objects[name] for name in objects}
+    scenario.cameras = {name: scenario.cameras[name] for name in cameras}
+    return scenario
+
+
 def LoadScenarioText(text: str, source: str = "scenario text") -> Scenario:
     """A scenario from YAML text (as ``DumpScenario`` writes it), e.g. in a worker process."""
     scenario = _load(source, data=text, filename=None, defaults=Scenario())
@@ -440,7 +464,7 @@ def _overlaps(scenario: Scenario) -> list[tuple[str, str, float]]:
     from pydrake.multibody.plant import AddMultibodyPlant
     from pydrake.systems.framework import DiagramBuilder
 
-    from pps_drake.models import add_package
+    from pps_drake.workcell.models import add_package
 
     builder = DiagramBuilder()
     plant, scene_graph = AddMultibodyPlant(MultibodyPlantConfig(time_step=0.0), builder)
