@@ -87,8 +87,9 @@ DEPARTURES = [
     "table), each joint moved by a normal step of 0.35 rad, where the depth camera sees the "
     "hand near the surface beneath it (natural-near-surface), and joins nodes closer than "
     "0.57 rad; the paper's graph came from the reach work's babbling. The grasp graph "
-    "inherits the downward hand; a graph babbled over the whole joint box has not been run "
-    "through the grasp chain with the current agent.",
+    "inherits the downward hand. Babbled over the whole joint box instead (hand-near-surface, "
+    "the same 3000 nodes and radius, development seed 2), the graph falls into 1800 "
+    "components (the largest 129 nodes, |N_J| 156) and its practice plans no grasp.",
     "Eq. 4 brings the fingers' ends (c + v of the segmented gripper, where the break beam "
     "crosses) onto the target's centre, with their local Jacobian; the paper moves the "
     "gripper segment's centre of mass, which drove our fingers into the table in all 40 "
