@@ -20,7 +20,7 @@ from pps_drake.commands import (
     reproduce,
     sim,
 )
-from pps_drake.commands.args import HelpFormatter, UsageError, verbosity
+from pps_drake.commands.args import HelpFormatter, Parser, UsageError, verbosity
 from pps_drake.processes import DRAKE_LOG
 
 COMMANDS = (sim, build_graph, experiment, pool, reproduce, replay, graph_info)
@@ -41,7 +41,7 @@ def _version() -> str:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
+    parser = Parser(
         prog="pps-drake",
         description="The Peri-Personal Space Graph on a simulated Baxter (Drake).",
         formatter_class=HelpFormatter,
@@ -143,11 +143,37 @@ class _Interrupts:
         os._exit(130)
 
 
+def _output_failed(error: OSError) -> int | None:
+    """Exit code 1 for output that could not be written: into a closed pipe, quietly; into
+    a full disk, in one line. None for any other OSError (the caller raises it)."""
+    if isinstance(error, BrokenPipeError):
+        # The reader stopped reading (``| head``): nothing more to say, to anyone.
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 1
+    if error.errno != errno.ENOSPC:
+        return None
+    try:
+        sys.stdout.flush()  # a full disk under another file leaves stdout as it was
+    except OSError:
+        # What stdout still buffers cannot be written either: Python's flush at exit would
+        # fail again (a second message, exit code 120), so stdout goes nowhere from here.
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+    # Said on stderr as logging would say it (logging is not set up before the arguments).
+    what = error.filename or "the output"
+    print(f"pps-drake: error: cannot write {what}: {error.strerror}", file=sys.stderr, flush=True)
+    return 1
+
+
 def main(argv: list[str] | None = None) -> int:
     from pps_drake.provenance import capture
 
     argv = sys.argv[1:] if argv is None else list(argv)
-    args = build_parser().parse_args(argv)
+    try:
+        args = build_parser().parse_args(argv)
+    except OSError as e:  # --help or --version, written nowhere
+        if (code := _output_failed(e)) is None:
+            raise
+        return code
     capture(argv)
     configure_logging(getattr(args, "verbose", False), getattr(args, "quiet", False))
     with _Interrupts(args.command) as interrupts:
@@ -155,17 +181,10 @@ def main(argv: list[str] | None = None) -> int:
             code = args.run(args)
             sys.stdout.flush()  # a full disk or a closed pipe shows here, not at exit
             return code
-        except BrokenPipeError:
-            # The reader stopped reading (``| head``): nothing more to say, to anyone.
-            os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
-            return 1
         except OSError as e:
-            if e.errno != errno.ENOSPC:
+            if (code := _output_failed(e)) is None:
                 raise
-            log.error(
-                "pps-drake: error: cannot write %s: %s", e.filename or "the output", e.strerror
-            )
-            return 1
+            return code
         except Exception as e:
             if not isinstance(e, _known_errors()):
                 raise

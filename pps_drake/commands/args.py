@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import argparse
 import math
+import sys
 from pathlib import Path
 
 
@@ -23,6 +24,20 @@ class HelpFormatter(argparse.HelpFormatter):
         if isinstance(default, list):
             default = ",".join(map(str, default))
         return f"{text} (default {default})"
+
+
+class Parser(argparse.ArgumentParser):
+    """argparse's parser, but ``--help`` and ``--version`` that cannot be written to stdout
+    (a full disk, a closed pipe) raise the OSError, which argparse would ignore, exiting 0
+    with nothing written; ``cli.main`` says it as it says any other output that failed.
+    Usage errors on stderr are written as argparse writes them."""
+
+    def _print_message(self, message: str, file=None) -> None:
+        if message and file is sys.stdout:
+            file.write(message)
+            file.flush()  # a full disk shows here, not when Python exits
+        else:
+            super()._print_message(message, file)
 
 
 def verbosity() -> argparse.ArgumentParser:
