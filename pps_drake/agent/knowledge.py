@@ -15,7 +15,7 @@ from pathlib import Path
 
 from pps_drake.files import unwritable, write_atomically
 from pps_drake.learning.bump_table import BumpTable
-from pps_drake.learning.naive_bayes import GaussianNaiveBayes
+from pps_drake.learning.naive_bayes import MODEL_LIMIT, VAR_FLOOR, GaussianNaiveBayes
 
 FORMAT = "pps_drake.agent"
 FORMAT_VERSION = 1
@@ -124,6 +124,19 @@ class Knowledge:
                     f"has {', '.join(cameras)}; this agent learned in another scenario: "
                     "use another --agent file for this one"
                 )
+        if self.naive_bayes is not None:
+            # eq. 10's D features per camera: of 'cameras', or where the file names none, of
+            # the graph's (which the agent then plans with)
+            from pps_drake.learning.features import D_FEATURES  # here: it loads OpenCV
+
+            width = self.naive_bayes.mean.shape[-1]
+            if width != D_FEATURES * len(self.cameras or cameras):
+                raise AgentFileError(
+                    f"{path}: key 'naive_bayes.mean[0]' = a list of {width}: expected "
+                    f"{D_FEATURES * len(cameras)} numbers, {D_FEATURES} per camera of "
+                    f"{graph_path} ({', '.join(cameras)}); this agent learned in another "
+                    "scenario: use another --agent file for this one"
+                )
 
     @classmethod
     def from_dict(cls, data: dict, path: str | Path = "agent file") -> Knowledge:
@@ -160,8 +173,9 @@ def validate(data, path: str | Path = "agent file") -> None:
     persistent change) of the reach cameras and of the grasp camera, in (0, 1]; the grasp
     practice's centre-shift thresholds (scaled pixels), finite and not negative; the
     P(Bump | B) tables' counts, whole numbers not negative, with no more Bumps than moves
-    in any set B; the Naive Bayes models' means, variances (positive), prior (in [0, 1])
-    and temperature (positive), finite, means and variances of one shape (2, F); the
+    in any set B; the Naive Bayes models' means (within +-1e100), variances (from the
+    fit's floor 1e-6 to 1e100), prior (in [0, 1]) and temperature (from 1 to 1e100), means
+    and variances of one shape (2, F), so that eq. 11 never overflows; the
     adopted opening (a fraction open, in [0, 1]) and the wrist's offset (finite); the
     history's entries, objects naming their experiment; and no NaN or infinity anywhere,
     which standard JSON cannot hold."""
@@ -312,14 +326,20 @@ class _Checker:
                         f"{self.path}: key {row_key!r} = a list of {len(row)}: expected {expected}"
                     )
                 for f, value in enumerate(row):
-                    check = self.positive if part == "var" else self.number_any
-                    check(f"{row_key}[{f}]", value)
+                    if part == "var":  # a fit floors variances at VAR_FLOOR
+                        self.within(f"{row_key}[{f}]", value, VAR_FLOOR, MODEL_LIMIT)
+                    else:
+                        self.within(f"{row_key}[{f}]", value, -MODEL_LIMIT, MODEL_LIMIT)
         self.fraction(f"{key}.prior", self.need(model, key, "prior", "a number in [0, 1]"))
-        if "temperature" in model:
-            self.positive(f"{key}.temperature", model["temperature"])
+        if "temperature" in model:  # fitted at 1 or more (fit_temperature); 1 is the paper's
+            self.within(f"{key}.temperature", model["temperature"], 1, MODEL_LIMIT)
 
-    def number_any(self, key, value) -> None:
-        self.number(key, value, "a finite number")
+    def within(self, key, value, least: float, most: float) -> None:
+        """A number from ``least`` to ``most``: what a Naive Bayes fit can give, and within
+        which eq. 11 is computed without overflow."""
+        self.number(
+            key, value, f"a number from {least:g} to {most:g}", lambda v: least <= v <= most
+        )
 
     def history_entry(self, key, entry) -> None:
         """An experiment's contribution: which experiment, at which seed, in which graph."""

@@ -13,7 +13,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
-VAR_FLOOR = 1e-6
+VAR_FLOOR = 1e-6  # the least variance a fit gives (``fit``): 1e-6 of the feature's, or of 1
+# The largest mean, variance or temperature a model may hold. Far beyond any the features
+# give (pixel counts, fractions, erosion sizes), and small enough that eq. 11's sums stay
+# finite in float64 for any feature within it: (2e100)^2 / VAR_FLOOR is 4e206, so even a
+# hundred cameras' features sum to well below the largest float (1.8e308). A model beyond it
+# overflows to infinities and NaN, which plan as if every edge were sure to bump or not.
+MODEL_LIMIT = 1e100
 
 
 @dataclass
