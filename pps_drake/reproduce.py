@@ -27,7 +27,7 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from pps_drake.files import write_atomically
+from pps_drake.files import hold_lock, write_atomically
 from pps_drake.graph.store import GraphFileError, graph_summary
 from pps_drake.provenance import code_state, provenance
 from pps_drake.run_plan import FULL, QUICK, Exp6Graph, Scale, exp6_graphs  # noqa: F401
@@ -551,9 +551,8 @@ def reproduce(
     (``RayEngine``), with the same commands and so the same results. ``scenario``, a
     user's YAML file for a single paper, replaces its built-in workcell. A failed step is
     recorded with its log's last lines; the rest of its chain waits ("blocked"), the other
-    chains go on, and the next run retries them."""
-    from pps_drake.report.reproduction import write_report
-
+    chains go on, and the next run retries them. A second run into the same --out is
+    refused at once."""
     if engine not in ENGINES:
         raise ReproduceError(f"engine {engine!r}: expected one of {', '.join(ENGINES)}")
     out = Path(out).resolve()
@@ -570,6 +569,28 @@ def reproduce(
         LoadScenario(name)  # a bad file fails here, naming what is wrong
         settings["scenario"] = name
     steps = plan(papers, list(seeds), scale, workers, settings.get("scenario"))
+
+    def refusal(why: str) -> ReproduceError:
+        return ReproduceError(f"--out {out}: {why}; wait for that run to end, or use another --out")
+
+    # One run per folder: a second would run the same steps beside the first (refused by
+    # each step's own lock, and recorded as failed), and rewrite steps.json and the report.
+    with hold_lock(out / ".lock", refusal):
+        return _run_steps(out, steps, settings, scale, workers, say, engine)
+
+
+def _run_steps(
+    out: Path,
+    steps: list[Step],
+    settings: dict,
+    scale: Scale,
+    workers: int | None,
+    say: Callable[[str], None],
+    engine: str,
+) -> Path:
+    """``reproduce``'s steps, its --out held."""
+    from pps_drake.report.reproduction import write_report
+
     check_adoptable(out, steps)
     log = StepLog.open(out / STEPS_FILE, settings)
     tree = code_state()

@@ -406,15 +406,19 @@ def _bar(total: int, done: int, desc: str, progress: bool):
 
 def _one_build_per_file(build):
     """Holds ``OUT.lock`` (beside the graph file) while ``build`` runs: a second build of
-    the same --out, or its --resume, is refused at once rather than breaking the first."""
+    the same --out, or its --resume, is refused at once rather than breaking the first. An
+    --out that is a symbolic link is built where it points (its checkpoint and lock beside
+    the file itself, so that a build through the link and one of the file meet), and the
+    link is kept."""
 
     @functools.wraps(build)
     def locked(scenario, settings, out, *args, **kwargs):
-        out = Path(out)
+        given = Path(out)
+        out = Path(os.path.realpath(given)) if given.is_symlink() else given
 
         def refusal(why: str) -> BuildError:
             return BuildError(
-                f"--out {out}: {why}; wait for that build to end, or choose another --out"
+                f"--out {given}: {why}; wait for that build to end, or choose another --out"
             )
 
         with hold_lock(out.with_name(out.name + ".lock"), refusal):
