@@ -206,6 +206,14 @@ class StepLog:
                     f"{path}: not a steps file of pps-drake reproduce (no 'steps' object); "
                     "give another --out, or remove it to run every step again"
                 )
+            for key, entry in data["steps"].items():
+                problem = _step_problem(entry)
+                if problem:
+                    raise ReproduceError(
+                        f"{path}: step {key!r} {problem}, not a step's record; the file is "
+                        "damaged: remove it to run every step again (their outputs in the "
+                        "folder stay)"
+                    )
             if data.get("settings") != settings:
                 raise ReproduceError(
                     f"{path} belongs to a run with other settings ({data.get('settings')}); "
@@ -242,6 +250,27 @@ class StepLog:
             entry["graph"] = graph
         self.data["steps"][step.key] = entry
         write_atomically(self.path, json.dumps(self.data, indent=1))
+
+
+OUTCOMES = ("done", "failed", "blocked")  # a step's, as ``StepLog.record`` writes them
+
+
+def _step_problem(entry) -> str | None:
+    """What makes ``entry`` of steps.json no step record as ``StepLog.record`` writes it
+    (read on resume, by the report and by a rebuild), or None."""
+    if not isinstance(entry, dict):
+        return f"is {type(entry).__name__} {entry!r}"[:120]
+    if entry.get("outcome") not in OUTCOMES:
+        return f"has outcome {entry.get('outcome')!r}"[:120]
+    seconds = entry.get("seconds")
+    if isinstance(seconds, bool) or not isinstance(seconds, int | float) or not seconds >= 0:
+        return f"has seconds {seconds!r}"[:120]
+    for part, kind in (("command", str), ("note", str), ("provenance", dict), ("graph", dict)):
+        if part in entry and not isinstance(entry[part], kind):
+            return f"has {part} {entry[part]!r}"[:120]
+    if "graph" in entry and not isinstance(entry["graph"].get("digest"), str):
+        return "has a graph summary without its digest"
+    return None
 
 
 def built_graph(step: Step, root: Path, recorded: dict | None) -> tuple[str, str, dict | None]:
