@@ -19,7 +19,7 @@ from pydrake.math import RigidTransform
 
 from pps_drake.agent.knowledge import Knowledge
 from pps_drake.experimenter import fingertip_positions, robot_plant
-from pps_drake.experiments.rerun import check_rerun, logged_experiment, rerun
+from pps_drake.experiments.rerun import check_record_path, check_rerun, logged_experiment, rerun
 from pps_drake.experiments.world import watched_in
 from pps_drake.files import write_atomically
 from pps_drake.graph.pps_graph import PpsGraph
@@ -113,6 +113,7 @@ def replay(
     whether it agrees with the logged trial). ``knowledge``: the agent of a ``grasp`` log."""
     name = logged_experiment(out)
     check_rerun(out, index)  # before Meshcat starts
+    check_record_path(html.with_suffix(".json"), "--html", html)
     meshcat = _offline_meshcat()
     with watched_in(meshcat):
         path, agree = rerun(

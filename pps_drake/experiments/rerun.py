@@ -158,6 +158,27 @@ def _grasp_trial(name, graph, logged: dict, seed: int, scenario, knowledge):
     return record, ("plan", "truth", "perceived_grasp")
 
 
+RECORD_KEYS = ("trial", "agrees_on", "agrees", "record")  # a re-run's record (``_write``)
+
+
+def check_record_path(path: Path, option: str, given) -> None:
+    """Raises ExperimentError when ``path``, where a re-run's record is to be written, holds
+    a file that is not an earlier re-run's record (the run's results.json, an agent file):
+    it would be replaced. ``option`` ``given``: what named it. Checked before the re-run."""
+    path = Path(path)
+    if not (path.exists() or path.is_symlink()):
+        return
+    try:
+        data = json.loads(path.read_text())
+    except (OSError, UnicodeDecodeError, ValueError):
+        data = None
+    if not (isinstance(data, dict) and set(data) == set(RECORD_KEYS)):
+        raise ExperimentError(
+            f"{option} {given}: the re-run's record would replace {path}, which is not an "
+            f"earlier re-run's record; choose another {option}"
+        )
+
+
 def _write(path: Path, index: int, logged: dict, record: dict, keys) -> tuple[Path, bool]:
     """The re-run's record and whether it agrees on ``keys``, written to ``path``."""
     logged = json.loads(json.dumps(logged))
@@ -165,6 +186,6 @@ def _write(path: Path, index: int, logged: dict, record: dict, keys) -> tuple[Pa
     agree = all(logged.get(k) == fresh.get(k) for k in keys)
     path = write_json(
         path,
-        {"trial": index, "agrees_on": list(keys), "agrees": agree, "record": record},
+        dict(zip(RECORD_KEYS, (index, list(keys), agree, record), strict=True)),
     )
     return path, agree
