@@ -34,6 +34,9 @@ def run(args) -> int:
 
     runs = []
     for path in args.results:
+        if Path(path).is_dir():
+            inside = Path(path) / "results.json"
+            raise UsageError(f"{path}: is a folder; pool reads results.json files ({inside})")
         try:
             runs.append((path, json.loads(Path(path).read_text())))
         except (OSError, ValueError) as e:  # unreadable, not UTF-8, not JSON, vast numbers
@@ -83,9 +86,10 @@ def check_same_settings(runs: list[tuple[str, dict]], mixed_graphs: bool = False
     in which their settings differ, or a run whose counts cannot be (more of a metric's
     trials counted than it had): the experiment and its variant (``SAME``), the settings of
     their graphs (but their seeds; unless ``mixed_graphs``), the metrics they hold and
-    which of them were also judged as perceived, and the trial design their logs record
-    (``TRIAL_DESIGN``). The graph's settings are its file's, found by the digest the
-    results record (the --graph file of the command that wrote them, or the summary a
+    which of them were also judged as perceived, and what their logs record of the trial
+    design (``TRIAL_DESIGN``) and of the workcell (its digest: one --scenario file name can
+    hold two). The graph's settings are its file's, found by the digest the results
+    record (the --graph file of the command that wrote them, or the summary a
     ``reproduce`` run's steps.json keeps); a run whose graph is in neither is pooled with
     a warning that its settings were not compared. ``pool_results`` then checks the rest
     (graph kinds, a run given twice or a seed twice)."""
@@ -133,6 +137,18 @@ def check_same_settings(runs: list[tuple[str, dict]], mixed_graphs: bool = False
                         design.get(key),
                         first_design.get(key),
                     )
+            # The workcell itself (a digest of its content): results name it as --scenario
+            # was given, and one file name can hold two workcells. Logs older than it do not
+            # say.
+            ours, theirs = design.get("scenario"), first_design.get("scenario")
+            if ours is not None and theirs is not None and ours != theirs:
+                _differ(
+                    Path(name).parent / "trials.jsonl",
+                    Path(first_name).parent / "trials.jsonl",
+                    f"workcell (scenario {data.get('scenario')!r} as it was then)",
+                    ours,
+                    theirs,
+                )
         if mixed_graphs or data.get("graph_kind") != first.get("graph_kind"):
             continue  # kinds that differ: pool_results says so, and what to pass
         settings[name] = _graph_settings(name, data)
