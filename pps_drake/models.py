@@ -87,10 +87,16 @@ _SHAPE_SIZES = {
 }
 
 
+# An <inertia>'s moments and products (SDFormat: child elements; URDF: attributes), with
+# SDFormat's defaults for those not given. Drake warns of one no body can have (a negative
+# moment, one above the sum of the other two) and simulates the link with another.
+_INERTIA = {"ixx": 1.0, "iyy": 1.0, "izz": 1.0, "ixy": 0.0, "ixz": 0.0, "iyz": 0.0}
+
+
 def object_model_problem(path: Path) -> str | None:
     """What makes the model file at ``path`` no physical object, or None: a mass that is not
-    a positive number, or a shape with a size that is not (``<box><size>0 ...``). A file
-    that is not XML is left for Drake to name."""
+    a positive number, an inertia no body can have, or a shape with a size that is not
+    (``<box><size>0 ...``). A file that is not XML is left for Drake to name."""
     import xml.etree.ElementTree as ET
 
     try:
@@ -111,6 +117,8 @@ def object_model_problem(path: Path) -> str | None:
             values = numbers(text)
             if not values or len(values) != 1 or not values[0] > 0 or values[0] == float("inf"):
                 return f"<mass> is {(text or '').strip()!r}; expected a positive mass (kg)"
+        if tag == "inertia" and (problem := _inertia_problem(element, numbers)):
+            return problem
         for name, count in _SHAPE_SIZES.get(tag, {}).items():
             child = element.find(name) if element.get(name) is None else None
             text = element.get(name) if child is None else child.text
@@ -127,3 +135,22 @@ def object_model_problem(path: Path) -> str | None:
                     f"size{'s' if count > 1 else ''} (m)"
                 )
     return None
+
+
+def _inertia_problem(element, numbers) -> str | None:
+    """Why an <inertia> element is no body's (as Drake judges it), or None."""
+    from pydrake.multibody.tree import RotationalInertia
+
+    given = {}
+    for name, default in _INERTIA.items():
+        child = element.find(name) if element.get(name) is None else None
+        text = element.get(name) if child is None else child.text
+        values = [default] if text is None else numbers(text)
+        given[name] = values[0] if values and len(values) == 1 else float("nan")
+    if RotationalInertia(*given.values()).CouldBePhysicallyValid():
+        return None
+    shown = ", ".join(f"{name} {value:g}" for name, value in given.items())
+    return (
+        f"<inertia> is {shown}; expected a body's: moments not negative, each at most the "
+        "sum of the other two"
+    )
