@@ -30,6 +30,7 @@ from pathlib import Path
 
 import h5py
 import numpy as np
+import yaml
 
 from pps_drake.graph.pps_graph import KINDS, CameraPercepts, GraphInfo, PpsGraph
 
@@ -175,7 +176,32 @@ def load_graph(path: str | Path, verify: bool = True, need_edges: bool = True) -
             f"{path}: its attributes (the scenario, settings, versions) do not match their "
             "stored digest; the file was edited or damaged: build it again"
         )
+    if verify:
+        _check_camera_names(graph, path)
     return graph
+
+
+def _check_camera_names(graph: PpsGraph, path: Path) -> None:
+    """Each cameras/NAME group is a camera of the graph's own scenario. The digest covers
+    the percepts, not the names they are filed under (``PpsGraph.digest``, which agents and
+    run folders record, stays as it was), so a renamed group would load under the old
+    digest and fail later, in the workcell. Read from the scenario's YAML nodes (no tags
+    resolved, no models loaded); a scenario that does not parse is named where it is read."""
+    try:
+        root = yaml.compose(graph.info.scenario_yaml)
+    except (yaml.YAMLError, RecursionError):
+        return
+    if not isinstance(root, yaml.MappingNode):
+        return
+    for key, value in root.value:
+        if key.value == "cameras" and isinstance(value, yaml.MappingNode):
+            names = sorted(str(k.value) for k, _ in value.value)
+            strays = sorted(set(graph.cameras) - set(names))
+            if strays:
+                raise GraphFileError(
+                    f"{path}: cameras/{strays[0]} is not a camera of the graph's scenario "
+                    f"({', '.join(names)}); the file was edited or damaged: build it again"
+                )
 
 
 def info_digest(info: GraphInfo) -> str:
