@@ -6,6 +6,7 @@ from __future__ import annotations
 import contextlib
 import fcntl
 import os
+import stat
 import tempfile
 from collections.abc import Callable, Iterator
 from pathlib import Path
@@ -30,11 +31,15 @@ def unwritable(path: Path, folder: bool = False) -> str | None:
     """Why ``path`` (a file, or a folder when ``folder``) cannot be written, or None: tried
     before long work, so that what it learns is not lost at the end. An existing file is
     opened for appending (nothing written); otherwise a temporary file is made and removed
-    in the nearest folder that exists, so that the check leaves nothing behind."""
+    in the nearest folder that exists, so that the check leaves nothing behind. A FIFO or a
+    device is no file to write (an atomic write would replace it), and is never opened."""
     path = Path(path)
     try:
         if path.exists() and not folder:
-            os.close(os.open(path, os.O_WRONLY | os.O_APPEND))
+            kind = _special(path)
+            if kind:  # written by a rename, which would replace it; a FIFO would block
+                return f"is a {kind}, not a file it can write ({path})"
+            os.close(os.open(path, os.O_WRONLY | os.O_APPEND | os.O_NONBLOCK))
             return None
         here = path if folder and path.is_dir() else next(p for p in path.parents if p.exists())
         fd, probe = tempfile.mkstemp(dir=here, prefix=".pps_drake_probe_")
@@ -42,6 +47,20 @@ def unwritable(path: Path, folder: bool = False) -> str | None:
         os.remove(probe)
     except OSError as e:
         return f"cannot be written: {e.strerror or e} ({e.filename or path})"
+    return None
+
+
+def _special(path: Path) -> str | None:
+    """What ``path`` is if it is neither a regular file nor a folder (a FIFO, a device)."""
+    mode = os.stat(path).st_mode
+    for test, kind in (
+        (stat.S_ISFIFO, "FIFO"),
+        (stat.S_ISCHR, "character device"),
+        (stat.S_ISBLK, "block device"),
+        (stat.S_ISSOCK, "socket"),
+    ):
+        if test(mode):
+            return kind
     return None
 
 

@@ -265,7 +265,14 @@ def _load(source: str, *, data: str | None, filename: Path | None, defaults: Sce
         raise ScenarioError(f"{source}: not valid YAML: {e}") from None
     except RecursionError:
         raise ScenarioError(f"{source}: nested too deeply to be a scenario") from None
-    _check_node(parsed if parsed is not None else {}, Scenario, "", source)
+    if parsed is None:  # nothing but blanks and comments
+        if data is None:
+            raise ScenarioError(
+                f"{source}: holds no keys, so no scenario; a scenario file gives the "
+                f"workcell's keys, as {SCENARIO_DIR / 'reach.yaml'} does"
+            )
+        return copy.deepcopy(defaults)  # overrides of nothing
+    _check_node(parsed, Scenario, "", source)
     try:
         return yaml_load_typed(
             schema=Scenario,

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import json
 import math
+import os
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -433,6 +434,13 @@ def check_writable(path: str | Path) -> None:
     why = unwritable(path)
     if why:
         raise AgentFileError(f"{path}: the agent file {why}; --agent names one it can write")
+    tmp = Path(os.path.realpath(path) if path.is_symlink() else path)
+    tmp = tmp.with_name(tmp.name + ".tmp")  # where write_atomically writes it first
+    if tmp.is_dir():
+        raise AgentFileError(
+            f"{path}: {tmp}, where the agent file is written before it replaces it, is a "
+            "folder; move it away"
+        )
 
 
 def load_knowledge(path: str | Path, missing_ok: bool = False) -> Knowledge:

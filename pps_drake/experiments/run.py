@@ -154,6 +154,19 @@ def _check_agent_outside_run(agent_path: Path, out: Path) -> None:
         )
 
 
+def _check_run_files(out: Path) -> None:
+    """Refuses an --out holding a folder where the run writes a file (results.json, a
+    figure, ...): the run would end, its trials done, unable to write it."""
+    if not out.is_dir():
+        return
+    for entry in sorted(out.iterdir()):
+        if entry.name != "trials.jsonl" and _run_writes(entry.name) and entry.is_dir():
+            raise ExperimentError(
+                f"--out {out}: {entry.name} is a folder, where the run writes a file of that "
+                "name; move it away, or use another --out"
+            )
+
+
 def _locks(out: Path, agent_path: Path | None) -> contextlib.ExitStack:
     """Holds the run folder's lock (``DIR/.lock``) and the agent file's (``AGENT.lock``,
     beside the file a link names), so that a second run into either is refused at once
@@ -232,6 +245,7 @@ def run_experiment(
         raise ExperimentError(f"--without-synchronous applies to reach-avoid only, not {name}")
     out, agent_path = Path(out), Path(agent_path)
     _check_agent_outside_run(agent_path, out)
+    _check_run_files(out)
     graph = load_graph(graph_path)
     _check_scenario(scenario, graph, graph_path)
     _check_graph_serves(name, graph, graph_path)
