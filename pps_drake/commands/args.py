@@ -4,9 +4,13 @@
 from __future__ import annotations
 
 import argparse
+import logging
 import math
+import os
 import sys
 from pathlib import Path
+
+log = logging.getLogger(__name__)
 
 
 class UsageError(ValueError):
@@ -146,3 +150,24 @@ def seed_list(text: str) -> list[int]:
 
 
 WORKERS_HELP = "worker processes (default one per core; the same results for any count)"
+
+
+def worker_processes(requested: int | None) -> int | None:
+    """``--workers`` as given (None: the command's default), but at most one per core this
+    process may run on, with a word that it was cut: each worker holds a workcell of its own
+    (about 1.5 GB), more of them than cores run no faster, and the results are the same for
+    any count, so that ``--workers 64`` on a small machine does not exhaust its memory."""
+    if requested is None:
+        return None
+    cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()
+    cores = cores or 1
+    if requested > cores:
+        log.warning(
+            "pps-drake: --workers %d: this machine gives %d cores; running %d worker processes "
+            "(the results are the same)",
+            requested,
+            cores,
+            cores,
+        )
+        return cores
+    return requested

@@ -11,6 +11,7 @@ from pps_drake.commands.args import (
     non_negative,
     output_file,
     positive_float,
+    worker_processes,
 )
 
 log = logging.getLogger(__name__)
@@ -110,7 +111,9 @@ def run(args) -> int:
         frame_step=args.frame_step,
         sigma=args.sigma,
     )
-    report = build_graph(scenario, settings, args.out, resume=args.resume, jobs=args.workers)
+    report = build_graph(
+        scenario, settings, args.out, resume=args.resume, jobs=worker_processes(args.workers)
+    )
     log.info("wrote %s: %d nodes, %d directed edges", report.path, report.nodes, report.edges)
     if report.dropped_edges:
         log.info("dropped %d directed edges the collision checker rejected", report.dropped_edges)

@@ -9,7 +9,13 @@ import time
 from pathlib import Path
 
 from pps_drake.agent.methods import CHOICES
-from pps_drake.commands.args import add_command, count, non_negative, output_folder
+from pps_drake.commands.args import (
+    add_command,
+    count,
+    non_negative,
+    output_folder,
+    worker_processes,
+)
 
 log = logging.getLogger(__name__)
 
@@ -159,7 +165,7 @@ def run(args) -> int:
     grasp = args.name in GRASP_EXPERIMENTS
     scenario = args.scenario or ("grasp" if grasp else "reach")
     parallel = grasp or args.name == "reach-avoid"  # independent trials
-    workers = args.workers or (os.cpu_count() or 1 if parallel else 1)
+    workers = worker_processes(args.workers) or (os.cpu_count() or 1 if parallel else 1)
     summary = run_experiment(
         args.name,
         scenario,
