@@ -10,7 +10,7 @@ from __future__ import annotations
 import importlib
 from typing import TYPE_CHECKING
 
-from pps_drake.processes import drake_log_level_of_parent, end_with_parent
+from pps_drake.processes import drake_log_level_of_parent, end_with_parent, quiet_interrupts
 
 __version__ = "0.1.0"
 
@@ -99,6 +99,8 @@ def __dir__() -> list[str]:
 
 
 # A worker process (graph builds, parallel trials) imports the package first: from then on
-# it ends when its parent does, however the parent ended.
+# it ends when its parent does, however the parent ended, and a Ctrl-C ends it quietly
+# until it is ready for work (``processes.started``).
 if end_with_parent():
+    quiet_interrupts()
     drake_log_level_of_parent()

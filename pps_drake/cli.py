@@ -102,6 +102,7 @@ def _known_errors() -> tuple[type[Exception], ...]:
 _RESUME = {
     "experiment": "; finished work is kept (rerun the same command to resume)",
     "build-graph": "; finished work is kept (add --resume to finish it)",
+    "reproduce": "; finished steps are kept (rerun the same command to resume)",
 }
 
 

@@ -5,12 +5,19 @@ machine's out-of-memory killer) cannot, and its workers would wait for work fore
 holding their diagrams' memory. Every worker process of pps_drake watches its parent
 instead (``pps_drake/__init__.py`` starts the watch where the package is imported in a
 ``multiprocessing`` child).
+
+A Ctrl-C at the terminal reaches the command and its workers alike. The command stops
+cleanly (``cli``); a worker still importing its modules or loading its workcell would print
+a traceback of where it was, so until it is ready for work (``started``, its pool's
+initializer) a worker ends at a Ctrl-C without a word, and from then on stops its item at
+one as any process does.
 """
 
 from __future__ import annotations
 
 import multiprocessing
 import os
+import signal
 import threading
 import time
 
@@ -50,3 +57,19 @@ def end_with_parent(period: float = PERIOD) -> bool:
 
     threading.Thread(target=watch, name="end-with-parent", daemon=True).start()
     return True
+
+
+def quiet_interrupts() -> None:
+    """Ctrl-C (SIGINT) ends this process at once, saying nothing (exit code 130): a
+    worker's, until it is ``started``, when it has nothing of its own to lose yet."""
+    if threading.current_thread() is threading.main_thread():
+        signal.signal(signal.SIGINT, lambda signum, frame: os._exit(130))
+
+
+def started(init, *args) -> None:
+    """A worker pool's initializer: ``init(*args)``, then Ctrl-C raises KeyboardInterrupt
+    again (Python's own handler), stopping the item at work. ``init`` must be a module-level
+    function (the worker imports it)."""
+    init(*args)
+    if threading.current_thread() is threading.main_thread():
+        signal.signal(signal.SIGINT, signal.default_int_handler)

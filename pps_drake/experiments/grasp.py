@@ -415,10 +415,21 @@ def run_openness(
     if not source_log.is_file():
         raise AgentFileError(
             f"{source_log}: the practice log the agent file names (key 'grasp.practice.out') "
-            "is missing; run `pps-drake experiment grasp-reach` again into that --out"
+            "is missing; if its folder was moved, set that key to where it is now, else run "
+            "`pps-drake experiment grasp-reach` again into that --out"
         )
-    sources = read_trials(source_log)
-    sources = [sources[k] for k in practice["sources"]]
+    logged = read_trials(source_log)
+    for k in practice["sources"]:  # the practice's perceived grasps, by trial number
+        record = logged[k] if k < len(logged) else {}
+        if record.get("trial") != k or not record.get("perceived_grasp") or "plan" not in record:
+            raise AgentFileError(
+                f"{source_log}: trial {k}, which the agent file names a perceived grasp "
+                f"(key 'grasp.practice.sources'), is not one in this log of {len(logged)} "
+                "trials: the log is not the practice the agent learned from (replaced, or cut "
+                "short); give the practice's own log, or practise again (`pps-drake "
+                "experiment grasp-reach`)"
+            )
+    sources = [logged[k] for k in practice["sources"]]
     if not sources:
         raise AgentFileError(
             f"the practice in {practice['out']} perceived no grasp to repeat; practise longer "

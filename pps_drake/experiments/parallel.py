@@ -15,6 +15,7 @@ from collections.abc import Callable
 from concurrent.futures import ProcessPoolExecutor
 
 from pps_drake.experiments.results import TrialLog
+from pps_drake.processes import started
 from pps_drake.progress import bar as progress_bar
 
 
@@ -51,7 +52,9 @@ def run_jobs(
                 take(index, run_one(*args))
             return
         context = multiprocessing.get_context("spawn")
-        with ProcessPoolExecutor(workers, context, initializer=init, initargs=init_args) as pool:
+        with ProcessPoolExecutor(
+            workers, context, initializer=started, initargs=(init, *init_args)
+        ) as pool:
             futures = [(index, pool.submit(run_one, *args)) for index, (args, _) in todo]
             try:
                 for index, future in futures:

@@ -15,6 +15,7 @@ from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 import numpy as np
 
 from pps_drake.graph.percepts import PerceptRenderer, VideoRecorder, kinematic_swept
+from pps_drake.processes import started
 from pps_drake.scenario import LoadScenarioText
 
 _STATE: dict[str, object] = {}
@@ -82,7 +83,7 @@ def run(
         return
     context = multiprocessing.get_context("spawn")
     with ProcessPoolExecutor(
-        workers, context, initializer=init, initargs=(scenario_yaml, video)
+        workers, context, initializer=started, initargs=(init, scenario_yaml, video)
     ) as pool:
         queue = iter(tasks)
         pending = set()
