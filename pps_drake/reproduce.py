@@ -27,7 +27,7 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from pps_drake.files import write_atomically
+from pps_drake.files import hold_lock, write_atomically
 from pps_drake.graph.store import GraphFileError, graph_summary
 from pps_drake.provenance import code_state, provenance
 from pps_drake.run_plan import FULL, QUICK, Exp6Graph, Scale, exp6_graphs  # noqa: F401
@@ -206,6 +206,14 @@ class StepLog:
                     f"{path}: not a steps file of pps-drake reproduce (no 'steps' object); "
                     "give another --out, or remove it to run every step again"
                 )
+            for key, entry in data["steps"].items():
+                problem = _step_problem(entry)
+                if problem:
+                    raise ReproduceError(
+                        f"{path}: step {key!r} {problem}, not a step's record; the file is "
+                        "damaged: remove it to run every step again (their outputs in the "
+                        "folder stay)"
+                    )
             if data.get("settings") != settings:
                 raise ReproduceError(
                     f"{path} belongs to a run with other settings ({data.get('settings')}); "
@@ -242,6 +250,27 @@ class StepLog:
             entry["graph"] = graph
         self.data["steps"][step.key] = entry
         write_atomically(self.path, json.dumps(self.data, indent=1))
+
+
+OUTCOMES = ("done", "failed", "blocked")  # a step's, as ``StepLog.record`` writes them
+
+
+def _step_problem(entry) -> str | None:
+    """What makes ``entry`` of steps.json no step record as ``StepLog.record`` writes it
+    (read on resume, by the report and by a rebuild), or None."""
+    if not isinstance(entry, dict):
+        return f"is {type(entry).__name__} {entry!r}"[:120]
+    if entry.get("outcome") not in OUTCOMES:
+        return f"has outcome {entry.get('outcome')!r}"[:120]
+    seconds = entry.get("seconds")
+    if isinstance(seconds, bool) or not isinstance(seconds, int | float) or not seconds >= 0:
+        return f"has seconds {seconds!r}"[:120]
+    for part, kind in (("command", str), ("note", str), ("provenance", dict), ("graph", dict)):
+        if part in entry and not isinstance(entry[part], kind):
+            return f"has {part} {entry[part]!r}"[:120]
+    if "graph" in entry and not isinstance(entry["graph"].get("digest"), str):
+        return "has a graph summary without its digest"
+    return None
 
 
 def built_graph(step: Step, root: Path, recorded: dict | None) -> tuple[str, str, dict | None]:
@@ -551,9 +580,8 @@ def reproduce(
     (``RayEngine``), with the same commands and so the same results. ``scenario``, a
     user's YAML file for a single paper, replaces its built-in workcell. A failed step is
     recorded with its log's last lines; the rest of its chain waits ("blocked"), the other
-    chains go on, and the next run retries them."""
-    from pps_drake.report.reproduction import write_report
-
+    chains go on, and the next run retries them. A second run into the same --out is
+    refused at once."""
     if engine not in ENGINES:
         raise ReproduceError(f"engine {engine!r}: expected one of {', '.join(ENGINES)}")
     out = Path(out).resolve()
@@ -570,6 +598,28 @@ def reproduce(
         LoadScenario(name)  # a bad file fails here, naming what is wrong
         settings["scenario"] = name
     steps = plan(papers, list(seeds), scale, workers, settings.get("scenario"))
+
+    def refusal(why: str) -> ReproduceError:
+        return ReproduceError(f"--out {out}: {why}; wait for that run to end, or use another --out")
+
+    # One run per folder: a second would run the same steps beside the first (refused by
+    # each step's own lock, and recorded as failed), and rewrite steps.json and the report.
+    with hold_lock(out / ".lock", refusal):
+        return _run_steps(out, steps, settings, scale, workers, say, engine)
+
+
+def _run_steps(
+    out: Path,
+    steps: list[Step],
+    settings: dict,
+    scale: Scale,
+    workers: int | None,
+    say: Callable[[str], None],
+    engine: str,
+) -> Path:
+    """``reproduce``'s steps, its --out held."""
+    from pps_drake.report.reproduction import write_report
+
     check_adoptable(out, steps)
     log = StepLog.open(out / STEPS_FILE, settings)
     tree = code_state()
