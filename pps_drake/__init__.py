@@ -32,7 +32,7 @@ _EXPORTS = {
     "EdgeIndex": "pps_drake.learning.edge_index",
     "plan_reach": "pps_drake.planning.reach_avoid",
     # Trials with the agent in the loop.
-    "Task": "pps_drake.systems.pps_agent",
+    "Task": "pps_drake.agent.state",
     "setting_for": "pps_drake.experiments.common",
     "run_edges": "pps_drake.experiments.common",
     "trial_world": "pps_drake.experiments.world",
@@ -72,6 +72,7 @@ __all__ = [  # the names of _EXPORTS, and these two
 if TYPE_CHECKING:  # for type checkers and editors; at run time ``__getattr__`` imports
     from pps_drake.agent.knowledge import Knowledge, load_knowledge, save_knowledge
     from pps_drake.agent.perception import segment
+    from pps_drake.agent.state import Task
     from pps_drake.experiments.common import run_edges, setting_for
     from pps_drake.experiments.grasp_trial import grasp_placement, grasp_setting, run_grasp_trial
     from pps_drake.experiments.results import wilson_interval
@@ -80,7 +81,6 @@ if TYPE_CHECKING:  # for type checkers and editors; at run time ``__getattr__`` 
     from pps_drake.graph.store import load_graph
     from pps_drake.learning.edge_index import EdgeIndex
     from pps_drake.planning.reach_avoid import plan_reach
-    from pps_drake.systems.pps_agent import Task
     from pps_drake.workcell.scenario import LoadScenario, ObjectPlacement, Scenario
     from pps_drake.workcell.workcell import FixDefaultCommands, MakeWorkcell
 

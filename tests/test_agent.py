@@ -6,10 +6,10 @@ import numpy as np
 import pytest
 
 from pps_drake.agent.knowledge import Knowledge
+from pps_drake.agent.state import Task
 from pps_drake.experiments.common import run_edges, setting_for
 from pps_drake.experiments.world import trial_world
 from pps_drake.graph.store import load_graph
-from pps_drake.systems.pps_agent import Task
 from pps_drake.workcell.experimenter import fingertip_positions, robot_plant
 from pps_drake.workcell.scenario import ObjectPlacement
 
@@ -72,7 +72,7 @@ def _inputs(agent) -> list[str]:
 
 
 def test_agent_inputs_are_images_and_joint_angles_only(graph):
-    from pps_drake.systems.pps_agent import PpsAgent
+    from pps_drake.agent.system import PpsAgent
 
     agent = PpsAgent(graph, Knowledge(), Task())
     assert _inputs(agent) == sorted(
@@ -83,7 +83,7 @@ def test_agent_inputs_are_images_and_joint_angles_only(graph):
 def test_a_grasp_agent_adds_depth_and_the_fingers_feel_only():
     from test_grasp_agent import _chain_graph
 
-    from pps_drake.systems.pps_agent import PpsAgent
+    from pps_drake.agent.system import PpsAgent
     from pps_drake.workcell.scenario import LoadScenario
 
     scenario = LoadScenario("grasp")

@@ -9,11 +9,11 @@ import pytest
 from helpers import gripper_down_at, robot_plant
 
 from pps_drake.agent.knowledge import Knowledge
+from pps_drake.agent.state import Task
 from pps_drake.experiments.common import run_edges, setting_for
 from pps_drake.experiments.grasp_trial import GraspSetting, run_grasp_trial
 from pps_drake.experiments.world import trial_world
 from pps_drake.graph.store import load_graph
-from pps_drake.systems.pps_agent import Task
 from pps_drake.workcell.collision import FeasibilityChecker
 from pps_drake.workcell.experimenter import fingertip_positions
 from pps_drake.workcell.scenario import LoadScenario, ObjectPlacement

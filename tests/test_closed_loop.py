@@ -5,21 +5,15 @@ import numpy as np
 from helpers import fingertip_positions, gripper_down_at, robot_plant
 from test_grasp_agent import BLOCK_HEIGHT, BLOCK_XY, _chain_graph
 
-from pps_drake.agent.grasping import (
-    CLEAR_PX,
-    GraspPlanner,
-    TargetView,
-    refind_target,
-    target_moved,
-)
+from pps_drake.agent.grasp_planner import CLEAR_PX, GraspPlanner, TargetView
 from pps_drake.agent.knowledge import Knowledge
-from pps_drake.agent.perception import segment
+from pps_drake.agent.perception import refind_target, segment, target_moved
+from pps_drake.agent.state import DECISION_PERIOD, Task
 from pps_drake.experiments.grasp_trial import TARGET, GraspSetting, run_grasp_trial
 from pps_drake.experiments.world import trial_world
 from pps_drake.graph.pps_graph import CameraPercepts, PpsGraph
 from pps_drake.perception.masks import colour_of, gripper_segment, near
 from pps_drake.planning.grasp import best_aligned_edge, reach_candidates
-from pps_drake.systems.pps_agent import DECISION_PERIOD, Task
 from pps_drake.workcell.collision import FeasibilityChecker
 from pps_drake.workcell.scenario import LoadScenario, ObjectPlacement
 

@@ -6,13 +6,13 @@ import dataclasses
 import numpy as np
 from helpers import PAD_CENTRE_BEHIND_TIP, gripper_down_at, robot_plant
 
-from pps_drake.agent.grasping import followed_hand
 from pps_drake.agent.knowledge import Knowledge
+from pps_drake.agent.perception import followed_hand
+from pps_drake.agent.state import Task
 from pps_drake.experiments.grasp_trial import TARGET, GraspSetting, run_grasp_trial
 from pps_drake.graph.percepts import PerceptRenderer
 from pps_drake.graph.pps_graph import CameraPercepts, GraphInfo, PpsGraph
 from pps_drake.perception.masks import arm_segment, background_image
-from pps_drake.systems.pps_agent import Task
 from pps_drake.workcell.collision import FeasibilityChecker
 from pps_drake.workcell.scenario import DumpScenario, LoadScenario, ObjectPlacement
 

@@ -246,7 +246,7 @@ def test_servo_step_is_capped_and_clipped():
 
 
 def test_the_retreat_goes_back_until_the_hand_is_seen_clear_of_the_target():
-    from pps_drake.agent.grasping import retreat_index
+    from pps_drake.agent.grasp import retreat_index
 
     target = np.array([50.0, 50.0])
     path = np.array([[10.0, 10.0], [30.0, 40.0], [45.0, 47.0], [48.0, 52.0]])  # ends at n_p
@@ -262,7 +262,7 @@ def test_the_planners_eq4_brings_the_fingers_ends_onto_the_target():
     """GraspPlanner's eq.-4 move for a hand whose image is linear in q: the fingers' ends
     c + v land on c_t, where the hand's centre c (the paper's point) stays a finger vector
     short of it."""
-    from pps_drake.agent.grasping import GraspPlanner
+    from pps_drake.agent.grasp_planner import GraspPlanner
     from pps_drake.graph.pps_graph import CameraPercepts, PpsGraph
 
     rng = np.random.default_rng(7)

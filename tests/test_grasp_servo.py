@@ -6,7 +6,8 @@ import numpy as np
 from helpers import gripper_down_at, robot_plant
 from test_grasp_agent import _percepts
 
-from pps_drake.agent.grasping import SERVO_DONE, SERVO_STEPS, GraspPlanner
+from pps_drake.agent.grasp_planner import GraspPlanner
+from pps_drake.agent.servo import SERVO_DONE, SERVO_STEPS
 from pps_drake.graph.percepts import PerceptRenderer
 from pps_drake.graph.pps_graph import GraphInfo, PpsGraph
 from pps_drake.perception.masks import (

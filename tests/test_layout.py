@@ -24,7 +24,7 @@ FLOORS = {
     "workcell": ("workcell", ["base"]),
     "algorithms": ("perception learning planning", ["base"]),
     "graph": ("graph.pps_graph graph.statistics graph.store", ["algorithms"]),
-    "agent": ("agent systems", ["graph"]),
+    "agent": ("agent", ["graph"]),
     "graph building": (
         "graph graph.build graph.learning_graph graph.percepts graph.sampling graph.workers",
         ["graph", "workcell"],
@@ -117,7 +117,7 @@ def test_the_agent_and_the_workcell_reach_nothing_of_each_other():
     """The agent's seal in the imports: nothing the agent's System imports, directly or
     through others, is the workcell's, and the workcell imports nothing of the agent."""
     graph = import_graph()
-    agent = nx.descendants(graph, "pps_drake.systems.pps_agent.agent")
+    agent = nx.descendants(graph, "pps_drake.agent.system")
     assert "pps_drake.agent.knowledge" in agent
     assert sorted(m for m in agent if m.startswith("pps_drake.workcell")) == []
     workcell = {m for m in graph if m.startswith("pps_drake.workcell")}

@@ -39,10 +39,10 @@ def test_a_dropped_workcell_is_freed(name):
 
 def test_a_dropped_trial_with_the_agent_is_freed(learning_graph_file):
     from pps_drake.agent.knowledge import Knowledge
+    from pps_drake.agent.state import Task
     from pps_drake.experiments.common import run_edges, setting_for
     from pps_drake.experiments.world import TrialWorld
     from pps_drake.graph.store import load_graph
-    from pps_drake.systems.pps_agent import Task
 
     graph = load_graph(learning_graph_file)
     setting = setting_for(graph)

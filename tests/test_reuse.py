@@ -8,12 +8,12 @@ import pytest
 from test_grasp_agent import BLOCK_XY
 
 from pps_drake.agent.knowledge import Knowledge, load_knowledge
+from pps_drake.agent.state import Task
 from pps_drake.experiments import babble, reach_avoid
 from pps_drake.experiments.common import setting_for
 from pps_drake.experiments.grasp_trial import run_grasp_trial
 from pps_drake.experiments.world import _reused, drop_trial_world
 from pps_drake.graph.store import load_graph
-from pps_drake.systems.pps_agent import Task
 from pps_drake.workcell.scenario import LoadScenario, ObjectPlacement
 
 # An agent after a practice and Experiment 4 in the reach scenario (thresholds, P(Bump | B)

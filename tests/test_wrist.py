@@ -11,7 +11,7 @@ import pytest
 from helpers import gripper_down_at, robot_plant
 from pydrake.math import RigidTransform, RotationMatrix
 
-from pps_drake.agent.grasping import TargetView
+from pps_drake.agent.grasp_planner import TargetView
 from pps_drake.perception.masks import (
     gripper_segment,
     opening_vector,

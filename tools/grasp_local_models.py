@@ -15,7 +15,7 @@ import logging
 
 import numpy as np
 
-from pps_drake.agent.grasping import GraspPlanner
+from pps_drake.agent.grasp_planner import GraspPlanner
 from pps_drake.graph.store import load_graph
 from pps_drake.planning.grasp import jacobian_error_ratio
 

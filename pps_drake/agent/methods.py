@@ -4,8 +4,8 @@ A method's entry says what the rest of the package asks of it: its name (``--met
 trials' ``method``, the results' ``NAME.reach`` ...), its final move, the paper's rates
 (None for ours), its line in the report, and what the agent must have learned before it.
 The command line, the experiment, the results and the report read this tuple. What a
-method does is code keyed by its name: its plan in ``agent.grasping.GraspPlanner.plan``,
-its final move in ``systems.pps_agent.grasp`` (docs/extending.md). Plain data: the
+method does is code keyed by its name: its plan in ``agent.grasp_planner.GraspPlanner.plan``,
+its final move in ``agent.grasp`` and ``agent.servo`` (docs/extending.md). Plain data: the
 command line imports it without loading the simulator.
 """
 
@@ -28,9 +28,9 @@ class GraspMethod:
     """One method of Experiment 2.
 
     - ``final_move``: ``"edge"`` the final edge e(n_p, n_f) of the graph, planned
-      (``agent.grasping.GraspPlanner.plan``); ``"jacobian"`` the off-graph move to q_p +
+      (``agent.grasp_planner.GraspPlanner.plan``); ``"jacobian"`` the off-graph move to q_p +
       v_pt Ĵ⁺ (eq. 4), planned; ``"servo"`` the agent's closed loop of looks and small steps
-      from n_p (``systems.pps_agent.grasp``, ``_servo``).
+      from n_p (``agent.servo``, ``_servo``).
     - ``paper``: Fig. 4's rates; None for ours, beyond the paper (results say ``paper: null``).
     - ``departure``: ours only, the report's line under "How our method departs from the
       papers'".
@@ -39,7 +39,7 @@ class GraspMethod:
     - ``retries``: final-edge attempts after the first that one that ends without the
       reflex may make (0: one attempt, as every method of the paper).
     - ``clear_path``: the path to n_p keeps the arm's stored images off the target
-      (``agent.grasping.GraspPlanner.clear_paths``).
+      (``agent.grasp_planner.GraspPlanner.clear_paths``).
     """
 
     name: str

@@ -1,8 +1,11 @@
-"""The agent's view of foreground objects (reach paper §II.C, Fig. 7a).
+"""The agent's view of foreground objects (reach paper §II.C, Fig. 7a), and of a grasp
+trial's target (grasp paper §V).
 
 At node n the agent compares each camera's current image with the image P(n, c) stored when
 the graph was built, segments the significantly changed pixels into connected components,
-and keeps track of which component is which object k from look to look.
+and keeps track of which component is which object k from look to look. In a grasp trial it
+re-finds the target by its colour (``refind_target``, ``target_moved``) and judges after
+the retreat whether the object followed the hand (``in_hand``, ``followed_hand``).
 """
 
 from __future__ import annotations
@@ -14,9 +17,14 @@ import numpy as np
 
 from pps_drake.perception.masks import (
     colour_distance,
+    colour_like,
     colour_of,
+    connected_components,
     foreground_objects,
+    gripper_segment,
     match_objects,
+    near,
+    significant_change,
     tolerant_iou,
 )
 
@@ -30,6 +38,14 @@ MIN_OBJECT_AREA = 10  # pixels; smaller components are noise or arm-edge flicker
 # nearness to their silhouettes.
 COLOUR_APART = 0.2
 COLOUR_MATCH = 0.25
+
+# Seeing the target of a grasp trial again (``closed-loop``, chosen on development seeds: it
+# is re-found at every look by its colour) and whether it followed the hand.
+TARGET_COLOUR_TOLERANCE = 0.08  # chromaticity distance from the target's colour at the first look
+TARGET_SEARCH_PX = 6  # the target is sought this near its last mask
+TARGET_LEFT = 0.5  # share of its last mask's unoccluded pixels that left: it has moved
+MIN_SEEN = 5  # pixels of the target's last mask the gripper leaves uncovered, to judge a move
+HAND_TOUCH_PX = 3  # an object this near the gripper's mask touches the hand (followed_hand)
 
 ObjectViews = dict[str, np.ndarray]  # camera -> silhouette O_k(n, c) (empty if unseen)
 ObjectColours = dict[str, np.ndarray]  # camera -> the object's chromaticity there (3,)
@@ -230,3 +246,102 @@ def others(views: list[ObjectViews], k: int, also: list[ObjectViews] = ()) -> Ob
             for c, mask in v.items():
                 out[c] = out[c] | mask if c in out else mask.copy()
     return out
+
+
+def refind_target(
+    rgb: np.ndarray,
+    colour: np.ndarray,
+    last: np.ndarray,
+    hand: np.ndarray,
+    tolerance: float = TARGET_COLOUR_TOLERANCE,
+    search: int = TARGET_SEARCH_PX,
+) -> np.ndarray:
+    """The target's mask now (``closed-loop``): the pixels of its colour at the first look
+    (chromaticity, ``perception.masks.colour_like``), not the gripper's, in the connected
+    components that come within ``search`` pixels of its ``last`` mask. Empty when none
+    does (the target hidden or gone)."""
+    around = near(last, search)
+    like = colour_like(rgb, colour, tolerance) & ~hand
+    out = np.zeros(last.shape, bool)
+    for part in connected_components(like, 1):
+        if np.any(part & around):
+            out |= part
+    return out
+
+
+def target_moved(
+    last: np.ndarray, now: np.ndarray, hand: np.ndarray, share: float = TARGET_LEFT
+) -> bool | None:
+    """Whether the target has left its ``last`` mask: ``share`` or more of that mask's
+    pixels the gripper does not now cover are no longer the target's. None when the
+    gripper covers nearly all of it (fewer than MIN_SEEN pixels to judge by)."""
+    seen = last & ~near(hand, 1)
+    if seen.sum() < MIN_SEEN:
+        return None
+    return bool((seen & ~now).sum() >= share * seen.sum())
+
+
+def object_after_move(
+    image: np.ndarray, stored: np.ndarray, stored_gripper: np.ndarray, threshold: float
+) -> np.ndarray:
+    """The foreground at a node after a move, without the gripper: pixels changed from the
+    node's stored image, less the gripper as it is seen now and as it was stored there
+    (closed fingers change pixels that are not the object's)."""
+    difference = np.linalg.norm(image.astype(np.float32) - stored.astype(np.float32), axis=-1)
+    return (difference > threshold) & ~near(gripper_segment(image) | stored_gripper, 1)
+
+
+def in_hand(
+    rgb: np.ndarray,
+    stored: np.ndarray,
+    stored_gripper: np.ndarray,
+    colour: np.ndarray,
+    place: np.ndarray,
+    threshold: float,
+    reach: int = HAND_TOUCH_PX,
+) -> bool | None:
+    """Perceived grasp by the target's colour (§V): after the retreat, has the target left
+    ``place`` (its pixels of its colour before the final move) and do pixels of its colour
+    that the node's ``stored`` image lacks lie against the gripper, within ``reach``
+    pixels? Of its place only what neither the gripper seen now nor the gripper stored at
+    the node covers is judged: it has left when fewer than half of those pixels are still
+    its colour. Seen this way a block held low in the fingers counts, though the change
+    left beside the stored gripper's mask is a sliver (``followed_hand``). None when the
+    gripper covers nearly all its place."""
+    hand = gripper_segment(rgb)
+    open_place = place & ~near(hand | stored_gripper, 1)
+    if open_place.sum() < MIN_SEEN:
+        return None
+    like = colour_like(rgb, colour, TARGET_COLOUR_TOLERANCE)
+    if (open_place & like).sum() >= TARGET_LEFT * open_place.sum():
+        return False  # it is still where it stood
+    beside = like & significant_change(rgb, stored, threshold) & ~hand & near(hand, reach)
+    return bool(beside.sum() >= MIN_SEEN)
+
+
+def followed_hand(
+    mask: np.ndarray,
+    hand: np.ndarray,
+    hand_uv: np.ndarray,
+    target_uv: np.ndarray,
+    min_shift: float = 3.0,
+    reach: int = HAND_TOUCH_PX,
+) -> bool | None:
+    """Perceived grasp (§III, §V): after the hand moved away from the target, has the
+    object's mask left the target's old centre (by ``min_shift`` pixels or more) for the
+    hand: touching the gripper's mask as seen now (within ``reach`` pixels) or nearer the
+    hand's centre ``hand_uv`` than its old place? A block held in the fingers hangs beside
+    them, however far the hand's centre is, or lies towards the hand when the fingers leave
+    the image; one knocked away or left in place lies apart from them. None when the object
+    is unseen."""
+    if not np.any(mask) or not np.all(np.isfinite(target_uv)):
+        return None
+    vs, us = np.nonzero(mask)
+    centre = np.array([us.mean(), vs.mean()])
+    if np.linalg.norm(centre - target_uv) < min_shift:
+        return False
+    if np.any(mask & near(hand, reach)):
+        return True
+    if not np.all(np.isfinite(hand_uv)):
+        return False
+    return bool(np.linalg.norm(centre - hand_uv) < np.linalg.norm(centre - target_uv))

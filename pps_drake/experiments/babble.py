@@ -20,6 +20,7 @@ from pathlib import Path
 import numpy as np
 
 from pps_drake.agent.knowledge import Knowledge
+from pps_drake.agent.state import Task
 from pps_drake.experiments.common import (
     experiment_objects,
     fingertips_xy,
@@ -42,7 +43,6 @@ from pps_drake.graph.pps_graph import PpsGraph
 from pps_drake.learning.bump_table import BumpTable, features_of
 from pps_drake.learning.events import camera_thresholds, edge_bump
 from pps_drake.progress import bar as progress_bar
-from pps_drake.systems.pps_agent import Task
 from pps_drake.workcell.scenario import Scenario
 
 PAPER_EDGES = 72

@@ -91,7 +91,7 @@ def run_edges(world: TrialWorld, count: int | None = None) -> list[dict]:
     edges: list[dict] = []
     before = world.poses()
     while True:
-        previous = world.status().copy()
+        previous = world.status()
         status = world.run_until_status_changes(EDGE_TIMEOUT)
         log = world.memory().log
         while len(log) > len(edges):
@@ -114,7 +114,7 @@ def run_edges(world: TrialWorld, count: int | None = None) -> list[dict]:
                 }
             )
             before = after
-        if status[2] or (count is not None and len(edges) >= count):
+        if status.done or (count is not None and len(edges) >= count):
             return edges
-        if np.array_equal(status, previous):
+        if status == previous:
             raise RuntimeError(f"the agent made no progress in {EDGE_TIMEOUT} s of simulated time")

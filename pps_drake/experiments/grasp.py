@@ -29,9 +29,11 @@ from pathlib import Path
 
 import numpy as np
 
-from pps_drake.agent.grasping import RETRIES, GraspPlanner
+from pps_drake.agent.grasp_planner import GraspPlanner
 from pps_drake.agent.knowledge import AgentFileError, Knowledge
 from pps_drake.agent.methods import BY_NAME, GRASP_METHODS
+from pps_drake.agent.servo import RETRIES
+from pps_drake.agent.state import Task
 from pps_drake.experiments import grasp_figures
 from pps_drake.experiments.grasp_trial import grasp_placement, grasp_setting, run_grasp_trial
 from pps_drake.experiments.parallel import run_jobs
@@ -52,7 +54,6 @@ from pps_drake.learning.approach import learn_approach
 from pps_drake.learning.events import equal_z_threshold, persistent_change
 from pps_drake.planning.grasp import APPROACH_FEATURES
 from pps_drake.planning.wrist import preferred_offset
-from pps_drake.systems.pps_agent import Task
 from pps_drake.workcell.scenario import ObjectPlacement, Scenario
 
 PRACTICE_OPENING = 1.0

@@ -16,6 +16,7 @@ from pydrake.multibody.plant import MultibodyPlant
 from pydrake.systems.framework import EventStatus
 
 from pps_drake.agent.knowledge import Knowledge
+from pps_drake.agent.state import Status, Task
 from pps_drake.experiments.results import ExperimentError, pose_to_list
 from pps_drake.experiments.world import (
     TrialWorld,
@@ -25,7 +26,6 @@ from pps_drake.experiments.world import (
     trial_world,
 )
 from pps_drake.graph.pps_graph import PpsGraph
-from pps_drake.systems.pps_agent import Task
 from pps_drake.workcell.collision import FeasibilityChecker
 from pps_drake.workcell.experimenter import fingertip_positions, robot_plant, touches_robot
 from pps_drake.workcell.scenario import ObjectPlacement, Scenario
@@ -149,14 +149,14 @@ def _run_phase(world: TrialWorld, watcher: _Watcher, syncs: int) -> None:
 
     def monitor(context):
         watcher.check(context)
-        status = port.Eval(world.agent.GetMyContextFromRoot(context))
-        if status[2] or status[1] >= syncs:
+        status = Status.of(port.Eval(world.agent.GetMyContextFromRoot(context)))
+        if status.done or status.syncs >= syncs:
             return EventStatus.ReachedTermination(world.agent, "phase over")
         return EventStatus.DidNothing()
 
     world.advance(PHASE_TIMEOUT, monitor)
     status = world.status()
-    if not (status[2] or status[1] >= syncs):
+    if not (status.done or status.syncs >= syncs):
         raise RuntimeError(f"the agent did not finish a phase in {PHASE_TIMEOUT} s")
 
 
@@ -187,7 +187,7 @@ def run_grasp_trial(
     for k, phase in enumerate(PHASES[:2], start=1):
         _run_phase(world, watcher, k)
         snapshot(phase)
-        if world.status()[2]:
+        if world.status().done:
             done = True
             break
     if not done:

@@ -19,6 +19,7 @@ from pathlib import Path
 import numpy as np
 
 from pps_drake.agent.knowledge import Knowledge
+from pps_drake.agent.state import Task
 from pps_drake.experiments.common import (
     experiment_objects,
     fingertips_xy,
@@ -48,7 +49,6 @@ from pps_drake.learning.naive_bayes import (
     held_out_log_ratios,
 )
 from pps_drake.progress import bar as progress_bar
-from pps_drake.systems.pps_agent import Task
 from pps_drake.workcell.scenario import Scenario
 
 PAPER = {"full": 0.65, "partial": 0.08, "either": 0.73, "nb_accuracy": 0.81}

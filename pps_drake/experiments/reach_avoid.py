@@ -18,6 +18,7 @@ from pathlib import Path
 import numpy as np
 
 from pps_drake.agent.knowledge import Knowledge
+from pps_drake.agent.state import Task
 from pps_drake.experiments.common import (
     experiment_objects,
     fingertips_xy,
@@ -40,7 +41,6 @@ from pps_drake.experiments.results import (
 from pps_drake.experiments.world import resimulated_if_diverged, trial_world
 from pps_drake.graph.pps_graph import PpsGraph
 from pps_drake.graph.store import load_graph
-from pps_drake.systems.pps_agent import Task
 from pps_drake.workcell.scenario import Scenario
 
 PAPER = {
@@ -82,7 +82,7 @@ def set_up(setting, graph: PpsGraph, knowledge: Knowledge, env: dict, role: int,
         setting.home,
     )
     status = world.run_until_status_changes(10.0)  # the agent looks at the target alone
-    if status[1] < 1:
+    if status.syncs < 1:
         raise RuntimeError("the agent did not reach its sync point")
     world.place(obstacle, p_obstacle)
     return world, (target, obstacle, p_target, p_obstacle)

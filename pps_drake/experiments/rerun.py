@@ -135,8 +135,8 @@ def rerun(
 def _grasp_trial(name, graph, logged: dict, seed: int, scenario, knowledge):
     """A grasp trial again, from its record (placement, method, opening, wrist offset): the
     practice's with a new agent, Experiment 2's with ``knowledge``."""
+    from pps_drake.agent.state import Task
     from pps_drake.experiments.grasp_trial import grasp_setting, run_grasp_trial
-    from pps_drake.systems.pps_agent import Task
     from pps_drake.workcell.scenario import ObjectPlacement
 
     if name == "grasp-reach":

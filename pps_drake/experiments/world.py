@@ -18,8 +18,9 @@ from pydrake.systems.framework import DiagramBuilder, EventStatus
 from pydrake.visualization import VisualizationConfig
 
 from pps_drake.agent.knowledge import Knowledge
+from pps_drake.agent.state import Status, Task
+from pps_drake.agent.system import PpsAgent
 from pps_drake.graph.pps_graph import PpsGraph
-from pps_drake.systems.pps_agent import PpsAgent, Task
 from pps_drake.workcell.ground_truth import ObjectPoses, PoseChange
 from pps_drake.workcell.scenario import (
     DumpScenario,
@@ -185,9 +186,10 @@ class TrialWorld:
     def poses(self) -> dict[str, RigidTransform]:
         return ObjectPoses(self.workcell, self.context, self.names)
 
-    def status(self) -> np.ndarray:
-        return self.agent.GetOutputPort("status").Eval(
-            self.agent.GetMyContextFromRoot(self.context)
+    def status(self) -> Status:
+        """The agent's ``status`` output now, by name."""
+        return Status.of(
+            self.agent.GetOutputPort("status").Eval(self.agent.GetMyContextFromRoot(self.context))
         )
 
     def advance(self, duration: float, monitor=None) -> bool:
@@ -219,20 +221,20 @@ class TrialWorld:
         query = self._query.Eval(self.workcell.GetMyContextFromRoot(self.context))
         self.sleeping.update(self.plant_context, query)
 
-    def run_until_status_changes(self, timeout: float) -> np.ndarray:
+    def run_until_status_changes(self, timeout: float) -> Status:
         """Simulates until the agent completes an edge, passes a sync point or finishes."""
-        before = self.status().copy()
+        before = self.status()
 
         port = self.agent.GetOutputPort("status")
 
         def monitor(context):
-            now = port.Eval(self.agent.GetMyContextFromRoot(context))
-            if np.array_equal(now, before):
+            now = Status.of(port.Eval(self.agent.GetMyContextFromRoot(context)))
+            if now == before:
                 return EventStatus.DidNothing()
             return EventStatus.ReachedTermination(self.agent, "status changed")
 
         self.advance(timeout, monitor)
-        return self.status().copy()
+        return self.status()
 
     def memory(self):
         return self.agent.memory(self.agent.GetMyContextFromRoot(self.context))

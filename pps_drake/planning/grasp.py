@@ -345,7 +345,7 @@ def finger_ends(centres: np.ndarray, fingers: np.ndarray) -> np.ndarray:
     """The fingers' ends c_i + v_i of each hand ((N,3) or (3,), (u, v, d)): half a finger
     vector beyond the fingertip half's centre (``tip_points``), where the gripper segment
     ends and the break beam crosses between the pads. Eq. 4 brings this point onto the
-    target's centre (``agent.grasping.GraspPlanner``)."""
+    target's centre (``agent.grasp_planner.GraspPlanner``)."""
     return np.asarray(centres, dtype=np.float64) + np.asarray(fingers, dtype=np.float64)
 
 

@@ -1,17 +1,20 @@
 """What the agent keeps between decisions (``Memory``, Drake abstract state), what the
 experimenter asks of a trial (``Task``), one edge's traversal as perceived
-(``EdgeRecord``), and the timing of its moves."""
+(``EdgeRecord``), what its ``status`` output tells the experimenter (``Status``), and the
+timing of its moves."""
 
 from __future__ import annotations
 
 import copy
 from dataclasses import dataclass, field
+from typing import NamedTuple
 
 import numpy as np
 
-from pps_drake.agent.grasping import TargetView
+from pps_drake.agent.grasp_planner import TargetView
 from pps_drake.agent.knowledge import Knowledge
 from pps_drake.agent.perception import ObjectColours, ObjectViews
+from pps_drake.agent.steps import Step
 
 DECISION_PERIOD = 0.02  # s
 JOINT_SPEED = 0.5  # rad/s of the fastest joint: the speed at which the graph's videos were made
@@ -19,6 +22,20 @@ MIN_MOVE = 0.3  # s
 SETTLE = 0.3  # s at the end of every move before the next step
 RELEASE = 1.0  # s the ungrasp command is held
 CLOSED_BY = 0.1  # the hand has closed when it is this much less open than commanded
+
+
+class Status(NamedTuple):
+    """The agent's ``status`` output port by name, by which an experiment follows a trial:
+    the edges it has completed, the sync points it has passed, and whether it is done
+    (1.0) or not (0.0). ``Status.of`` reads the port's vector."""
+
+    edges_done: float
+    syncs: float
+    done: float
+
+    @classmethod
+    def of(cls, vector) -> Status:
+        return cls(*(float(v) for v in vector))
 
 
 @dataclass
@@ -66,7 +83,7 @@ class Task:
 @dataclass
 class Memory:
     node: int
-    queue: list[tuple] = field(default_factory=list)
+    queue: list[Step] = field(default_factory=list)  # the plan, in order (``steps``)
     motion: tuple | None = None  # (q_from, q_to, t_start, duration)
     busy_until: float = 0.0
     objects: list[ObjectViews] = field(default_factory=list)

@@ -1,20 +1,40 @@
 """Reaching and reaching while avoiding (reach paper §II.F-I, eqs. 12-15): the plan from
-what the agent has learned and sees, queued as edges to traverse. Mixed into ``PpsAgent``."""
+what the agent has learned and sees, queued as edges to traverse (babbling's, ``babble``).
+Its one step of its own: ``Plan``. Mixed into ``PpsAgent``."""
 
 from __future__ import annotations
 
 import functools
+from dataclasses import dataclass
 
+from pps_drake.agent.state import Memory
+from pps_drake.agent.steps import Step
 from pps_drake.learning.edge_index import EdgeIndex
 from pps_drake.learning.features import features_without
 from pps_drake.planning.reach_avoid import plan_reach
-from pps_drake.systems.pps_agent.state import (
-    Memory,
-)
+
+
+@dataclass(frozen=True)
+class ReachStep(Step):
+    """A step of reaching (module docstring)."""
+
+
+@dataclass(frozen=True)
+class Plan(ReachStep):
+    """Choose the reach trajectory from the current node and queue its edges."""
 
 
 class Reaching:
     """The reaching behaviour of ``PpsAgent`` (module docstring)."""
+
+    def _reach_step(self, step: ReachStep, memory: Memory) -> bool:
+        """Carries out a reaching step; none takes time."""
+        match step:
+            case Plan():
+                self._plan(memory)
+            case _:
+                raise ValueError(f"unknown step {step!r}")
+        return False
 
     @functools.cached_property
     def _topology(self):

@@ -13,18 +13,15 @@ from dataclasses import dataclass, field
 import networkx as nx
 import numpy as np
 
-from pps_drake.agent.methods import BY_NAME, GRASP_METHODS, METHODS
+from pps_drake.agent.methods import BY_NAME, METHODS
 from pps_drake.graph.pps_graph import PpsGraph
 from pps_drake.learning.approach import ApproachModel
 from pps_drake.perception.masks import (
-    colour_like,
-    connected_components,
     gripper_segment,
     hand_centre,
     near,
     opening_vector,
     seen_finger_vector,
-    significant_change,
     valid_depth,
     without_depth_edges,
 )
@@ -47,32 +44,11 @@ from pps_drake.planning.grasp import (
 )
 from pps_drake.planning.wrist import cross_angle, target_axis, wrist_joint
 
-# The methods, named and described in ``agent.methods``.
-SERVOING = tuple(m.name for m in GRASP_METHODS if m.final_move == "servo")  # PpsAgent's servo
-
-# The closed-loop final move of ``cosine-servo`` (chosen on development seeds).
+# The planner's part of the closed-loop final move (``ServoLook``; the loop is ``agent.servo``).
 SERVO_GAIN = 0.8  # share of the eq.-4 step taken before looking again
 SERVO_CAP = 0.3  # rad: the largest step
-SERVO_STEPS = 15  # looks per goal before the agent goes on
-SERVO_STANDOFF = 1.0  # finger vectors v_p short of c_t: the first goal
-SERVO_CLOSED_BY = 0.25  # the reflex has closed the hand (a finger pressed on something: less)
-SERVO_DONE = 2.0  # (u, v, d) distance, pixels: near enough
-SERVO_STALL = 3  # looks without coming nearer that end a phase of the servo
-SERVO_ASTRAY = 1.5  # times its first distance from the stand-off: the servo has gone astray
-HAND_TOUCH_PX = 3  # an object this near the gripper's mask touches the hand (followed_hand)
-RETREAT_PX = 12  # the retreat ends where the stored hand is seen this far from the target
-# ``closed-loop`` (chosen on development seeds): the target re-found at every look by its colour.
-# closed-loop's attempts after the first, each from n_p along another final edge.
-RETRIES = BY_NAME["closed-loop"].retries
-TARGET_COLOUR_TOLERANCE = 0.08  # chromaticity distance from the target's colour at the first look
-TARGET_SEARCH_PX = 6  # the target is sought this near its last mask
-TARGET_LEFT = 0.5  # share of its last mask's unoccluded pixels that left: it has moved
-REAIM_SHARE = 0.6  # re-aim only where this share of the target's first area is seen
-MIN_SEEN = 5  # pixels of the target's last mask the gripper leaves uncovered, to judge a move
 CLEAR_PX = 6  # pixels around the target that a clear path's stored arm keeps out of
 APPROACH_TOP = 10  # the best final edges by eq. 3 among which a trusted approach model chooses
-# The wrist sweep of ``wrist`` at the stand-off: looks at these turns of the wrist joint.
-WRIST_SWEEP = tuple(np.radians(np.arange(0, 180, 30)))
 WRIST_JACOBIANS = 300  # nodes of N_J whose local models find the wrist joint
 
 
@@ -420,114 +396,3 @@ class GraspPlanner:
             plan.info["alignment"] = alignment(*args)
         plan.info["depth_scale_px_per_m"] = self.k
         return plan
-
-
-def refind_target(
-    rgb: np.ndarray,
-    colour: np.ndarray,
-    last: np.ndarray,
-    hand: np.ndarray,
-    tolerance: float = TARGET_COLOUR_TOLERANCE,
-    search: int = TARGET_SEARCH_PX,
-) -> np.ndarray:
-    """The target's mask now (``closed-loop``): the pixels of its colour at the first look
-    (chromaticity, ``perception.masks.colour_like``), not the gripper's, in the connected
-    components that come within ``search`` pixels of its ``last`` mask. Empty when none
-    does (the target hidden or gone)."""
-    around = near(last, search)
-    like = colour_like(rgb, colour, tolerance) & ~hand
-    out = np.zeros(last.shape, bool)
-    for part in connected_components(like, 1):
-        if np.any(part & around):
-            out |= part
-    return out
-
-
-def target_moved(
-    last: np.ndarray, now: np.ndarray, hand: np.ndarray, share: float = TARGET_LEFT
-) -> bool | None:
-    """Whether the target has left its ``last`` mask: ``share`` or more of that mask's
-    pixels the gripper does not now cover are no longer the target's. None when the
-    gripper covers nearly all of it (fewer than MIN_SEEN pixels to judge by)."""
-    seen = last & ~near(hand, 1)
-    if seen.sum() < MIN_SEEN:
-        return None
-    return bool((seen & ~now).sum() >= share * seen.sum())
-
-
-def object_after_move(
-    image: np.ndarray, stored: np.ndarray, stored_gripper: np.ndarray, threshold: float
-) -> np.ndarray:
-    """The foreground at a node after a move, without the gripper: pixels changed from the
-    node's stored image, less the gripper as it is seen now and as it was stored there
-    (closed fingers change pixels that are not the object's)."""
-    difference = np.linalg.norm(image.astype(np.float32) - stored.astype(np.float32), axis=-1)
-    return (difference > threshold) & ~near(gripper_segment(image) | stored_gripper, 1)
-
-
-def retreat_index(path_uv: np.ndarray, target_uv: np.ndarray, min_px: float = RETREAT_PX) -> int:
-    """Where along the path (N, 2) of stored hand centres (u, v) the retreat after the final
-    move ends: the last node, n_p, if its hand is seen ``min_px`` or more from the target's
-    centre, else the latest node before it that is, else the start. The paper retreats to
-    n_p; in a graph of short edges n_p's hand lies so near the target that an object held
-    in the fingers is seen barely to move (``followed_hand``), so the agent retreats until
-    its hand is seen clear of where the target was."""
-    gaps = np.linalg.norm(np.asarray(path_uv, float) - np.asarray(target_uv, float), axis=1)
-    far = np.flatnonzero(~(gaps < min_px))  # NaN centres (hand unseen) count as far
-    return int(far[-1]) if len(far) else 0
-
-
-def in_hand(
-    rgb: np.ndarray,
-    stored: np.ndarray,
-    stored_gripper: np.ndarray,
-    colour: np.ndarray,
-    place: np.ndarray,
-    threshold: float,
-    reach: int = HAND_TOUCH_PX,
-) -> bool | None:
-    """Perceived grasp by the target's colour (§V): after the retreat, has the target left
-    ``place`` (its pixels of its colour before the final move) and do pixels of its colour
-    that the node's ``stored`` image lacks lie against the gripper, within ``reach``
-    pixels? Of its place only what neither the gripper seen now nor the gripper stored at
-    the node covers is judged: it has left when fewer than half of those pixels are still
-    its colour. Seen this way a block held low in the fingers counts, though the change
-    left beside the stored gripper's mask is a sliver (``followed_hand``). None when the
-    gripper covers nearly all its place."""
-    hand = gripper_segment(rgb)
-    open_place = place & ~near(hand | stored_gripper, 1)
-    if open_place.sum() < MIN_SEEN:
-        return None
-    like = colour_like(rgb, colour, TARGET_COLOUR_TOLERANCE)
-    if (open_place & like).sum() >= TARGET_LEFT * open_place.sum():
-        return False  # it is still where it stood
-    beside = like & significant_change(rgb, stored, threshold) & ~hand & near(hand, reach)
-    return bool(beside.sum() >= MIN_SEEN)
-
-
-def followed_hand(
-    mask: np.ndarray,
-    hand: np.ndarray,
-    hand_uv: np.ndarray,
-    target_uv: np.ndarray,
-    min_shift: float = 3.0,
-    reach: int = HAND_TOUCH_PX,
-) -> bool | None:
-    """Perceived grasp (§III, §V): after the hand moved away from the target, has the
-    object's mask left the target's old centre (by ``min_shift`` pixels or more) for the
-    hand: touching the gripper's mask as seen now (within ``reach`` pixels) or nearer the
-    hand's centre ``hand_uv`` than its old place? A block held in the fingers hangs beside
-    them, however far the hand's centre is, or lies towards the hand when the fingers leave
-    the image; one knocked away or left in place lies apart from them. None when the object
-    is unseen."""
-    if not np.any(mask) or not np.all(np.isfinite(target_uv)):
-        return None
-    vs, us = np.nonzero(mask)
-    centre = np.array([us.mean(), vs.mean()])
-    if np.linalg.norm(centre - target_uv) < min_shift:
-        return False
-    if np.any(mask & near(hand, reach)):
-        return True
-    if not np.all(np.isfinite(hand_uv)):
-        return False
-    return bool(np.linalg.norm(centre - hand_uv) < np.linalg.norm(centre - target_uv))

@@ -5,12 +5,13 @@ percepts (the grasp paper) also the depth image and the gripper's state, its mea
 opening and whether its reflex holds it closed (the hand's proprioception); nothing else.
 Outputs: the commanded arm configuration, which moves along PPS Graph edges by linear
 interpolation in joint space, the gripper opening and the ungrasp command, and a status
-vector [edges completed, sync points passed, done] by which an experiment follows the trial.
+vector (``state.Status``: edges completed, sync points passed, done) by which an experiment
+follows the trial.
 
 Grasp trials (``Task.mode == "grasp"``, grasp paper §IV–VI) move along the planned path
 once (no forward-back-forward), with the gripper at ``Task.opening``: look at the target
-from the start node (twice), plan (``agent.grasping``), go to n_p and make the final move (for
-``cosine-servo`` a closed loop of looks and small steps, ``_servo``), retreat to n_p and
+from the start node (twice), plan (``agent.grasp_planner``), go to n_p and make the final move (for
+``cosine-servo`` a closed loop of looks and small steps, ``agent.servo``), retreat to n_p and
 look whether the object followed the hand in the reflex's grip, let go (``ungrasp``) if it
 did or the hand has closed, go back along the path and look at the target again.
 
@@ -20,7 +21,8 @@ third time (O'''_k(n_j, c)); a Bump is judged from the two looks at n_i (eq. 8),
 O'' and O''' on the pixels the arm leaves free at both nodes (the third move, which the
 paper's agent does not observe).
 
-Its plan lives in abstract state (``Memory``) and is advanced by a periodic update. The
+Its plan lives in abstract state (``Memory``), a queue of typed steps (``agent.steps``, and
+each behaviour's own in its module), and is advanced by a periodic update. The
 graph is the system's own; the trial's ``Task`` and what the agent has learned so far
 (``Knowledge``, read at planning time) come with the state, so that one agent in one
 workcell runs trial after trial: ``start`` sets a context up for the next one. Between
@@ -34,19 +36,22 @@ from pydrake.common.value import AbstractValue
 from pydrake.systems.framework import BasicVector, Context, LeafSystem, State
 from pydrake.systems.sensors import ImageDepth32F, ImageRgba8U
 
+from pps_drake.agent.babble import BabbleStep, Babbling, Look
+from pps_drake.agent.grasp import Grasping, GraspStep, LookTarget, LookTargetAgain, PlanGrasp
 from pps_drake.agent.knowledge import Knowledge
-from pps_drake.graph.pps_graph import PpsGraph
-from pps_drake.systems.pps_agent.babble import Babbling
-from pps_drake.systems.pps_agent.grasp import GRASP_STEPS, Grasping
-from pps_drake.systems.pps_agent.reach import Reaching
-from pps_drake.systems.pps_agent.state import (
+from pps_drake.agent.reach import Plan, Reaching, ReachStep
+from pps_drake.agent.servo import ServoStep
+from pps_drake.agent.state import (
     DECISION_PERIOD,
     JOINT_SPEED,
     MIN_MOVE,
     SETTLE,
     Memory,
+    Status,
     Task,
 )
+from pps_drake.agent.steps import Locate, Move, MoveQ, Step, Sync
+from pps_drake.graph.pps_graph import PpsGraph
 
 
 class PpsAgent(Babbling, Reaching, Grasping, LeafSystem):
@@ -104,7 +109,10 @@ class PpsAgent(Babbling, Reaching, Grasping, LeafSystem):
             prerequisites_of_calc={self.all_state_ticket()},
         )
         self.DeclareVectorOutputPort(
-            "status", 3, self._calc_status, prerequisites_of_calc={self.all_state_ticket()}
+            "status",
+            len(Status._fields),
+            self._calc_status,
+            prerequisites_of_calc={self.all_state_ticket()},
         )
 
     def memory(self, context: Context) -> Memory:
@@ -114,17 +122,17 @@ class PpsAgent(Babbling, Reaching, Grasping, LeafSystem):
         """The state a trial of ``task`` starts from: find out where the arm is
         (proprioception), then look before acting."""
         steps = {
-            "babble": [("look", "first")],
-            "reach": [("look", "first"), ("plan",)],
-            "reach-avoid": [("look", "first"), ("sync",), ("look", "all"), ("plan",)],
-            "grasp": [("look_target",), ("look_target_again",), ("plan_grasp",)],
+            "babble": [Look("first")],
+            "reach": [Look("first"), Plan()],
+            "reach-avoid": [Look("first"), Sync(), Look("all"), Plan()],
+            "grasp": [LookTarget(), LookTargetAgain(), PlanGrasp()],
         }
         if task.mode not in steps:
             raise ValueError(f"unknown task mode {task.mode!r}")
         if task.mode == "grasp" and not self.depth_cameras:
             raise ValueError("a grasp task needs a graph of RGB-D percepts (a depth camera)")
         memory = Memory(node=0, task=task, knowledge=knowledge)
-        memory.queue = [("locate",), *steps[task.mode]]
+        memory.queue = [Locate(), *steps[task.mode]]
         return memory
 
     def start(self, context: Context, task: Task, knowledge: Knowledge) -> None:
@@ -145,7 +153,7 @@ class PpsAgent(Babbling, Reaching, Grasping, LeafSystem):
 
     def _calc_status(self, context: Context, output: BasicVector) -> None:
         memory = self.memory(context)
-        output.SetFromVector([memory.edges_done, memory.syncs, float(memory.done)])
+        output.SetFromVector(Status(memory.edges_done, memory.syncs, float(memory.done)))
 
     def _commanded(self, memory: Memory) -> np.ndarray:
         """Where the agent last sent its arm: its node, or ``memory.q`` when off the nodes."""
@@ -168,49 +176,36 @@ class PpsAgent(Babbling, Reaching, Grasping, LeafSystem):
             if self._do(step, memory, context, t):
                 break  # the step takes time (a move) or hands over to the experimenter
 
-    def _do(self, step: tuple, memory: Memory, context: Context, t: float) -> bool:
-        kind = step[0]
-        if kind in ("move", "move_q"):
-            q0 = self._commanded(memory)
-            q1 = self.graph.q[step[1]] if kind == "move" else np.asarray(step[1], float)
-            duration = max(np.abs(q1 - q0).max() / JOINT_SPEED, MIN_MOVE)
-            memory.motion = (q0, q1, t, duration)
-            if kind == "move":
-                memory.node, memory.q = step[1], None
-            else:
-                memory.q = q1
-            memory.busy_until = t + duration + SETTLE
-            return True
-        if kind in GRASP_STEPS:
-            return self._grasp_step(step, memory, context, t)
-        if kind == "locate":
-            q = self._position.Eval(context)
-            memory.node = int(np.argmin(np.linalg.norm(self.graph.q - q, axis=1)))
-            return False
-        if kind == "look":
-            self._look(step[1], memory, context)
-            return False
-        if kind == "sync":
-            memory.halt_on_beam = False
-            memory.syncs += 1
-            memory.busy_until = t + DECISION_PERIOD  # the experimenter acts in between
-            return True
-        if kind == "plan":
-            self._plan(memory)
-            return False
-        if kind == "edge_start":
-            self._edge_start(step[1], memory, t)
-            return False
-        if kind == "edge_judge":
-            self._edge_judge(memory)
-            return False
-        if kind == "edge_judge_third":
-            self._edge_judge_third(memory)
-            return False
-        if kind == "edge_end":
-            memory.current.t_end = t
-            memory.log.append(memory.current)
-            memory.current = None
-            memory.edges_done += 1
-            return False
+    def _do(self, step: Step, memory: Memory, context: Context, t: float) -> bool:
+        """Carries out ``step``, the shared ones here, a behaviour's in its module; True when
+        the step takes time (a move) or hands over to the experimenter."""
+        match step:
+            case Move() | MoveQ():
+                q0 = self._commanded(memory)
+                q1 = (
+                    self.graph.q[step.node] if isinstance(step, Move) else np.asarray(step.q, float)
+                )
+                duration = max(np.abs(q1 - q0).max() / JOINT_SPEED, MIN_MOVE)
+                memory.motion = (q0, q1, t, duration)
+                if isinstance(step, Move):
+                    memory.node, memory.q = step.node, None
+                else:
+                    memory.q = q1
+                memory.busy_until = t + duration + SETTLE
+                return True
+            case GraspStep() | ServoStep():
+                return self._grasp_step(step, memory, context, t)
+            case Locate():
+                q = self._position.Eval(context)
+                memory.node = int(np.argmin(np.linalg.norm(self.graph.q - q, axis=1)))
+                return False
+            case BabbleStep():
+                return self._babble_step(step, memory, context, t)
+            case Sync():
+                memory.halt_on_beam = False
+                memory.syncs += 1
+                memory.busy_until = t + DECISION_PERIOD  # the experimenter acts in between
+                return True
+            case ReachStep():
+                return self._reach_step(step, memory)
         raise ValueError(f"unknown step {step!r}")

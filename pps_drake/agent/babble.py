@@ -1,9 +1,13 @@
 """Babbling (reach paper §II.C-D): random edges traversed forward-back-forward, the
 looks at n_i before and after and at n_j after the third move, and the Bump judged from
-them (eq. 8), with the edge's feature set B (eq. 9) and D (eq. 10). Mixed into
-``PpsAgent``: it uses the agent's graph, cameras and image ports."""
+them (eq. 8), with the edge's feature set B (eq. 9) and D (eq. 10). Its steps
+(``BabbleStep``): the look at the objects (``Look``, which reaching's plans begin with too)
+and an edge's record, started, judged after the second and the third move, and ended. Mixed
+into ``PpsAgent``: it uses the agent's graph, cameras and image ports."""
 
 from __future__ import annotations
+
+from dataclasses import dataclass
 
 import numpy as np
 from pydrake.systems.framework import Context
@@ -18,14 +22,71 @@ from pps_drake.agent.perception import (
     third_move_ious,
     track,
 )
+from pps_drake.agent.state import EdgeRecord, Memory, Task
+from pps_drake.agent.steps import Move, Step
 from pps_drake.learning.events import edge_bump, is_bump
 from pps_drake.learning.features import d_vector, edge_features
 from pps_drake.perception.masks import ARM_EDGE_PX, near
-from pps_drake.systems.pps_agent.state import EdgeRecord, Memory, Task
+
+
+@dataclass(frozen=True)
+class BabbleStep(Step):
+    """A step of babbling (module docstring)."""
+
+
+@dataclass(frozen=True)
+class Look(BabbleStep):
+    """Segment the foreground objects at the current node and follow their identity:
+    ``tag`` "first" (the trial's first look), "all" (reach-avoid's, once the obstacles are
+    placed), "O", "O''" or "O'''" (an edge's looks, §II.C)."""
+
+    tag: str
+
+
+@dataclass(frozen=True)
+class EdgeStart(BabbleStep):
+    """Start the record of edge ``edge``: B and D from the look O."""
+
+    edge: int
+
+
+@dataclass(frozen=True)
+class EdgeJudge(BabbleStep):
+    """Judge the Bump from O and O'' (eq. 8)."""
+
+
+@dataclass(frozen=True)
+class EdgeJudgeThird(BabbleStep):
+    """Judge the third move from O'' and O'''."""
+
+
+@dataclass(frozen=True)
+class EdgeEnd(BabbleStep):
+    """Close the edge's record and count the edge done."""
 
 
 class Babbling:
     """The babbling behaviour of ``PpsAgent`` (module docstring)."""
+
+    def _babble_step(self, step: BabbleStep, memory: Memory, context: Context, t: float) -> bool:
+        """Carries out a babbling step; none takes time."""
+        match step:
+            case Look():
+                self._look(step.tag, memory, context)
+            case EdgeStart():
+                self._edge_start(step.edge, memory, t)
+            case EdgeJudge():
+                self._edge_judge(memory)
+            case EdgeJudgeThird():
+                self._edge_judge_third(memory)
+            case EdgeEnd():
+                memory.current.t_end = t
+                memory.log.append(memory.current)
+                memory.current = None
+                memory.edges_done += 1
+            case _:
+                raise ValueError(f"unknown step {step!r}")
+        return False
 
     def _random_edge(self, memory: Memory) -> int:
         if memory.task.edges:
@@ -38,16 +99,16 @@ class Babbling:
     def _enqueue_edge(self, memory: Memory, e: int) -> None:
         i, j = (int(v) for v in self.graph.edges[e])
         memory.queue += [
-            ("look", "O"),
-            ("edge_start", e),
-            ("move", j),
-            ("move", i),
-            ("look", "O''"),
-            ("edge_judge",),
-            ("move", j),
-            ("look", "O'''"),
-            ("edge_judge_third",),
-            ("edge_end",),
+            Look("O"),
+            EdgeStart(e),
+            Move(j),
+            Move(i),
+            Look("O''"),
+            EdgeJudge(),
+            Move(j),
+            Look("O'''"),
+            EdgeJudgeThird(),
+            EdgeEnd(),
         ]
 
     def _look(self, tag: str, memory: Memory, context: Context) -> None:
