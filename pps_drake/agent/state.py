@@ -82,10 +82,17 @@ class Task:
 
 @dataclass
 class Memory:
+    """What the agent keeps between decisions, by the behaviour that writes it: the System's
+    (its node, plan of steps, motion, status and outputs), babbling's and reaching's looks
+    and edge records (``babble``, ``reach``), a grasp trial's target and record (``grasp``,
+    ``servo``), and the trial's task and knowledge, which the experimenter gives."""
+
+    # The System's (``system``): where the arm is, the plan and the motion under way.
     node: int
     queue: list[Step] = field(default_factory=list)  # the plan, in order (``steps``)
     motion: tuple | None = None  # (q_from, q_to, t_start, duration)
     busy_until: float = 0.0
+    # Babbling's and reaching's (``babble``, ``reach``): the objects seen, the edges' records.
     objects: list[ObjectViews] = field(default_factory=list)
     colours: list[ObjectColours] = field(default_factory=list)  # each object's, first seen
     edge_start: list[ObjectViews] | None = None  # the objects as O saw them
@@ -94,12 +101,14 @@ class Memory:
     log: list[EdgeRecord] = field(default_factory=list)
     plan: list[int] = field(default_factory=list)
     plan_info: dict = field(default_factory=dict)
+    # The System's ``status`` (``Status``) and its commands off the graph and to the gripper.
     edges_done: int = 0
     syncs: int = 0
     done: bool = False
     q: np.ndarray | None = None  # commanded configuration when off the graph's nodes
     opening: float = 1.0
     ungrasp: float = 0.0
+    # A grasp trial's (``grasp``, ``servo``): the target as seen, the final move's goals.
     target: TargetView | None = None
     servo_goals: list = field(default_factory=list)  # of the closed-loop final move
     # ``closed-loop``: the target's colour at the first look, by which it is re-found, its

@@ -22,7 +22,10 @@ O'' and O''' on the pixels the arm leaves free at both nodes (the third move, wh
 paper's agent does not observe).
 
 Its plan lives in abstract state (``Memory``), a queue of typed steps (``agent.steps``, and
-each behaviour's own in its module), and is advanced by a periodic update. The
+each behaviour's own in its module), and is advanced by a periodic update; ``_do`` carries
+out the shared steps and hands a behaviour's to its handler by the step's type. A new
+behaviour (placing, say) is one module beside ``babble``, ``reach`` and ``grasp``: its
+mixin, its step type and handler, its constants, and one case in ``_do``. The
 graph is the system's own; the trial's ``Task`` and what the agent has learned so far
 (``Knowledge``, read at planning time) come with the state, so that one agent in one
 workcell runs trial after trial: ``start`` sets a context up for the next one. Between
