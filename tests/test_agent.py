@@ -80,6 +80,29 @@ def test_agent_inputs_are_images_and_joint_angles_only(graph):
     )
 
 
+def test_the_agents_plan_is_typed_steps_and_its_status_has_names(graph):
+    """Each behaviour's steps are its own type, which the System dispatches on; a step of no
+    behaviour is refused; the status port is as wide as ``Status`` names it."""
+    from pps_drake.agent.babble import BabbleStep, Look
+    from pps_drake.agent.grasp import GraspStep, LookTarget
+    from pps_drake.agent.reach import Plan, ReachStep
+    from pps_drake.agent.servo import Servo, ServoStep
+    from pps_drake.agent.state import Status
+    from pps_drake.agent.steps import Locate, Step
+    from pps_drake.agent.system import PpsAgent
+
+    agent = PpsAgent(graph, Knowledge(), Task("reach"))
+    context = agent.CreateDefaultContext()
+    assert agent.memory(context).queue == [Locate(), Look("first"), Plan()]
+    assert isinstance(Look("O"), BabbleStep) and isinstance(Plan(), ReachStep)
+    assert isinstance(LookTarget(), GraspStep) and isinstance(Servo(15, 0), ServoStep)
+    with pytest.raises(ValueError, match="unknown step"):
+        agent._do(Step(), agent.memory(context), context, 0.0)
+    status = Status.of(agent.GetOutputPort("status").Eval(context))
+    assert status == Status(edges_done=0.0, syncs=0.0, done=0.0)
+    assert agent.GetOutputPort("status").size() == len(Status._fields)
+
+
 def test_a_grasp_agent_adds_depth_and_the_fingers_feel_only():
     from test_grasp_agent import _chain_graph
 
