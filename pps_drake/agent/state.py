@@ -1,17 +1,20 @@
 """What the agent keeps between decisions (``Memory``, Drake abstract state), what the
 experimenter asks of a trial (``Task``), one edge's traversal as perceived
-(``EdgeRecord``), and the timing of its moves."""
+(``EdgeRecord``), what its ``status`` output tells the experimenter (``Status``), and the
+timing of its moves."""
 
 from __future__ import annotations
 
 import copy
 from dataclasses import dataclass, field
+from typing import NamedTuple
 
 import numpy as np
 
-from pps_drake.agent.grasping import TargetView
+from pps_drake.agent.grasp_planner import TargetView
 from pps_drake.agent.knowledge import Knowledge
 from pps_drake.agent.perception import ObjectColours, ObjectViews
+from pps_drake.agent.steps import Step
 
 DECISION_PERIOD = 0.02  # s
 JOINT_SPEED = 0.5  # rad/s of the fastest joint: the speed at which the graph's videos were made
@@ -19,6 +22,20 @@ MIN_MOVE = 0.3  # s
 SETTLE = 0.3  # s at the end of every move before the next step
 RELEASE = 1.0  # s the ungrasp command is held
 CLOSED_BY = 0.1  # the hand has closed when it is this much less open than commanded
+
+
+class Status(NamedTuple):
+    """The agent's ``status`` output port by name, by which an experiment follows a trial:
+    the edges it has completed, the sync points it has passed, and whether it is done
+    (1.0) or not (0.0). ``Status.of`` reads the port's vector."""
+
+    edges_done: float
+    syncs: float
+    done: float
+
+    @classmethod
+    def of(cls, vector) -> Status:
+        return cls(*(float(v) for v in vector))
 
 
 @dataclass
@@ -65,10 +82,17 @@ class Task:
 
 @dataclass
 class Memory:
+    """What the agent keeps between decisions, by the behaviour that writes it: the System's
+    (its node, plan of steps, motion, status and outputs), babbling's and reaching's looks
+    and edge records (``babble``, ``reach``), a grasp trial's target and record (``grasp``,
+    ``servo``), and the trial's task and knowledge, which the experimenter gives."""
+
+    # The System's (``system``): where the arm is, the plan and the motion under way.
     node: int
-    queue: list[tuple] = field(default_factory=list)
+    queue: list[Step] = field(default_factory=list)  # the plan, in order (``steps``)
     motion: tuple | None = None  # (q_from, q_to, t_start, duration)
     busy_until: float = 0.0
+    # Babbling's and reaching's (``babble``, ``reach``): the objects seen, the edges' records.
     objects: list[ObjectViews] = field(default_factory=list)
     colours: list[ObjectColours] = field(default_factory=list)  # each object's, first seen
     edge_start: list[ObjectViews] | None = None  # the objects as O saw them
@@ -77,12 +101,14 @@ class Memory:
     log: list[EdgeRecord] = field(default_factory=list)
     plan: list[int] = field(default_factory=list)
     plan_info: dict = field(default_factory=dict)
+    # The System's ``status`` (``Status``) and its commands off the graph and to the gripper.
     edges_done: int = 0
     syncs: int = 0
     done: bool = False
     q: np.ndarray | None = None  # commanded configuration when off the graph's nodes
     opening: float = 1.0
     ungrasp: float = 0.0
+    # A grasp trial's (``grasp``, ``servo``): the target as seen, the final move's goals.
     target: TargetView | None = None
     servo_goals: list = field(default_factory=list)  # of the closed-loop final move
     # ``closed-loop``: the target's colour at the first look, by which it is re-found, its
