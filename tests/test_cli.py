@@ -100,6 +100,7 @@ def test_every_option_with_a_default_names_it_in_help():
     assert named >= 8  # --scenario, --duration, --kind, --seed, --method, --paper, ...
 
 
+@pytest.mark.slow
 def test_quiet_and_verbose_set_what_a_command_says(tmp_path):
     """A command's messages go through logging: -q leaves only warnings and errors, -v adds
     the details (a build's stage times), before or after the command's name."""

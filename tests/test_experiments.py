@@ -54,6 +54,7 @@ def test_a_babble_too_short_to_learn_says_so_and_what_to_do(learning_graph_file,
     assert "--trials 72 resumes this run" in result.stdout
 
 
+@pytest.mark.slow
 def test_babble_from_the_command_line(learning_graph_file, tmp_path):
     agent = tmp_path / "agent.json"
     out = tmp_path / "babble"

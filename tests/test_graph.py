@@ -81,6 +81,7 @@ def sampled_200(tmp_path_factory):
     return path
 
 
+@pytest.mark.slow
 def test_sampled_graph_of_200_nodes(sampled_200):
     info = json.loads(_run("graph-info", str(sampled_200), "--json"))
     assert {"nodes", "edges", "kind", "seed", "cameras", "digest", "moments"} <= set(info)
@@ -113,6 +114,7 @@ def test_collision_checker_rejects_a_colliding_configuration():
     assert not checker.edges_free(np.array([q_above, q_in_table]), edge)[0]
 
 
+@pytest.mark.slow
 def test_swept_masks_contain_both_endpoint_gripper_masks(sampled_200):
     graph = load_graph(sampled_200)
     for camera, percepts in graph.cameras.items():
@@ -361,6 +363,7 @@ def _check_arm_moments(graph):
         assert (percepts.arm_moments != 0).sum() > percepts.swept.sum(), camera
 
 
+@pytest.mark.slow
 def test_truncated_foreign_and_damaged_files_fail_clearly(sampled_200, tmp_path):
     data = sampled_200.read_bytes()
     truncated = tmp_path / "truncated.h5"
