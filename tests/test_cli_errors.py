@@ -304,6 +304,7 @@ def test_a_finished_babble_is_not_cut_to_fewer_trials(tiny_graph, tmp_path):
     assert not (out / "results.json").exists()
 
 
+@pytest.mark.slow
 def test_a_torn_last_line_is_dropped_and_a_rerun_counts_once(tiny_graph, tmp_path):
     out, agent = tmp_path / "babble", tmp_path / "agent.json"
     log = _babble_log(tiny_graph, out, seed=1, edges=2)

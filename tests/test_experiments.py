@@ -36,6 +36,7 @@ def _check_schema(results, experiment, names):
             assert abs(gt - seen) <= agreement["n"] - agreement["count"]
 
 
+@pytest.mark.slow
 def test_a_babble_too_short_to_learn_says_so_and_what_to_do(learning_graph_file, tmp_path):
     """With -q only the summary is printed (none of Drake's INFO lines), and a babble that
     learned no change threshold says so and names the command that would."""

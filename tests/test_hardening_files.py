@@ -36,6 +36,7 @@ def _standard_json(text: str):
 
 
 # ----------------------------------------------------------------- class 4: agent files
+@pytest.mark.slow
 def test_agent_files_with_values_no_agent_learns_are_refused_and_left_as_they_were(
     tiny_graph,  # noqa: F811  (the fixtures of test_cli_errors)
     reach_agent,  # noqa: F811
@@ -119,6 +120,7 @@ def test_the_naive_bayes_model_and_the_grasp_skills_are_checked_by_what_they_hol
             Knowledge.from_dict(data, path)
 
 
+@pytest.mark.slow
 def test_the_agent_file_is_written_as_standard_json_and_a_nan_never_reaches_it(
     tiny_graph,  # noqa: F811
     tmp_path,
@@ -220,6 +222,7 @@ def test_pool_refuses_runs_of_different_settings_naming_both_files_and_the_key(t
     assert "3 runs" in result.stdout and "100/150" in result.stdout
 
 
+@pytest.mark.slow
 def test_pool_refuses_graphs_of_other_settings_found_by_their_digest(tmp_path):
     """Results name their graph by digest: its settings come from the --graph file of the
     command that wrote them, or from the summary a reproduce run's steps.json keeps."""
