@@ -431,3 +431,32 @@ def test_an_interrupted_reproduce_says_that_it_resumes(tmp_path):
         last == "pps-drake: interrupted; finished steps are kept (rerun the same command to resume)"
     )
     assert not (out / "steps.json").exists() or "failed" not in (out / "steps.json").read_text()
+
+
+# --------------------------------------------- a fifth probe: cameras Drake refuses, repeated keys
+def test_cameras_drake_cannot_make_and_agent_files_with_repeated_keys_are_refused(
+    tiny_graph,  # noqa: F811
+    tmp_path,
+):
+    """A 1-pixel image (Drake puts the optical centre inside it) and a depth range with
+    z_near beyond z_far (Drake checks it for a colour-only camera too) are named before the
+    build starts, leaving nothing; an agent file whose object repeats a key (JSON keeps the
+    last) is refused and left as it was."""
+    cases = []
+    for name, override, words in (
+        ("one_pixel.h5", "cameras: {camera0: {width: 1, height: 1}}", ["camera0.width", "2"]),
+        ("far_near.h5", "cameras: {camera0: {z_near: 6.0}}", ["camera0.z_near", "z_near < z_far"]),
+    ):
+        out = tmp_path / name
+        command = ["build-graph", "--nodes", 3, "--k", 2, "--swept", "hull", "--workers", 1]
+        cases.append(([*command, "--set", override, "--out", out], words))
+    text = AGENT.read_text().rstrip()
+    assert text.endswith("}")
+    repeated = tmp_path / "repeated.json"
+    repeated.write_text(text[:-1] + ', "thresholds": {"camera0": 0.5}}')
+    before = repeated.read_bytes()
+    command = ["experiment", "reach", "--graph", tiny_graph, "--agent", repeated, "--trials", 1]
+    cases.append(([*command, "--out", tmp_path / "out"], ["repeated.json", "'thresholds'"]))
+    _all_fail(cases)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["repeated.json"]
+    assert repeated.read_bytes() == before

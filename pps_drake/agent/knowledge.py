@@ -443,6 +443,20 @@ def check_writable(path: str | Path) -> None:
         )
 
 
+class _RepeatedKey(ValueError):
+    pass
+
+
+def _without_repeats(pairs: list[tuple[str, object]]) -> dict:
+    """A JSON object whose keys are all different (json keeps the last of repeated keys
+    without a word)."""
+    keys = [key for key, _ in pairs]
+    repeated = sorted({key for key in keys if keys.count(key) > 1})
+    if repeated:
+        raise _RepeatedKey(f"the key {repeated[0]!r} appears more than once in one object")
+    return dict(pairs)
+
+
 def load_knowledge(path: str | Path, missing_ok: bool = False) -> Knowledge:
     """Reads an agent file; a missing one is a new agent when ``missing_ok``."""
     path = Path(path)
@@ -452,9 +466,11 @@ def load_knowledge(path: str | Path, missing_ok: bool = False) -> Knowledge:
             return Knowledge()
         raise AgentFileError(f"{path}: no such agent file")
     try:
-        data = json.loads(path.read_text())
+        data = json.loads(path.read_text(), object_pairs_hook=_without_repeats)
     except (OSError, UnicodeDecodeError) as e:
         raise AgentFileError(f"{path}: cannot be read ({e})") from None
+    except _RepeatedKey as e:
+        raise AgentFileError(f"{path}: {e}; keep one") from None
     except ValueError as e:  # not JSON, or a number Python will not read (over 4300 digits)
         raise AgentFileError(f"{path}: not JSON ({e})") from None
     return Knowledge.from_dict(data, path)

@@ -336,8 +336,8 @@ def _check_camera(camera: CameraConfig, key: str, fail) -> None:
     """The image size, focal length, clipping and depth ranges Drake's renderer needs, named
     by key before Drake refuses them without one."""
     for field_name in ("width", "height"):
-        if getattr(camera, field_name) < 1:
-            fail(f"{key}.{field_name}", getattr(camera, field_name), "at least 1 pixel")
+        if getattr(camera, field_name) < 2:  # Drake puts the optical centre inside the image
+            fail(f"{key}.{field_name}", getattr(camera, field_name), "at least 2 pixels")
     focal = camera.focal
     if isinstance(focal, CameraConfig.FovDegrees):
         for axis in ("x", "y"):
@@ -357,7 +357,7 @@ def _check_camera(camera: CameraConfig, key: str, fail) -> None:
             [camera.clipping_near, camera.clipping_far],
             "0 < clipping_near < clipping_far (m)",
         )
-    if camera.depth and not 0 < camera.z_near < camera.z_far:
+    if not 0 < camera.z_near < camera.z_far:  # Drake checks the range, depth or not
         fail(f"{key}.z_near", [camera.z_near, camera.z_far], "0 < z_near < z_far (m)")
     if not camera.fps > 0:
         fail(f"{key}.fps", camera.fps, "a positive frame rate")
