@@ -11,6 +11,7 @@ from __future__ import annotations
 import json
 import math
 import os
+from collections import Counter
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -450,8 +451,7 @@ class _RepeatedKey(ValueError):
 def _without_repeats(pairs: list[tuple[str, object]]) -> dict:
     """A JSON object whose keys are all different (json keeps the last of repeated keys
     without a word)."""
-    keys = [key for key, _ in pairs]
-    repeated = sorted({key for key in keys if keys.count(key) > 1})
+    repeated = sorted(key for key, n in Counter(key for key, _ in pairs).items() if n > 1)
     if repeated:
         raise _RepeatedKey(f"the key {repeated[0]!r} appears more than once in one object")
     return dict(pairs)
