@@ -13,6 +13,7 @@ run reads it.
 
 from __future__ import annotations
 
+import hashlib
 import json
 import os
 import shlex
@@ -234,10 +235,14 @@ class StepLog:
         note: str = "",
         graph: dict | None = None,
         code: dict | None = None,
+        agent: str | None = None,
     ) -> None:
         """``code``: the step's provenance, taken as it started; a step recorded again
-        without one keeps the provenance it had."""
+        without one keeps the provenance it had. ``agent``: the SHA-256 of the agent file
+        the step wrote (``agent_file``), as it left it."""
         entry = {"outcome": outcome, "seconds": round(seconds, 1), "command": step.command}
+        if agent is not None:
+            entry["agent"] = agent
         previous = self.data["steps"].get(step.key, {})
         code = code or previous.get("provenance")
         if code is not None:
@@ -265,7 +270,8 @@ def _step_problem(entry) -> str | None:
     seconds = entry.get("seconds")
     if isinstance(seconds, bool) or not isinstance(seconds, int | float) or not seconds >= 0:
         return f"has seconds {seconds!r}"[:120]
-    for part, kind in (("command", str), ("note", str), ("provenance", dict), ("graph", dict)):
+    parts = (("command", str), ("note", str), ("provenance", dict), ("graph", dict), ("agent", str))
+    for part, kind in parts:
         if part in entry and not isinstance(entry[part], kind):
             return f"has {part} {entry[part]!r}"[:120]
     if "graph" in entry and not isinstance(entry["graph"].get("digest"), str):
@@ -505,20 +511,63 @@ class RayEngine:
 REPORTS = ("report.md", "report.html")
 
 
-def check_adoptable(out: Path, steps: list[Step]) -> None:
+def agent_file(step: Step) -> str | None:
+    """The agent file (relative to the run's folder) a step writes: an experiment's
+    ``--agent``, which it reads and extends, or a copy's destination."""
+    if step.args[0] == "copy":
+        return step.args[2]
+    if step.args[0] == "experiment" and "--agent" in step.args:
+        return step.args[step.args.index("--agent") + 1]
+    return None
+
+
+def file_digest(path: Path) -> str | None:
+    """The SHA-256 of a file's bytes, None when there is no file."""
+    try:
+        return hashlib.sha256(path.read_bytes()).hexdigest()
+    except (FileNotFoundError, IsADirectoryError):
+        return None
+
+
+def agent_changed(step: Step, before: list[Step], root: Path, log: StepLog) -> str | None:
+    """Why ``step`` must not run on its agent file, or None: the file is not as the last
+    finished step of ``before`` that wrote it left it (its SHA-256 in steps.json), so it was
+    replaced or edited since, and the run's results would come from an agent it did not
+    make."""
+    name = agent_file(step)
+    if name is None or step.args[0] == "copy":
+        return None
+    writers = [s for s in before if agent_file(s) == name and log.done(s.key)]
+    recorded = log.data["steps"][writers[-1].key].get("agent") if writers else None
+    if recorded is None:
+        return None
+    now = file_digest(root / name)
+    if now == recorded:
+        return None
+    state = "is gone" if now is None else f"has SHA-256 {now[:12]}…"
+    return (
+        f"{name} {state}, not as step {writers[-1].key} left it ({recorded[:12]}…): it was "
+        "replaced or edited since; restore it, or start a new run in another --out"
+    )
+
+
+def check_adoptable(out: Path, steps: list[Step], done: frozenset[str] = frozenset()) -> None:
     """Raises ReproduceError unless ``out`` is a folder this run may take as its own: one
-    with a steps.json (``StepLog.open`` checks its settings), or one without that holds
-    nothing but what a reproduce run of these ``steps`` writes before its first steps.json
-    (each step's log in ``logs/`` as the step starts, then what the step makes) or after it
-    (a run whose steps.json was removed to run every step again). A step's outputs are
-    adopted only where its log shows that reproduce ran it: a user's ``learning.h5`` is
-    not taken for a finished step 1, nor their ``agent.json`` extended, nor their
-    ``report.md`` overwritten. Checked before anything is written."""
-    if not out.is_dir() or (out / STEPS_FILE).exists() or (out / STEPS_FILE).is_symlink():
+    with a steps.json (``StepLog.open`` checks its settings) whose steps' outputs and agent
+    files were all made by the run (a step ``done`` in it, or begun: its log in ``logs/``),
+    or one without that holds nothing but what a reproduce run of these ``steps`` writes
+    before its first steps.json (each step's log in ``logs/`` as the step starts, then what
+    the step makes) or after it (a run whose steps.json was removed to run every step
+    again). A step's outputs are adopted only where the run's records show that reproduce
+    ran it: a user's ``learning.h5`` is not taken for a finished step 1, nor their
+    ``agent.json`` extended, nor their ``report.md`` overwritten. Checked before anything
+    is written."""
+    if not out.is_dir():
         return
-    begun = [step for step in steps if step_log(step, out).is_file()]
+    recorded = (out / STEPS_FILE).exists() or (out / STEPS_FILE).is_symlink()
+    made = [s for s in steps if step_log(s, out).is_file() or (recorded and s.key in done)]
     ours: set[str] = set()  # paths (relative to out) of files and folders the run made
-    for step in begun:
+    for step in made:
         ours.add(step.key)
         if step.args[0] == "experiment":
             for flag in ("--agent", "--graph"):
@@ -527,6 +576,19 @@ def check_adoptable(out: Path, steps: list[Step]) -> None:
     for step in steps:  # copies of an agent file the run made (they keep no log)
         if step.args[0] == "copy" and step.args[1] in ours:
             ours.add(step.args[2])
+    if recorded:  # the run's own folder: only its steps' outputs are checked
+        unmade = []
+        for step in steps:
+            for path in (step.key, agent_file(step)):
+                if path and path not in ours and path not in unmade and (out / path).exists():
+                    unmade.append(path)
+        if unmade:
+            raise ReproduceError(
+                f"--out {out}: holds {', '.join(unmade[:3])}, which no step of its "
+                f"{STEPS_FILE} made (none is recorded done there, and logs/ has no log of "
+                "one); move it out of the folder, or give another --out; nothing was written"
+            )
+        return
     logs = {step_log(step, out).stem for step in steps}  # its .log and .seconds, by step
 
     def strays(path: Path) -> list[str]:
@@ -546,7 +608,7 @@ def check_adoptable(out: Path, steps: list[Step]) -> None:
                 ]
             if path.name.startswith(f"{STEPS_FILE}."):  # steps.json's .tmp, as it is written
                 return []
-            if path.name in REPORTS and begun:  # the report of a run whose steps.json was removed
+            if path.name in REPORTS and made:  # the report of a run whose steps.json was removed
                 return []
         if folder:  # reach/, reach/seed1/: the run's if all in them is
             return [stray for entry in sorted(path.iterdir()) for stray in strays(entry)]
@@ -620,8 +682,8 @@ def _run_steps(
     """``reproduce``'s steps, its --out held."""
     from pps_drake.report.reproduction import write_report
 
-    check_adoptable(out, steps)
     log = StepLog.open(out / STEPS_FILE, settings)
+    check_adoptable(out, steps, frozenset(k for k in log.data["steps"] if log.done(k)))
     tree = code_state()
     if tree["dirty"]:
         say(
@@ -636,6 +698,14 @@ def _run_steps(
     out.mkdir(parents=True, exist_ok=True)
     running: dict = {}  # handle -> (step, the rest of its chain, its provenance)
 
+    def fail(step: Step, rest: list, note: str, seconds=0.0, graph=None, code=None) -> None:
+        """Records ``step`` failed and the ``rest`` of its chain blocked."""
+        log.record(step, "failed", seconds, note, graph, code)
+        say(f"  failed: {note}")
+        for _, later in rest:  # they need what the failed step makes; retried next run
+            if not log.done(later.key):
+                log.record(later, "blocked", 0.0, f"waits for {step.key}")
+
     def start(chain: list[tuple[int, Step]]) -> None:
         while chain:
             number, step = chain.pop(0)
@@ -649,6 +719,12 @@ def _run_steps(
             if log.done(step.key) and not needed_again(step, later, out):
                 continue
             say(f"[{number}/{len(steps)}] {step.command}")
+            chain_of = (step.paper, step.seed)
+            before = [s for s in steps[: number - 1] if (s.paper, s.seed) == chain_of]
+            changed = agent_changed(step, before, out, log)
+            if changed:
+                fail(step, chain, changed)
+                return
             code = provenance(["pps-drake", *step.args])  # the code the step starts with
             running[runner.submit(step, out, step_cpus(step, workers))] = (step, chain, code)
             return
@@ -665,14 +741,13 @@ def _run_steps(
             if outcome == "done" and step.args[0] == "build-graph":
                 recorded = log.data["steps"].get(step.key, {}).get("graph")
                 outcome, note, graph = built_graph(step, out, recorded)
-            log.record(step, outcome, seconds, note, graph, code)
             if outcome == "done":
+                written = agent_file(step)
+                agent = file_digest(out / written) if written else None
+                log.record(step, outcome, seconds, note, graph, code, agent)
                 waiting.insert(0, rest)  # the chain goes on before the next one starts
                 continue
-            say(f"  failed: {note}")
-            for _, later in rest:  # they need what the failed step makes; retried next run
-                if not log.done(later.key):
-                    log.record(later, "blocked", 0.0, f"waits for {step.key}")
+            fail(step, rest, note, seconds, graph, code)
     finally:
         runner.close()
     return write_report(out, steps, log.data, scale)

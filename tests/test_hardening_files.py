@@ -413,3 +413,52 @@ def test_output_into_a_closed_pipe_or_a_full_disk_ends_without_a_traceback(tiny_
         result = subprocess.run(command, stdout=full, stderr=subprocess.PIPE, text=True)
     assert result.returncode == 1 and "Traceback" not in result.stderr, result.stderr
     assert "No space left on device" in result.stderr
+
+
+def test_reproduce_takes_no_step_output_its_steps_file_does_not_record(tmp_path):
+    """Issue 45, fifth probe (D6): in a folder with a steps.json that records no step done, a
+    user's ``learning.h5`` is not taken for a finished step 1, nor their ``agent.json``
+    extended; once the steps file records the step done (or its log shows it began), the
+    output is the run's."""
+    from pps_drake.reproduce import QUICK, ReproduceError, check_adoptable, plan
+
+    steps = plan(("reach",), [1], QUICK)
+    (tmp_path / "steps.json").write_text('{"settings": {}, "steps": {}}')
+    check_adoptable(tmp_path, steps)  # nothing but the steps file
+    (tmp_path / "reach" / "seed1").mkdir(parents=True)
+    (tmp_path / "reach" / "seed1" / "learning.h5").write_bytes(b"a user's graph")
+    (tmp_path / "reach" / "seed1" / "notes.txt").write_text("mine, not a step's: left alone")
+    with pytest.raises(ReproduceError, match=r"holds reach/seed1/learning\.h5, which no step"):
+        check_adoptable(tmp_path, steps)
+    check_adoptable(tmp_path, steps, frozenset({"reach/seed1/learning.h5"}))
+    (tmp_path / "reach" / "seed1" / "agent.json").write_text("{}")
+    with pytest.raises(ReproduceError, match=r"holds reach/seed1/agent\.json, which no step"):
+        check_adoptable(tmp_path, steps, frozenset({"reach/seed1/learning.h5"}))
+    check_adoptable(
+        tmp_path, steps, frozenset({"reach/seed1/learning.h5", "reach/seed1/exp2_babble"})
+    )
+
+
+def test_reproduce_refuses_an_agent_file_replaced_after_the_step_that_wrote_it(tmp_path):
+    """Issue 45, fifth probe (D5): steps.json keeps the SHA-256 of the agent file each step
+    left; a later step that reads the file finds it replaced and says so, where it used to
+    carry on with an agent the run did not make."""
+    from pps_drake.reproduce import QUICK, StepLog, agent_changed, file_digest, plan
+
+    steps = plan(("reach",), [1], QUICK)
+    babble, reach = steps[1], steps[2]
+    agent = tmp_path / "reach" / "seed1" / "agent.json"
+    agent.parent.mkdir(parents=True)
+    agent.write_text('{"made": "by the babble"}')
+    log = StepLog.open(tmp_path / "steps.json", {})
+    log.record(steps[0], "done", 1.0)
+    log.record(babble, "done", 1.0, agent=file_digest(agent))
+    assert agent_changed(reach, steps[:2], tmp_path, log) is None
+    agent.write_text('{"made": "elsewhere"}')
+    problem = agent_changed(reach, steps[:2], tmp_path, log)
+    assert problem and problem.startswith("reach/seed1/agent.json has SHA-256")
+    assert "not as step reach/seed1/exp2_babble left it" in problem
+    agent.unlink()
+    assert "reach/seed1/agent.json is gone" in agent_changed(reach, steps[:2], tmp_path, log)
+    reloaded = StepLog.open(tmp_path / "steps.json", {})  # the digest is a valid record
+    assert reloaded.data["steps"][babble.key]["agent"] == log.data["steps"][babble.key]["agent"]

@@ -140,7 +140,12 @@ class FakeSteps:
         monkeypatch.setattr(module, "graph_summary", self.summary)
 
     def run(self, step, root):
+        from pps_drake.reproduce import step_log
+
         self.ran.append(step.key)
+        log = step_log(step, root)  # as a step's process begins: its log
+        log.parent.mkdir(parents=True, exist_ok=True)
+        log.write_text(f"$ {step.command}\n")
         if self.fail:
             return "failed", "killed", 1.0
         if step.args[0] == "build-graph":
