@@ -551,6 +551,24 @@ def agent_changed(step: Step, before: list[Step], root: Path, log: StepLog) -> s
     )
 
 
+def unlearned_thresholds(out: Path, steps: dict) -> list[str]:
+    """The babble steps recorded done in ``steps`` (steps.json's) whose agent learned no
+    change threshold: every reach step after one fails for want of it, and a rerun fails the
+    same way, for the babble is done and the same seed babbles the same moves."""
+    found = []
+    for key, entry in steps.items():
+        if not key.endswith("/exp2_babble") or entry.get("outcome") != "done":
+            continue
+        try:
+            results = json.loads((out / key / "results.json").read_text())
+        except (OSError, ValueError):
+            continue
+        if isinstance(results, dict) and results.get("thresholds_not_learned"):
+            if not results.get("thresholds"):
+                found.append(key)
+    return found
+
+
 def check_adoptable(out: Path, steps: list[Step], done: frozenset[str] = frozenset()) -> None:
     """Raises ReproduceError unless ``out`` is a folder this run may take as its own: one
     with a steps.json (``StepLog.open`` checks its settings) whose steps' outputs and agent

@@ -462,3 +462,22 @@ def test_reproduce_refuses_an_agent_file_replaced_after_the_step_that_wrote_it(t
     assert "reach/seed1/agent.json is gone" in agent_changed(reach, steps[:2], tmp_path, log)
     reloaded = StepLog.open(tmp_path / "steps.json", {})  # the digest is a valid record
     assert reloaded.data["steps"][babble.key]["agent"] == log.data["steps"][babble.key]["agent"]
+
+
+def test_reproduce_names_a_babble_that_learned_no_threshold(tmp_path):
+    """Issue 45, fifth probe (D4): a babble step done without a change threshold makes every
+    reach step after it fail, and a rerun the same way; reproduce names it, so that its advice
+    (another seed, or the papers' scale) can be acted on."""
+    import json
+
+    from pps_drake.reproduce import unlearned_thresholds
+
+    babble = tmp_path / "reach" / "seed1" / "exp2_babble"
+    babble.mkdir(parents=True)
+    steps = {"reach/seed1/exp2_babble": {"outcome": "done"}, "reach/seed1/exp4_reach": {}}
+    (babble / "results.json").write_text(json.dumps({"thresholds_not_learned": {"c0": "one"}}))
+    assert unlearned_thresholds(tmp_path, steps) == ["reach/seed1/exp2_babble"]
+    (babble / "results.json").write_text(json.dumps({"thresholds": {"c0": 0.9}}))
+    assert unlearned_thresholds(tmp_path, steps) == []
+    (babble / "results.json").write_text("{cut off")
+    assert unlearned_thresholds(tmp_path, steps) == []

@@ -63,7 +63,14 @@ def add(commands) -> None:
 
 
 def run(args) -> int:
-    from pps_drake.reproduce import FULL, PAPERS, QUICK, ReproduceError, reproduce
+    from pps_drake.reproduce import (
+        FULL,
+        PAPERS,
+        QUICK,
+        ReproduceError,
+        reproduce,
+        unlearned_thresholds,
+    )
 
     out = output_folder(args.out)
     papers = PAPERS if args.paper == "both" else (args.paper,)
@@ -85,6 +92,14 @@ def run(args) -> int:
     steps = json.loads((out / "steps.json").read_text())["steps"]
     failed = [key for key, entry in steps.items() if entry["outcome"] != "done"]
     if failed:
+        unlearned = unlearned_thresholds(out, steps)
+        if unlearned:
+            log.error(
+                "%s learned no change threshold (no babble move moved the object), so the "
+                "reach steps after it fail, and a rerun would fail the same way: run another "
+                "seed (--seeds) or the papers' scale (without --quick) into another --out",
+                ", ".join(unlearned),
+            )
         log.error("%d step(s) failed: %s; rerun to retry them", len(failed), ", ".join(failed))
         return 1
     return 0

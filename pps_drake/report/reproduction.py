@@ -475,7 +475,8 @@ def _notes(doc: Document, runs: list[tuple[int, Path, dict]]) -> None:
             notes.append(
                 f"seed {seed}: no move moved the object in {bumps['n']} babble moves (ground "
                 "truth): the change thresholds split image noise, and what the agent learned "
-                "after them is noise too; babble longer (--trials) or at another seed"
+                "after them is noise too; babble longer (the papers' scale, without "
+                "--quick) or at another seed (--seeds), in another --out"
             )
         if data.get("experiment") == "babble" and isinstance(data.get("thresholds"), dict):
             notes.append(f"seed {seed}: change thresholds {_camera_thresholds(data)}")
