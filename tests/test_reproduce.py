@@ -133,11 +133,12 @@ class FakeSteps:
     anything else a folder; ``ran`` lists the steps run."""
 
     def __init__(self, monkeypatch):
-        import pps_drake.reproduce as module
+        import pps_drake.reproduce.engines as engines
+        import pps_drake.reproduce.folder as folder
 
         self.digest, self.fail, self.ran = "a" * 40, False, []
-        monkeypatch.setattr(module, "timed_step", self.run)
-        monkeypatch.setattr(module, "graph_summary", self.summary)
+        monkeypatch.setattr(engines, "timed_step", self.run)
+        monkeypatch.setattr(folder, "graph_summary", self.summary)
 
     def run(self, step, root):
         from pps_drake.reproduce import step_log
@@ -351,7 +352,7 @@ def test_a_users_workcell_runs_the_papers_chain_in_place_of_the_built_in_one(tmp
 
 
 def test_a_steps_wall_time_counts_the_attempts_before_it_was_killed(tmp_path, monkeypatch):
-    import pps_drake.reproduce as module
+    import pps_drake.reproduce.engines as module
 
     step = plan(("grasp",), [3], TINY)[-1]
     clock, seen = module.step_clock(step, tmp_path), []
