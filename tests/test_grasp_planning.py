@@ -293,3 +293,17 @@ def test_the_planners_eq4_brings_the_fingers_ends_onto_the_target():
     np.testing.assert_allclose(ends, g.scaled(c_t, k), atol=1e-6)
     centre = g.scaled(q_final @ A + [80.0, 60.0, 1.2], k)
     assert np.linalg.norm(centre - g.scaled(c_t, k)) > 1.0
+
+
+def test_halfway_down_lowers_a_top_along_the_fingers_to_the_middle():
+    """``halfway_down``: from a top 6 cm in front of a floor facing the camera (1/d = 1/1.5),
+    along the fingers pointing away from the camera, the middle lies 3 cm in; the path is
+    followed in scaled (u, v, d) whatever the fingers' slant; fingers pointing back towards
+    the camera never reach the floor."""
+    floor = np.array([0.0, 0.0, 1 / 1.5])
+    top = np.array([80.0, 60.0, 1.44])
+    middle = g.halfway_down(top, np.array([0.0, 0.0, 1.0]), floor, k=100.0)
+    assert middle == pytest.approx([80.0, 60.0, 1.47], abs=1e-3)
+    slanted = g.halfway_down(top, np.array([3.0, 0.0, 4.0]), floor, k=100.0)
+    assert slanted == pytest.approx([80.0 + 4.5 / 2, 60.0, 1.47], abs=0.05)  # 6 px in: 4.5 across
+    assert g.halfway_down(top, np.array([0.0, 0.0, -1.0]), floor, k=100.0) is None

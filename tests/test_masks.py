@@ -12,9 +12,11 @@ from pps_drake.perception.masks import (
     hand_centre,
     iou,
     match_objects,
+    surface_fit,
     surface_gap,
     swept_hull,
     swept_union,
+    top_centre,
 )
 
 H, W = 120, 160
@@ -328,3 +330,24 @@ def test_the_third_move_is_judged_where_the_arm_left_the_object_free_at_both_nod
     # Nor where the arm at n_j stands against it.
     against = {"c": arm_at_nj}
     assert third_move_ious(at_o2, {"c": moved & ~arm_at_nj}, covered, against)["c"] is None
+
+
+def test_a_boxs_top_is_found_above_the_surface_it_stands_on():
+    """``surface_fit`` recovers a plane seen through a pinhole (1/d linear in u, v) from a
+    ring round an object, and ``top_centre`` takes the object's highest pixels, not the
+    mean of all it shows: a box whose near face shows pulls the mean of its pixels towards
+    the camera, and its top's centre stays where the top is."""
+    v, u = np.mgrid[0:H, 0:W].astype(float)
+    coef = np.array([2e-4, 4e-3, 0.3])  # 1/d: the floor recedes up the image
+    depth = (1.0 / (coef[0] * u + coef[1] * v + coef[2])).astype(np.float32)
+    top, face = box(50, 60, 70, 90), box(60, 66, 70, 90)  # the top, then the near face
+    depth[top] -= 0.08  # the top stands 8 cm nearer than the floor behind it
+    depth[60:66, 70:90] -= np.linspace(0.06, 0.01, 6)[:, None].astype(np.float32)
+    mask = top | face
+    fit = surface_fit(mask, depth)
+    assert fit is not None and np.allclose(fit, coef, rtol=1e-3)
+    centre = top_centre(mask, depth, fit)
+    assert centre is not None and np.allclose(centre[:2], [79.5, 54.5])
+    assert hand_centre(mask, depth)[1] > 56.5  # the mean leans towards the near face
+    assert surface_fit(mask, np.zeros_like(depth)) is None  # no valid depth round it
+    assert top_centre(mask, np.zeros_like(depth), fit) is None

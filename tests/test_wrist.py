@@ -215,3 +215,59 @@ def test_a_real_sweep_turns_the_opening_across_the_block():
         errors.append(math.degrees(math.acos(min(1.0, cosine))))
     assert np.median(errors) < 10
     assert sum(e < 15 for e in errors) >= 6, errors
+
+
+def test_the_blocks_top_centre_lies_over_its_middle_where_its_pixels_mean_leans():
+    """Real renders of the red block at six placements, seen as at the first look: the
+    centre of its top (``surface_fit``, ``top_centre``) lies within 0.8 cm of the block's
+    upright axis (the experimenter's pose through the camera's model), while the mean of its
+    visible pixels, c_t, leans towards the camera by more than the 0.65 cm the open fingers
+    leave either side of the block's short side."""
+    from pps_drake.agent.perception import segment
+    from pps_drake.perception.masks import surface_fit, top_centre
+
+    scenario = LoadScenario("grasp")
+    workcell = MakeWorkcell(scenario)
+    context = workcell.CreateDefaultContext()
+    FixDefaultCommands(workcell, context, scenario)
+    plant = GetPlant(workcell)
+    plant_context = plant.GetMyMutableContextFromRoot(context)
+    block = plant.GetBodyByName("red_block", plant.GetModelInstanceByName("red_block"))
+    z = plant.EvalBodyPoseInWorld(plant_context, block).translation()[2]
+    camera = scenario.cameras["camera0"]
+    color, _ = camera.MakeCameras()
+    X_CW = (
+        camera.X_PB.GetDeterministicValue() @ color.core().sensor_pose_in_camera_body()
+    ).inverse()
+    intrinsics = color.core().intrinsics()
+
+    def seen(p):  # the camera's model, (u, v, d) with d in metres
+        c = X_CW @ np.asarray(p)
+        u = intrinsics.center_x() + intrinsics.focal_x() * c[0] / c[2]
+        return np.array([u, intrinsics.center_y() + intrinsics.focal_y() * c[1] / c[2], c[2]])
+
+    def view():
+        rgb = workcell.GetOutputPort("camera0.rgb_image").Eval(context).data[..., :3]
+        depth = workcell.GetOutputPort("camera0.depth_image").Eval(context).data[..., 0]
+        return np.array(rgb), np.array(depth)
+
+    plant.SetFreeBodyPose(plant_context, block, RigidTransform([5.0, 5.0, -5.0]))
+    empty, _ = view()
+    k = 100.0
+    tops, means = [], []
+    for x, y, yaw in [(0.6, 0.15, 0.3), (0.7, 0.3, 1.2), (0.78, 0.42, 2.0), (0.65, 0.4, 2.8),
+                      (0.74, 0.2, 0.8), (0.58, 0.32, 1.6)]:  # fmt: skip
+        plant.SetFreeBodyPose(
+            plant_context, block, RigidTransform(RotationMatrix.MakeZRotation(yaw), [x, y, z])
+        )
+        rgb, depth = view()
+        target = TargetView.from_image(segment(rgb, empty, 1)[0], depth)  # as the agent does
+        coef = surface_fit(target.mask, target.depth)
+        top = top_centre(target.mask, target.depth, coef)
+        axis = scaled(np.array([seen([x, y, h]) for h in np.linspace(0.7, 0.9, 201)]), k)
+        per_m = np.linalg.norm(seen([x + 0.05, y, 0.78]) - seen([x - 0.05, y, 0.78])) / 0.1
+        for point, kept in ((top, tops), (target.centre, means)):
+            gap = np.min(np.linalg.norm(axis - scaled(point, k), axis=1))
+            kept.append(100 * gap / per_m)  # cm from the block's upright axis
+    assert np.median(tops) < 0.8 and max(tops) < 1.2, tops
+    assert np.median(means) > 0.65 and np.median(means) > 2 * np.median(tops), means

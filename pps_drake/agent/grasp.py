@@ -15,7 +15,7 @@ import numpy as np
 from pydrake.systems.framework import Context
 
 from pps_drake.agent.grasp_planner import GraspPlanner, TargetView
-from pps_drake.agent.methods import GRASP_METHODS
+from pps_drake.agent.methods import BY_NAME, GRASP_METHODS
 from pps_drake.agent.perception import (
     CHANGE_THRESHOLD,
     MIN_OBJECT_AREA,
@@ -26,7 +26,6 @@ from pps_drake.agent.perception import (
     segment,
 )
 from pps_drake.agent.servo import (
-    SERVO_STANDOFF,
     SERVO_STEPS,
     HaltOnBeam,
     Servo,
@@ -270,10 +269,20 @@ class Grasping(Servoing):
         # Without a local model anywhere (no node of N_J) the servo makes eq. 3's move.
         if memory.task.method in SERVOING and replay is None and len(self._planner.n_j_tips):
             n_p, c_t = path[-1], memory.target.centre
-            memory.servo_goals = self._planner.servo_goals(n_p, c_t, SERVO_STANDOFF)
+            memory.servo_goals = self._goals(memory, n_p, c_t)
             final = Servo(SERVO_STEPS, 0)
         halt = [HaltOnBeam()] if memory.task.method == "closed-loop" else []
         self._queue_trial(memory, moves, [*halt, final])
+
+    def _goals(self, memory: Memory, n_p: int, c_t: np.ndarray) -> list[np.ndarray]:
+        """The servo's goals from n_p for a target seen centred at c_t: the method's
+        stand-offs short of its aim (``GraspMethod.aim``, ``.standoffs``), then the aim."""
+        # The aim as the first look saw it, carried to where c_t is seen now: under the
+        # hand the target's top is hidden.
+        first = memory.first_target
+        offset = self._planner.aim(first, n_p, memory.task.method) - first.centre
+        aim = np.asarray(c_t, float) + np.nan_to_num(offset)
+        return self._planner.servo_goals(n_p, aim, BY_NAME[memory.task.method].standoffs)
 
     def _queue_trial(self, memory: Memory, moves: list[Step], final: list[Step]) -> None:
         """Queues the rest of a grasp trial: the moves to n_p and the final move, the sync

@@ -22,6 +22,8 @@ from pps_drake.perception.masks import (
     near,
     opening_vector,
     seen_finger_vector,
+    surface_fit,
+    top_centre,
     valid_depth,
     without_depth_edges,
 )
@@ -32,6 +34,7 @@ from pps_drake.planning.grasp import (
     depth_scale,
     final_node,
     finger_ends,
+    halfway_down,
     held_out_error,
     jacobian_nodes,
     jacobian_target,
@@ -214,7 +217,8 @@ class GraspPlanner:
         plan = GraspPlan(method, paths[n_p], n_f, None, len(nodes), base | {"eq3": value})
         # Eq. 4's move, planned here; a servo's steps are PpsAgent's, at every look.
         if BY_NAME[method].final_move == "jacobian" and len(self.n_j_tips):
-            plan.q_final, plan.info["jacobian_node"] = self._jacobian_final(n_p, target.centre)
+            aim = self.aim(target, n_p, method)
+            plan.q_final, plan.info["jacobian_node"] = self._jacobian_final(n_p, aim)
         return self._describe(plan, target)
 
     def clear_paths(
@@ -315,9 +319,25 @@ class GraspPlanner:
             )
         return self._wrist
 
-    def wrist_look(self, q: np.ndarray, rgb: np.ndarray, depth: np.ndarray) -> WristLook | None:
-        """Where the line between the fingers lies across them (``WristLook``); None when
-        the hand or a side of its fingers is unseen."""
+    def surface_normal(self, target: TargetView) -> np.ndarray | None:
+        """The unit normal (scaled (u, v, d), towards the camera) at the target's centre of
+        the surface it stands on (``perception.masks.surface_fit``: d = 1 / (a u + b v + c),
+        whose gradient k ∂d/∂(u, v) = -k (a, b) d² gives the normal); None if unseen."""
+        coef = surface_fit(target.mask, target.depth)
+        if coef is None or not np.all(np.isfinite(target.centre)):
+            return None
+        u0, v0 = target.centre[:2]
+        d0 = 1.0 / float(coef @ [u0, v0, 1.0])
+        normal = np.array([self.k * coef[0] * d0**2, self.k * coef[1] * d0**2, 1.0])
+        normal /= np.linalg.norm(normal)
+        return normal if normal[2] < 0 else -normal
+
+    def wrist_look(
+        self, q: np.ndarray, rgb: np.ndarray, depth: np.ndarray, normal: np.ndarray | None = None
+    ) -> WristLook | None:
+        """Where the line between the fingers lies (``WristLook``): in the plane across
+        them, or across ``normal`` (scaled (u, v, d)) where given; None when the hand or a
+        side of its fingers is unseen."""
         node, gripper, depth, finger = self._seen_hand(q, rgb, depth)
         if finger is None:
             return None
@@ -325,14 +345,23 @@ class GraspPlanner:
         if opening is None:
             return None
         finger, opening = scaled(finger, self.k), scaled(opening, self.k)
+        if normal is not None:
+            finger = np.asarray(normal, float)
         weight = float(np.linalg.norm(opening))
         return WristLook(cross_angle(opening, finger), weight, finger)
 
-    def _seen_hand(self, q: np.ndarray, rgb: np.ndarray, depth: np.ndarray):
-        """The node of N_J (tips) nearest q, the gripper segment, the depth read off
-        silhouette edges, and the seen finger vector, its sense that node's (None if
+    def _seen_hand(self, q: np.ndarray, rgb: np.ndarray, depth: np.ndarray, turned: bool = False):
+        """The node of N_J (tips) nearest q (nearest in every joint but the wrist when the
+        wrist is ``turned`` off the graph's range of it), the gripper segment, the depth read
+        off silhouette edges, and the seen finger vector, its sense that node's (None if
         unseen)."""
-        node = self._nearest(self.n_j_tips, q)
+        if turned:
+            keep = np.arange(len(q)) != self.wrist
+            nodes = self.n_j_tips
+            gaps = np.linalg.norm((self.graph.q[nodes] - q)[:, keep], axis=1)
+            node = int(nodes[np.argmin(gaps)])
+        else:
+            node = self._nearest(self.n_j_tips, q)
         gripper = gripper_segment(rgb)
         depth = without_depth_edges(depth)
         return node, gripper, depth, seen_finger_vector(gripper, depth, self.percepts.finger[node])
@@ -349,14 +378,42 @@ class GraspPlanner:
         """The node of ``nodes`` nearest q in joint space."""
         return int(nodes[np.argmin(np.linalg.norm(self.graph.q[nodes] - q, axis=1))])
 
-    def servo_goals(self, n_p: int, c_t: np.ndarray, standoff: float) -> list[np.ndarray]:
+    def aim(self, target: TargetView, n_p: int, method: str) -> np.ndarray:
+        """The point (u, v, d) of the target that ``method``'s final move brings the hand's
+        point to from n_p (``GraspMethod.aim``): c_t, or the grasp point where it is seen."""
+        if BY_NAME[method].aim == "top":
+            point = self.grasp_point(target, n_p)
+            if point is not None:
+                return point
+        return target.centre
+
+    def grasp_point(self, target: TargetView, n_p: int) -> np.ndarray | None:
+        """Where the target's middle lies for fingers coming down along v_p (n_p's), in
+        (u, v, d): the centre of its top (``perception.masks.top_centre``), lowered along v_p
+        half way to the surface it stands on (``perception.masks.surface_fit``). The centre
+        c_t of its visible pixels leans towards the camera, for its near faces show: by 1.3
+        cm (median) from the red block's upright axis, where the open fingers leave 0.65 cm
+        either side of it; its top's centre lies 0.4 cm from that axis (docs/grasp.md). None
+        when the surface or the top is not seen."""
+        coef = surface_fit(target.mask, target.depth)
+        finger = self.fingers[n_p]
+        if coef is None or not np.all(np.isfinite(finger)):
+            return None
+        top = top_centre(target.mask, target.depth, coef)
+        if top is None:
+            return None
+        return halfway_down(top, finger, coef, self.k)
+
+    def servo_goals(
+        self, n_p: int, c_t: np.ndarray, standoffs: tuple[float, ...]
+    ) -> list[np.ndarray]:
         """Where the closed-loop final move brings the hand's tip half, in turn (scaled
-        (u, v, d)): ``standoff`` finger vectors v_p short of c_t, then c_t itself, so that
-        the hand comes in along its fingers as eq. 3 asks of the final edge (§V.B)."""
+        (u, v, d)): each of ``standoffs`` finger vectors v_p short of c_t, then c_t itself, so
+        that the hand comes in along its fingers as eq. 3 asks of the final edge (§V.B)."""
         goal = scaled(c_t, self.k)
-        if not standoff or not np.all(np.isfinite(self.fingers[n_p])):
+        if not np.all(np.isfinite(self.fingers[n_p])):
             return [goal]
-        return [goal - standoff * self.fingers[n_p], goal]
+        return [goal - back * self.fingers[n_p] for back in standoffs if back] + [goal]
 
     def servo(
         self,
@@ -365,15 +422,16 @@ class GraspPlanner:
         depth: np.ndarray,
         goal: np.ndarray,
         frozen: int | None = None,
+        turned: bool = False,
     ) -> ServoLook | None:
         """A look of the closed-loop final move (ours, beyond §V.D): where the hand's tip
         half is seen (scaled (u, v, d)), how far from ``goal``, and the next configuration.
-        Ĵ is the tip centres' at the node of N_J nearest q; the hand's sense is taken from
-        that node's stored finger vector; the joint ``frozen`` does not move. None when the
-        hand is unseen."""
+        Ĵ is the tip centres' at the node of N_J nearest q (in every joint but the wrist,
+        once it is ``turned``); the hand's sense is taken from that node's stored finger
+        vector; the joint ``frozen`` does not move. None when the hand is unseen."""
         if not len(self.n_j_tips) or not np.all(np.isfinite(goal)):
             return None
-        node, gripper, depth, finger = self._seen_hand(q, rgb, depth)
+        node, gripper, depth, finger = self._seen_hand(q, rgb, depth, turned)
         centre = hand_centre(gripper, depth)
         if centre is None or finger is None:
             return None

@@ -40,6 +40,13 @@ class GraspMethod:
       reflex may make (0: one attempt, as every method of the paper).
     - ``clear_path``: the path to n_p keeps the arm's stored images off the target
       (``agent.grasp_planner.GraspPlanner.clear_paths``).
+    - ``aim``: the point of the target the servo brings the hand's tip half to: ``"centre"``
+      c_t, the centre of its visible pixels, or ``"top"`` the centre of its top lowered
+      along the fingers half way to the surface beneath (``GraspPlanner.grasp_point``).
+    - ``standoffs``: the servo's goals before the aim, in finger vectors v_p short of it.
+    - ``transverse``: at the first stand-off, the wrist's sweep of looks and a turn that
+      puts the opening square to the target's main axis, both seen in the plane of the
+      surface the target stands on (§V.A's third condition, no learned offset).
     """
 
     name: str
@@ -50,6 +57,9 @@ class GraspMethod:
     needs: str | None = None
     retries: int = 0
     clear_path: bool = False
+    aim: Literal["centre", "top"] = "centre"
+    standoffs: tuple[float, ...] = (1.0,)
+    transverse: bool = False
 
     @property
     def ours(self) -> bool:
@@ -100,16 +110,22 @@ GRASP_METHODS = (
     ),
     GraspMethod(
         "closed-loop",
-        "ours: the servo closed on hand and target (re-aimed at every look, halted by the "
-        "beam, retried)",
+        "ours: the servo closed on hand and target (aimed at its top, the wrist turned "
+        "across it, re-aimed at every look, halted by the beam, retried)",
         "servo",
         departure="closed-loop (ours): cosine-servo along a path to n_p that keeps the arm's "
-        "stored images off the target, re-aimed at the target as it is seen at every look "
-        "(found again by its colour), the arm halted when the beam breaks, and, when an "
-        "attempt ends without the reflex, a back-off to n_p and a new final edge, twice at "
-        "most.",
+        "stored images off the target, aimed at the target's top lowered half way along the "
+        "fingers rather than at the centre of its visible pixels, the wrist turned at a "
+        "stand-off two finger lengths back so that the opening lies square to the target's "
+        "main axis in the plane of the table (§V.A's third condition), re-aimed at the "
+        "target as it is seen at every look (found again by its colour), the arm halted when "
+        "the beam breaks, and, when an attempt ends without the reflex, a back-off to n_p "
+        "and a new final edge, twice at most.",
         retries=2,
         clear_path=True,
+        aim="top",
+        standoffs=(2.0, 1.0),
+        transverse=True,
     ),
 )
 """In the order Experiment 2 runs them, and its results and figures list them."""

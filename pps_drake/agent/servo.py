@@ -30,7 +30,6 @@ from pps_drake.perception.masks import gripper_segment, near
 from pps_drake.planning.wrist import fit_wrist_sweep, wrist_target
 
 SERVO_STEPS = 15  # looks per goal before the agent goes on
-SERVO_STANDOFF = 1.0  # finger vectors v_p short of c_t: the first goal
 SERVO_CLOSED_BY = 0.25  # the reflex has closed the hand (a finger pressed on something: less)
 SERVO_DONE = 2.0  # (u, v, d) distance, pixels: near enough
 SERVO_STALL = 3  # looks without coming nearer that end a phase of the servo
@@ -109,7 +108,8 @@ class Servoing:
             case WristSweep():
                 self._wrist_sweep(memory)
             case WristLook():
-                look = self._planner.wrist_look(self._commanded(memory), rgb, depth)
+                normal = memory.grasp["wrist"].get("normal")
+                look = self._planner.wrist_look(self._commanded(memory), rgb, depth, normal)
                 row = {"turn": step.turn}
                 if look is not None:
                     row |= {
@@ -136,6 +136,7 @@ class Servoing:
         q = self._commanded(memory)
         opening, held = (float(v) for v in self._gripper.Eval(context))
         closed_loop = memory.task.method == "closed-loop"
+        transverse = BY_NAME[memory.task.method].transverse
         goals = memory.servo_goals
         stop = None
         if closed_loop and held > 0.5:
@@ -146,14 +147,21 @@ class Servoing:
             stop = self._reaim(memory, rgb, depth)
         look = None
         if stop is None:
-            frozen = self._planner.wrist if memory.task.method == "wrist" and phase else None
-            look = self._planner.servo(q, rgb, depth, goals[phase], frozen)
+            # ``transverse``: once this attempt's wrist has turned, it stays where it turned to.
+            turned = transverse and memory.grasp.get("wrist", {}).get("attempt") == attempt
+            frozen = (
+                self._planner.wrist if turned or (memory.task.method == "wrist" and phase) else None
+            )
+            look = self._planner.servo(q, rgb, depth, goals[phase], frozen, turned)
             if look is None:
                 stop = "hand unseen"
         if look is not None:
             row = {"phase": phase, "error": look.error, "opening": opening, "attempt": attempt}
             trace.append(row)
             mine = [r for r in trace if r.get("attempt", 0) == attempt]
+            swept = [i for i, r in enumerate(mine) if r.get("swept")]
+            if swept:  # the looks since the turn, which moved the hand as seen
+                mine = mine[swept[-1] + 1 :]
             if _astray(mine):
                 if closed_loop:
                     stop = "astray"
@@ -168,6 +176,10 @@ class Servoing:
                     after: list[Step] = [Servo(SERVO_STEPS, phase + 1)]
                     if memory.task.method == "wrist" and phase == 0:
                         after.insert(0, WristSweep())
+                    elif phase == 0 and transverse and not turned:
+                        # At the first stand-off: the sweep, the turn, and the stand-off again.
+                        trace.append({"phase": 0, "swept": True, "attempt": attempt})
+                        after = [WristSweep(), Servo(SERVO_STEPS, 0)]
                     memory.queue[:0] = after
                     return False
                 stop = "near" if look.error < SERVO_DONE else "looks"
@@ -212,7 +224,7 @@ class Servoing:
             view = TargetView.from_image(now, depth)
             if np.all(np.isfinite(view.centre)):
                 n_p = memory.grasp["plan"]["path"][-1]
-                memory.servo_goals = self._planner.servo_goals(n_p, view.centre, SERVO_STANDOFF)
+                memory.servo_goals = self._goals(memory, n_p, view.centre)
                 memory.grasp.setdefault("reaimed", []).append(view.centre.tolist())
         return None
 
@@ -222,7 +234,11 @@ class Servoing:
         ``_replan``), RETRIES times at most; then the trial goes on to its retreat."""
         plan = memory.grasp["plan"]
         attempts = memory.grasp.setdefault("attempts", [])
-        attempts.append({"n_p": plan["path"][-1], "n_f": plan["n_f"], "why": why})
+        ended = {"n_p": plan["path"][-1], "n_f": plan["n_f"], "why": why, "q": plan["q_servo"]}
+        turn = memory.grasp.get("wrist")
+        if turn and turn.get("attempt") == len(attempts):  # kept: the next attempt's replaces it
+            ended["wrist"] = {k: v for k, v in turn.items() if k != "sweep"}
+        attempts.append(ended)
         if len(attempts) > RETRIES:
             return
         memory.queue[:] = [Move(plan["path"][-1]), LookAgain(), Replan()]
@@ -253,9 +269,7 @@ class Servoing:
             return
         path = record["path"] + plan.path[1:]
         record.update(path=path, n_f=int(plan.n_f), eq3=plan.info.get("eq3"))
-        memory.servo_goals = self._planner.servo_goals(
-            plan.n_p, memory.target.centre, SERVO_STANDOFF
-        )
+        memory.servo_goals = self._goals(memory, plan.n_p, memory.target.centre)
         moves = [Move(n) for n in plan.path[1:]]
         self._queue_trial(memory, moves, [Servo(SERVO_STEPS, 0)])
 
@@ -265,7 +279,12 @@ class Servoing:
         q = self._commanded(memory).copy()
         j = self._planner.wrist
         sense = 1.0 if q[j] + max(WRIST_SWEEP) <= self._planner.upper[j] else -1.0
-        memory.grasp["wrist"] = {"joint": j, "start": float(q[j]), "sweep": []}
+        attempt = len(memory.grasp.get("attempts", []))
+        memory.grasp["wrist"] = {"joint": j, "start": float(q[j]), "sweep": [], "attempt": attempt}
+        if BY_NAME[memory.task.method].transverse:  # seen in the plane of the table
+            normal = self._planner.surface_normal(memory.target)
+            if normal is not None:
+                memory.grasp["wrist"]["normal"] = normal.tolist()
         steps: list[Step] = []
         for turn in WRIST_SWEEP:
             q_turned = q.copy()
@@ -288,11 +307,15 @@ class Servoing:
             record["skipped"] = str(e)
             return
         finger = np.array(max(looks, key=lambda r: r["weight"])["finger"])
+        if record.get("normal") is not None:
+            finger = np.array(record["normal"])
         axis = self._planner.target_axis(memory.target, finger)
         if axis is None:
             record["skipped"] = "the target has no visible axis"
             return
         offset = memory.task.wrist_offset
+        if BY_NAME[memory.task.method].transverse:
+            offset = np.pi / 2  # the opening square to the target's main axis (§V.A)
         if offset is None:
             raise ValueError("the wrist method needs Task.wrist_offset (learned by grasp-wrist)")
         turn = model.turn_for(axis[0] + offset)

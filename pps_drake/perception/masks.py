@@ -389,3 +389,45 @@ def opening_vector(gripper: Mask, depth: np.ndarray, finger: np.ndarray) -> np.n
         return None
     across = (points - points.mean(axis=0)) @ np.array([-axis[1], axis[0]])
     return _sides_vector(points, vs, us, d, across >= 0)
+
+
+def surface_fit(
+    mask: Mask, depth: np.ndarray, inner: int = 6, outer: int = 24
+) -> np.ndarray | None:
+    """The surface an object stands on, as its depth is seen round the object's ``mask``:
+    (a, b, c) with 1/d = a u + b v + c (a plane seen through a pinhole), fitted over a ring
+    of pixels ``inner`` to ``outer`` from the mask and refitted without outliers. None with
+    fewer than 30 valid pixels in the ring."""
+    m = mask.astype(np.uint8)
+    ring = cv2.dilate(m, np.ones((2 * outer + 1,) * 2, np.uint8)) > 0
+    ring &= ~(cv2.dilate(m, np.ones((2 * inner + 1,) * 2, np.uint8)) > 0)
+    ring &= valid_depth(depth)
+    vs, us = np.nonzero(ring)
+    if len(us) < 30:
+        return None
+    A = np.column_stack([us, vs, np.ones(len(us))]).astype(np.float64)
+    inverse = 1.0 / depth[vs, us].astype(np.float64)
+    keep = np.ones(len(us), bool)
+    for _ in range(4):
+        coef = np.linalg.lstsq(A[keep], inverse[keep], rcond=None)[0]
+        residual = np.abs(A @ coef - inverse)
+        keep = residual <= 3.0 * max(float(np.median(residual[keep])), 1e-9)
+        if keep.sum() < 30:
+            return None
+    return coef
+
+
+def top_centre(mask: Mask, depth: np.ndarray, coef: np.ndarray, share: float = 0.8):
+    """The centre (u, v, d) of an object's top: of its pixels with valid depth, those
+    standing at least ``share`` of the highest one's rise above the surface ``coef``
+    (``surface_fit``: the surface's depth along the pixel's ray less the object's). None
+    without a pixel above the surface."""
+    vs, us = np.nonzero(mask & valid_depth(depth))
+    if not len(us):
+        return None
+    d = depth[vs, us].astype(np.float64)
+    rise = 1.0 / (np.column_stack([us, vs, np.ones(len(us))]) @ coef) - d
+    if not rise.max() > 0:
+        return None
+    top = rise >= share * rise.max()
+    return np.array([us[top].mean(), vs[top].mean(), d[top].mean()])

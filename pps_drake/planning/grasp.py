@@ -225,6 +225,25 @@ def scaled(c: np.ndarray, k: float) -> np.ndarray:
     return out
 
 
+def halfway_down(
+    top: np.ndarray, down: np.ndarray, surface: np.ndarray, k: float, reach: float = 60.0
+) -> np.ndarray | None:
+    """The point (u, v, d) half way from ``top`` (u, v, d) along ``down`` (scaled (u, v, d))
+    to the surface 1/d = a u + b v + c (``surface`` = (a, b, c)): where the middle of an
+    object standing on the surface lies for fingers coming down along ``down``. None when
+    the line meets the surface farther than ``reach`` scaled pixels, or not at all."""
+    down = np.asarray(down, dtype=np.float64)
+    steps = np.arange(0.0, reach, 0.05)[:, None] * (down / np.linalg.norm(down))
+    points = scaled(top, k) + steps
+    beneath = k / (np.column_stack([points[:, :2], np.ones(len(points))]) @ surface)
+    through = np.flatnonzero(points[:, 2] >= beneath)
+    if not len(through):
+        return None
+    point = scaled(top, k) + steps[through[0]] / 2
+    point[2] /= k
+    return point
+
+
 # --- §V.C–D: local Jacobian and the inverse-Jacobian target (eq. 4) -----------------------
 
 
