@@ -154,11 +154,16 @@ def test_opening_vector_joins_the_fingers_across_their_axis():
     assert opening_vector(gripper, depth, np.zeros(3)) is None
 
 
-def test_a_real_sweep_turns_the_opening_across_the_block():
+@pytest.mark.parametrize("plane", ["fingers", "table"])
+def test_a_real_sweep_turns_the_opening_across_the_block(plane):
     """Real renders: the red block at eight yaws on the table, the hand pointing down above
     it. From the block's image (arm at home) and six looks at the hand turned about its
     fingers, the agent's turn for an opening at right angles to the block's main axis puts
-    the opening along the block's short side, by the experimenter's poses."""
+    the opening along the block's short side, by the experimenter's poses: with the angles
+    read across the fingers as seen (``wrist``), or across the table's normal fitted from
+    depth round the block (``closed-loop``'s transverse turn, ``surface_normal``)."""
+    from pps_drake.perception.masks import surface_fit
+
     scenario = LoadScenario("grasp")
     workcell = MakeWorkcell(scenario)
     context = workcell.CreateDefaultContext()
@@ -190,6 +195,10 @@ def test_a_real_sweep_turns_the_opening_across_the_block():
         rgb, depth = view(q_home)
         change = np.linalg.norm(rgb.astype(float) - empty.astype(float), axis=-1) > 30
         target = TargetView.from_image(change & ~gripper_segment(rgb), depth)
+        normal = None
+        if plane == "table":
+            surface = surface_fit(target.mask, target.depth)
+            normal = w.surface_normal(surface, target.centre[:2], k)
         looks = []
         for turn in turns:
             q = q_above.copy()
@@ -198,7 +207,7 @@ def test_a_real_sweep_turns_the_opening_across_the_block():
             gripper = gripper_segment(rgb)
             finger = seen_finger_vector(gripper, depth, np.array([0.0, 1.0, 0.0]))
             opening = scaled(opening_vector(gripper, depth, finger), k)
-            finger = scaled(finger, k)
+            finger = scaled(finger, k) if normal is None else normal
             looks.append((w.cross_angle(opening, finger), np.linalg.norm(opening), finger))
         model = w.fit_wrist_sweep(turns, [a for a, _, _ in looks], [n for _, n, _ in looks])
         finger = max(looks, key=lambda look: look[1])[2]

@@ -45,7 +45,7 @@ from pps_drake.planning.grasp import (
     servo_step,
     tip_points,
 )
-from pps_drake.planning.wrist import cross_angle, target_axis, wrist_joint
+from pps_drake.planning.wrist import cross_angle, surface_normal, target_axis, wrist_joint
 
 # The planner's part of the closed-loop final move (``ServoLook``; the loop is ``agent.servo``).
 SERVO_GAIN = 0.8  # share of the eq.-4 step taken before looking again
@@ -321,16 +321,12 @@ class GraspPlanner:
 
     def surface_normal(self, target: TargetView) -> np.ndarray | None:
         """The unit normal (scaled (u, v, d), towards the camera) at the target's centre of
-        the surface it stands on (``perception.masks.surface_fit``: d = 1 / (a u + b v + c),
-        whose gradient k ∂d/∂(u, v) = -k (a, b) d² gives the normal); None if unseen."""
+        the surface it stands on (``perception.masks.surface_fit``,
+        ``planning.wrist.surface_normal``); None if unseen."""
         coef = surface_fit(target.mask, target.depth)
         if coef is None or not np.all(np.isfinite(target.centre)):
             return None
-        u0, v0 = target.centre[:2]
-        d0 = 1.0 / float(coef @ [u0, v0, 1.0])
-        normal = np.array([self.k * coef[0] * d0**2, self.k * coef[1] * d0**2, 1.0])
-        normal /= np.linalg.norm(normal)
-        return normal if normal[2] < 0 else -normal
+        return surface_normal(coef, target.centre[:2], self.k)
 
     def wrist_look(
         self, q: np.ndarray, rgb: np.ndarray, depth: np.ndarray, normal: np.ndarray | None = None

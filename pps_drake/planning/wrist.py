@@ -52,6 +52,18 @@ def cross_angle(vector: np.ndarray, finger: np.ndarray) -> float:
     return float(_wrap(np.arctan2(v @ e2, v @ e1)))
 
 
+def surface_normal(surface: np.ndarray, at: np.ndarray, k: float) -> np.ndarray:
+    """The unit normal, in scaled (u, v, d) and towards the camera, at image point ``at``
+    (u, v) of the surface 1/d = a u + b v + c (``surface`` = (a, b, c)): the plane in which
+    ``wrist`` and ``closed-loop`` read the opening's angle and the target's axis. Its
+    depth's gradient is ∂d/∂(u, v) = -(a, b) d², so the normal lies along (k a d², k b d², 1)."""
+    a, b, c = np.asarray(surface, dtype=np.float64)
+    d = 1.0 / (a * at[0] + b * at[1] + c)
+    normal = np.array([k * a * d**2, k * b * d**2, 1.0])
+    normal /= np.linalg.norm(normal)
+    return normal if normal[2] < 0 else -normal
+
+
 def target_axis(points: np.ndarray, finger: np.ndarray) -> tuple[float, float] | None:
     """The main axis of the target's (N, 3) visible points (scaled (u, v, d)) in the plane
     across ``finger``: its angle in [0, π) and its elongation (the ratio of the larger to the
