@@ -382,7 +382,7 @@ def test_graph_info_shows_the_settings_of_its_kind(tiny_graph, tmp_path):
 def test_help_names_every_argument_and_its_defaults():
     from pps_drake.commands import build_graph
     from pps_drake.commands import experiment as experiment_command
-    from pps_drake.experiments import grasp, run
+    from pps_drake.experiments import grasp, grasp_repeats, run
     from pps_drake.graph.percepts import FRAME_STEP
 
     assert build_graph.FRAME_STEP == FRAME_STEP
@@ -392,8 +392,8 @@ def test_help_names_every_argument_and_its_defaults():
         grasp.PRACTICE_LIMIT,
     )
     assert experiment_command.TRIALS["grasp-reach-grasps"] == grasp.SOURCE_GRASPS
-    assert experiment_command.TRIALS["grasp-wrist"] == grasp.WRIST_PRACTICE
-    assert experiment_command.WRIST_OFFSETS == grasp.WRIST_OFFSETS
+    assert experiment_command.TRIALS["grasp-wrist"] == grasp_repeats.WRIST_PRACTICE
+    assert experiment_command.WRIST_OFFSETS == grasp_repeats.WRIST_OFFSETS
     helps = {}
     commands = ("sim", "build-graph", "experiment", "pool", "graph-info", "reproduce")
     names = experiment_command.NAMES

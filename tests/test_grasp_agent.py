@@ -210,7 +210,7 @@ def test_a_practice_that_plans_nothing_stops_after_its_first_batch():
 def test_first_attempts_are_counted_apart_from_retried_grasps():
     """closed-loop's trial records the attempts that ended without the reflex; a grasp
     after one of them is a grasp within its attempts, not on the first."""
-    from pps_drake.experiments.grasp import _first_attempt, attempts_summary, attempts_used
+    from pps_drake.experiments.grasp_outcomes import attempts_summary, attempts_used, first_attempt
 
     def trial(grasp: bool, failed: int) -> dict:
         attempts = [{"n_p": 1, "n_f": 2, "why": "no reflex"}] * failed
@@ -218,19 +218,19 @@ def test_first_attempts_are_counted_apart_from_retried_grasps():
 
     records = [trial(True, 0), trial(True, 1), trial(True, 2), trial(False, 3), trial(False, 0)]
     assert [attempts_used(r) for r in records] == [1, 2, 3, 3, 1]
-    first = _first_attempt(records, (None, None))
+    first = first_attempt(records, (None, None))
     assert first["ground_truth"]["count"] == 1 and first["ground_truth"]["n"] == 5
     assert first["perceived"]["count"] == 1 and first["agreement"]["count"] == 5
     summary = attempts_summary(records)
     assert summary["trials_by_attempts"] == {"1": 2, "2": 1, "3": 2} and summary["mean"] == 2.0
-    assert _first_attempt([{"truth": {"grasp": True}}], (None, None))["ground_truth"]["count"] == 1
+    assert first_attempt([{"truth": {"grasp": True}}], (None, None))["ground_truth"]["count"] == 1
 
 
 def test_a_repeat_puts_the_block_back_a_few_millimetres_off_its_source():
     """Experiment 1's repeats are new trials, not their source again: each re-placement is
     within REPLACE_XY and REPLACE_YAW of the source, differs from it and from the others,
     and is the same for the same seed."""
-    from pps_drake.experiments.grasp import REPEATS, REPLACE_XY, REPLACE_YAW, replaced
+    from pps_drake.experiments.grasp_repeats import REPEATS, REPLACE_XY, REPLACE_YAW, replaced
 
     source = [0.7, 0.3, 1.0]
     placements = [replaced(source, 4, 17, k) for k in range(REPEATS)]

@@ -43,7 +43,8 @@ def test_the_cli_offers_the_registry_and_all():
 
 def test_results_and_report_know_only_registry_methods():
     from pps_drake.agent.grasp import SERVOING
-    from pps_drake.experiments.grasp import PAPER, PLANNED_FINAL
+    from pps_drake.experiments.grasp import PAPER
+    from pps_drake.experiments.grasp_outcomes import PLANNED_FINAL
     from pps_drake.report.reproduction import DEPARTURES
 
     experiments = {"grasp-reach", "grasp-wrist"}

@@ -30,7 +30,7 @@ NAMES = (
 )
 # Defaults named in --help, kept here rather than imported (importing them would load the
 # renderer on every command); tests/test_cli_errors.py checks them against their sources.
-WRIST_OFFSETS = tuple(range(0, 180, 15))  # experiments.grasp.WRIST_OFFSETS
+WRIST_OFFSETS = tuple(range(0, 180, 15))  # experiments.grasp_repeats.WRIST_OFFSETS
 TRIALS = {  # experiments.run.DEFAULT_TRIALS and experiments.grasp's counts
     "babble": 72,
     "reach": 100,

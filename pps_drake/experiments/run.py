@@ -88,7 +88,7 @@ def _run_grasp(
     identity,
 ):
     from pps_drake.agent.methods import BY_NAME, GRASP_METHODS
-    from pps_drake.experiments import grasp
+    from pps_drake.experiments import grasp, grasp_repeats
 
     if name == "grasp-reach":
         return grasp.run_practice(
@@ -98,12 +98,12 @@ def _run_grasp(
     knowledge.require("grasp_practice", name, agent_path)
     if name == "grasp-openness":
         _check_practice_graph(knowledge, agent_path, graph, graph_path)
-        return grasp.run_openness(
+        return grasp_repeats.run_openness(
             graph, graph_path, knowledge, seed, out, scenario, scenario_name, workers, identity
         )
     knowledge.require("grasp_opening", name, agent_path)
     if name == "grasp-wrist":
-        return grasp.run_wrist_practice(
+        return grasp_repeats.run_wrist_practice(
             graph, graph_path, knowledge, trials, seed, out, scenario, scenario_name, workers,
             identity,
         )  # fmt: skip
