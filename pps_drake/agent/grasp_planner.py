@@ -377,11 +377,8 @@ class GraspPlanner:
     def aim(self, target: TargetView, n_p: int, method: str) -> np.ndarray:
         """The point (u, v, d) of the target that ``method``'s final move brings the hand's
         point to from n_p (``GraspMethod.aim``): c_t, or the grasp point where it is seen."""
-        if BY_NAME[method].aim == "top":
-            point = self.grasp_point(target, n_p)
-            if point is not None:
-                return point
-        return target.centre
+        point = self.grasp_point(target, n_p) if BY_NAME[method].aim == "top" else None
+        return target.centre if point is None else point
 
     def grasp_point(self, target: TargetView, n_p: int) -> np.ndarray | None:
         """Where the target's middle lies for fingers coming down along v_p (n_p's), in
