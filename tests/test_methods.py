@@ -45,7 +45,7 @@ def test_results_and_report_know_only_registry_methods():
     from pps_drake.agent.grasp import SERVOING
     from pps_drake.experiments.grasp import PAPER
     from pps_drake.experiments.grasp_outcomes import PLANNED_FINAL
-    from pps_drake.report.reproduction import DEPARTURES
+    from pps_drake.report.captions import DEPARTURES
 
     experiments = {"grasp-reach", "grasp-wrist"}
     assert set(PAPER) - experiments == set(METHODS)

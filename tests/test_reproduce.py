@@ -415,7 +415,7 @@ def test_the_report_opens_with_its_verdict_and_folds_fig_3s_table(tmp_path):
 def test_verdict_notes_say_where_a_match_is_thin():
     from pathlib import Path
 
-    from pps_drake.report.reproduction import metric_words, verdict_note
+    from pps_drake.report.verdicts import metric_words, verdict_note
 
     def gt(count, n):
         return {"ground_truth": {"count": count, "n": n}}

@@ -14,7 +14,7 @@ from pps_drake.experiments.results import (
     pool_results,
     wilson_interval,
 )
-from pps_drake.report.reproduction import rate_interval, verdict
+from pps_drake.report.verdicts import rate_interval, verdict
 
 
 def _run(seed: int, reach: int, avoid: int, perceived_reach: int, n: int = 50, **extra) -> dict:

@@ -6,210 +6,34 @@ embedded, one file a browser opens)."""
 
 from __future__ import annotations
 
-import base64
-import html
 import json
 import os
 import platform
 import sys
-from dataclasses import dataclass, field
 from importlib import metadata
 from pathlib import Path
 
-from pps_drake.agent.methods import BY_NAME, GRASP_METHODS
-from pps_drake.experiments.results import pool_results, wilson_interval, with_clusters
+from pps_drake.experiments.results import pool_results
 from pps_drake.graph.store import GraphFileError, graph_summary
+from pps_drake.report.captions import (
+    DEPARTURES,
+    EXPERIMENTS,
+    FIGURE_CAPTIONS,
+    METRICS_6,
+    PAPER_TITLES,
+)
+from pps_drake.report.document import Document
+from pps_drake.report.verdicts import (
+    counted,
+    fold_closed,
+    metric_words,
+    percent,
+    verdict,
+    verdict_note,
+)
 from pps_drake.run_plan import FULL, LITERAL, OURS, exp6_graphs
 
 PACKAGES = ("pps_drake", "drake", "numpy", "scipy", "networkx", "opencv-python-headless")
-
-METRICS_6 = ("reach", "avoid", "both")
-FIGURE_CAPTIONS = {
-    "fig5_thresholds.png": "The change threshold a_c per camera between the unchanged and "
-    "changed clusters of IOUs (reach paper Fig. 5)",
-    "fig6_p_bump_given_b.png": "P(Bump | B) per feature set, after babbling (P0) and after "
-    "learning to reach (P1) (reach paper Fig. 6)",
-    "fig8_reach.png": "Full, partial and either reaches beside the paper's (reach paper Fig. 8)",
-    "fig9_reach_avoid.png": "Reach, avoid and both beside the paper's (reach paper Fig. 9)",
-    "fig_practice.png": "Reach practice with the Palmar reflex: reach, grasp and Palmar bump",
-    "fig_practice_placements.png": "The practice's placements as the camera sees them, by outcome",
-    "fig3_openness.png": "Source grasps repeated at each gripper opening (grasp paper Fig. 3)",
-    "fig_wrist.png": "The wrist's practice: grasps by the opening's offset to the target's "
-    "axis, and that offset against the true angle to the block's short side",
-    "fig_wrist_placements.png": "The wrist practice's placements, by outcome",
-    "fig4_methods.png": "Reach, grasp and Palmar bump by method, beside the paper's "
-    "(grasp paper Fig. 4)",
-    "fig5_placements.png": "The 40 placements as the camera sees them, by outcome, per method "
-    "(grasp paper Fig. 5)",
-    "fig_cosines.png": "The final edge's pairwise cosines (§V.B), grasps against the rest",
-    "fig_landing.png": "Where the final move sends the fingertips: the landing error against "
-    "the final move's length, by method and outcome",
-    "fig_approach.png": "Grasps by approach direction: the share grasped against the fingers' "
-    "cosine with straight down on arrival",
-}
-# Each experiment's folder name in a seed's folder, with its title.
-EXPERIMENTS = {
-    "reach": [
-        ("exp2_babble", "Experiments 2-3: babbling, perceived Bumps (reach paper §III)"),
-        ("exp4_reach", "Experiment 4: learning to reach (reach paper Fig. 7)"),
-        ("exp5_reach_avoid_learning", "Experiment 5: reach and avoid in the Learning Graph"),
-        ("exp6_reach_avoid_sampled", "Experiment 6: reach and avoid in our sampled graph"),
-        (
-            "exp6_reach_avoid_literal",
-            "Experiment 6 in the paper's literal graph (uniform sampling, hull swept regions)",
-        ),
-    ],
-    "grasp": [
-        ("practice", "Reach practice with the Palmar reflex (grasp paper §IV, §VI.A)"),
-        ("exp1", "Experiment 1: the open gripper (grasp paper Fig. 3)"),
-        ("wrist", "The wrist's practice (ours, beyond the paper)"),
-        ("exp2", "Experiment 2: choosing the final edge (grasp paper Figs. 4, 5)"),
-    ],
-}
-PAPER_TITLES = {
-    "reach": "Learning to reach (Juett & Kuipers, the reach paper)",
-    "grasp": "Learning to grasp (Juett & Kuipers, the grasp paper)",
-}
-
-DEPARTURES = [
-    "Drake's SceneGraphCollisionChecker replaces MoveIt in sampling the graphs; every edge's "
-    "interpolation is collision-checked, and colliding edges are dropped.",
-    "Our sampled reach graph keeps only configurations where some camera sees the gripper "
-    "(hand-in-view sampling); the paper sampled uniformly. Experiment 6 runs in the paper's "
-    "literal graph too (uniform, hull swept regions) where the run's scale has it.",
-    "Swept regions are rendered exactly along each move (frames 0.1 rad apart) and carry when "
-    "each pixel was covered (moments); the paper took the hull of the endpoints' masks.",
-    "The synchronous features: a move meets an object in two cameras or more only if it "
-    "covers the object in them at the same moment.",
-    "Naive Bayes's planning model is tempered (a temperature fitted by cross-validation).",
-    "The grasp graph is babbled around the Learning Graph's nine postures (the reach paper's "
-    "experimenter-guided poses, solved here with the gripper pointing down 2 cm above the "
-    "table), each joint moved by a normal step of 0.35 rad, where the depth camera sees the "
-    "hand near the surface beneath it (natural-near-surface), and joins nodes closer than "
-    "0.57 rad; the paper's graph came from the reach work's babbling. The grasp graph "
-    "inherits the downward hand. Babbled over the whole joint box instead (hand-near-surface, "
-    "the same 3000 nodes and radius, development seed 2), the graph falls into 1800 "
-    "components (the largest 129 nodes, |N_J| 156) and its practice plans no grasp.",
-    "Eq. 4 brings the fingers' ends (c + v of the segmented gripper, where the break beam "
-    "crosses) onto the target's centre, with their local Jacobian; the paper moves the "
-    "gripper segment's centre of mass, which drove our fingers into the table in all 40 "
-    "trials at a development seed (and the fingertip halves' centre in all 120 at three).",
-    "The grasp scenario's fingers press with the Baxter URDF's effort limit (a stiffer finger "
-    "gain than the reach scenario's), so that a block between them does not slide out as the "
-    "arm retreats.",
-    "A perceived grasp needs the Palmar reflex holding (the gripper's state) as well as the "
-    "object gone from its place and its colour touching the hand; a grasp by ground truth "
-    "needs the hand to have retreated 2 cm or more with the object in it.",
-    # Our grasp methods, beyond the paper's, each with its own line.
-    *(m.departure for m in GRASP_METHODS if m.departure),
-]
-
-
-@dataclass
-class Document:
-    """Headings, paragraphs, tables and figures, written out as Markdown or HTML."""
-
-    root: Path
-    blocks: list[tuple] = field(default_factory=list)
-
-    def heading(self, level: int, text: str) -> None:
-        self.blocks.append(("h", level, text))
-
-    def para(self, text: str) -> None:
-        self.blocks.append(("p", text))
-
-    def bullets(self, items: list[str]) -> None:
-        self.blocks.append(("ul", items))
-
-    def table(self, header: list[str], rows: list[list[str]]) -> None:
-        self.blocks.append(("table", header, rows))
-
-    def figure(self, path: Path, caption: str) -> None:
-        self.blocks.append(("img", path, caption))
-
-    def markdown(self) -> str:
-        out = []
-        for block in self.blocks:
-            kind = block[0]
-            if kind == "h":
-                out.append("#" * block[1] + " " + block[2])
-            elif kind == "p":
-                out.append(block[1])
-            elif kind == "ul":
-                out.append("\n".join(f"- {item}" for item in block[1]))
-            elif kind == "table":
-                header, rows = block[1], block[2]
-                lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
-                lines += [
-                    "| " + " | ".join(c.replace("|", "\\|") for c in row) + " |" for row in rows
-                ]
-                out.append("\n".join(lines))
-            else:
-                relative = os.path.relpath(block[1], self.root)
-                out.append(f"![{block[2]}]({relative})")
-        return "\n\n".join(out) + "\n"
-
-    def html(self, title: str) -> str:
-        out = [
-            "<!DOCTYPE html>",
-            f'<html><head><meta charset="utf-8"><title>{html.escape(title)}</title>',
-            "<style>body{font-family:sans-serif;max-width:70em;margin:2em auto;padding:0 1em}"
-            "table{border-collapse:collapse}td,th{border:1px solid #bbb;padding:2px 6px;"
-            "text-align:left}img{max-width:100%}figcaption{font-style:italic}</style>",
-            "</head><body>",
-        ]
-        for block in self.blocks:
-            kind = block[0]
-            if kind == "h":
-                out.append(f"<h{block[1]}>{html.escape(block[2])}</h{block[1]}>")
-            elif kind == "p":
-                out.append(f"<p>{html.escape(block[1])}</p>")
-            elif kind == "ul":
-                items = "".join(f"<li>{html.escape(i)}</li>" for i in block[1])
-                out.append(f"<ul>{items}</ul>")
-            elif kind == "table":
-                head = "".join(f"<th>{html.escape(h)}</th>" for h in block[1])
-                body = "".join(
-                    "<tr>" + "".join(f"<td>{html.escape(c)}</td>" for c in row) + "</tr>"
-                    for row in block[2]
-                )
-                out.append(f"<table><tr>{head}</tr>{body}</table>")
-            else:
-                data = base64.b64encode(Path(block[1]).read_bytes()).decode()
-                out.append(
-                    f'<figure><img alt="{html.escape(block[2])}" '
-                    f'src="data:image/png;base64,{data}"><figcaption>'
-                    f"{html.escape(block[2])}</figcaption></figure>"
-                )
-        out.append("</body></html>")
-        return "\n".join(out) + "\n"
-
-
-def _percent(rate: float | None) -> str:
-    return "–" if rate is None else f"{100 * rate:.1f}%"
-
-
-def _counted(entry: dict | None) -> str:
-    if entry is None:
-        return "–"
-    text = f"{entry['count']}/{entry['n']} = {_percent(entry['rate'])}"
-    interval = rate_interval(entry)
-    if interval:
-        low, high = interval
-        text += f" [{100 * low:.0f}, {100 * high:.0f}]"
-        if entry.get("ci95_cluster"):
-            text += f" by {entry['cluster']}"
-    return text
-
-
-def rate_interval(entry: dict) -> list[float] | None:
-    """The 95% interval a rate is judged by: Wilson's, or for trials in correlated clusters
-    the wider of Wilson's and the cluster bootstrap's (the bootstrap alone has no width
-    when every cluster shares one rate, every source grasping at 100 % open, say)."""
-    wilson, cluster = entry.get("ci95"), entry.get("ci95_cluster")
-    if wilson and cluster:
-        return [min(wilson[0], cluster[0]), max(wilson[1], cluster[1])]
-    return cluster or wilson
 
 
 def _seed_folders(root: Path, paper: str) -> list[tuple[int, Path]]:
@@ -236,110 +60,6 @@ def _pooled(runs: list[tuple[int, Path, dict]]) -> dict:
     return pool_results(same, mixed_graphs=True)
 
 
-def metric_words(name: str) -> str:
-    """A metric's name in words: ``cosine-jacobian.palmar_bump`` as "cosine-jacobian:
-    Palmar bump", ``grasp@70`` as "grasp at 70 % open"."""
-    words = {
-        "palmar_bump": "Palmar bump",
-        "struck_table": "struck the table",
-        "grasp_first": "grasp on the first attempt",
-    }
-    method, _, key = name.rpartition(".")
-    if method in BY_NAME and BY_NAME[method].retries and key == "grasp":  # beside grasp_first
-        key = "grasp (within its attempts)"
-    key = words.get(key, key.replace("_", " "))
-    if "@" in key:
-        what, _, opening = key.partition("@")
-        key = f"{what} at {opening} % open"
-    return f"{method}: {key}" if method else key
-
-
-def verdict(ground_truth: dict | None, paper: float | None) -> tuple[str, str]:
-    """A word for our rate against the paper's number, and why: "matches" when the paper's
-    number lies within our 95% interval, "above" or "below" when the whole interval does;
-    "not comparable" without a paper number or trials."""
-    if paper is None:
-        return "not comparable", "the paper gives no number"
-    if not ground_truth or not ground_truth.get("n"):
-        return "not comparable", "no trials"
-    low, high = rate_interval(ground_truth) or (ground_truth["rate"],) * 2
-    if low > paper:
-        return "above", "our whole 95% interval lies above the paper's number"
-    if high < paper:
-        return "below", "our whole 95% interval lies below the paper's number"
-    return "matches", "the paper's number lies within our 95% interval"
-
-
-def fold_closed(metrics: dict) -> dict:
-    """Fig. 3's closed gripper: every opening where the paper saw no grasp (``grasp@k`` with
-    paper 0), as one row ``grasp@first-last``; the other metrics as they are."""
-    closed = [k for k, m in metrics.items() if k.startswith("grasp@") and m["paper"] == 0.0]
-    if len(closed) < 2:
-        return dict(metrics)
-    folded = {}
-    for kind in ("ground_truth", "perceived"):
-        if any(metrics[k].get(kind) is None for k in closed):
-            folded[kind] = None
-            continue
-        count = sum(metrics[k][kind]["count"] for k in closed)
-        n = sum(metrics[k][kind]["n"] for k in closed)
-        rate = count / n if n else None
-        folded[kind] = {"count": count, "n": n, "rate": rate, "ci95": wilson_interval(count, n)}
-        parts = [metrics[k][kind].get("by_cluster") for k in closed]
-        if all(parts) and len({len(p) for p in parts}) == 1:  # the same sources, in order
-            per_source = zip(*parts, strict=True)
-            by_cluster = [[sum(c) for c in zip(*rows, strict=True)] for rows in per_source]
-            name = metrics[closed[0]][kind]["cluster"]
-            folded[kind] = with_clusters(folded[kind], by_cluster, name)
-    openings = [k.partition("@")[2] for k in closed]
-    name = f"grasp@{openings[0]}-{openings[-1]}"
-    rest = {k: m for k, m in metrics.items() if k not in closed}
-    return {name: {"paper": 0.0, **folded}} | rest
-
-
-PRACTICE_OPENING_KEY = "grasp@100"  # Experiment 1's row at the practice's own opening
-
-
-def verdict_note(name: str, metrics: dict, runs: list[tuple[int, Path, dict]]) -> str:
-    """What a verdict row's reader should know beside it: how many final-edge attempts a
-    grasp method makes (its first attempt beside within them, for one that retries), how
-    often it struck the table; the Naive Bayes beside always naming the majority class;
-    Experiment 1's row at the practice's opening, which repeats the practice's perceived
-    grasps."""
-    notes = []
-    method, _, key = name.rpartition(".")
-    if method in BY_NAME and key == "grasp":
-        first = (metrics.get(f"{method}.grasp_first") or {}).get("ground_truth")
-        within = (metrics.get(name) or {}).get("ground_truth")
-        if BY_NAME[method].retries and first and within:
-            notes.append(
-                f"first attempt {first['count']}/{first['n']}, within its "
-                f"{BY_NAME[method].retries + 1} attempts {within['count']}/{within['n']}"
-            )
-        elif not BY_NAME[method].retries:
-            notes.append("one final-edge attempt")
-        struck = (metrics.get(f"{method}.struck_table") or {}).get("ground_truth")
-        if struck:
-            notes.append(f"struck the table in {struck['count']}/{struck['n']}")
-    if name == "nb_accuracy":
-        shares = [
-            max(nb["positives"], nb["examples"] - nb["positives"]) / nb["examples"]
-            for _, _, data in runs
-            if (nb := data.get("naive_bayes") or {}).get("examples")
-        ]
-        if shares:
-            notes.append(f"always naming the majority class: {_percent(sum(shares) / len(shares))}")
-    repeats = [(data.get("measures") or {}).get("repeats_per_opening") for _, _, data in runs]
-    if name == PRACTICE_OPENING_KEY and not all(repeats):
-        notes.append(
-            "repeats the practice's perceived grasps at their own placements and opening: "
-            "perceived 100% by construction; ground truth counts how many of them were real"
-        )
-    elif name.startswith("grasp@") and repeats and all(repeats):
-        notes.append(f"each source grasp re-placed {min(repeats)} times, a few mm off")
-    return "; ".join(notes)
-
-
 def _verdicts(doc: Document, sections: list[tuple[str, str, dict, list]]) -> None:
     """The verdict table: one row per number the papers give (``sections``: paper, the
     experiment's title, its pooled metrics, its runs), with a note where a row needs one."""
@@ -350,8 +70,8 @@ def _verdicts(doc: Document, sections: list[tuple[str, str, dict, list]]) -> Non
             if m.get("paper") is None:
                 continue
             word, _ = verdict(m["ground_truth"], m["paper"])
-            rows.append([paper, title, metric_words(name), _percent(m["paper"]),
-                         _counted(m["ground_truth"]), word,
+            rows.append([paper, title, metric_words(name), percent(m["paper"]),
+                         counted(m["ground_truth"]), word,
                          verdict_note(name, pooled["metrics"], runs)])  # fmt: skip
     if not rows:
         return
@@ -387,12 +107,12 @@ def _experiment_section(
     for name, m in metrics.items():
         if name in in_figure:
             continue
-        row = [metric_words(name), _percent(m["paper"]), _counted(m["ground_truth"])]
-        row.append(_counted(m["perceived"]))
-        row.append(_counted(m.get("agreement")))
+        row = [metric_words(name), percent(m["paper"]), counted(m["ground_truth"])]
+        row.append(counted(m["perceived"]))
+        row.append(counted(m.get("agreement")))
         if len(seeds) > 1:
             per_run = m.get("runs", {})
-            row += [_percent(per_run[k]["rate"]) if k in per_run else "" for k in names]
+            row += [percent(per_run[k]["rate"]) if k in per_run else "" for k in names]
         rows.append(row)
     doc.table(header, rows)
     if in_figure:
@@ -423,7 +143,7 @@ def _ablation(doc: Document, folders: list[tuple[int, Path]]) -> None:
         sync = "yes" if g.synchronous and g.swept == "exact" else "no"
         which = {OURS.out: "ours", LITERAL.out: "the paper's literal graph"}.get(g.out, "")
         rows.append(
-            [which, g.sampling, g.swept, sync] + [_counted(m[k]["ground_truth"]) for k in METRICS_6]
+            [which, g.sampling, g.swept, sync] + [counted(m[k]["ground_truth"]) for k in METRICS_6]
         )
     if len(rows) < 2:
         return
@@ -448,7 +168,7 @@ def _notes(doc: Document, runs: list[tuple[int, Path, dict]]) -> None:
             majority = max(positives, n - positives) / n
             notes.append(
                 f"seed {seed}: Naive Bayes cross-validated accuracy "
-                f"{_percent(nb['cross_validated_accuracy'])} against {_percent(majority)} for "
+                f"{percent(nb['cross_validated_accuracy'])} against {percent(majority)} for "
                 f"always the majority class ({n} examples)"
             )
         if "adopted_opening" in data:
