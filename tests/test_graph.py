@@ -175,7 +175,7 @@ def test_resume_with_other_settings_is_refused(tmp_path):
     scenario = LoadScenario("reach")
     out = tmp_path / "g.h5"
     partial = tmp_path / "g.h5.partial"
-    from pps_drake.graph.build import Checkpoint
+    from pps_drake.graph.checkpoint import Checkpoint
 
     checkpoint = Checkpoint(partial)
     checkpoint.set_meta("identity", json.dumps({"settings": {"seed": 1}, "scenario": ""}))

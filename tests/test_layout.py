@@ -26,7 +26,8 @@ FLOORS = {
     "graph": ("graph.pps_graph graph.statistics graph.store", ["algorithms"]),
     "agent": ("agent", ["graph"]),
     "graph building": (
-        "graph graph.build graph.learning_graph graph.percepts graph.sampling graph.workers",
+        "graph graph.build graph.checkpoint graph.learning_graph graph.percepts graph.sampling "
+        "graph.settings graph.topology graph.workers",
         ["graph", "workcell"],
     ),
     "experiments": ("experiments", ["agent", "graph building"]),
