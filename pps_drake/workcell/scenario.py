@@ -13,9 +13,7 @@ the PPS agent never reads them.
 
 import copy
 import dataclasses
-import math
 import re
-import typing
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -25,14 +23,17 @@ from pydrake.multibody.plant import MultibodyPlantConfig
 from pydrake.systems.sensors import CameraConfig
 from pydrake.visualization import VisualizationConfig
 
-from pps_drake.workcell.models import as_url, model_bodies, object_model_problem, resolve_model_url
+from pps_drake.workcell.models import as_url
+from pps_drake.workcell.scenario_checks import (
+    ScenarioError,
+    TagTolerantLoader,
+    check_camera,
+    check_model,
+    check_node,
+)
 
 SCENARIO_DIR = Path(__file__).parents[1] / "scenarios"  # pps_drake/scenarios
 ARM_DOF = 7
-
-
-class ScenarioError(ValueError):
-    """A scenario that cannot be loaded or used; the message names file, key and value."""
 
 
 @dataclass
@@ -179,94 +180,6 @@ def _scenario_file(name_or_path: str) -> Path:
     return builtin
 
 
-class _TagTolerantLoader(yaml.SafeLoader):
-    """Reads Drake's tagged YAML (``!Rpy``, ``!FovDegrees``) as plain data for key checks,
-    with YAML 1.2's numbers, as Drake reads them: ``4e-3`` and ``1e308`` are floats (YAML 1.1,
-    PyYAML's, wants a dot in them)."""
-
-
-def _unique_keys(loader: yaml.SafeLoader, node: yaml.MappingNode, deep: bool = False) -> dict:
-    """A mapping whose keys are all different: YAML keeps the last of two equal keys, which
-    hides a mistake; this names it."""
-    seen: set = set()
-    for key_node, _ in node.value:
-        key = loader.construct_object(key_node, deep=deep)
-        if key in seen:
-            mark = key_node.start_mark
-            raise yaml.constructor.ConstructorError(
-                None, None, f"key {key!r} is given twice (line {mark.line + 1})"
-            )
-        seen.add(key)
-    return yaml.SafeLoader.construct_mapping(loader, node, deep=deep)
-
-
-_TagTolerantLoader.construct_mapping = _unique_keys  # type: ignore[method-assign]
-_TagTolerantLoader.add_implicit_resolver(
-    "tag:yaml.org,2002:float",
-    re.compile(r"^[-+]?(?:[0-9][0-9_]*)(?:\.[0-9_]*)?[eE][-+]?[0-9]+$"),
-    list("-+0123456789"),
-)
-
-
-_TagTolerantLoader.add_multi_constructor(
-    "!",
-    lambda loader, suffix, node: (
-        loader.construct_mapping(node)
-        if isinstance(node, yaml.MappingNode)
-        else loader.construct_object(node)
-    ),
-)
-
-
-def _schema_fields(schema) -> dict[str, object] | None:
-    if dataclasses.is_dataclass(schema):
-        return {f.name: f.type for f in dataclasses.fields(schema)}
-    if hasattr(schema, "__fields__"):
-        return {f.name: f.type for f in schema.__fields__}
-    return None
-
-
-def _check_node(node, schema, key: str, source: str) -> None:
-    """Checks keys and primitive types of parsed YAML against the schema, naming the key."""
-
-    def fail(expected: str):
-        raise ScenarioError(f"{source}: key {key!r} has value {node!r}; expected {expected}")
-
-    fields = _schema_fields(schema)
-    origin = typing.get_origin(schema)
-    if fields is not None:
-        if not isinstance(node, dict):
-            fail(f"a mapping with keys {sorted(fields)}")
-        for name, value in node.items():
-            child = f"{key}.{name}" if key else str(name)
-            if name not in fields:
-                raise ScenarioError(
-                    f"{source}: unknown key {child!r}; expected one of {sorted(fields)}"
-                )
-            _check_node(value, fields[name], child, source)
-    elif origin in (dict, typing.Mapping) or schema is dict:
-        if not isinstance(node, dict):
-            fail("a mapping")
-        value_schema = typing.get_args(schema)[1]
-        for name, value in node.items():
-            _check_node(value, value_schema, f"{key}.{name}", source)
-    elif origin is list:
-        if not isinstance(node, list):
-            fail("a list")
-        for i, value in enumerate(node):
-            _check_node(value, typing.get_args(schema)[0], f"{key}[{i}]", source)
-    elif schema is float and (isinstance(node, bool) or not isinstance(node, (int, float))):
-        fail("a number")
-    elif schema is float and not math.isfinite(node):
-        fail("a finite number")
-    elif schema is int and (isinstance(node, bool) or not isinstance(node, int)):
-        fail("an integer")
-    elif schema is bool and not isinstance(node, bool):
-        fail("true or false")
-    elif schema is str and not isinstance(node, str):
-        fail("a string")
-
-
 def _load(source: str, *, data: str | None, filename: Path | None, defaults: Scenario) -> Scenario:
     try:
         text = data if data is not None else filename.read_text(encoding="utf-8")
@@ -275,7 +188,7 @@ def _load(source: str, *, data: str | None, filename: Path | None, defaults: Sce
             f"{source}: not UTF-8 text (byte {e.start}); save it as UTF-8"
         ) from None
     try:
-        parsed = yaml.load(text, Loader=_TagTolerantLoader)
+        parsed = yaml.load(text, Loader=TagTolerantLoader)
     except yaml.YAMLError as e:
         raise ScenarioError(f"{source}: not valid YAML: {e}") from None
     except RecursionError:
@@ -287,7 +200,7 @@ def _load(source: str, *, data: str | None, filename: Path | None, defaults: Sce
                 f"workcell's keys, as {SCENARIO_DIR / 'reach.yaml'} does"
             )
         return copy.deepcopy(defaults)  # overrides of nothing
-    _check_node(parsed, Scenario, "", source)
+    check_node(parsed, Scenario, "", source)
     try:
         return yaml_load_typed(
             schema=Scenario,
@@ -332,37 +245,6 @@ def LoadScenarioText(text: str, source: str = "scenario text") -> Scenario:
     return scenario
 
 
-def _check_camera(camera: CameraConfig, key: str, fail) -> None:
-    """The image size, focal length, clipping and depth ranges Drake's renderer needs, named
-    by key before Drake refuses them without one."""
-    for field_name in ("width", "height"):
-        if getattr(camera, field_name) < 2:  # Drake puts the optical centre inside the image
-            fail(f"{key}.{field_name}", getattr(camera, field_name), "at least 2 pixels")
-    focal = camera.focal
-    if isinstance(focal, CameraConfig.FovDegrees):
-        for axis in ("x", "y"):
-            value = getattr(focal, axis)
-            if value is not None and not 0 < value < 180:
-                fail(f"{key}.focal.{axis}", value, "a field of view between 0 and 180 degrees")
-        if focal.x is None and focal.y is None:
-            fail(f"{key}.focal", "FovDegrees with neither x nor y", "x or y (degrees)")
-    else:
-        for axis in ("x", "y"):
-            value = getattr(focal, axis)
-            if value is not None and not value > 0:
-                fail(f"{key}.focal.{axis}", value, "a positive focal length (pixels)")
-    if not 0 < camera.clipping_near < camera.clipping_far:
-        fail(
-            f"{key}.clipping_near",
-            [camera.clipping_near, camera.clipping_far],
-            "0 < clipping_near < clipping_far (m)",
-        )
-    if not 0 < camera.z_near < camera.z_far:  # Drake checks the range, depth or not
-        fail(f"{key}.z_near", [camera.z_near, camera.z_far], "0 < z_near < z_far (m)")
-    if not camera.fps > 0:
-        fail(f"{key}.fps", camera.fps, "a positive frame rate")
-
-
 # Names the workcell gives its own models (``workcell.WorkcellDirectives``), and Drake's own
 # model instances: an object cannot take one.
 RESERVED_NAMES = ("baxter", "table", "room", "world", "WorldModelInstance", "DefaultModelInstance")
@@ -394,10 +276,10 @@ def ValidateScenario(scenario: Scenario, source: str = "scenario") -> None:
                 "give the object another name"
             )
     for key in ("robot_model", "table_model", "room_model"):
-        _check_model(getattr(scenario, key), key, source)
+        check_model(getattr(scenario, key), key, source)
     for name, placement in scenario.objects.items():
         url = placement.model or default_object_model(name)
-        _check_model(url, f"objects.{name}.model", source, one_body=True)
+        check_model(url, f"objects.{name}.model", source, one_body=True)
     for name, placement in scenario.objects.items():
         for axis, (low, high) in zip("xy", ROOM, strict=True):
             value = getattr(placement, axis)
@@ -428,7 +310,7 @@ def ValidateScenario(scenario: Scenario, source: str = "scenario") -> None:
             fail(f"cameras.{name}.name", camera.name, f"the camera's key {name!r}")
         if not (camera.rgb or camera.depth):
             fail(f"cameras.{name}", "rgb: false, depth: false", "a camera with rgb or depth")
-        _check_camera(camera, f"cameras.{name}", fail)
+        check_camera(camera, f"cameras.{name}", fail)
     if scenario.graph.nodes < 2:
         fail("graph.nodes", scenario.graph.nodes, "at least 2")
     if scenario.graph.k < 1:
@@ -509,30 +391,6 @@ def _model_urls(scenario: Scenario, base: Path) -> None:
     for placement in scenario.objects.values():
         if placement.model:
             placement.model = as_url(placement.model, base)
-
-
-def _check_model(url: str, key: str, source: str, one_body: bool = False) -> None:
-    """The model exists and Drake loads it; an object's (``one_body``) is one rigid body."""
-    try:
-        path = resolve_model_url(url)
-    except ValueError as e:
-        raise ScenarioError(f"{source}: key {key!r}: {e}") from None
-    if not path.is_file():
-        raise ScenarioError(f"{source}: key {key!r} names model {url!r}, but {path} does not exist")
-    if not one_body:
-        return
-    problem = object_model_problem(path)
-    if problem:
-        raise ScenarioError(f"{source}: key {key!r}: model {path}: {problem}; fix the model file")
-    try:
-        bodies = model_bodies(url)
-    except ValueError as e:
-        raise ScenarioError(f"{source}: key {key!r}: model {path}: {e}") from None
-    if len(bodies) != 1:
-        raise ScenarioError(
-            f"{source}: key {key!r}: model {path} has {len(bodies)} links {list(bodies)}; "
-            "an object is one rigid body, one link"
-        )
 
 
 def DumpScenario(scenario: Scenario) -> str:

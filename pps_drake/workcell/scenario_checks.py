@@ -1,0 +1,163 @@
+"""Checks of a scenario's YAML and parts that need no ``Scenario``: every key known and of its
+type (``check_node``, against the schema's fields), no key given twice (``unique_keys``), a
+camera Drake can render (``check_camera``), a model Drake loads (``check_model``); each
+failure a ``ScenarioError`` naming the source and the key."""
+
+# No "from __future__ import annotations": schema_fields reads real field types.
+
+import dataclasses
+import math
+import re
+import typing
+
+import yaml
+from pydrake.systems.sensors import CameraConfig
+
+from pps_drake.workcell.models import model_bodies, object_model_problem, resolve_model_url
+
+
+class ScenarioError(ValueError):
+    """A scenario that cannot be loaded or used; the message names file, key and value."""
+
+
+class TagTolerantLoader(yaml.SafeLoader):
+    """Reads Drake's tagged YAML (``!Rpy``, ``!FovDegrees``) as plain data for key checks,
+    with YAML 1.2's numbers, as Drake reads them: ``4e-3`` and ``1e308`` are floats (YAML 1.1,
+    PyYAML's, wants a dot in them)."""
+
+
+def unique_keys(loader: yaml.SafeLoader, node: yaml.MappingNode, deep: bool = False) -> dict:
+    """A mapping whose keys are all different: YAML keeps the last of two equal keys, which
+    hides a mistake; this names it."""
+    seen: set = set()
+    for key_node, _ in node.value:
+        key = loader.construct_object(key_node, deep=deep)
+        if key in seen:
+            mark = key_node.start_mark
+            raise yaml.constructor.ConstructorError(
+                None, None, f"key {key!r} is given twice (line {mark.line + 1})"
+            )
+        seen.add(key)
+    return yaml.SafeLoader.construct_mapping(loader, node, deep=deep)
+
+
+TagTolerantLoader.construct_mapping = unique_keys  # type: ignore[method-assign]
+TagTolerantLoader.add_implicit_resolver(
+    "tag:yaml.org,2002:float",
+    re.compile(r"^[-+]?(?:[0-9][0-9_]*)(?:\.[0-9_]*)?[eE][-+]?[0-9]+$"),
+    list("-+0123456789"),
+)
+
+
+TagTolerantLoader.add_multi_constructor(
+    "!",
+    lambda loader, suffix, node: (
+        loader.construct_mapping(node)
+        if isinstance(node, yaml.MappingNode)
+        else loader.construct_object(node)
+    ),
+)
+
+
+def schema_fields(schema) -> dict[str, object] | None:
+    if dataclasses.is_dataclass(schema):
+        return {f.name: f.type for f in dataclasses.fields(schema)}
+    if hasattr(schema, "__fields__"):
+        return {f.name: f.type for f in schema.__fields__}
+    return None
+
+
+def check_node(node, schema, key: str, source: str) -> None:
+    """Checks keys and primitive types of parsed YAML against the schema, naming the key."""
+
+    def fail(expected: str):
+        raise ScenarioError(f"{source}: key {key!r} has value {node!r}; expected {expected}")
+
+    fields = schema_fields(schema)
+    origin = typing.get_origin(schema)
+    if fields is not None:
+        if not isinstance(node, dict):
+            fail(f"a mapping with keys {sorted(fields)}")
+        for name, value in node.items():
+            child = f"{key}.{name}" if key else str(name)
+            if name not in fields:
+                raise ScenarioError(
+                    f"{source}: unknown key {child!r}; expected one of {sorted(fields)}"
+                )
+            check_node(value, fields[name], child, source)
+    elif origin in (dict, typing.Mapping) or schema is dict:
+        if not isinstance(node, dict):
+            fail("a mapping")
+        value_schema = typing.get_args(schema)[1]
+        for name, value in node.items():
+            check_node(value, value_schema, f"{key}.{name}", source)
+    elif origin is list:
+        if not isinstance(node, list):
+            fail("a list")
+        for i, value in enumerate(node):
+            check_node(value, typing.get_args(schema)[0], f"{key}[{i}]", source)
+    elif schema is float and (isinstance(node, bool) or not isinstance(node, (int, float))):
+        fail("a number")
+    elif schema is float and not math.isfinite(node):
+        fail("a finite number")
+    elif schema is int and (isinstance(node, bool) or not isinstance(node, int)):
+        fail("an integer")
+    elif schema is bool and not isinstance(node, bool):
+        fail("true or false")
+    elif schema is str and not isinstance(node, str):
+        fail("a string")
+
+
+def check_camera(camera: CameraConfig, key: str, fail) -> None:
+    """The image size, focal length, clipping and depth ranges Drake's renderer needs, named
+    by key before Drake refuses them without one."""
+    for field_name in ("width", "height"):
+        if getattr(camera, field_name) < 2:  # Drake puts the optical centre inside the image
+            fail(f"{key}.{field_name}", getattr(camera, field_name), "at least 2 pixels")
+    focal = camera.focal
+    if isinstance(focal, CameraConfig.FovDegrees):
+        for axis in ("x", "y"):
+            value = getattr(focal, axis)
+            if value is not None and not 0 < value < 180:
+                fail(f"{key}.focal.{axis}", value, "a field of view between 0 and 180 degrees")
+        if focal.x is None and focal.y is None:
+            fail(f"{key}.focal", "FovDegrees with neither x nor y", "x or y (degrees)")
+    else:
+        for axis in ("x", "y"):
+            value = getattr(focal, axis)
+            if value is not None and not value > 0:
+                fail(f"{key}.focal.{axis}", value, "a positive focal length (pixels)")
+    if not 0 < camera.clipping_near < camera.clipping_far:
+        fail(
+            f"{key}.clipping_near",
+            [camera.clipping_near, camera.clipping_far],
+            "0 < clipping_near < clipping_far (m)",
+        )
+    if not 0 < camera.z_near < camera.z_far:  # Drake checks the range, depth or not
+        fail(f"{key}.z_near", [camera.z_near, camera.z_far], "0 < z_near < z_far (m)")
+    if not camera.fps > 0:
+        fail(f"{key}.fps", camera.fps, "a positive frame rate")
+
+
+def check_model(url: str, key: str, source: str, one_body: bool = False) -> None:
+    """The model exists and Drake loads it; an object's (``one_body``) is one rigid body."""
+    try:
+        path = resolve_model_url(url)
+    except ValueError as e:
+        raise ScenarioError(f"{source}: key {key!r}: {e}") from None
+    if not path.is_file():
+        raise ScenarioError(f"{source}: key {key!r} names model {url!r}, but {path} does not exist")
+    if not one_body:
+        return
+    problem = object_model_problem(path)
+    if problem:
+        raise ScenarioError(f"{source}: key {key!r}: model {path}: {problem}; fix the model file")
+    try:
+        bodies = model_bodies(url)
+    except ValueError as e:
+        raise ScenarioError(f"{source}: key {key!r}: model {path}: {e}") from None
+    if len(bodies) != 1:
+        raise ScenarioError(
+            f"{source}: key {key!r}: model {path} has {len(bodies)} links {list(bodies)}; "
+            "an object is one rigid body, one link"
+        )
