@@ -135,3 +135,15 @@ def test_docs_layout_names_every_module():
     assert missing == [], f"docs/layout.md does not name {missing}"
     gone = sorted(n for n in named if not (ROOT / n).is_file())
     assert gone == [], f"docs/layout.md names modules that do not exist: {gone}"
+
+
+MOST_LINES = 450  # a module longer than this does more than one thing (docs/layout.md)
+
+
+def test_no_module_is_longer_than_most_lines():
+    long = {
+        p.relative_to(ROOT).as_posix(): n
+        for p in ROOT.rglob("*.py")
+        if (n := len(p.read_text().splitlines())) > MOST_LINES
+    }
+    assert long == {}, f"modules over {MOST_LINES} lines: {long}"
