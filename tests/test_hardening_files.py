@@ -481,3 +481,28 @@ def test_reproduce_names_a_babble_that_learned_no_threshold(tmp_path):
     assert unlearned_thresholds(tmp_path, steps) == []
     (babble / "results.json").write_text("{cut off")
     assert unlearned_thresholds(tmp_path, steps) == []
+
+
+def test_a_graph_path_that_is_no_file_or_is_being_written_says_so(tmp_path):
+    """Issue 45, fifth probe (lesser): ``/dev/null`` as a graph is not called missing, and
+    an .h5 another process holds open for writing is not called truncated or foreign."""
+    import subprocess
+    import sys
+
+    from pps_drake.graph.store import GraphFileError, load_graph
+
+    with pytest.raises(GraphFileError, match="is not a regular file"):
+        load_graph("/dev/null")
+    with pytest.raises(GraphFileError, match="no such graph file"):
+        load_graph(tmp_path / "none.h5")
+    holder = subprocess.Popen(  # another process, as HDF5 locks a file per process
+        [sys.executable, "-c", "import h5py, sys; f = h5py.File(sys.argv[1], 'w'); "
+         "print('open', flush=True); sys.stdin.read()", str(tmp_path / "open.h5")],
+        stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True,
+    )  # fmt: skip
+    try:
+        assert holder.stdout.readline().strip() == "open"
+        with pytest.raises(GraphFileError, match="another process has it open for writing"):
+            load_graph(tmp_path / "open.h5")
+    finally:
+        holder.communicate("")

@@ -114,14 +114,16 @@ def load_graph(path: str | Path, verify: bool = True, need_edges: bool = True) -
     path = Path(path)
     if path.is_dir():
         raise GraphFileError(f"{path}: is a directory, not a graph file (.h5 from build-graph)")
-    if not path.is_file():
+    if not path.exists():
         raise GraphFileError(f"{path}: no such graph file")
+    if not path.is_file():  # a device, a FIFO, a socket
+        raise GraphFileError(f"{path}: is not a regular file, so not a graph file (.h5)")
     try:
         f = h5py.File(path, "r")
     except OSError as e:
-        raise GraphFileError(
-            f"{path}: not a readable HDF5 file ({e}); truncated or foreign"
-        ) from None
+        locked = "lock" in str(e).lower()
+        why = "another process has it open for writing" if locked else "truncated or foreign"
+        raise GraphFileError(f"{path}: not a readable HDF5 file ({e}); {why}") from None
     with f:
         if f.attrs.get("format") != FORMAT:
             raise GraphFileError(
