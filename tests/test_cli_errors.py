@@ -525,3 +525,15 @@ def test_a_users_models_and_placements_through_the_command_line(tmp_path):
     )
     assert result.returncode == 0, result.stderr
     assert (out / "camera0_color.png").is_file()
+
+
+def test_an_agent_file_that_is_the_runs_folder_is_named_so(tmp_path):
+    """Issue 45, fifth probe (lesser): ``--agent X --out X`` where neither exists used to say
+    "X: is a directory" of a folder the user never made; now it names the clash, and makes
+    nothing."""
+    same = tmp_path / "X"
+    result = _cli("experiment", "babble", "--graph", str(tmp_path / "g.h5"), "--agent", str(same),
+                  "--out", str(same))  # fmt: skip
+    assert result.returncode == 2
+    assert "--agent" in result.stderr and "name the same path" in result.stderr
+    assert not same.exists()

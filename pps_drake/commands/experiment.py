@@ -10,6 +10,7 @@ from pathlib import Path
 
 from pps_drake.agent.methods import CHOICES
 from pps_drake.commands.args import (
+    UsageError,
     add_command,
     count,
     non_negative,
@@ -159,6 +160,11 @@ def _options(parser, name: str, trials: str | None) -> None:
 
 def run(args) -> int:
     output_folder(args.out)
+    if Path(args.agent).resolve() == Path(args.out).resolve():
+        raise UsageError(
+            f"--agent {args.agent} and --out {args.out} name the same path: the agent file "
+            "is a JSON file beside the run's folder (or anywhere else), not the folder itself"
+        )
     start = time.perf_counter()
     from pps_drake.experiments.run import GRASP_EXPERIMENTS, run_experiment
 
