@@ -161,7 +161,7 @@ def test_reach_resumes_only_with_the_agent_it_began_with(learning_graph_file, tm
     (out / "results.json").unlink()
     left = _files(out)
     refused = _cli(*reach, "--agent", b, "--out", out)
-    _fails(refused, str(out / "agent_before.json"), "--agent it began with", "another --out")
+    _fails(refused, str(out / "agent_before.json"), "a copy of agent_before.json", "another --out")
     assert b.read_bytes() == other and _files(out) == left  # no new log either
 
 

@@ -331,8 +331,8 @@ def check_agent_before(path: Path, identity: Identity | None) -> None:
     if began != given and given not in identity.also.get("agent", ()):
         raise ExperimentError(
             f"{path} holds the agent this folder's run began with: agent {began!r}, not "
-            f"{given!r} (this --agent's); rerun it with the --agent it began with to resume "
-            "it, or use another --out"
+            f"{given!r} (this --agent's); to resume it, give --agent the agent it began with "
+            f"(a copy of {path.name} there is that agent), or use another --out"
         )
 
 
