@@ -91,8 +91,9 @@ def open_checkpoint(out: Path, resume: bool, identity: dict) -> Checkpoint:
     partial = out.with_name(out.name + ".partial")
     if partial.exists() and not resume:
         raise BuildError(
-            f"{partial} holds an interrupted build of {out}: "
-            "pass --resume to finish it, or delete it"
+            f"{partial} holds an interrupted build of {out}: pass --resume to finish it with "
+            "the same settings (a build that stopped on an error meets it again: mend its "
+            "cause first), or delete it to start over"
         )
     if out.is_dir():
         raise BuildError(f"{out} is a directory; --out names the graph file (.h5) to write")
