@@ -281,7 +281,7 @@ class Grasping(Servoing):
         # hand the target's top is hidden.
         first = memory.first_target
         offset = self._planner.aim(first, n_p, memory.task.method) - first.centre
-        aim = np.asarray(c_t, float) + np.nan_to_num(offset)
+        aim = np.asarray(c_t, float) + np.where(np.isfinite(offset), offset, 0.0)
         return self._planner.servo_goals(n_p, aim, BY_NAME[memory.task.method].standoffs)
 
     def _queue_trial(self, memory: Memory, moves: list[Step], final: list[Step]) -> None:

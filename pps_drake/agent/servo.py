@@ -294,8 +294,11 @@ class Servoing:
 
     def _wrist_turn(self, start: float, memory: Memory) -> None:
         """Fits the sweep's model of the opening's angle, then turns the wrist so that the
-        opening lies at ``Task.wrist_offset`` to the target's axis."""
+        opening lies at ``Task.wrist_offset`` to the target's axis; where the sweep cannot
+        say (no model, no axis), the wrist goes back to where it stood (``start``)."""
         record = memory.grasp["wrist"]
+        back = self._commanded(memory).copy()
+        back[record["joint"]] = start
         looks = [r for r in record["sweep"] if "angle" in r]
         try:
             model = fit_wrist_sweep(
@@ -305,6 +308,7 @@ class Servoing:
             )
         except ValueError as e:
             record["skipped"] = str(e)
+            memory.queue[:0] = [MoveQ(back)]
             return
         finger = np.array(max(looks, key=lambda r: r["weight"])["finger"])
         if record.get("normal") is not None:
@@ -312,6 +316,7 @@ class Servoing:
         axis = self._planner.target_axis(memory.target, finger)
         if axis is None:
             record["skipped"] = "the target has no visible axis"
+            memory.queue[:0] = [MoveQ(back)]
             return
         offset = memory.task.wrist_offset
         if BY_NAME[memory.task.method].transverse:
