@@ -307,3 +307,29 @@ def test_halfway_down_lowers_a_top_along_the_fingers_to_the_middle():
     slanted = g.halfway_down(top, np.array([3.0, 0.0, 4.0]), floor, k=100.0)
     assert slanted == pytest.approx([80.0 + 4.5 / 2, 60.0, 1.47], abs=0.05)  # 6 px in: 4.5 across
     assert g.halfway_down(top, np.array([0.0, 0.0, -1.0]), floor, k=100.0) is None
+
+
+def test_halfway_down_meets_a_tilted_surface_where_the_fingers_line_does():
+    """On a surface tilted across the image (its depth changing with u), the fingers' line
+    meets it where the surface's depth under the line, not under the top, equals the line's:
+    found here by bisection, independently of ``halfway_down``'s steps."""
+    k, top = 100.0, np.array([80.0, 60.0, 1.30])
+    surface = np.array([1e-3, 0.0, 1 / 1.5 - 0.08])  # 1/d = a u + c: nearer at larger u
+    down = np.array([3.0, 0.0, 4.0]) / 5.0
+    start = g.scaled(top, k)
+
+    def gap(step):  # the surface's scaled depth under the line, less the line's
+        u, v, d = start + step * down
+        return k / (surface @ [u, v, 1.0]) - d
+
+    low, high = 0.0, 60.0
+    for _ in range(60):
+        low, high = (
+            (low, (low + high) / 2) if gap((low + high) / 2) <= 0 else ((low + high) / 2, high)
+        )
+    meet = start + high * down
+    expected = (start + meet) / 2
+    expected[2] /= k
+    assert g.halfway_down(top, down, surface, k) == pytest.approx(expected, abs=0.05)
+    under_top = k / (surface @ [top[0], top[1], 1.0])  # the surface beneath the top itself
+    assert abs(meet[2] - under_top) > 1.0  # a line read under the top would land elsewhere
