@@ -22,9 +22,9 @@ import cv2
 import numpy as np
 
 from pps_drake.agent.perception import segment
-from pps_drake.perception.masks import valid_depth, without_depth_edges
+from pps_drake.perception.masks import surface_fit, valid_depth, without_depth_edges
 from pps_drake.planning.grasp import scaled
-from pps_drake.planning.wrist import cross_angle, cross_basis, target_axis
+from pps_drake.planning.wrist import cross_angle, cross_basis, surface_normal, target_axis
 from pps_drake.workcell.scenario import LoadScenario, ObjectPlacement
 from pps_drake.workcell.workcell import MakeWorkcell
 
@@ -41,26 +41,6 @@ def render(scenario, placement: ObjectPlacement | None):
     rgb = workcell.GetOutputPort("camera0.rgb_image").Eval(context).data[..., :3].copy()
     depth = workcell.GetOutputPort("camera0.depth_image").Eval(context).data[..., 0].copy()
     return rgb, depth
-
-
-def table_normal(mask: np.ndarray, depth: np.ndarray, centre, inner=6, outer=24):
-    """The table's unit normal at ``centre`` (u, v) in scaled (u, v, d), from a ring of
-    pixels round ``mask``: 1/d = a u + b v + c fitted, refitted without outliers."""
-    m = mask.astype(np.uint8)
-    ring = cv2.dilate(m, np.ones((2 * outer + 1,) * 2, np.uint8)) > 0
-    ring &= ~(cv2.dilate(m, np.ones((2 * inner + 1,) * 2, np.uint8)) > 0)
-    ring &= valid_depth(depth)
-    vs, us = np.nonzero(ring)
-    A = np.column_stack([us, vs, np.ones(len(us))]).astype(np.float64)
-    inv = 1.0 / depth[vs, us].astype(np.float64)
-    keep = np.ones(len(us), bool)
-    for _ in range(4):
-        coef = np.linalg.lstsq(A[keep], inv[keep], rcond=None)[0]
-        residual = np.abs(A @ coef - inv)
-        keep = residual <= 3.0 * max(np.median(residual[keep]), 1e-9)
-    d0 = 1.0 / float(coef @ [centre[0], centre[1], 1.0])
-    normal = np.array([K * coef[0] * d0**2, K * coef[1] * d0**2, 1.0])
-    return normal / np.linalg.norm(normal)
 
 
 def rectangle_axis(points: np.ndarray, normal: np.ndarray) -> float:
@@ -108,7 +88,8 @@ def main() -> None:
         side = np.array([-np.sin(yaw), np.cos(yaw), 0.0]) * HALF_LONG_SIDE
         long_side = seen(top + side) - seen(top - side)
         down = seen(top - [0, 0, 0.1]) - seen(top)
-        normal = table_normal(found[0], depth, (us.mean(), vs.mean()))
+        surface = surface_fit(found[0], depth)  # the agent's fit of the table round it
+        normal = surface_normal(surface, (us.mean(), vs.mean()), K)
         row = []
         for plane in (down, normal):
             truth = cross_angle(long_side, plane)

@@ -279,9 +279,11 @@ class Grasping(Servoing):
         stand-offs short of its aim (``GraspMethod.aim``, ``.standoffs``), then the aim."""
         # The aim as the first look saw it, carried to where c_t is seen now: under the
         # hand the target's top is hidden.
-        first = memory.first_target
-        offset = self._planner.aim(first, n_p, memory.task.method) - first.centre
-        aim = np.asarray(c_t, float) + np.where(np.isfinite(offset), offset, 0.0)
+        if n_p not in memory.aim_offsets:  # fitted once per n_p, not at every look
+            first = memory.first_target
+            offset = self._planner.aim(first, n_p, memory.task.method) - first.centre
+            memory.aim_offsets[n_p] = np.where(np.isfinite(offset), offset, 0.0)
+        aim = np.asarray(c_t, float) + memory.aim_offsets[n_p]
         return self._planner.servo_goals(n_p, aim, BY_NAME[memory.task.method].standoffs)
 
     def _queue_trial(self, memory: Memory, moves: list[Step], final: list[Step]) -> None:
