@@ -243,6 +243,14 @@ def test_servo_step_is_capped_and_clipped():
     assert np.linalg.norm(q) == pytest.approx(0.2) and q[0] == pytest.approx(0.2)
     q = g.servo_step(np.zeros(7), np.zeros(3), far, J, 1.0, 5.0, None, np.ones(7))
     assert q[0] == 1.0
+    # ``reach``: the step aims at most that far along the way to the goal (closed-loop's
+    # descent), and a goal nearer than that is aimed at whole.
+    short = g.servo_step(np.zeros(7), np.zeros(3), far, J, 0.8, 5.0, reach=4.0)
+    assert short[:3] == pytest.approx([0.8 * 4.0, 0.0, 0.0])
+    near = np.array([0.0, 3.0, 0.0])
+    assert g.servo_step(np.zeros(7), np.zeros(3), near, J, 0.8, 5.0, reach=4.0)[:3] == (
+        pytest.approx([0.0, 2.4, 0.0])
+    )
 
 
 def test_the_retreat_goes_back_until_the_hand_is_seen_clear_of_the_target():

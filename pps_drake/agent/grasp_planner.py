@@ -416,12 +416,13 @@ class GraspPlanner:
         goal: np.ndarray,
         frozen: int | None = None,
         turned: bool = False,
+        reach: float | None = None,
     ) -> ServoLook | None:
         """A look of the closed-loop final move (ours, beyond §V.D): where the hand's tip
-        half is seen (scaled (u, v, d)), how far from ``goal``, and the next configuration.
-        Ĵ is the tip centres' at the node of N_J nearest q (in every joint but the wrist,
-        once it is ``turned``); the hand's sense is taken from that node's stored finger
-        vector; the joint ``frozen`` does not move. None when the hand is unseen."""
+        half is seen (scaled (u, v, d)), how far from ``goal``, and the next configuration
+        (``servo_step``, aiming ``reach`` at most). Ĵ is the tip centres' at the node of N_J
+        nearest q (in every joint but the wrist, once it is ``turned``); the hand's sense is
+        that node's stored finger vector; ``frozen`` does not move. None: the hand unseen."""
         if not len(self.n_j_tips) or not np.all(np.isfinite(goal)):
             return None
         node, gripper, depth, finger = self._seen_hand(q, rgb, depth, turned)
@@ -433,7 +434,7 @@ class GraspPlanner:
         if frozen is not None:
             J = J.copy()
             J[frozen] = 0.0  # a joint with no effect takes no share of the step
-        q_next = servo_step(q, seen, goal, J, SERVO_GAIN, SERVO_CAP, self.lower, self.upper)
+        q_next = servo_step(q, seen, goal, J, SERVO_GAIN, SERVO_CAP, self.lower, self.upper, reach)
         return ServoLook(seen, float(np.linalg.norm(goal - seen)), q_next)
 
     def _describe(self, plan: GraspPlan, target: TargetView) -> GraspPlan:

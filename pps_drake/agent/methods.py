@@ -47,6 +47,9 @@ class GraspMethod:
     - ``transverse``: at the first stand-off, the wrist's sweep of looks and a turn that
       puts the opening square to the target's main axis, both seen in the plane of the
       surface the target stands on (§V.A's third condition, no learned offset).
+    - ``descent``: the servo's last goal, the aim, approached in steps that aim at most this
+      far (scaled pixels) from the hand as seen, so that the hand comes down onto the target
+      in several looks rather than one long move (None: each step aims at the goal).
     """
 
     name: str
@@ -60,6 +63,7 @@ class GraspMethod:
     aim: Literal["centre", "top"] = "centre"
     standoffs: tuple[float, ...] = (1.0,)
     transverse: bool = False
+    descent: float | None = None
 
     @property
     def ours(self) -> bool:
@@ -111,14 +115,15 @@ GRASP_METHODS = (
     GraspMethod(
         "closed-loop",
         "ours: the servo closed on hand and target (aimed at its top, the wrist turned "
-        "across it, re-aimed at every look, halted by the beam, retried)",
+        "across it, re-aimed at every look, a stepwise descent, halted by the beam, retried)",
         "servo",
         departure="closed-loop (ours): cosine-servo along a path to n_p that keeps the arm's "
         "stored images off the target, aimed at the target's top lowered half way along the "
         "fingers rather than at the centre of its visible pixels, the wrist turned at a "
         "stand-off two finger lengths back so that the opening lies square to the target's "
         "main axis in the plane of the table (§V.A's third condition), re-aimed at the "
-        "target as it is seen at every look (found again by its colour), the arm halted when "
+        "target as it is seen at every look (found again by its colour), brought down onto "
+        "it in steps of a few pixels, the arm halted when "
         "the beam breaks, and, when an attempt ends without the reflex, a back-off to n_p "
         "and a new final edge, twice at most.",
         retries=2,
@@ -126,6 +131,7 @@ GRASP_METHODS = (
         aim="top",
         standoffs=(2.0, 1.0),
         transverse=True,
+        descent=4.0,
     ),
 )
 """In the order Experiment 2 runs them, and its results and figures list them."""

@@ -152,7 +152,9 @@ class Servoing:
             frozen = (
                 self._planner.wrist if turned or (memory.task.method == "wrist" and phase) else None
             )
-            look = self._planner.servo(q, rgb, depth, goals[phase], frozen, turned)
+            # The last goal, the aim, approached in short steps where the method says.
+            reach = BY_NAME[memory.task.method].descent if phase == len(goals) - 1 else None
+            look = self._planner.servo(q, rgb, depth, goals[phase], frozen, turned, reach)
             if look is None:
                 stop = "hand unseen"
         if look is not None:

@@ -377,11 +377,17 @@ def servo_step(
     cap: float,
     lower: np.ndarray | None = None,
     upper: np.ndarray | None = None,
+    reach: float | None = None,
 ) -> np.ndarray:
     """One step of eq. 4 from the hand as seen: q + gain · (c_t − seen) Ĵ⁺, the step's norm
-    capped at ``cap`` rad, clipped to [lower, upper]. Repeated after each move, it corrects
-    the local linear model's error instead of trusting it over the whole final move."""
-    dq = gain * (np.asarray(c_t, dtype=np.float64) - np.asarray(seen, dtype=np.float64))
+    capped at ``cap`` rad, clipped to [lower, upper]; with ``reach``, c_t − seen first
+    shortened to at most that length. Repeated after each move, it corrects the local
+    linear model's error instead of trusting it over the whole final move."""
+    c_t, seen = np.asarray(c_t, dtype=np.float64), np.asarray(seen, dtype=np.float64)
+    error = float(np.linalg.norm(c_t - seen))
+    if reach is not None and error > reach:
+        c_t = seen + (c_t - seen) * reach / error
+    dq = gain * (c_t - seen)
     dq = dq @ np.linalg.pinv(J)
     norm = float(np.linalg.norm(dq))
     if norm > cap:
