@@ -26,6 +26,7 @@ class Scale:
     grasp_reach: int | None = None
     grasp_wrist: int | None = None
     grasp: int | None = None
+    grasp_place: int | None = None
     literal: bool = True
     ablation: bool = True
 
@@ -47,6 +48,7 @@ QUICK = Scale(
     grasp_reach=24,
     grasp_wrist=1,
     grasp=5,
+    grasp_place=3,
     literal=False,
     ablation=False,
 )
@@ -201,8 +203,9 @@ def grasp_steps(
     seed: int, scale: Scale, workers: int | None, scenario: str = "grasp"
 ) -> list[Step]:
     """The grasp paper's chain for one seed: the graph (the scenario's own settings), reach
-    practice with the reflex, Experiment 1 (openness), our wrist practice, and Experiment 2
-    with every method. ``scenario``: a built-in name or a YAML file."""
+    practice with the reflex, Experiment 1 (openness), our wrist practice, Experiment 2
+    with every method, and our Experiment 3, carry and place. ``scenario``: a built-in name
+    or a YAML file."""
     d, scenario = f"grasp/seed{seed}", shlex.quote(scenario)
     nodes = "" if scale.grasp_nodes is None else f" --nodes {scale.grasp_nodes}"
     nodes += "" if scale.grasp_radius is None else f" --radius {scale.grasp_radius}"
@@ -227,6 +230,9 @@ def grasp_steps(
               "the wrist's practice (ours)"),
         _step(f"{d}/exp2", "grasp", seed, experiment("grasp", "exp2", scale.grasp),
               "Experiment 2: choosing the final edge"),
+        _step(f"{d}/exp3_place", "grasp", seed,
+              experiment("grasp-place", "exp3_place", scale.grasp_place),
+              "Experiment 3 (ours): carry and place"),
     ]
 # fmt: on
 

@@ -47,6 +47,7 @@ def test_each_paper_runs_in_the_order_of_its_prerequisites():
         "grasp-openness",
         "grasp-wrist",
         "grasp",
+        "grasp-place",
     ]
     # Experiment 6 starts from the agent as Experiment 4 left it, not as Experiment 5 did.
     ours = next(s for s in steps if s.key == "reach/seed3/exp6_reach_avoid_sampled")
@@ -170,7 +171,7 @@ def test_a_run_kept_without_its_graphs_builds_one_again_only_for_a_step_that_rea
     tmp_path, monkeypatch
 ):
     fake = FakeSteps(monkeypatch)
-    out, key, last = tmp_path / "run", "grasp/seed3/grasp.h5", "grasp/seed3/exp2"
+    out, key, last = tmp_path / "run", "grasp/seed3/grasp.h5", "grasp/seed3/exp3_place"
 
     def run_again():
         fake.ran.clear()

@@ -117,7 +117,7 @@ class Grasping(Servoing):
             case ServoStep():
                 return self._servo_step(step, memory, context, rgb, depth, stored.rgb[memory.node])
             case LookTarget():
-                found = segment(rgb, stored.rgb[memory.node], 1)
+                found = self._objects(memory, rgb, stored.rgb[memory.node], depth, first=True)
                 mask = found[0] if found else np.zeros(self._shape, bool)
                 memory.target = TargetView.from_image(mask, depth)
                 memory.target_colour = colour_of(rgb, mask)
@@ -132,7 +132,7 @@ class Grasping(Servoing):
                 # Two looks at a target no move has touched: how much image noise alone
                 # changes its percept, the unchanged cluster of the practice's IOUs
                 # (grasp._threshold).
-                found = segment(rgb, stored.rgb[memory.node], 1)
+                found = self._objects(memory, rgb, stored.rgb[memory.node], depth, first=False)
                 record["start_iou"], record["start_shift"] = self._persistence(
                     memory, found[:1], stored.robot[memory.node], depth
                 )
@@ -158,6 +158,12 @@ class Grasping(Servoing):
             case _:
                 raise ValueError(f"unknown step {step!r}")
         return False
+
+    def _objects(self, memory: Memory, rgb, stored, depth, first: bool) -> list[np.ndarray]:
+        """The look's objects, of which the target is the first: the largest change from the
+        node's ``stored`` image (the scene holds the target alone); ``first`` at the first
+        look."""
+        return segment(rgb, stored, 1)
 
     def _look_retreat(self, memory: Memory, context: Context, rgb, stored, t: float) -> bool:
         """After the retreat (``LookRetreat``): the perceived grasp, for the record; a sync
@@ -301,14 +307,17 @@ class Grasping(Servoing):
         k = retreat_index(centres[path, :2], memory.target.centre[:2])
         if memory.q is None and memory.node == path[-1]:
             k = min(k, max(len(path) - 2, 0))
+        back = [Move(n) for n in reversed(path[:k])]
         memory.queue[:0] = [
             *[Move(n) for n in reversed(path[k:])],
             LookRetreat(),
-            Release(True),
-            Release(False),
-            *[Move(n) for n in reversed(path[:k])],
-            LookEnd(),
+            *self._after_retreat(memory, back),
         ]
+
+    def _after_retreat(self, memory: Memory, back: list[Move]) -> list[Step]:
+        """What follows the look after the retreat: let go, go ``back`` to the start along
+        the path, look again."""
+        return [Release(True), Release(False), *back, LookEnd()]
 
 
 def retreat_index(path_uv: np.ndarray, target_uv: np.ndarray, min_px: float = RETREAT_PX) -> int:

@@ -249,6 +249,8 @@ class Servoing:
         """The target seen from n_p after backing off: the changed component nearest its last
         mask (else the largest), its colour kept from the first look; unchanged if none."""
         found = segment(rgb, stored, None)
+        if memory.mark is not None:  # a place trial's mark is no target
+            found = [m for m in found if not (m & memory.mark.mask).any()]
         if not found:
             return
         around = near(memory.target.mask, TARGET_SEARCH_PX)

@@ -118,6 +118,7 @@ class Memory:
     target_seen: np.ndarray | None = None
     first_target: TargetView | None = None  # the target as the first look saw it
     aim_offsets: dict = field(default_factory=dict)  # n_p -> the first look's aim less c_t
+    mark: TargetView | None = None  # a place trial's (``place``): the mark as first seen
     halt_on_beam: bool = False
     grasp: dict = field(default_factory=dict)  # what a grasp trial planned and perceived
     task: Task = field(default_factory=Task)  # what the experimenter asks of this trial

@@ -40,8 +40,9 @@ from pydrake.systems.framework import BasicVector, Context, LeafSystem, State
 from pydrake.systems.sensors import ImageDepth32F, ImageRgba8U
 
 from pps_drake.agent.babble import BabbleStep, Babbling, Look
-from pps_drake.agent.grasp import Grasping, GraspStep, LookTarget, LookTargetAgain, PlanGrasp
+from pps_drake.agent.grasp import GraspStep, LookTarget, LookTargetAgain, PlanGrasp
 from pps_drake.agent.knowledge import Knowledge
+from pps_drake.agent.place import PlaceStep, Placing
 from pps_drake.agent.reach import Plan, Reaching, ReachStep
 from pps_drake.agent.servo import ServoStep
 from pps_drake.agent.state import (
@@ -57,7 +58,7 @@ from pps_drake.agent.steps import Locate, Move, MoveQ, Step, Sync
 from pps_drake.graph.pps_graph import PpsGraph
 
 
-class PpsAgent(Babbling, Reaching, Grasping, LeafSystem):
+class PpsAgent(Babbling, Reaching, Placing, LeafSystem):
     """The agent over ``graph``; ``knowledge`` and ``task`` are those of a context's default
     state (``start`` gives a context others)."""
 
@@ -129,11 +130,12 @@ class PpsAgent(Babbling, Reaching, Grasping, LeafSystem):
             "reach": [Look("first"), Plan()],
             "reach-avoid": [Look("first"), Sync(), Look("all"), Plan()],
             "grasp": [LookTarget(), LookTargetAgain(), PlanGrasp()],
+            "place": [LookTarget(), LookTargetAgain(), PlanGrasp()],  # a grasp, then the carry
         }
         if task.mode not in steps:
             raise ValueError(f"unknown task mode {task.mode!r}")
-        if task.mode == "grasp" and not self.depth_cameras:
-            raise ValueError("a grasp task needs a graph of RGB-D percepts (a depth camera)")
+        if task.mode in ("grasp", "place") and not self.depth_cameras:
+            raise ValueError(f"a {task.mode} task needs a graph of RGB-D percepts (a depth camera)")
         memory = Memory(node=0, task=task, knowledge=knowledge)
         memory.queue = [Locate(), *steps[task.mode]]
         return memory
@@ -196,7 +198,7 @@ class PpsAgent(Babbling, Reaching, Grasping, LeafSystem):
                     memory.q = q1
                 memory.busy_until = t + duration + SETTLE
                 return True
-            case GraspStep() | ServoStep():
+            case GraspStep() | ServoStep() | PlaceStep():
                 return self._grasp_step(step, memory, context, t)
             case Locate():
                 q = self._position.Eval(context)

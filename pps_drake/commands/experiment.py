@@ -28,6 +28,7 @@ NAMES = (
     "grasp-openness",
     "grasp-wrist",
     "grasp",
+    "grasp-place",
 )
 # Defaults named in --help, kept here rather than imported (importing them would load the
 # renderer on every command); tests/test_cli_errors.py checks them against their sources.
@@ -40,6 +41,7 @@ TRIALS = {  # experiments.run.DEFAULT_TRIALS and experiments.grasp's counts
     "grasp-reach-grasps": 6,
     "grasp": 40,
     "grasp-wrist": 10,
+    "grasp-place": 40,
 }
 
 
@@ -87,8 +89,14 @@ ABOUT = {
         "at the same placements. Needs grasp-openness's agent (grasp-wrist's for wrist).",
         f"placements per method (default the paper's {TRIALS['grasp']})",
     ),
+    "grasp-place": (
+        "Experiment 3 (ours, beyond the grasp paper): grasps the block (closed-loop), carries "
+        "it along the graph to a flat mark it sees, lowers it and lets go. Needs "
+        "grasp-openness's agent.",
+        f"trials (default {TRIALS['grasp-place']})",
+    ),
 }
-PARALLEL = ("reach-avoid", "grasp-reach", "grasp-openness", "grasp-wrist", "grasp")
+PARALLEL = ("reach-avoid", "grasp-reach", "grasp-openness", "grasp-wrist", "grasp", "grasp-place")
 
 
 def add(commands) -> None:

@@ -254,3 +254,35 @@ def grasps_by_approach(records: list[dict], path: Path) -> Path:
     ax.legend(fontsize=7)
     ax.set_title("grasps by approach direction")
     return _save(fig, path)
+
+
+def place_errors(records: list[dict], path: Path) -> Path:
+    """Experiment 3 (ours): where each carried block came to rest against the mark's centre,
+    seen from above (ground truth), by outcome, with the mark's disc and the place
+    tolerance; beside it the errors' distribution."""
+    carried = [r["truth"] for r in records if r["truth"].get("carried")]
+    fig, (top, hist) = plt.subplots(1, 2, figsize=(9, 4))
+    kinds = {
+        "placed": ("tab:green", lambda t: t["place"]),
+        "not upright or still moving": (
+            "tab:orange",
+            lambda t: not t["place"] and t["place_error_cm"] <= 3.0,
+        ),
+        "off the mark": ("tab:red", lambda t: not t["place"] and t["place_error_cm"] > 3.0),
+    }
+    for label, (colour, keep) in kinds.items():
+        mine = [t for t in carried if keep(t)]
+        dx = [100 * (t["pose_settled"][0] - t["mark_end"][0]) for t in mine]
+        dy = [100 * (t["pose_settled"][1] - t["mark_end"][1]) for t in mine]
+        top.scatter(dx, dy, s=16, color=colour, label=f"{label} ({len(mine)})")
+    for radius, style in ((4.0, "-"), (3.0, "--")):
+        top.add_patch(plt.Circle((0, 0), radius, fill=False, ls=style, color="tab:blue"))
+    top.set(xlabel="x from the mark's centre (cm)", ylabel="y (cm)", aspect="equal")
+    top.set_title("blocks at rest (the block's base; mark, 3 cm)", fontsize=9)
+    top.legend(fontsize=7)
+    errors = [t["place_error_cm"] for t in carried]
+    hist.hist(errors, bins=np.arange(0, max([10.0, *errors]) + 1, 1.0), color="tab:gray")
+    hist.axvline(3.0, ls="--", color="tab:blue")
+    hist.set(xlabel="block's centre to the mark's, from above (cm)", ylabel="carries")
+    fig.suptitle(f"Experiment 3 (ours): carry and place, {len(carried)} of {len(records)} carried")
+    return _save(fig, path)

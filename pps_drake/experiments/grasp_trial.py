@@ -166,10 +166,34 @@ def run_grasp_trial(
 ) -> dict:
     """One trial with the target at ``placement``; returns what the agent planned and
     perceived beside the ground truth."""
+    trial = simulate_trial(setting, knowledge, task, {setting.target: placement}, PHASES[:2])
+    return grasp_record(setting, trial, task, placement)
+
+
+@dataclass
+class SimulatedTrial:
+    """A grasp-paper trial as the experimenter saw it: the world it ran in, the watcher of
+    the reflex, and the target's pose, the gripper's and whether the hand was closed at each
+    sync point by name (and at ``start`` and ``done``)."""
+
+    world: TrialWorld
+    watcher: _Watcher
+    frames: dict
+    passed: int  # the sync points the agent passed
+
+
+def simulate_trial(
+    setting: GraspSetting,
+    knowledge: Knowledge,
+    task: Task,
+    objects: dict[str, ObjectPlacement],
+    phases: tuple[str, ...],
+) -> SimulatedTrial:
+    """Runs a trial of ``task`` with ``objects`` placed, looking at the target and the hand
+    at the start, at each of the agent's sync points (named ``phases``, in order) and when
+    the agent is done."""
     target = setting.target
-    world = trial_world(
-        setting.scenario, setting.graph, knowledge, task, {target: placement}, setting.home
-    )
+    world = trial_world(setting.scenario, setting.graph, knowledge, task, objects, setting.home)
     watcher = _Watcher(world, target)
     gripper = world.plant.GetBodyByName("left_gripper")
     frames = {}
@@ -184,7 +208,7 @@ def run_grasp_trial(
 
     snapshot("start")
     done = False
-    for k, phase in enumerate(PHASES[:2], start=1):
+    for k, phase in enumerate(phases, start=1):
         _run_phase(world, watcher, k)
         snapshot(phase)
         if world.status().done:
@@ -193,10 +217,17 @@ def run_grasp_trial(
     if not done:
         _run_phase(world, watcher, 99)
     snapshot("done")
-    memory = world.memory()
-    record = dict(memory.grasp)
+    return SimulatedTrial(world, watcher, frames, int(world.status().syncs))
+
+
+def grasp_record(
+    setting: GraspSetting, trial: SimulatedTrial, task: Task, placement: ObjectPlacement
+) -> dict:
+    """The trial's record: the agent's account (``Memory.grasp``) and the ground truth."""
+    record = dict(trial.world.memory().grasp)
     plan = record.get("plan")
-    record["truth"] = _judge(setting, frames, watcher, plan, watcher.p_BC)
+    watcher = trial.watcher
+    record["truth"] = _judge(setting, trial.frames, watcher, plan, watcher.p_BC)
     record["placement"] = [placement.x, placement.y, placement.yaw]
     record["opening"] = task.opening
     record["method"] = task.method

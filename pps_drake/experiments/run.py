@@ -50,7 +50,7 @@ def _check_scenario(scenario: Scenario, name: str, graph, graph_path) -> None:
         )
 
 
-GRASP_EXPERIMENTS = ("grasp-reach", "grasp-openness", "grasp-wrist", "grasp")
+GRASP_EXPERIMENTS = ("grasp-reach", "grasp-openness", "grasp-wrist", "grasp", "grasp-place")
 
 
 def _check_graph_serves(name: str, graph, graph_path) -> None:
@@ -104,6 +104,13 @@ def _run_grasp(
     knowledge.require("grasp_opening", name, agent_path)
     if name == "grasp-wrist":
         return grasp_repeats.run_wrist_practice(
+            graph, graph_path, knowledge, trials, seed, out, scenario, scenario_name, workers,
+            identity,
+        )  # fmt: skip
+    if name == "grasp-place":
+        from pps_drake.experiments import grasp_place
+
+        return grasp_place.run_place(
             graph, graph_path, knowledge, trials, seed, out, scenario, scenario_name, workers,
             identity,
         )  # fmt: skip

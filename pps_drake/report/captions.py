@@ -28,6 +28,8 @@ FIGURE_CAPTIONS = {
     "the final move's length, by method and outcome",
     "fig_approach.png": "Grasps by approach direction: the share grasped against the fingers' "
     "cosine with straight down on arrival",
+    "fig_place.png": "Carry and place: where each carried block came to rest against the "
+    "mark's centre, seen from above, and the errors' distribution (ground truth)",
 }
 # Each experiment's folder name in a seed's folder, with its title.
 EXPERIMENTS = {
@@ -46,6 +48,7 @@ EXPERIMENTS = {
         ("exp1", "Experiment 1: the open gripper (grasp paper Fig. 3)"),
         ("wrist", "The wrist's practice (ours, beyond the paper)"),
         ("exp2", "Experiment 2: choosing the final edge (grasp paper Figs. 4, 5)"),
+        ("exp3_place", "Experiment 3 (ours, beyond the paper): carry and place"),
     ],
 }
 PAPER_TITLES = {

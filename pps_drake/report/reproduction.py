@@ -190,6 +190,14 @@ def _notes(doc: Document, runs: list[tuple[int, Path, dict]]) -> None:
             )
         elif isinstance(wrist, dict):
             notes.append(f"seed {seed}: no wrist offset adopted ({wrist.get('why', '')})")
+        error = (data.get("measures") or {}).get("place_error_cm")
+        if data.get("experiment") == "grasp-place" and error and error.get("n"):
+            q1, q3 = error["quartiles"]
+            notes.append(
+                f"seed {seed}: {error['n']} blocks carried and let go; the block's centre "
+                f"{error['median']:.1f} cm from the mark's (median; quartiles {q1:.1f}-"
+                f"{q3:.1f} cm), placed within {error['tolerance']:.0f} cm, upright and at rest"
+            )
         bumps = (data.get("metrics", {}).get("bump") or {}).get("ground_truth")
         if data.get("experiment") == "babble" and bumps and bumps["count"] == 0:
             notes.append(

@@ -163,10 +163,17 @@ def finger_positions(opening: float) -> np.ndarray:
 
 
 def _add_models(plant: MultibodyPlant, scenario: Scenario) -> None:
-    """Parses the scenario's ``WorkcellDirectives`` into ``plant`` (not finalized)."""
+    """Parses the scenario's ``WorkcellDirectives`` into ``plant`` (not finalized). An
+    object with no collision geometry (a mark painted on the table) floats where it is
+    placed, its gravity off: nothing can touch it to move it."""
     parser = Parser(plant)
     models.add_package(parser.package_map())
     ProcessModelDirectives(WorkcellDirectives(scenario), plant, parser)
+    for name in scenario.objects:
+        instance = plant.GetModelInstanceByName(name)
+        bodies = [plant.get_body(i) for i in plant.GetBodyIndices(instance)]
+        if not any(plant.GetCollisionGeometriesForBody(body) for body in bodies):
+            plant.set_gravity_enabled(instance, False)
 
 
 def _add_render_scene(builder: DiagramBuilder, plant: MultibodyPlant, scenario: Scenario):
