@@ -334,7 +334,7 @@ class GraspPlanner:
         """Where the line between the fingers lies (``WristLook``): in the plane across
         them, or across ``normal`` (scaled (u, v, d)) where given; None when the hand or a
         side of its fingers is unseen."""
-        node, gripper, depth, finger = self._seen_hand(q, rgb, depth)
+        node, gripper, depth, finger = self.seen_hand(q, rgb, depth)
         if finger is None:
             return None
         opening = opening_vector(gripper, depth, finger)
@@ -346,7 +346,7 @@ class GraspPlanner:
         weight = float(np.linalg.norm(opening))
         return WristLook(cross_angle(opening, finger), weight, finger)
 
-    def _seen_hand(self, q: np.ndarray, rgb: np.ndarray, depth: np.ndarray, turned: bool = False):
+    def seen_hand(self, q: np.ndarray, rgb: np.ndarray, depth: np.ndarray, turned: bool = False):
         """The node of N_J (tips) nearest q (nearest in every joint but the wrist when the
         wrist is ``turned`` off the graph's range of it), the gripper segment, the depth read
         off silhouette edges, and the seen finger vector, its sense that node's (None if
@@ -425,7 +425,7 @@ class GraspPlanner:
         that node's stored finger vector; ``frozen`` does not move. None: the hand unseen."""
         if not len(self.n_j_tips) or not np.all(np.isfinite(goal)):
             return None
-        node, gripper, depth, finger = self._seen_hand(q, rgb, depth, turned)
+        node, gripper, depth, finger = self.seen_hand(q, rgb, depth, turned)
         centre = hand_centre(gripper, depth)
         if centre is None or finger is None:
             return None

@@ -17,7 +17,7 @@ import networkx as nx
 import numpy as np
 from pydrake.systems.framework import Context
 
-from pps_drake.agent.grasp import Grasping, GraspStep, Release
+from pps_drake.agent.grasp import Grasping, GraspStep, LookRetreat, Release
 from pps_drake.agent.grasp_planner import TargetView
 from pps_drake.agent.perception import (
     HAND_TOUCH_PX,
@@ -33,12 +33,13 @@ from pps_drake.perception.masks import (
     colour_like,
     connected_components,
     gripper_segment,
+    hand_centre,
     near,
     surface_fit,
     top_centre,
     without_depth_edges,
 )
-from pps_drake.planning.grasp import scaled
+from pps_drake.planning.grasp import scaled, tip_points
 from pps_drake.planning.place import (
     FLAT_RISE,
     PLACE_SHARE,
@@ -53,6 +54,7 @@ from pps_drake.planning.place import (
 from pps_drake.planning.wrist import surface_normal
 
 LIFT = 1.0  # finger vectors v_p above the place at which the carry ends and the hand rises to
+CARRY_TILT = 30.0  # degrees from the grasp's fingers within which the carry's nodes hold them
 LOWER_PX = 3.0  # scaled pixels: the lowering's steps aim at most this far
 BELOW = 0.5  # finger vectors under the place that the lowering aims at, until the block touches
 TOUCH_RISE = 0.005  # m: the held block's top this near the height it stood at, at the first
@@ -79,6 +81,16 @@ class Lower(PlaceStep):
 
     left: int
     phase: int
+
+
+@dataclass(frozen=True)
+class Lift(PlaceStep):
+    """One look of the lift after the grasp, straight up from where the hand closed, ``left``
+    looks left; then the look whether the block came with it, and the carry's plan, or the
+    way ``back`` (nodes)."""
+
+    left: int
+    back: tuple[int, ...]
 
 
 @dataclass(frozen=True)
@@ -109,16 +121,69 @@ class Placing(Grasping):
         robot = self.graph.cameras[self.depth_cameras[0]].robot[memory.node]
         return self._without_mark(memory, found, without_depth_edges(depth), robot)
 
+    def _retreat(self, memory: Memory) -> None:
+        """A place trial lifts the block straight up from where the hand closed (``_lift``)
+        instead of retreating along the path: the path's nodes may hold the hand tilted, and
+        a block held by its top turns with the hand and slips out."""
+        if memory.task.mode != "place" or not len(self._planner.n_j_tips):
+            super()._retreat(memory)  # without local models: back along the path
+            return
+        path = memory.grasp["plan"]["path"]
+        memory.queue[:0] = [Lift(SERVO_STEPS, tuple(reversed(path)))]
+
     def _after_retreat(self, memory: Memory, back: list[Move]) -> list[Step]:
         if memory.task.mode != "place":
             return super()._after_retreat(memory, back)
         return [PlanCarry(tuple(m.node for m in back))]
+
+    def _lift(self, step: Lift, memory: Memory, rgb, depth) -> None:
+        """One look of the lift: the hand's tip half brought LIFT finger vectors up the
+        table's normal from where the first look of the lift saw it, in eq.-4 steps of at
+        most LOWER_PX; near it, stalled or out of looks, the look after the retreat
+        (``grasp.LookRetreat``) and the carry's plan follow."""
+        record = memory.grasp.setdefault("place", {})
+        trace = record.setdefault("lift", [])
+        planner, q = self._planner, self._commanded(memory)
+        if "lift_goal" not in record:
+            seen = self._tip(q, rgb, depth)
+            up = self._up(memory)
+            if seen is None or up is None:
+                memory.queue[:0] = [LookRetreat(), PlanCarry(step.back)]
+                return
+            n_p = memory.grasp["plan"]["path"][-1]
+            lift = LIFT * float(np.linalg.norm(planner.fingers[n_p]))
+            record["lift_goal"] = (seen + lift * up).tolist()
+        goal = np.array(record["lift_goal"])
+        look = planner.servo(q, rgb, depth, goal, reach=LOWER_PX)
+        if look is not None:
+            trace.append(look.error)
+            stalled = len(trace) > SERVO_STALL and min(trace[-SERVO_STALL:]) >= min(
+                trace[:-SERVO_STALL]
+            )
+            if not (look.error < SERVO_DONE or step.left <= 0 or stalled):
+                memory.queue[:0] = [MoveQ(look.q_next), Lift(step.left - 1, step.back)]
+                return
+        memory.queue[:0] = [LookRetreat(), PlanCarry(step.back)]
+
+    def _tip(self, q, rgb, depth) -> np.ndarray | None:
+        """The hand's tip half as seen now (scaled (u, v, d)), None when unseen."""
+        _, gripper, depth, finger = self._planner.seen_hand(q, rgb, depth)
+        centre = hand_centre(gripper, depth)
+        if centre is None or finger is None:
+            return None
+        return scaled(tip_points(np.array(centre), finger), self._planner.k)
+
+    def _up(self, memory: Memory) -> np.ndarray | None:
+        """The table's normal at the target as the first look saw it (scaled (u, v, d))."""
+        return self._planner.surface_normal(memory.first_target)
 
     def _place_step(self, step: PlaceStep, memory: Memory, rgb, depth) -> bool:
         """Carries out a step of the carry and place; True when it takes time."""
         match step:
             case PlanCarry():
                 self._plan_carry(step.back, memory, rgb, depth)
+            case Lift():
+                self._lift(step, memory, rgb, depth)
             case Lower():
                 self._lower(step.left, step.phase, memory, rgb, depth)
             case LookPlaced():
@@ -217,7 +282,14 @@ class Placing(Grasping):
         goal = carry_goal(mark.centre, top, base, planner.k)
         n_p = memory.grasp["plan"]["path"][-1]
         lift = LIFT * float(np.linalg.norm(planner.fingers[n_p]))
-        lengths, paths = nx.single_source_dijkstra(planner.topology, memory.node, weight="weight")
+        level = set(range(self.graph.num_nodes))
+        if len(planner.n_j_tips):  # the fingers as seen, by the nearest local model's sense
+            _, _, _, finger = planner.seen_hand(self._commanded(memory), rgb, depth)
+            if finger is None:
+                return "the hand's fingers not seen"
+            level = self._level_nodes(scaled(finger, planner.k)) | {memory.node}
+        graph = planner.topology.subgraph(level)
+        lengths, paths = nx.single_source_dijkstra(graph, memory.node, weight="weight")
         over = goal + lift * at_mark
         above = carry_node(planner.tips, over, np.array(sorted(lengths)))
         if above is None:
@@ -233,6 +305,14 @@ class Placing(Grasping):
             top_goal=top_goal.tolist(),
         )
         return paths[above], [over, goal, goal - BELOW * lift / LIFT * at_mark]
+
+    def _level_nodes(self, finger: np.ndarray) -> set[int]:
+        """The nodes whose stored fingers point within CARRY_TILT of ``finger`` (scaled
+        (u, v, d)), the fingers as seen holding the block: the carry keeps to them, so that
+        the hand, and the block it holds by its top, turns little from how it grasped."""
+        fingers = self._planner.fingers
+        cos = (fingers @ finger) / (np.linalg.norm(fingers, axis=1) * np.linalg.norm(finger))
+        return set(np.flatnonzero(cos >= np.cos(np.radians(CARRY_TILT))).tolist())
 
     def _lower(self, left: int, phase: int, memory: Memory, rgb, depth) -> None:
         """One look of the lowering: first to LIFT over the place, until near it, stalled or
