@@ -3,10 +3,12 @@
 import json
 import subprocess
 import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
 
+import pps_drake
 from pps_drake.agent.knowledge import Knowledge, load_knowledge, save_knowledge
 from pps_drake.learning.features import SYNCHRONOUS, SYNCHRONOUS_COVER
 
@@ -423,3 +425,44 @@ def test_grasp_experiments_from_the_command_line(grasp_chain_graph, tmp_path):
     rerun = _experiment("grasp", *common, "--out", str(out), "--rerun", "0")
     assert rerun.returncode == 0, rerun.stderr
     assert "agrees with the logged trial" in rerun.stdout
+    # Experiment 3 (ours): carry and place, its results counted over every trial.
+    place = tmp_path / "e3"
+    result = _experiment("grasp-place", *common, "--trials", "2", "--out", str(place))
+    assert result.returncode == 0, result.stderr
+    results = json.loads((place / "results.json").read_text())
+    _check_schema(results, "grasp-place", ["grasp", "dropped", "place"])
+    assert results["trials"] == 2 and results["paper_experiment"] is None
+    records = [json.loads(line) for line in (place / "trials.jsonl").read_text().splitlines()[1:]]
+    assert all("mark_placement" in r and "place" in r["truth"] for r in records)
+    placed = sum(r["truth"]["place"] for r in records)
+    assert results["metrics"]["place"]["ground_truth"]["count"] == placed
+    carried = [r["truth"]["place_error_cm"] for r in records if r["truth"]["carried"]]
+    error = results["measures"]["place_error_cm"]
+    assert error["n"] == len(carried) == results["measures"]["carried"]["count"]
+    assert (place / "fig_place.png").stat().st_size > 0
+
+
+def test_grasp_place_needs_the_adopted_opening_and_a_mark_in_view(grasp_chain_graph, tmp_path):
+    """Bad input, refused before the first trial: an agent that has not practised grasping
+    is told which experiment comes first; a scenario's mark out of the camera's view is
+    refused by its key."""
+    agent = tmp_path / "agent.json"
+    common = ["--graph", str(grasp_chain_graph), "--agent", str(agent), "--seed", "3"]
+    result = _experiment("grasp-place", *common, "--out", str(tmp_path / "e3"))
+    assert result.returncode == 2 and "grasp-reach" in result.stderr
+    assert not (tmp_path / "e3" / "trials.jsonl").exists()
+    knowledge = Knowledge()
+    practice = {"seed": 3, "graph": "0" * 40, "out": str(tmp_path), "sources": []}
+    knowledge.grasp.update(practice=practice, opening=1.0)
+    save_knowledge(knowledge, agent)
+    # The grasp scenario with the mark off the table, behind the robot.
+    grasp_yaml = (Path(pps_drake.__file__).parent / "scenarios" / "grasp.yaml").read_text()
+    objects = "objects:\n  red_block: {x: 0.66, y: 0.30, yaw: 0.3}\n"
+    assert objects in grasp_yaml
+    away = tmp_path / "away.yaml"
+    away.write_text(grasp_yaml.replace(objects, objects + "  blue_mark: {x: -0.3, y: -0.9}\n"))
+    out = tmp_path / "f"
+    result = _experiment("grasp-place", *common, "--scenario", str(away), "--out", str(out))
+    assert result.returncode == 2, result.stderr
+    assert "objects.blue_mark" in result.stderr and "table top" in result.stderr
+    assert not (out / "trials.jsonl").exists()

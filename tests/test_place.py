@@ -12,7 +12,7 @@ from test_grasp_agent import BLOCK_HEIGHT, BLOCK_XY, _chain_graph
 from pps_drake.agent.knowledge import Knowledge
 from pps_drake.agent.state import Task
 from pps_drake.experiments.grasp_trial import GraspSetting
-from pps_drake.experiments.place_trial import run_place_trial
+from pps_drake.experiments.place_trial import MARK_APART, in_view, place_placements, run_place_trial
 from pps_drake.graph.pps_graph import PpsGraph
 from pps_drake.workcell.collision import FeasibilityChecker
 from pps_drake.workcell.scenario import LoadScenario, ObjectPlacement
@@ -88,3 +88,24 @@ def test_a_trial_without_a_grasp_carries_nothing():
     assert not record["perceived_grasp"] and record["place"]["why"] == "no grasp perceived"
     assert record["place"]["carry"] is None and not record["truth"]["carried"]
     assert not record["truth"]["place"] and record["end_iou"] is not None
+
+
+def test_the_experimenter_draws_marks_in_view_and_apart_from_the_block():
+    """``place_placements``: every mark it draws lies in the camera's view (its centre
+    projects inside the image) and 15 cm or more from the block; a given mark stays, the
+    block drawn apart from it."""
+    scenario = LoadScenario("grasp")
+    scenario.objects = {}
+    setting = _carry_setting(scenario, over_mark=0.01)
+    setting.lower, setting.upper = np.array([0.55, 0.1]), np.array([0.95, 0.75])
+    rng = np.random.default_rng(0)
+    for _ in range(20):
+        block, mark = place_placements(setting, rng)
+        assert np.hypot(block.x - mark.x, block.y - mark.y) >= MARK_APART
+        assert in_view(setting, mark)
+    fixed = ObjectPlacement(*MARK_XY)
+    for _ in range(5):
+        block, mark = place_placements(setting, rng, fixed)
+        assert mark is fixed and np.hypot(block.x - mark.x, block.y - mark.y) >= MARK_APART
+    assert in_view(setting, ObjectPlacement(0.8, 0.45))  # the table's middle
+    assert not in_view(setting, ObjectPlacement(1.6, 1.2))  # behind the camera

@@ -32,6 +32,7 @@ from pps_drake.experiments.results import ExperimentError, Identity, TrialLog, j
 from pps_drake.workcell.scenario import ObjectPlacement, Scenario, with_objects
 
 METHOD = "closed-loop"  # the grasp that begins the carry
+TABLE_HALF = (0.35, 0.55)  # m: half the table top's sides (pps_drake/data/table)
 
 
 def _run_one(task: Task, block: list[float], mark: list[float]) -> dict:
@@ -64,8 +65,18 @@ def fixed_mark(scenario: Scenario, source: str) -> tuple[Scenario, ObjectPlaceme
 
 
 def _check_mark(setting, mark: ObjectPlacement | None, source: str) -> None:
-    """A mark the scenario places is in the camera's view; refused by key otherwise."""
-    if mark is not None and not in_view(setting, mark):
+    """A mark the scenario places lies whole on the table top and in the camera's view;
+    refused by key otherwise."""
+    if mark is None:
+        return
+    x_table, y_table = setting.scenario.table_position
+    if abs(mark.x - x_table) > TABLE_HALF[0] - 0.04 or abs(mark.y - y_table) > TABLE_HALF[1] - 0.04:
+        raise ExperimentError(
+            f"{source}: key 'objects.{MARK}' at x={mark.x}, y={mark.y} does not lie whole on "
+            f"the table top (centred at x={x_table}, y={y_table}, {2 * TABLE_HALF[0]} x "
+            f"{2 * TABLE_HALF[1]} m); place it on the table, in the camera's view"
+        )
+    if not in_view(setting, mark):
         raise ExperimentError(
             f"{source}: key 'objects.{MARK}' at x={mark.x}, y={mark.y} lies outside the "
             "depth camera's view, where the agent cannot see it; place it on the table in "
