@@ -412,6 +412,9 @@ def test_grasp_experiments_from_the_command_line(grasp_chain_graph, tmp_path):
         assert first["ground_truth"]["count"] <= within["ground_truth"]["count"]
         assert first["paper"] is None and measures[f"{m}.attempts"]["n"] == 1
     assert measures["baseline.attempts"]["trials_by_attempts"]["1"] == 1
+    for key in ("duration_s", "path_rad", "stops"):  # issue 47's measures, every method
+        planned = [r for r in records if r["method"] == "baseline" and r["truth"]["planned"]]
+        assert measures[f"baseline.{key}"]["n"] == len(planned)
     landing = measures["cosine-jacobian.landing_error_cm"]
     cj = [r["truth"] for r in records if r["method"] == "cosine-jacobian" and r["truth"]["planned"]]
     assert landing["n"] == len(cj) and "cosine-servo.landing_error_cm" not in measures

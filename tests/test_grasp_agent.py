@@ -4,11 +4,12 @@ detects from its images and lets go of, judged against the plant's ground truth.
 import dataclasses
 
 import numpy as np
+import pytest
 from helpers import PAD_CENTRE_BEHIND_TIP, gripper_down_at, robot_plant
 
 from pps_drake.agent.knowledge import Knowledge
 from pps_drake.agent.perception import followed_hand
-from pps_drake.agent.state import Task
+from pps_drake.agent.state import JOINT_SPEED, Task
 from pps_drake.experiments.grasp_trial import TARGET, GraspSetting, run_grasp_trial
 from pps_drake.graph.percepts import PerceptRenderer
 from pps_drake.graph.pps_graph import CameraPercepts, GraphInfo, PpsGraph
@@ -94,6 +95,14 @@ def test_a_reflex_grasp_is_perceived_from_images_and_let_go():
     assert truth["grasp"] and truth["reach"] and not truth["palmar_bump"]
     assert any(TARGET in c["by"] for c in truth["closures"])
     assert truth["object_shift"] > 0.5 * truth["hand_shift"] > 0.04
+    # The experimenter's measures of the motion to the grasp: two edges with one rest
+    # between them (the agent settles at every node), their joint-space length.
+    q = setting.graph.q
+    edges = np.linalg.norm(q[1] - q[0]) + np.linalg.norm(q[2] - q[1])
+    motion = truth["motion"]
+    assert motion["stops"] == 1
+    assert motion["path_rad"] == pytest.approx(edges, rel=0.1)
+    assert motion["duration_s"] > edges / JOINT_SPEED
     # The agent: its reflex held the hand closed on something, and the object's mask
     # followed the hand.
     assert record["reflex_held"] and record["hand_closed"]

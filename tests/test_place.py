@@ -98,14 +98,14 @@ def test_the_experimenter_draws_marks_in_view_and_apart_from_the_block():
     scenario.objects = {}
     setting = _carry_setting(scenario, over_mark=0.01)
     setting.lower, setting.upper = np.array([0.55, 0.1]), np.array([0.95, 0.75])
-    rng = np.random.default_rng(0)
+    rng, mark_rng = np.random.default_rng(0), np.random.default_rng(1)
     for _ in range(20):
-        block, mark = place_placements(setting, rng)
+        block, mark = place_placements(setting, rng, mark_rng)
         assert np.hypot(block.x - mark.x, block.y - mark.y) >= MARK_APART
         assert in_view(setting, mark)
     fixed = ObjectPlacement(*MARK_XY)
     for _ in range(5):
-        block, mark = place_placements(setting, rng, fixed)
+        block, mark = place_placements(setting, rng, mark_rng, fixed)
         assert mark is fixed and np.hypot(block.x - mark.x, block.y - mark.y) >= MARK_APART
     assert in_view(setting, ObjectPlacement(0.8, 0.45))  # the table's middle
     assert not in_view(setting, ObjectPlacement(1.6, 1.2))  # behind the camera

@@ -295,7 +295,10 @@ class Placing(Grasping):
         if above is None:
             return "no node's hand seen over the mark"
         # Rises along the rays, read across the surface at either place (``height``).
-        standing = height(rise(first.mask, first.depth, surface), up)
+        standing = rise(first.mask, first.depth, surface)
+        if standing is None:
+            return "the block's height not seen"
+        standing = height(standing, up)
         top_goal = scaled(mark.centre, planner.k) + rise_at(mark.centre, top, base, planner.k)
         memory.grasp["place"].update(
             above=above,
@@ -330,9 +333,10 @@ class Placing(Grasping):
         goal = memory.servo_goals[phase]
         look = self._planner.servo(self._commanded(memory), rgb, depth, goal, reach=LOWER_PX)
         if look is not None:
-            row = {"phase": phase, "error": look.error, "seen": look.seen.tolist(), "top": top}
-            trace.append(row)
-            errors = [r["error"] for r in trace if r["phase"] == phase]
+            again = "hang" in record  # phase 0 again, towards goals moved by the hang
+            row = {"phase": phase, "again": again, "error": look.error, "seen": look.seen.tolist()}
+            trace.append(row | {"top": top})
+            errors = [r["error"] for r in trace if (r["phase"], r["again"]) == (phase, again)]
             stalled = len(errors) > SERVO_STALL and min(errors[-SERVO_STALL:]) >= min(
                 errors[:-SERVO_STALL]
             )

@@ -34,6 +34,7 @@ from pps_drake.experiments.grasp_outcomes import (
     attempts_summary,
     first_attempt,
     landing_summary,
+    motion_summary,
     practice_shift,
     practice_threshold,
     rates,
@@ -316,6 +317,8 @@ def run_methods(
             metrics[f"{m}.{key}"] = value
         metrics[f"{m}.grasp_first"] = first_attempt(rs, thresholds)
         measures[f"{m}.attempts"] = attempts_summary(rs)
+        for key, value in motion_summary(rs).items():
+            measures[f"{m}.{key}"] = value
         if BY_NAME[m].final_move == "jacobian":  # only eq. 4's off-graph move is checked
             struck = sum(r["truth"]["struck_table"] for r in rs)
             metrics[f"{m}.struck_table"] = metric(struck, len(rs))

@@ -133,3 +133,23 @@ def practice_shift(records: list[dict]) -> tuple[float | None, str]:
         f"log shifts: low {low.mean:.2f} ± {low.std:.2f} (n={low.count}), "
         f"high {high.mean:.2f} ± {high.std:.2f} (n={high.count})",
     )
+
+
+MOTION = ("duration_s", "path_rad", "stops")
+
+
+def motion_summary(records: list[dict]) -> dict:
+    """The experimenter's measures of the arm's motion from its first move to the grasp or
+    the final move's end (``grasp_trial._Watcher.motion``), over the trials that planned
+    one: per measure, the median, quartiles and n."""
+    rows = [r["truth"]["motion"] for r in records if r["truth"].get("motion")]
+    out = {}
+    for key in MOTION:
+        values = [m[key] for m in rows if m.get(key) is not None]
+        q25, q50, q75 = np.percentile(values, [25, 50, 75]) if values else (None,) * 3
+        out[key] = {
+            "n": len(values),
+            "median": None if q50 is None else float(q50),
+            "quartiles": None if q25 is None else [float(q25), float(q75)],
+        }
+    return out

@@ -32,6 +32,7 @@ from pps_drake.experiments.results import ExperimentError, Identity, TrialLog, j
 from pps_drake.workcell.scenario import ObjectPlacement, Scenario, with_objects
 
 METHOD = "closed-loop"  # the grasp that begins the carry
+MARK_DRAWS = 3  # the mark's generator: (seed, trial, MARK_DRAWS)
 TABLE_HALF = (0.35, 0.55)  # m: half the table top's sides (pps_drake/data/table)
 
 
@@ -46,7 +47,9 @@ def _run_one(task: Task, block: list[float], mark: list[float]) -> dict:
 
 
 def _placements(seed: int, t: int, setting, mark) -> tuple[list[float], list[float]]:
-    block, mark = place_placements(setting, np.random.default_rng([seed, t]), mark)
+    """Trial t's block as Experiment 2's trial t (its generator), the mark from its own."""
+    rngs = np.random.default_rng([seed, t]), np.random.default_rng([seed, t, MARK_DRAWS])
+    block, mark = place_placements(setting, *rngs, mark)
     return [block.x, block.y, block.yaw], [mark.x, mark.y]
 
 

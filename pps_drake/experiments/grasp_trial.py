@@ -29,6 +29,7 @@ from pps_drake.graph.pps_graph import PpsGraph
 from pps_drake.workcell.collision import FeasibilityChecker
 from pps_drake.workcell.experimenter import fingertip_positions, robot_plant, touches_robot
 from pps_drake.workcell.scenario import ObjectPlacement, Scenario
+from pps_drake.workcell.workcell import ROBOT
 
 TARGET = "red_block"  # the grasp scenario's target: the paper's block with a main axis
 HELD_TOLERANCE = 0.03  # m: a held object's centre keeps its place in the hand through the retreat
@@ -38,6 +39,8 @@ NEAR_TABLE = 0.10  # m: nodes whose fingertips are this near the table top make 
 MIN_REGION_NODES = 10  # ... or, in a graph with fewer of them, its lowest nodes over the table
 PHASE_TIMEOUT = 240.0  # s of simulated time for one phase of a trial
 PHASES = ("arrived", "retreated", "done")
+STOP_SPEED = 0.02  # rad/s: the arm at rest, its fastest joint slower than this ...
+STOP_TIME = 0.1  # s: ... for this long: a stop
 
 
 @dataclass
@@ -130,8 +133,41 @@ class _Watcher:
                         self.p_BC = inspector.GetPoseInFrame(geometry).translation()
         self.closures: list[dict] = []
         self._was_closed = False
+        self._robot = plant.GetModelInstanceByName(ROBOT)
+        self._q: np.ndarray | None = None
+        self._moved_at: float | None = None  # when the arm first moved
+        self._rest_since: float | None = None
+        self.path_rad = 0.0
+        self.stops = 0
+
+    def motion(self, t: float) -> dict:
+        """The arm's motion so far, as the experimenter measures it (issue 47's measures):
+        the time since it first moved, its joint-space path length, and how often it came
+        to rest (STOP_SPEED, STOP_TIME) on the way."""
+        duration = None if self._moved_at is None else t - self._moved_at
+        resting = self._rest_since is not None and t - self._rest_since >= STOP_TIME
+        stops = self.stops - int(resting)  # a rest that lasts till now is at the target
+        return {"duration_s": duration, "path_rad": self.path_rad, "stops": stops}
+
+    def _follow_arm(self, t: float) -> None:
+        plant, context = self.world.plant, self.world.plant_context
+        q = plant.GetPositions(context, self._robot)[:7]
+        speed = float(np.abs(plant.GetVelocities(context, self._robot)[:7]).max())
+        if self._q is not None:
+            self.path_rad += float(np.linalg.norm(q - self._q))
+        self._q = q
+        if speed >= STOP_SPEED:
+            if self._moved_at is None:
+                self._moved_at = t
+            self._rest_since = None
+        elif self._moved_at is not None and self._rest_since is None:
+            self._rest_since = t
+        elif self._rest_since is not None and t - self._rest_since >= STOP_TIME:
+            self.stops += 1
+            self._rest_since = float("inf")  # counted; a new stop needs motion first
 
     def check(self, context) -> None:
+        self._follow_arm(context.get_time())
         closed = self.reflex.GetOutputPort("closed").Eval(self.reflex.GetMyContextFromRoot(context))
         if closed[0] > 0.5 and not self._was_closed:
             query = self.query.Eval(self.world.workcell.GetMyContextFromRoot(context))
@@ -180,6 +216,7 @@ class SimulatedTrial:
     watcher: _Watcher
     frames: dict
     passed: int  # the sync points the agent passed
+    motions: dict  # the arm's motion up to each snapshot (``_Watcher.motion``)
 
 
 def simulate_trial(
@@ -196,10 +233,11 @@ def simulate_trial(
     world = trial_world(setting.scenario, setting.graph, knowledge, task, objects, setting.home)
     watcher = _Watcher(world, target)
     gripper = world.plant.GetBodyByName("left_gripper")
-    frames = {}
+    frames, motions = {}, {}
 
     def snapshot(phase: str) -> None:
         context = world.plant_context
+        motions[phase] = watcher.motion(context.get_time())
         frames[phase] = (
             world.poses()[target],
             world.plant.EvalBodyPoseInWorld(context, gripper),
@@ -217,7 +255,7 @@ def simulate_trial(
     if not done:
         _run_phase(world, watcher, 99)
     snapshot("done")
-    return SimulatedTrial(world, watcher, frames, int(world.status().syncs))
+    return SimulatedTrial(world, watcher, frames, int(world.status().syncs), motions)
 
 
 def grasp_record(
@@ -228,6 +266,8 @@ def grasp_record(
     plan = record.get("plan")
     watcher = trial.watcher
     record["truth"] = _judge(setting, trial.frames, watcher, plan, watcher.p_BC)
+    if "arrived" in trial.motions and plan is not None:  # to the grasp or the final move's end
+        record["truth"]["motion"] = trial.motions["arrived"]
     record["placement"] = [placement.x, placement.y, placement.yaw]
     record["opening"] = task.opening
     record["method"] = task.method

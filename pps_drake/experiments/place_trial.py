@@ -15,7 +15,6 @@ import numpy as np
 from pps_drake.agent.knowledge import Knowledge
 from pps_drake.agent.state import Task
 from pps_drake.experiments.grasp_trial import (
-    HELD_TOLERANCE,
     GraspSetting,
     grasp_placement,
     grasp_record,
@@ -28,6 +27,8 @@ from pps_drake.workcell.scenario import ObjectPlacement
 MARK = "blue_mark"  # the flat disc (pps_drake/data/objects/blue_mark.sdf), 8 cm across
 MARK_APART = 0.15  # m: the mark's centre at least this far from the block's
 PLACE_TOLERANCE = 0.03  # m: a placed block's centre lies this near the mark's, seen from above
+DROP_DISTANCE = 0.06  # m: a held block's centre lies nearer the fingertips (held by its top,
+# 1.5-4 cm); one farther has left the hand
 UPRIGHT_DEG = 10.0  # a placed block stands within this of upright
 AT_REST = 0.02  # m/s: a placed block moves slower than this at the end
 SETTLE = 1.0  # s the experimenter waits after the agent is done before judging the place
@@ -35,24 +36,30 @@ PHASES = ("arrived", "retreated", "lowered")  # the agent's sync points in a pla
 
 
 def place_placements(
-    setting: GraspSetting, rng: np.random.Generator, mark: ObjectPlacement | None = None
+    setting: GraspSetting,
+    rng: np.random.Generator,
+    mark_rng: np.random.Generator,
+    mark: ObjectPlacement | None = None,
 ) -> tuple[ObjectPlacement, ObjectPlacement]:
-    """The block as a grasp trial places it (``grasp_placement``), then the mark uniform in
-    the same region, MARK_APART or more from the block and in the camera's view; a ``mark``
-    given (the scenario's) stays, and the block is drawn again until it lies apart."""
+    """The block as a grasp trial places it from ``rng`` (``grasp_placement``: with the
+    same generator, where Experiment 2's trial puts it), then the mark uniform in the same
+    region from ``mark_rng``, MARK_APART or more from the block and in the camera's view.
+    A ``mark`` given (the scenario's) stays, and the block is drawn again until it lies
+    apart from it."""
+    block = grasp_placement(setting, rng)
     for _ in range(1000):
-        block = grasp_placement(setting, rng)
         if mark is not None:
             if np.hypot(mark.x - block.x, mark.y - block.y) >= MARK_APART:
                 return block, mark
+            block = grasp_placement(setting, rng)
             continue
-        x, y = rng.uniform(setting.lower, setting.upper)
+        x, y = mark_rng.uniform(setting.lower, setting.upper)
         drawn = ObjectPlacement(x=float(x), y=float(y), yaw=0.0)
         if np.hypot(x - block.x, y - block.y) >= MARK_APART and in_view(setting, drawn):
             return block, drawn
     raise ExperimentError(
-        f"no placement of the block found {100 * MARK_APART:.0f} cm or more from the mark "
-        f"in the placement region {setting.region()}"
+        f"no placement of the block and the mark found {100 * MARK_APART:.0f} cm or more "
+        f"apart in the placement region {setting.region()}"
     )
 
 
@@ -105,12 +112,12 @@ def run_place_trial(
 
 def place_truth(frames: dict, p_BC: np.ndarray, X_mark, speed: float, grasp_truth: dict) -> dict:
     """The experimenter's account of the carry and place: ``carried`` (the agent lowered the
-    block, a sync point it passes only after a carry), ``dropped`` (a grasp carried whose
-    block's centre had left its place in the hand, HELD_TOLERANCE, by the end of the
-    lowering, before the agent let go), ``place`` (at the end the block at rest, upright,
-    its centre within PLACE_TOLERANCE of the mark's seen from above, SETTLE after the
-    agent was done: ``frames["settled"]``) and the distance ``place_error_cm`` between those
-    centres."""
+    block, a sync point it passes only after a carry), ``dropped`` (a carried grasp whose
+    block had left the hand by the end of the lowering, before the agent let go: its centre
+    more than DROP_DISTANCE from the fingertips), ``place`` (a carried grasp, and SETTLE
+    after the agent was done, ``frames["settled"]``, the block at rest, upright, its centre
+    within PLACE_TOLERANCE of the mark's seen from above) and the distance
+    ``place_error_cm`` between those centres."""
     X_end = frames["settled"][0]
     centre = X_end @ p_BC
     error = float(np.linalg.norm(centre[:2] - X_mark.translation()[:2]))
@@ -124,14 +131,17 @@ def place_truth(frames: dict, p_BC: np.ndarray, X_mark, speed: float, grasp_trut
             "pose_lowered": pose_to_list(X_l),
             "hand_lowered": pose_to_list(X_WG_l),
         }
-    if carried and grasp_truth.get("grasp"):
-        (X_r, X_WG_r, _), (X_l, X_WG_l, _) = frames["retreated"], frames["lowered"]
-        p_r, p_l = X_WG_r.inverse() @ (X_r @ p_BC), X_WG_l.inverse() @ (X_l @ p_BC)
-        dropped = bool(np.linalg.norm(p_l - p_r) > HELD_TOLERANCE)
+    held = carried and bool(grasp_truth.get("grasp"))  # the carry began with a grasp
+    if held:
+        X_l, X_WG_l, _ = frames["lowered"]
+        from_tips = float(np.linalg.norm(X_WG_l.inverse() @ (X_l @ p_BC)))
+        lowered["held_distance_cm"] = 100 * from_tips
+        dropped = from_tips > DROP_DISTANCE
+    stands = error <= PLACE_TOLERANCE and tilt <= UPRIGHT_DEG and speed < AT_REST
     return {
         "carried": carried,
         "dropped": dropped,
-        "place": bool(error <= PLACE_TOLERANCE and tilt <= UPRIGHT_DEG and speed < AT_REST),
+        "place": bool(held and stands),
         "place_error_cm": 100 * error,
         "place_tilt_deg": tilt,
         "place_speed": speed,

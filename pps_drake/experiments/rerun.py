@@ -179,11 +179,19 @@ def check_record_path(path: Path, option: str, given) -> None:
         )
 
 
+def _same(logged, fresh) -> bool:
+    """Whether a re-run's value agrees with the logged one; of a dict, on the keys the log
+    has (a log written before a measure was recorded does not say, ``truth.motion``)."""
+    if isinstance(logged, dict) and isinstance(fresh, dict) and set(logged) <= set(fresh):
+        return all(_same(v, fresh[k]) for k, v in logged.items())
+    return logged == fresh
+
+
 def _write(path: Path, index: int, logged: dict, record: dict, keys) -> tuple[Path, bool]:
     """The re-run's record and whether it agrees on ``keys``, written to ``path``."""
     logged = json.loads(json.dumps(logged))
     fresh = json.loads(json.dumps(record, default=str))
-    agree = all(logged.get(k) == fresh.get(k) for k in keys)
+    agree = all(_same(logged.get(k), fresh.get(k)) for k in keys)
     path = write_json(
         path,
         dict(zip(RECORD_KEYS, (index, list(keys), agree, record), strict=True)),
