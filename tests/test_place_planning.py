@@ -65,3 +65,11 @@ def test_on_mark_holds_within_the_share_of_the_marks_seen_extent_an_ellipse_too(
     assert p.on_mark(np.array([20.0, 22.0]), mark)  # 0.5 of the way up
     assert not p.on_mark(np.array([20.0, 24.0]), mark)  # at its rim
     assert not p.on_mark(np.array([20.0, 20.0]), np.zeros((40, 40), bool))  # no mark seen
+
+
+def test_the_level_nodes_point_their_fingers_within_the_tilt_of_the_fingers_held():
+    tilt = np.radians([0.0, 20.0, 40.0, 90.0])
+    fingers = np.column_stack([np.sin(tilt), np.cos(tilt), np.zeros(4)]) * 10
+    fingers = np.vstack([fingers, [np.nan] * 3, [0.0, -10.0, 0.0]])  # unseen; pointing back
+    assert p.level_nodes(fingers, np.array([0.0, 3.0, 0.0]), 30.0).tolist() == [0, 1]
+    assert p.level_nodes(fingers, np.array([0.0, 3.0, 0.0]), 45.0).tolist() == [0, 1, 2]

@@ -47,6 +47,7 @@ from pps_drake.planning.place import (
     carry_goal,
     carry_node,
     height,
+    level_nodes,
     mark_share,
     rise,
     rise_at,
@@ -313,9 +314,7 @@ class Placing(Grasping):
         """The nodes whose stored fingers point within CARRY_TILT of ``finger`` (scaled
         (u, v, d)), the fingers as seen holding the block: the carry keeps to them, so that
         the hand, and the block it holds by its top, turns little from how it grasped."""
-        fingers = self._planner.fingers
-        cos = (fingers @ finger) / (np.linalg.norm(fingers, axis=1) * np.linalg.norm(finger))
-        return set(np.flatnonzero(cos >= np.cos(np.radians(CARRY_TILT))).tolist())
+        return set(level_nodes(self._planner.fingers, finger, CARRY_TILT).tolist())
 
     def _lower(self, left: int, phase: int, memory: Memory, rgb, depth) -> None:
         """One look of the lowering: first to LIFT over the place, until near it, stalled or

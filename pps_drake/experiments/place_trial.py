@@ -114,7 +114,7 @@ def place_truth(frames: dict, p_BC: np.ndarray, X_mark, speed: float, grasp_trut
     """The experimenter's account of the carry and place: ``carried`` (the agent lowered the
     block, a sync point it passes only after a carry), ``dropped`` (a carried grasp whose
     block had left the hand by the end of the lowering, before the agent let go: its centre
-    more than DROP_DISTANCE from the fingertips), ``place`` (a carried grasp, and SETTLE
+    more than DROP_DISTANCE from the fingertips), ``place`` (a carried grasp not dropped, and SETTLE
     after the agent was done, ``frames["settled"]``, the block at rest, upright, its centre
     within PLACE_TOLERANCE of the mark's seen from above) and the distance
     ``place_error_cm`` between those centres."""
@@ -141,7 +141,7 @@ def place_truth(frames: dict, p_BC: np.ndarray, X_mark, speed: float, grasp_trut
     return {
         "carried": carried,
         "dropped": dropped,
-        "place": bool(held and stands),
+        "place": bool(held and not dropped and stands),
         "place_error_cm": 100 * error,
         "place_tilt_deg": tilt,
         "place_speed": speed,

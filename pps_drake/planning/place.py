@@ -71,6 +71,17 @@ def carry_goal(mark: np.ndarray, top: np.ndarray, base: np.ndarray, k: float) ->
     return scaled(mark, k) + rise_at(mark, top, base, k) / 2
 
 
+def level_nodes(fingers: np.ndarray, finger: np.ndarray, tilt_deg: float) -> np.ndarray:
+    """The nodes (ascending) whose finger vectors (``fingers``, (N, 3) scaled (u, v, d))
+    point within ``tilt_deg`` of ``finger``; a node whose finger vector is not seen is none
+    of them."""
+    fingers = np.asarray(fingers, float)
+    norms = np.linalg.norm(fingers, axis=1) * np.linalg.norm(finger)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        cos = (fingers @ np.asarray(finger, float)) / norms
+    return np.flatnonzero(cos >= np.cos(np.radians(tilt_deg)))
+
+
 def carry_node(tips: np.ndarray, goal: np.ndarray, nodes: np.ndarray) -> int | None:
     """The node of ``nodes`` whose stored tip half (``tips``, scaled (u, v, d) per node) lies
     nearest ``goal``; None when none has a tip half seen."""
