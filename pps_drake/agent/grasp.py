@@ -303,7 +303,8 @@ class Grasping(Servoing):
         is (a hand still at n_p, stopped there by a beam break, would not move at all), then
         the look, the release and the way back to the start."""
         path = memory.grasp["plan"]["path"]  # queued only after a plan
-        k = self._retreat_index(memory, path)
+        centres = self.graph.cameras[self.depth_cameras[0]].hand_centre
+        k = retreat_index(centres[path, :2], memory.target.centre[:2])
         if memory.q is None and memory.node == path[-1]:
             k = min(k, max(len(path) - 2, 0))
         back = [Move(n) for n in reversed(path[:k])]
@@ -312,11 +313,6 @@ class Grasping(Servoing):
             LookRetreat(),
             *self._after_retreat(memory, back),
         ]
-
-    def _retreat_index(self, memory: Memory, path: list[int]) -> int:
-        """Where along ``path`` the retreat ends (``retreat_index``)."""
-        centres = self.graph.cameras[self.depth_cameras[0]].hand_centre
-        return retreat_index(centres[path, :2], memory.target.centre[:2])
 
     def _after_retreat(self, memory: Memory, back: list[Move]) -> list[Step]:
         """What follows the look after the retreat: let go, go ``back`` to the start along

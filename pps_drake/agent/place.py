@@ -147,7 +147,7 @@ class Placing(Grasping):
         planner, q = self._planner, self._commanded(memory)
         if "lift_goal" not in record:
             seen = self._tip(q, rgb, depth)
-            up = self._up(memory)
+            up = planner.surface_normal(memory.first_target)  # the table's, at the target
             if seen is None or up is None:
                 memory.queue[:0] = [LookRetreat(), PlanCarry(step.back)]
                 return
@@ -173,10 +173,6 @@ class Placing(Grasping):
         if centre is None or finger is None:
             return None
         return scaled(tip_points(np.array(centre), finger), self._planner.k)
-
-    def _up(self, memory: Memory) -> np.ndarray | None:
-        """The table's normal at the target as the first look saw it (scaled (u, v, d))."""
-        return self._planner.surface_normal(memory.first_target)
 
     def _place_step(self, step: PlaceStep, memory: Memory, rgb, depth) -> bool:
         """Carries out a step of the carry and place; True when it takes time."""
