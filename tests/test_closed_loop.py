@@ -5,8 +5,9 @@ import numpy as np
 from helpers import fingertip_positions, gripper_down_at, robot_plant
 from test_grasp_agent import BLOCK_HEIGHT, BLOCK_XY, _chain_graph
 
-from pps_drake.agent.grasp_planner import CLEAR_PX, GraspPlanner, TargetView
+from pps_drake.agent.grasp_planner import CLEAR_PX, GraspPlanner
 from pps_drake.agent.knowledge import Knowledge
+from pps_drake.agent.looks import TargetView
 from pps_drake.agent.perception import refind_target, segment, target_moved
 from pps_drake.agent.state import DECISION_PERIOD, Task
 from pps_drake.experiments.grasp_trial import TARGET, GraspSetting, run_grasp_trial

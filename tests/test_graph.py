@@ -419,7 +419,7 @@ def test_the_grasp_scenario_builds_its_own_graph_by_default(tmp_path):
     """`build-graph --scenario grasp` with no other flags takes the scenario's graph
     (radius edges, hand near surfaces, no swept regions); flags override it."""
     from pps_drake.graph.build import for_scenario
-    from pps_drake.planning.grasp import jacobian_nodes
+    from pps_drake.planning.jacobian import jacobian_nodes
 
     grasp = LoadScenario("grasp")
     settings = for_scenario(grasp)

@@ -1,4 +1,4 @@
-"""Grasp planning (grasp paper §IV, §V.B–D, eqs. 1–4) on hand-made arrays."""
+"""Grasp planning (grasp paper §IV, §V.B–D, eqs. 1–4) and the local Jacobian on hand-made arrays."""
 
 from __future__ import annotations
 
@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from pps_drake.planning import grasp as g
+from pps_drake.planning import jacobian as jac
 
 R2, R5 = math.sqrt(2), math.sqrt(5)
 
@@ -137,19 +138,19 @@ def test_local_jacobian_recovers_map():
     rng = np.random.default_rng(0)
     J = rng.normal(size=(7, 3))
     dQ = rng.normal(scale=0.1, size=(10, 7))
-    np.testing.assert_allclose(g.local_jacobian(dQ, dQ @ J), J, atol=1e-10)
-    noisy = g.local_jacobian(dQ, dQ @ J + rng.normal(scale=1e-4, size=(10, 3)))
+    np.testing.assert_allclose(jac.local_jacobian(dQ, dQ @ J), J, atol=1e-10)
+    noisy = jac.local_jacobian(dQ, dQ @ J + rng.normal(scale=1e-4, size=(10, 3)))
     assert not np.allclose(noisy, J, atol=1e-8) and np.allclose(noisy, J, atol=0.05)
     with pytest.raises(ValueError, match="m = 6"):
-        g.local_jacobian(dQ[:6], dQ[:6] @ J)
+        jac.local_jacobian(dQ[:6], dQ[:6] @ J)
     bad = dQ @ J
     bad[3, 1] = np.nan
     with pytest.raises(ValueError):
-        g.local_jacobian(dQ, bad)
+        jac.local_jacobian(dQ, bad)
     flat = dQ.copy()
     flat[:, 6] = flat[:, 5]
     with pytest.raises(ValueError, match="rank"):
-        g.local_jacobian(flat, flat @ J)
+        jac.local_jacobian(flat, flat @ J)
 
 
 def test_node_jacobian_and_n_j():
@@ -159,12 +160,12 @@ def test_node_jacobian_and_n_j():
     centres = q @ J + 5.0
     centres[5] = np.nan
     adj = {0: range(1, 12), 1: [0, 2, 3, 4, 5, 6, 7], 2: [0, 1, 3, 4, 6, 7, 8], 5: range(12)}
-    np.testing.assert_allclose(g.node_jacobian(q, centres, 0, adj[0]), J, atol=1e-10)
+    np.testing.assert_allclose(jac.node_jacobian(q, centres, 0, adj[0]), J, atol=1e-10)
     with pytest.raises(ValueError, match="m = 6"):  # node 5 has no centre, so 6 remain
-        g.node_jacobian(q, centres, 1, adj[1])
+        jac.node_jacobian(q, centres, 1, adj[1])
     with pytest.raises(ValueError):
-        g.node_jacobian(q, centres, 5, adj[5])
-    assert g.jacobian_nodes(q, centres, lambda i: adj.get(i, [0]), 12).tolist() == [0, 2]
+        jac.node_jacobian(q, centres, 5, adj[5])
+    assert jac.jacobian_nodes(q, centres, lambda i: adj.get(i, [0]), 12).tolist() == [0, 2]
 
 
 def test_jacobian_error_ratio_is_zero_for_a_linear_hand_and_grows_with_curvature():
@@ -173,36 +174,100 @@ def test_jacobian_error_ratio_is_zero_for_a_linear_hand_and_grows_with_curvature
     q = rng.normal(scale=0.3, size=(40, 7))
     everyone = {i: [j for j in range(40) if j != i] for i in range(40)}
     linear = q @ J
-    assert g.jacobian_error_ratio(q, linear, range(40), everyone) == pytest.approx(0, abs=1e-9)
+    assert jac.jacobian_error_ratio(q, linear, range(40), everyone) == pytest.approx(0, abs=1e-9)
     # A hand that moves as a curve of q: the nearest neighbour's prediction errs, the more the
     # farther apart the neighbourhood.
     ratios = [
-        g.jacobian_error_ratio(s * q, np.sin(3 * s * q) @ J, range(40), everyone)
+        jac.jacobian_error_ratio(s * q, np.sin(3 * s * q) @ J, range(40), everyone)
         for s in (0.2, 1.0)
     ]
     assert 0 < ratios[0] < 0.1 < ratios[1]
     # Too few neighbours (7 leave 6 to fit Ĵ once one is held out) or no centre: undefined.
     few = {i: [j for j in range(8) if j != i] for i in range(8)}
-    assert math.isnan(g.jacobian_error_ratio(q[:8], linear[:8], range(8), few))
+    assert math.isnan(jac.jacobian_error_ratio(q[:8], linear[:8], range(8), few))
     unseen = linear.copy()
     unseen[:] = np.nan
-    assert math.isnan(g.jacobian_error_ratio(q, unseen, range(40), everyone))
+    assert math.isnan(jac.jacobian_error_ratio(q, unseen, range(40), everyone))
 
 
 def test_jacobian_target_eq4():
     rng = np.random.default_rng(3)
     J = rng.normal(size=(7, 3))
     q_p, v_pt = rng.normal(size=7), np.array([0.3, -0.2, 0.5])
-    dq = g.jacobian_target(q_p, v_pt, J) - q_p
+    dq = jac.jacobian_target(q_p, v_pt, J) - q_p
     np.testing.assert_allclose(dq @ J, v_pt, atol=1e-12)
     z = np.linalg.svd(J)[0][:, 3:].T  # rows z with z J = 0: other solutions dq + z
     np.testing.assert_allclose(z @ J, 0, atol=1e-12)
     np.testing.assert_allclose(z @ dq, 0, atol=1e-12)  # so dq is the minimum-norm one
     assert all(np.linalg.norm(dq + r) > np.linalg.norm(dq) for r in z)
     lo, hi = q_p - 0.01, q_p + 0.01
-    clipped = g.jacobian_target(q_p, v_pt, J, lo, hi)
+    clipped = jac.jacobian_target(q_p, v_pt, J, lo, hi)
     np.testing.assert_allclose(clipped, np.clip(q_p + dq, lo, hi))
     assert np.all(clipped >= lo) and np.all(clipped <= hi) and np.any(clipped == hi)
+
+
+def _curved_hand(q: np.ndarray, J: np.ndarray) -> np.ndarray:
+    """A hand point that moves as a curve of the configuration, as a real arm's does."""
+    return np.sin(q) @ J
+
+
+def test_local_models_predict_off_the_graph_and_refine_eq4():
+    rng = np.random.default_rng(5)
+    J = rng.normal(size=(7, 3))
+    q = rng.uniform(-1, 1, size=(400, 7))
+    points = _curved_hand(q, J)
+    gaps = np.linalg.norm(q[:, None] - q[None], axis=2)
+    neighbours = {i: np.flatnonzero((gaps[i] < 1.2) & (gaps[i] > 0)) for i in range(400)}
+    nodes = jac.jacobian_nodes(q, points, neighbours, 400)
+    assert len(nodes) > 300
+    # A linear hand: every node's model is exact, so the blend is too and one step lands.
+    linear = jac.LocalModels(q, q @ J, nodes, neighbours)
+    x, c_t = rng.uniform(-0.5, 0.5, 7), np.array([0.2, -0.1, 0.3])
+    c, J_x = linear.predict(x)
+    np.testing.assert_allclose(c, x @ J, atol=1e-9)
+    np.testing.assert_allclose(J_x, J, atol=1e-9)
+    np.testing.assert_allclose(linear.refine(x, c_t) @ J, c_t, atol=1e-9)
+    # A curved hand: eq. 4 from a node misses where the node's model bends away; one step
+    # of the models nearest where it landed comes closer, for most targets.
+    models = jac.LocalModels(q, points, nodes, neighbours)
+    misses = []
+    for _ in range(30):
+        n_p = int(rng.choice(nodes))
+        c_t = points[n_p] + rng.normal(scale=1.5, size=3)
+        x = jac.jacobian_target(q[n_p], c_t - points[n_p], models.jacobian(n_p))
+        refined = models.refine(x, c_t)
+        misses.append([np.linalg.norm(_curved_hand(y, J) - c_t) for y in (x, refined)])
+    misses = np.array(misses)
+    before, after = np.median(misses, axis=0)
+    assert after < 0.95 * before and np.mean(misses[:, 1] < misses[:, 0]) > 0.6
+    # The nearest nodes first, their distances with them; the bounds clip the step.
+    near, dist = models.nearest(q[nodes[3]], 3)
+    assert near[0] == nodes[3] and dist[0] == 0 and np.all(np.diff(dist) >= 0)
+    lo, hi = q.min(axis=0), q.max(axis=0)
+    bounded = jac.LocalModels(q, points, nodes, neighbours, lo, hi)
+    far = bounded.refine(q[nodes[0]], points[nodes[0]] + 50.0)
+    assert np.all(far >= lo) and np.all(far <= hi)
+    with pytest.raises(ValueError, match="N_J is empty"):
+        jac.LocalModels(q, points, np.array([], int), neighbours)
+
+
+def test_a_posture_is_drawn_towards_in_the_null_space_alone():
+    rng = np.random.default_rng(6)
+    J = rng.normal(size=(7, 3))
+    dq = rng.normal(size=7)
+    inside = jac.null_space(J, dq)
+    np.testing.assert_allclose(inside @ J, 0, atol=1e-12)  # no change of the hand's point
+    np.testing.assert_allclose(jac.null_space(J, inside), inside, atol=1e-12)  # a projection
+    assert 0 < np.linalg.norm(inside) < np.linalg.norm(dq)
+    q, seen, c_t = rng.normal(size=7), np.zeros(3), np.array([0.3, -0.2, 0.1])
+    posture = q + rng.normal(size=7)
+    plain = jac.servo_step(q, seen, c_t, J, 0.5, 10.0)
+    drawn = jac.servo_step(q, seen, c_t, J, 0.5, 10.0, posture=posture)
+    # The hand's point moves as before; the arm comes nearer the posture.
+    np.testing.assert_allclose((drawn - q) @ J, (plain - q) @ J, atol=1e-12)
+    assert np.linalg.norm(drawn - posture) < np.linalg.norm(plain - posture)
+    capped = jac.servo_step(q, seen, c_t, J, 0.5, 0.05, posture=posture)
+    assert np.linalg.norm(capped - q) == pytest.approx(0.05)
 
 
 def test_tip_points_lie_half_a_finger_vector_ahead():
@@ -228,27 +293,27 @@ def test_servo_steps_converge_where_one_eq4_step_misses():
     q0 = np.zeros(7)
     J = A + np.diag([3.0, 3.0, 3.0, 0, 0, 0, 0])[:, :3]  # the true Jacobian at q0
     goal = seen(q0) + np.array([6.0, -4.0, 3.0])
-    once = g.jacobian_target(q0, goal - seen(q0), J)
+    once = jac.jacobian_target(q0, goal - seen(q0), J)
     assert np.linalg.norm(seen(once) - goal) > 0.5
     q = q0
     for _ in range(30):
-        q = g.servo_step(q, seen(q), goal, J, gain=0.5, cap=1.0)
+        q = jac.servo_step(q, seen(q), goal, J, gain=0.5, cap=1.0)
     assert np.linalg.norm(seen(q) - goal) < 0.05
 
 
 def test_servo_step_is_capped_and_clipped():
     J = np.eye(7)[:, :3]
     far = np.array([10.0, 0, 0])
-    q = g.servo_step(np.zeros(7), np.zeros(3), far, J, gain=1.0, cap=0.2)
+    q = jac.servo_step(np.zeros(7), np.zeros(3), far, J, gain=1.0, cap=0.2)
     assert np.linalg.norm(q) == pytest.approx(0.2) and q[0] == pytest.approx(0.2)
-    q = g.servo_step(np.zeros(7), np.zeros(3), far, J, 1.0, 5.0, None, np.ones(7))
+    q = jac.servo_step(np.zeros(7), np.zeros(3), far, J, 1.0, 5.0, None, np.ones(7))
     assert q[0] == 1.0
     # ``reach``: the step aims at most that far along the way to the goal (closed-loop's
     # descent), and a goal nearer than that is aimed at whole.
-    short = g.servo_step(np.zeros(7), np.zeros(3), far, J, 0.8, 5.0, reach=4.0)
+    short = jac.servo_step(np.zeros(7), np.zeros(3), far, J, 0.8, 5.0, reach=4.0)
     assert short[:3] == pytest.approx([0.8 * 4.0, 0.0, 0.0])
     near = np.array([0.0, 3.0, 0.0])
-    assert g.servo_step(np.zeros(7), np.zeros(3), near, J, 0.8, 5.0, reach=4.0)[:3] == (
+    assert jac.servo_step(np.zeros(7), np.zeros(3), near, J, 0.8, 5.0, reach=4.0)[:3] == (
         pytest.approx([0.0, 2.4, 0.0])
     )
 

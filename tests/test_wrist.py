@@ -11,7 +11,7 @@ import pytest
 from helpers import gripper_down_at, robot_plant
 from pydrake.math import RigidTransform, RotationMatrix
 
-from pps_drake.agent.grasp_planner import TargetView
+from pps_drake.agent.looks import TargetView
 from pps_drake.perception.masks import (
     gripper_segment,
     opening_vector,
@@ -48,6 +48,16 @@ def test_the_plane_across_the_fingers():
         w.cross_basis(np.zeros(3))
     with pytest.raises(ValueError, match="u axis"):
         w.cross_basis(np.array([2.0, 0, 0]))
+
+
+def test_off_square_is_the_gap_from_a_right_angle_between_lines():
+    assert w.off_square(np.pi / 2, 0.0) == pytest.approx(0.0)
+    assert w.off_square(0.0, 0.0) == pytest.approx(np.pi / 2)  # along the axis
+    assert w.off_square(np.radians(100), np.radians(10)) == pytest.approx(0.0)
+    # Lines, not directions: a half turn is the same line; the gap is never over 90°.
+    assert w.off_square(np.radians(30) + np.pi, 0.0) == pytest.approx(np.radians(60))
+    assert w.off_square(np.radians(120), 0.0) == pytest.approx(np.radians(30))
+    assert w.off_square(np.radians(60), 0.0) == pytest.approx(np.radians(30))
 
 
 def test_target_axis_of_a_rectangle_across_the_fingers():

@@ -1,6 +1,6 @@
 """How local the grasp graph's local Jacobians are (grasp paper §V.C), from the graph alone.
 
-The ratio ``graph-info`` reports as ``jacobian_error_ratio`` (``planning.grasp``), for the
+The ratio ``graph-info`` reports as ``jacobian_error_ratio`` (``planning.jacobian``), for the
 hand centres c_i or, with ``--tips``, the fingertip halves' centres that the servo brings to
 the target, over ``--nodes`` random nodes of N_J or all of them. A ratio near 1 means eq. 4's
 one open-loop step is little better than staying put.
@@ -17,7 +17,7 @@ import numpy as np
 
 from pps_drake.agent.grasp_planner import GraspPlanner
 from pps_drake.graph.store import load_graph
-from pps_drake.planning.grasp import jacobian_error_ratio
+from pps_drake.planning.jacobian import jacobian_error_ratio
 
 
 def main() -> None:

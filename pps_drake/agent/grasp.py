@@ -14,7 +14,8 @@ from dataclasses import dataclass
 import numpy as np
 from pydrake.systems.framework import Context
 
-from pps_drake.agent.grasp_planner import GraspPlanner, TargetView
+from pps_drake.agent.grasp_planner import GraspPlanner
+from pps_drake.agent.looks import TargetView
 from pps_drake.agent.methods import BY_NAME, GRASP_METHODS
 from pps_drake.agent.perception import (
     CHANGE_THRESHOLD,
@@ -271,13 +272,15 @@ class Grasping(Servoing):
         }
         memory.opening = float(memory.task.opening)
         moves: list[Step] = [Move(n) for n in path[1:]]
+        if BY_NAME[memory.task.method].smooth and replay is None:
+            moves = []  # the servo leads the hand from the start node
         final: Step = MoveQ(np.asarray(q_final, float)) if q_final is not None else Move(n_f)
         # Without a local model anywhere (no node of N_J) the servo makes eq. 3's move.
         if memory.task.method in SERVOING and replay is None and len(self._planner.n_j_tips):
             n_p, c_t = path[-1], memory.target.centre
             memory.servo_goals = self._goals(memory, n_p, c_t)
             final = Servo(SERVO_STEPS, 0)
-        halt = [HaltOnBeam()] if memory.task.method == "closed-loop" else []
+        halt = [HaltOnBeam()] if BY_NAME[memory.task.method].closed else []
         self._queue_trial(memory, moves, [*halt, final])
 
     def _goals(self, memory: Memory, n_p: int, c_t: np.ndarray) -> list[np.ndarray]:

@@ -9,10 +9,12 @@ object pose or the arm's geometry.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from functools import cached_property
 
 import networkx as nx
 import numpy as np
 
+from pps_drake.agent.looks import ServoLook, TargetView, WristLook
 from pps_drake.agent.methods import BY_NAME, METHODS
 from pps_drake.graph.pps_graph import PpsGraph
 from pps_drake.learning.approach import ApproachModel
@@ -35,62 +37,33 @@ from pps_drake.planning.grasp import (
     final_node,
     finger_ends,
     halfway_down,
-    held_out_error,
-    jacobian_nodes,
-    jacobian_target,
-    node_jacobian,
     pairwise_cosines,
     reach_candidates,
     scaled,
-    servo_step,
     tip_points,
 )
-from pps_drake.planning.wrist import cross_angle, surface_normal, target_axis, wrist_joint
+from pps_drake.planning.jacobian import (
+    LocalModels,
+    held_out_error,
+    jacobian_nodes,
+    jacobian_target,
+    servo_step,
+)
+from pps_drake.planning.wrist import (
+    cross_angle,
+    off_square,
+    surface_normal,
+    target_axis,
+    wrist_joint,
+)
 
 # The planner's part of the closed-loop final move (``ServoLook``; the loop is ``agent.servo``).
 SERVO_GAIN = 0.8  # share of the eq.-4 step taken before looking again
 SERVO_CAP = 0.3  # rad: the largest step
 CLEAR_PX = 6  # pixels around the target that a clear path's stored arm keeps out of
 APPROACH_TOP = 10  # the best final edges by eq. 3 among which a trusted approach model chooses
+SQUARE_TOP = 10  # the best final edges by eq. 3 among which ``smooth`` chooses the squarest
 WRIST_JACOBIANS = 300  # nodes of N_J whose local models find the wrist joint
-
-
-@dataclass
-class TargetView:
-    """The target as the agent sees it in its one RGB-D camera: mask t, depth image I_0 and
-    centre c_t = (u, v, d) (§IV)."""
-
-    mask: np.ndarray
-    depth: np.ndarray
-    centre: np.ndarray  # (3,), NaN when the target has no valid depth
-
-    @classmethod
-    def from_image(cls, mask: np.ndarray, depth: np.ndarray) -> TargetView:
-        """From the target's mask and the raw depth image, read off silhouette edges."""
-        depth = without_depth_edges(depth)
-        centre = hand_centre(mask, depth)
-        return cls(mask, depth, np.array(centre if centre is not None else (np.nan,) * 3))
-
-
-@dataclass
-class ServoLook:
-    """One look of the closed-loop final move: the hand's tip half ``seen`` (scaled
-    (u, v, d)) ``error`` pixels from the goal, and the configuration it moves to next."""
-
-    seen: np.ndarray
-    error: float
-    q_next: np.ndarray
-
-
-@dataclass
-class WristLook:
-    """One look of the wrist sweep: the line between the fingers at ``angle`` (rad, in the
-    plane across the fingers, ``planning.wrist``), seen ``weight`` pixels long, and the
-    finger vector (scaled (u, v, d)) that defines the plane."""
-
-    angle: float
-    weight: float
-    finger: np.ndarray
 
 
 @dataclass
@@ -131,13 +104,8 @@ class GraspPlanner:
         self.centres = scaled(centres, self.k)
         self.fingers = scaled(percepts.finger, self.k)
         self.n_j = jacobian_nodes(graph.q, centres, self.neighbours, graph.num_nodes)
-        # The fingertip halves' centres, which the closed-loop final move brings to c_t, and
-        # the nodes where their Jacobian is defined (made on first use).
+        # The fingertip halves' centres, which the closed-loop final move brings to c_t.
         self.tips = scaled(tip_points(centres, percepts.finger), self.k)
-        # The fingers' ends, between which the break beam lies: eq. 4's point (made on use).
-        self._ends: np.ndarray | None = None
-        self._n_j_tips: np.ndarray | None = None
-        self._wrist: int | None = None
         self._jacobian_errors: dict[int, float] = {}
         # The joint range the agent has experienced: its sampled nodes' extremes.
         self.lower, self.upper = graph.q.min(axis=0), graph.q.max(axis=0)
@@ -208,18 +176,45 @@ class GraspPlanner:
         if not edges:
             return None
         n_p, n_f, value = edges[0]
-        if approach is not None and approach.trusted and method == "closed-loop":
+        if approach is not None and approach.trusted and BY_NAME[method].closed:
             top = edges[:APPROACH_TOP]
             scores = approach.log_ratio(np.array([self.approach(p, f, c_t) for p, f, _ in top]))
             k = int(np.argmax(scores))
             n_p, n_f, value = top[k]
             base = base | {"approach": {"rank_by_eq3": k, "log_ratio": float(scores[k])}}
+        if BY_NAME[method].smooth:
+            squarest = self._squarest(edges[:SQUARE_TOP], target)
+            if squarest is not None:
+                k, off = squarest
+                n_p, n_f, value = edges[k]
+                base = base | {"square": {"rank_by_eq3": k, "off_square": off}}
         plan = GraspPlan(method, paths[n_p], n_f, None, len(nodes), base | {"eq3": value})
         # Eq. 4's move, planned here; a servo's steps are PpsAgent's, at every look.
         if BY_NAME[method].final_move == "jacobian" and len(self.n_j_tips):
             aim = self.aim(target, n_p, method)
             plan.q_final, plan.info["jacobian_node"] = self._jacobian_final(n_p, aim)
+            if BY_NAME[method].refine:  # corrected by the models nearest where eq. 4 leads
+                plan.info["q_eq4"] = plan.q_final.tolist()
+                plan.q_final = self.end_models.refine(plan.q_final, scaled(aim, self.k))
         return self._describe(plan, target)
+
+    def _squarest(self, edges: list, target: TargetView) -> tuple[int, float] | None:
+        """Of ``edges`` (n_p, n_f, eq. 3), the index of the one whose n_p's stored image
+        shows the opening nearest square to the target's main axis, both seen in the plane
+        of the surface beneath it (§V.A's third condition, read off the graph), and how far
+        from square (rad); None when the surface, the axis or every opening is unseen."""
+        normal = self.surface_normal(target)
+        axis = None if normal is None else self.target_axis(target, normal)
+        offs = []
+        for n in [int(e[0]) for e in edges] if axis is not None else []:
+            finger, depth = self.percepts.finger[n], without_depth_edges(self.percepts.depth[n])
+            opening = None
+            if np.all(np.isfinite(finger)):
+                opening = opening_vector(self.percepts.gripper[n], depth, finger)
+            angle = None if opening is None else cross_angle(scaled(opening, self.k), normal)
+            offs.append(np.inf if angle is None else off_square(angle, axis[0]))
+        k = int(np.argmin(offs)) if offs else 0
+        return (k, float(offs[k])) if offs and np.isfinite(offs[k]) else None
 
     def clear_paths(
         self, start: int, target: TargetView, candidates: np.ndarray
@@ -262,21 +257,29 @@ class GraspPlanner:
         it drives the fingers past the target into the table.) Ĵ, the ends' local
         Jacobian, at n_p or, where n_p ∉ N_J, at the nearest node of N_J in joint space
         (§V.D)."""
-        q = self.graph.q
-        n_j = self.n_j_tips
+        q, n_j = self.graph.q, self.n_j_tips
         node = n_p if n_p in set(n_j.tolist()) else self._nearest(n_j, q[n_p])
-        J = node_jacobian(q, self.ends, node, self._neighbours[node])
         v_pt = scaled(c_t, self.k) - self.ends[n_p]
+        J = self.end_models.jacobian(node)
         return jacobian_target(q[n_p], v_pt, J, self.lower, self.upper), node
 
-    @property
+    @cached_property
     def ends(self) -> np.ndarray:
-        """The fingers' ends c_i + v_i of every node (scaled (u, v, d),
-        ``planning.grasp.finger_ends``)."""
-        if self._ends is None:
-            percepts = self.percepts
-            self._ends = scaled(finger_ends(percepts.hand_centre, percepts.finger), self.k)
-        return self._ends
+        """The fingers' ends c_i + v_i of every node, between which the break beam lies: eq.
+        4's point (scaled (u, v, d), ``planning.grasp.finger_ends``)."""
+        return scaled(finger_ends(self.percepts.hand_centre, self.percepts.finger), self.k)
+
+    @cached_property
+    def end_models(self) -> LocalModels:
+        """The fingers' ends' local models over N_J (``planning.jacobian.LocalModels``),
+        clipped to the joint range the agent has experienced."""
+        nbrs = self._neighbours.__getitem__
+        return LocalModels(self.graph.q, self.ends, self.n_j_tips, nbrs, self.lower, self.upper)
+
+    @cached_property
+    def tip_models(self) -> LocalModels:
+        """The fingertip halves' centres' local models over N_J (``tips``)."""
+        return LocalModels(self.graph.q, self.tips, self.n_j_tips, self._neighbours.__getitem__)
 
     def approach(self, n_p: int, n_f: int, c_t: np.ndarray) -> np.ndarray:
         """The APPROACH_FEATURES of the final edge e(n_p, n_f) towards c_t (scaled)."""
@@ -295,29 +298,20 @@ class GraspPlanner:
             return None
         return self.approach(int(plan["path"][-1]), int(plan["n_f"]), scaled(centre, self.k))
 
-    @property
+    @cached_property
     def n_j_tips(self) -> np.ndarray:
         """N_J for the fingertip halves' centres (``tips``)."""
-        if self._n_j_tips is None:
-            n = self.graph.num_nodes
-            self._n_j_tips = jacobian_nodes(self.graph.q, self.tips, self.neighbours, n)
-        return self._n_j_tips
+        return jacobian_nodes(self.graph.q, self.tips, self.neighbours, self.graph.num_nodes)
 
-    @property
+    @cached_property
     def wrist(self) -> int:
         """The wrist joint (``planning.wrist.wrist_joint``), from the tip centres' local
         models at up to WRIST_JACOBIANS nodes of N_J spread evenly over it."""
-        if self._wrist is None:
-            nodes = self.n_j_tips
-            if not len(nodes):
-                raise ValueError("no node of the graph has a local model to find the wrist in")
-            spread = np.linspace(0, len(nodes) - 1, min(WRIST_JACOBIANS, len(nodes)))
-            pick = nodes[spread.astype(int)]
-            q = self.graph.q
-            self._wrist = wrist_joint(
-                [node_jacobian(q, self.tips, int(i), self._neighbours[int(i)]) for i in pick]
-            )
-        return self._wrist
+        nodes = self.n_j_tips
+        if not len(nodes):
+            raise ValueError("no node of the graph has a local model to find the wrist in")
+        spread = np.linspace(0, len(nodes) - 1, min(WRIST_JACOBIANS, len(nodes)))
+        return wrist_joint([self.tip_models.jacobian(i) for i in nodes[spread.astype(int)]])
 
     def surface_normal(self, target: TargetView) -> np.ndarray | None:
         """The unit normal (scaled (u, v, d), towards the camera) at the target's centre of
@@ -417,12 +411,15 @@ class GraspPlanner:
         frozen: int | None = None,
         turned: bool = False,
         reach: float | None = None,
+        posture: np.ndarray | None = None,
     ) -> ServoLook | None:
         """A look of the closed-loop final move (ours, beyond §V.D): where the hand's tip
         half is seen (scaled (u, v, d)), how far from ``goal``, and the next configuration
         (``servo_step``, aiming ``reach`` at most). Ĵ is the tip centres' at the node of N_J
-        nearest q (in every joint but the wrist, once it is ``turned``); the hand's sense is
-        that node's stored finger vector; ``frozen`` does not move. None: the hand unseen."""
+        nearest q (in every joint but the wrist, once it is ``turned``), or with a
+        ``posture`` to draw the arm towards, their models blended at q
+        (``LocalModels.predict``); the hand's sense is the nearest node's stored finger
+        vector; ``frozen`` does not move. None: the hand unseen."""
         if not len(self.n_j_tips) or not np.all(np.isfinite(goal)):
             return None
         node, gripper, depth, finger = self.seen_hand(q, rgb, depth, turned)
@@ -430,11 +427,12 @@ class GraspPlanner:
         if centre is None or finger is None:
             return None
         seen = scaled(tip_points(np.array(centre), finger), self.k)
-        J = node_jacobian(self.graph.q, self.tips, node, self._neighbours[node])
+        J = self.tip_models.jacobian(node) if posture is None else self.tip_models.predict(q)[1]
         if frozen is not None:
             J = J.copy()
             J[frozen] = 0.0  # a joint with no effect takes no share of the step
-        q_next = servo_step(q, seen, goal, J, SERVO_GAIN, SERVO_CAP, self.lower, self.upper, reach)
+        bounds = self.lower, self.upper
+        q_next = servo_step(q, seen, goal, J, SERVO_GAIN, SERVO_CAP, *bounds, reach, posture)
         return ServoLook(seen, float(np.linalg.norm(goal - seen)), q_next)
 
     def _describe(self, plan: GraspPlan, target: TargetView) -> GraspPlan:

@@ -50,6 +50,16 @@ class GraspMethod:
     - ``descent``: the servo's last goal, the aim, approached in steps that aim at most this
       far (scaled pixels) from the hand as seen, so that the hand comes down onto the target
       in several looks rather than one long move (None: each step aims at the goal).
+    - ``closed``: the servo closed on the target too: re-found and re-aimed at every look,
+      a beam break halting the arm, an attempt that ends without the reflex retried (up to
+      ``retries``) (``agent.servo``).
+    - ``smooth``: no moves along the graph's edges: from the start node the servo's looks
+      come while the arm moves, each step by the local models blended where the arm is,
+      the arm's posture drawn towards n_p's within what leaves the hand's image unchanged
+      (the null space of Ĵ).
+    - ``refine``: eq. 4's configuration corrected once by the local models of the graph's
+      nodes nearest it (``planning.jacobian.LocalModels.refine``), for Ĵ(n_p)'s
+      extrapolation errs over the move from n_p.
     """
 
     name: str
@@ -64,6 +74,9 @@ class GraspMethod:
     standoffs: tuple[float, ...] = (1.0,)
     transverse: bool = False
     descent: float | None = None
+    closed: bool = False
+    smooth: bool = False
+    refine: bool = False
 
     @property
     def ours(self) -> bool:
@@ -94,6 +107,7 @@ GRASP_METHODS = (
         "eqs. 3-4: eq. 3's n_p, then eq. 4's move by the local Jacobian, off the graph",
         "jacobian",
         PaperRates(0.975, 0.45, 0.225),
+        refine=True,
     ),
     GraspMethod(
         "cosine-servo",
@@ -132,6 +146,27 @@ GRASP_METHODS = (
         standoffs=(2.0, 1.0),
         transverse=True,
         descent=4.0,
+        closed=True,
+    ),
+    GraspMethod(
+        "smooth",
+        "ours: one motion from the start without stopping, the hand led to the target by the "
+        "local models at every look, the posture drawn to eq. 3's n_p (§VII)",
+        "servo",
+        departure="smooth (ours): the grasp paper's future work (§VII); from the start node "
+        "the arm moves without stopping along no graph edge, its hand led by the inverse "
+        "local Jacobians of the graph's stored hand images, blended where the arm is, "
+        "towards the target's top lowered half way along the fingers as seen at every look "
+        "(two and one finger vectors back along the fingers of n_p, then onto it in steps "
+        "of a few pixels), its posture drawn towards n_p's in the null space of Ĵ; n_p is "
+        "that of the final edge, among eq. 3's ten best, whose stored opening lies nearest "
+        "square to the target's main axis (§V.A's third condition, read off the graph); "
+        "the arm halted when the beam breaks; one attempt.",
+        aim="top",
+        standoffs=(2.0, 1.0),
+        descent=4.0,
+        closed=True,
+        smooth=True,
     ),
 )
 """In the order Experiment 2 runs them, and its results and figures list them."""

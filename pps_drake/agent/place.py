@@ -18,7 +18,7 @@ import numpy as np
 from pydrake.systems.framework import Context
 
 from pps_drake.agent.grasp import Grasping, GraspStep, LookRetreat, Release
-from pps_drake.agent.grasp_planner import TargetView
+from pps_drake.agent.looks import TargetView
 from pps_drake.agent.perception import (
     HAND_TOUCH_PX,
     MIN_SEEN,

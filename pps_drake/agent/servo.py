@@ -16,7 +16,7 @@ from dataclasses import dataclass
 import numpy as np
 from pydrake.systems.framework import Context
 
-from pps_drake.agent.grasp_planner import TargetView
+from pps_drake.agent.looks import TargetView
 from pps_drake.agent.methods import BY_NAME
 from pps_drake.agent.perception import (
     TARGET_SEARCH_PX,
@@ -133,10 +133,12 @@ class Servoing:
         the reflex, backs off and tries again (``_retry``)."""
         trace = memory.grasp.setdefault("servo", [])
         attempt = len(memory.grasp.get("attempts", []))
-        q = self._commanded(memory)
+        method = BY_NAME[memory.task.method]
+        # ``smooth``: the arm is still moving; the step starts from where it is now.
+        q = self._position.Eval(context) if method.smooth else self._commanded(memory)
         opening, held = (float(v) for v in self._gripper.Eval(context))
-        closed_loop = memory.task.method == "closed-loop"
-        transverse = BY_NAME[memory.task.method].transverse
+        closed_loop = method.closed
+        transverse = method.transverse
         goals = memory.servo_goals
         stop = None
         if closed_loop and held > 0.5:
@@ -153,8 +155,10 @@ class Servoing:
                 self._planner.wrist if turned or (memory.task.method == "wrist" and phase) else None
             )
             # The last goal, the aim, approached in short steps where the method says.
-            reach = BY_NAME[memory.task.method].descent if phase == len(goals) - 1 else None
-            look = self._planner.servo(q, rgb, depth, goals[phase], frozen, turned, reach)
+            reach = method.descent if phase == len(goals) - 1 else None
+            posture = self.graph.q[memory.grasp["plan"]["path"][-1]] if method.smooth else None
+            args = (goals[phase], frozen, turned, reach, posture)
+            look = self._planner.servo(q, rgb, depth, *args)
             if look is None:
                 stop = "hand unseen"
         if look is not None:
@@ -193,7 +197,7 @@ class Servoing:
                 self._retry(memory, stop)
             return False
         memory.halt_on_beam = closed_loop
-        memory.queue[:0] = [MoveQ(look.q_next), Servo(left - 1, phase)]
+        memory.queue[:0] = [MoveQ(look.q_next, settle=not method.smooth), Servo(left - 1, phase)]
         return False
 
     def _halt(self, memory: Memory, t: float) -> None:
@@ -241,7 +245,7 @@ class Servoing:
         if turn and turn.get("attempt") == len(attempts):  # kept: the next attempt's replaces it
             ended["wrist"] = {k: v for k, v in turn.items() if k != "sweep"}
         attempts.append(ended)
-        if len(attempts) > RETRIES:
+        if len(attempts) > BY_NAME[memory.task.method].retries:
             return
         memory.queue[:] = [Move(plan["path"][-1]), LookAgain(), Replan()]
 
@@ -266,7 +270,7 @@ class Servoing:
         record = memory.grasp["plan"]
         tried = frozenset((a["n_p"], a["n_f"]) for a in memory.grasp["attempts"])
         plan = self._planner.plan(
-            memory.node, memory.target, "closed-loop", tried, self._approach(memory)
+            memory.node, memory.target, memory.task.method, tried, self._approach(memory)
         )
         if plan is None or plan.n_f is None:
             self._queue_trial(memory, [], [])

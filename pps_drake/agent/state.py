@@ -11,8 +11,8 @@ from typing import NamedTuple
 
 import numpy as np
 
-from pps_drake.agent.grasp_planner import TargetView
 from pps_drake.agent.knowledge import Knowledge
+from pps_drake.agent.looks import TargetView
 from pps_drake.agent.perception import ObjectColours, ObjectViews
 from pps_drake.agent.steps import Step
 

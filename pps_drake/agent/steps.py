@@ -32,9 +32,11 @@ class Move(Step):
 
 @dataclass(frozen=True, eq=False)
 class MoveQ(Step):
-    """Move to the configuration ``q``, off the graph's nodes."""
+    """Move to the configuration ``q``, off the graph's nodes; without ``settle``, the next
+    step comes as the command arrives, the arm still moving."""
 
     q: np.ndarray
+    settle: bool = True
 
 
 @dataclass(frozen=True)

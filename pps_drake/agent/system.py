@@ -196,7 +196,8 @@ class PpsAgent(Babbling, Reaching, Placing, LeafSystem):
                     memory.node, memory.q = step.node, None
                 else:
                     memory.q = q1
-                memory.busy_until = t + duration + SETTLE
+                settle = SETTLE if isinstance(step, Move) or step.settle else 0.0
+                memory.busy_until = t + duration + settle
                 return True
             case GraspStep() | ServoStep() | PlaceStep():
                 return self._grasp_step(step, memory, context, t)

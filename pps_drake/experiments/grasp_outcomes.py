@@ -7,7 +7,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from pps_drake.agent.methods import GRASP_METHODS
+from pps_drake.agent.methods import BY_NAME, GRASP_METHODS
 from pps_drake.agent.servo import RETRIES
 from pps_drake.experiments.results import (
     clustered,
@@ -75,9 +75,10 @@ def rates(
 
 def attempts_used(record: dict) -> int:
     """The final-edge attempts a trial made: one, and one more for each that ended without
-    the reflex holding (``closed-loop``'s ``attempts``, RETRIES more at most)."""
+    the reflex holding (``closed-loop``'s ``attempts``, its method's ``retries`` more at most)."""
     failed = len(record.get("attempts") or [])
-    return min(failed + 1, RETRIES + 1)
+    method = BY_NAME.get(record.get("method"))
+    return min(failed + 1, (RETRIES if method is None else method.retries) + 1)
 
 
 def first_attempt(records: list[dict], thresholds: tuple) -> dict:

@@ -8,12 +8,10 @@ import numpy as np
 
 from pps_drake.graph.pps_graph import PpsGraph
 from pps_drake.planning.grasp import (
-    MIN_NEIGHBOURS,
     depth_scale,
-    jacobian_error_ratio,
-    jacobian_nodes,
     scaled,
 )
+from pps_drake.planning.jacobian import MIN_NEIGHBOURS, jacobian_error_ratio, jacobian_nodes
 
 
 def median(values: np.ndarray) -> float | None:
@@ -26,7 +24,7 @@ def median(values: np.ndarray) -> float | None:
 def graph_statistics(graph: PpsGraph) -> dict:
     """``median_edge_rad`` and ``median_nearest_rad`` (joint space); for a graph with depth
     percepts also ``valid_depth_nodes``, ``n_j`` (§V.C: at least MIN_NEIGHBOURS neighbours
-    with valid depth) and ``jacobian_error_ratio`` (``planning.grasp``; None where
+    with valid depth) and ``jacobian_error_ratio`` (``planning.jacobian``; None where
     undefined)."""
     out: dict = {
         "median_edge_rad": median(graph.edge_lengths()),

@@ -1,22 +1,20 @@
-"""Planning grasps on the PPS Graph (grasp paper §II.A, §IV, §V.B–D, eqs. 1–4).
+"""Planning grasps on the PPS Graph (grasp paper §II.A, §IV, §V.B, eqs. 1–3).
 
 Plain numpy: the reach criteria and eq. 1 over stored depth images, the alignment score of a
-final edge (eqs. 2–3), local Jacobian estimates from graph neighbourhoods (§V.C) and the
-inverse-Jacobian target configuration (eq. 4).
+final edge (eqs. 2–3), and the hand's and the target's points that a final move joins. The
+local Jacobian (§V.C) and eq. 4 are ``planning.jacobian``.
 """
 
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Iterable, Mapping
+from collections.abc import Iterable
 
 import numpy as np
 
-Interval = tuple[float, float]
-Neighbours = Callable[[int], Iterable[int]] | Mapping[int, Iterable[int]]
+from pps_drake.planning.jacobian import Neighbours, neighbour_fn
 
-MIN_NEIGHBOURS = 7
-"""Fewest neighbours with valid depth for Ĵ(n_i) to be defined (§V.C: m ≥ 7)."""
+Interval = tuple[float, float]
 
 
 # --- §IV: candidate final nodes and eq. 1 -------------------------------------------------
@@ -153,13 +151,6 @@ def alignment(
     return min(cosine_similarity(*(v[s] for s in k.split("-"))) for k in _INFORMATIVE)
 
 
-def _neighbour_fn(neighbours: Neighbours) -> Callable[[int], Iterable[int]]:
-    """``neighbours`` as a function; a node missing from a Mapping has no neighbours."""
-    if isinstance(neighbours, Mapping):
-        return lambda n: neighbours.get(n, ())
-    return neighbours
-
-
 def aligned_edges(
     candidates: np.ndarray,
     neighbours: Neighbours,
@@ -173,7 +164,7 @@ def aligned_edges(
     ``centres`` c_i and ``fingers`` v_i are (N,3), already scaled; pairs touching a NaN row
     are skipped, and so are the pairs (n_p, n_f) in ``exclude`` (edges already tried). Ties
     keep ascending n_f, then n_p."""
-    nbrs = _neighbour_fn(neighbours)
+    nbrs = neighbour_fn(neighbours)
     cand = {int(c) for c in np.asarray(candidates).ravel()}
     tried = {(int(p), int(f)) for p, f in exclude}
     edges = []
@@ -244,112 +235,7 @@ def halfway_down(
     return point
 
 
-# --- §V.C–D: local Jacobian and the inverse-Jacobian target (eq. 4) -----------------------
-
-
-def local_jacobian(dQ: np.ndarray, dC: np.ndarray) -> np.ndarray:
-    """Least-squares Ĵ (7×3) of ΔQ Ĵ = ΔC (§V.C), ΔQ (m,7) joint changes and ΔC (m,3)
-    image-space changes over the m edges at a node. Raises ValueError when m < 7, a row is
-    non-finite or ΔQ is rank-deficient."""
-    dQ, dC = np.asarray(dQ, dtype=np.float64), np.asarray(dC, dtype=np.float64)
-    m = dQ.shape[0]
-    if dQ.ndim != 2 or dC.shape != (m, 3):
-        raise ValueError(f"ΔQ {dQ.shape} and ΔC {dC.shape} must be (m,7) and (m,3)")
-    if m < MIN_NEIGHBOURS:
-        raise ValueError(f"m = {m} neighbours, need at least {MIN_NEIGHBOURS}")
-    if not (np.all(np.isfinite(dC)) and np.all(np.isfinite(dQ))):
-        raise ValueError(f"non-finite rows among the m = {m} rows of ΔQ, ΔC")
-    rank = np.linalg.matrix_rank(dQ)
-    if rank < dQ.shape[1]:
-        raise ValueError(f"ΔQ of m = {m} rows has rank {rank} < {dQ.shape[1]}")
-    return np.linalg.lstsq(dQ, dC, rcond=None)[0]
-
-
-def _deltas(q, centres, i: int, neighbours: Iterable[int]) -> tuple[np.ndarray, np.ndarray]:
-    """ΔQ, ΔC from node i to its neighbours with finite centres."""
-    if not np.all(np.isfinite(centres[i])):
-        raise ValueError(f"node {i} has no valid centre")
-    js = [j for j in sorted({int(j) for j in neighbours} - {i}) if np.all(np.isfinite(centres[j]))]
-    js = np.asarray(js, dtype=np.int64)
-    return q[js] - q[i], centres[js] - centres[i]
-
-
-def node_jacobian(
-    q: np.ndarray, centres: np.ndarray, i: int, neighbours: Iterable[int]
-) -> np.ndarray:
-    """Ĵ(n_i) from ΔQ = q_j − q_i, ΔC = c_j − c_i over the neighbours j with finite centres
-    (§V.C); q (N,7), centres (N,3). Raises ValueError as ``local_jacobian`` does, or when
-    c_i is not finite."""
-    q, centres = np.asarray(q, dtype=np.float64), np.asarray(centres, dtype=np.float64)
-    return local_jacobian(*_deltas(q, centres, i, neighbours))
-
-
-def jacobian_nodes(
-    q: np.ndarray, centres: np.ndarray, neighbours: Neighbours, n: int
-) -> np.ndarray:
-    """N_J (§V.C): sorted indices of the nodes i < n with finite c_i and at least 7
-    neighbours with finite centres whose ΔQ has full rank."""
-    q, centres = np.asarray(q, dtype=np.float64), np.asarray(centres, dtype=np.float64)
-    nbrs = _neighbour_fn(neighbours)
-    out = []
-    for i in range(n):
-        if not np.all(np.isfinite(centres[i])):
-            continue
-        dQ, _ = _deltas(q, centres, i, nbrs(i))
-        if len(dQ) >= MIN_NEIGHBOURS and np.linalg.matrix_rank(dQ) == q.shape[1]:
-            out.append(i)
-    return np.asarray(out, dtype=np.int64)
-
-
-def held_out_error(q: np.ndarray, centres: np.ndarray, i: int, neighbours: Iterable[int]) -> float:
-    """How well Ĵ(n_i) predicts a move it was not fitted on: ‖ĉ_h − c_h‖ / ‖c_h − c_i‖ for
-    node i's nearest neighbour h with a finite centre, held out, ĉ_h = c_i + (q_h − q_i) Ĵ
-    from the other neighbours (§V.C). NaN where node i has no finite centre, fewer than
-    ``MIN_NEIGHBOURS`` + 1 neighbours with finite centres, or a rank-deficient rest."""
-    if not np.all(np.isfinite(centres[i])):
-        return math.nan
-    dQ, dC = _deltas(q, centres, int(i), neighbours)
-    if len(dQ) < MIN_NEIGHBOURS + 1:
-        return math.nan
-    order = np.argsort(np.linalg.norm(dQ, axis=1))
-    held, rest = order[0], order[1:]
-    try:
-        J = local_jacobian(dQ[rest], dC[rest])
-    except ValueError:  # the rest's ΔQ is rank-deficient
-        return math.nan
-    still = np.linalg.norm(dC[held])
-    return float(np.linalg.norm(dQ[held] @ J - dC[held]) / still) if still > 0 else math.nan
-
-
-def jacobian_error_ratio(
-    q: np.ndarray, centres: np.ndarray, nodes: Iterable[int], neighbours: Neighbours
-) -> float:
-    """How local Ĵ is: the median over ``nodes`` of ``held_out_error``. Near 0, eq. 4
-    refines; near 1, predicting the move is no better than predicting no motion. NaN where
-    no node has it defined."""
-    q, centres = np.asarray(q, dtype=np.float64), np.asarray(centres, dtype=np.float64)
-    nbrs = _neighbour_fn(neighbours)
-    ratios = [held_out_error(q, centres, int(i), nbrs(int(i))) for i in nodes]
-    ratios = [r for r in ratios if math.isfinite(r)]
-    return float(np.median(ratios)) if ratios else math.nan
-
-
-def jacobian_target(
-    q_p: np.ndarray,
-    v_pt: np.ndarray,
-    J: np.ndarray,
-    lower: np.ndarray | None = None,
-    upper: np.ndarray | None = None,
-) -> np.ndarray:
-    """Eq. 4: q_p + v_pt Ĵ(n_p)⁺, Ĵ⁺ = pinv(Ĵ) (3×7) — the minimum-norm Δq with Δq Ĵ = v_pt
-    — clipped to [lower, upper] when given."""
-    q = np.asarray(q_p, dtype=np.float64) + np.asarray(v_pt, dtype=np.float64) @ np.linalg.pinv(J)
-    if lower is not None or upper is not None:
-        q = np.clip(q, lower, upper)
-    return q
-
-
-# --- ours, beyond the paper: eq. 4 closed on the hand as seen ------------------------------
+# --- ours, beyond the paper: the hand's points a final move brings to the target -------
 
 
 def tip_points(centres: np.ndarray, fingers: np.ndarray) -> np.ndarray:
@@ -366,36 +252,6 @@ def finger_ends(centres: np.ndarray, fingers: np.ndarray) -> np.ndarray:
     ends and the break beam crosses between the pads. Eq. 4 brings this point onto the
     target's centre (``agent.grasp_planner.GraspPlanner``)."""
     return np.asarray(centres, dtype=np.float64) + np.asarray(fingers, dtype=np.float64)
-
-
-def servo_step(
-    q: np.ndarray,
-    seen: np.ndarray,
-    c_t: np.ndarray,
-    J: np.ndarray,
-    gain: float,
-    cap: float,
-    lower: np.ndarray | None = None,
-    upper: np.ndarray | None = None,
-    reach: float | None = None,
-) -> np.ndarray:
-    """One step of eq. 4 from the hand as seen: q + gain · (c_t − seen) Ĵ⁺, the step's norm
-    capped at ``cap`` rad, clipped to [lower, upper]; with ``reach``, c_t − seen first
-    shortened to at most that length. Repeated after each move, it corrects the local
-    linear model's error instead of trusting it over the whole final move."""
-    c_t, seen = np.asarray(c_t, dtype=np.float64), np.asarray(seen, dtype=np.float64)
-    error = float(np.linalg.norm(c_t - seen))
-    if reach is not None and error > reach:
-        c_t = seen + (c_t - seen) * reach / error
-    dq = gain * (c_t - seen)
-    dq = dq @ np.linalg.pinv(J)
-    norm = float(np.linalg.norm(dq))
-    if norm > cap:
-        dq *= cap / norm
-    out = np.asarray(q, dtype=np.float64) + dq
-    if lower is not None or upper is not None:
-        out = np.clip(out, lower, upper)
-    return out
 
 
 # --- ours: features of an approach, for a model learned from the agent's own grasps --------

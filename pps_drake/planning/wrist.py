@@ -45,6 +45,14 @@ def cross_basis(finger: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return e1, np.cross(f, e1)
 
 
+def off_square(angle: float, axis: float) -> float:
+    """How far (rad, in [0, π/2]) the line at ``angle`` lies from square to the line at
+    ``axis`` (both in one plane): 0 when the opening crosses the target's main axis at a
+    right angle (§V.A's third condition)."""
+    gap = float(_wrap(angle - axis - np.pi / 2))
+    return min(gap, np.pi - gap)
+
+
 def cross_angle(vector: np.ndarray, finger: np.ndarray) -> float:
     """The angle in [0, π) of the line along ``vector`` in the plane across ``finger``."""
     e1, e2 = cross_basis(finger)

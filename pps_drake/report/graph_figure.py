@@ -95,7 +95,7 @@ def plot_node_centres(graph: PpsGraph, camera: str, path: str | Path) -> Path:
     image of the empty table (the per-pixel median of the nodes' images, in which the arm,
     always somewhere else, does not show), nodes of N_J in red, the others grey."""
     from pps_drake.perception.masks import background_image
-    from pps_drake.planning.grasp import jacobian_nodes
+    from pps_drake.planning.jacobian import jacobian_nodes
 
     percepts = graph.cameras[camera]
     centres = percepts.hand_centre
