@@ -107,6 +107,15 @@ GRASP_METHODS = (
         "eqs. 3-4: eq. 3's n_p, then eq. 4's move by the local Jacobian, off the graph",
         "jacobian",
         PaperRates(0.975, 0.45, 0.225),
+    ),
+    GraspMethod(
+        "cosine-jacobian-refined",
+        "ours: cosine-jacobian, eq. 4's configuration corrected by the local models of the "
+        "nodes nearest it",
+        "jacobian",
+        departure="cosine-jacobian-refined (ours): cosine + local Jacobian, then one more "
+        "step from eq. 4's configuration by the local models of the five nodes of N_J nearest "
+        "it, blended (the paper: the estimate at any configuration is the nearest node's).",
         refine=True,
     ),
     GraspMethod(
@@ -150,11 +159,11 @@ GRASP_METHODS = (
     ),
     GraspMethod(
         "smooth",
-        "ours: one motion from the start without stopping, the hand led to the target by the "
-        "local models at every look, the posture drawn to eq. 3's n_p (§VII)",
+        "ours: from the start along no graph edge, the arm moving as it looks, the hand led "
+        "to the target by the local models, the posture drawn to eq. 3's n_p (§VII)",
         "servo",
         departure="smooth (ours): the grasp paper's future work (§VII); from the start node "
-        "the arm moves without stopping along no graph edge, its hand led by the inverse "
+        "the arm moves along no graph edge, looking as it moves, its hand led by the inverse "
         "local Jacobians of the graph's stored hand images, blended where the arm is, "
         "towards the target's top lowered half way along the fingers as seen at every look "
         "(two and one finger vectors back along the fingers of n_p, then onto it in steps "

@@ -78,11 +78,7 @@ DEPARTURES = [
     "Eq. 4 brings the fingers' ends (c + v of the segmented gripper, where the break beam "
     "crosses) onto the target's centre, with their local Jacobian; the paper moves the "
     "gripper segment's centre of mass, which drove our fingers into the table in all 40 "
-    "trials at a development seed (and the fingertip halves' centre in all 120 at three). "
-    "Eq. 4's configuration is then corrected by one step of the local models of the five "
-    "nodes nearest it (the paper: the estimate at any configuration is the nearest node's), "
-    "which at ten development seeds cut the final moves that strike the table from 26 % to "
-    "9.5 % and the grasps from 50 % to 40.5 %.",
+    "trials at a development seed (and the fingertip halves' centre in all 120 at three).",
     "The grasp scenario's fingers press with the Baxter URDF's effort limit (a stiffer finger "
     "gain than the reach scenario's), so that a block between them does not slide out as the "
     "arm retreats.",
