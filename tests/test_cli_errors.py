@@ -214,6 +214,10 @@ def test_a_file_where_a_folder_belongs_and_the_other_way_round(tiny_graph, tmp_p
             (["graph-info", tiny_graph, "--plot", tmp_path / "x.txt"], ["--plot", "x.txt", ".png"]),
             (["graph-info", tiny_graph, "--plot", a_folder], ["--plot", a_folder, "folder"]),
             (["graph-info", a_folder], [a_folder, "is a directory"]),
+            # An empty name (an unset shell variable) is not the working folder.
+            ([*babble, "--agent", agent, "--out", ""], ["--out", "is empty"]),
+            (["sim", "--out", ""], ["--out", "is empty"]),
+            ([*build, "--out", ""], ["--out", "is empty"]),
         ]
     )
     # Nothing was written anywhere, and the file is as it was.
