@@ -218,6 +218,7 @@ def test_a_file_where_a_folder_belongs_and_the_other_way_round(tiny_graph, tmp_p
             ([*babble, "--agent", agent, "--out", ""], ["--out", "is empty"]),
             (["sim", "--out", ""], ["--out", "is empty"]),
             ([*build, "--out", ""], ["--out", "is empty"]),
+            ([*babble, "--agent", "", "--out", out], ["--agent", "is empty"]),
         ]
     )
     # Nothing was written anywhere, and the file is as it was.

@@ -168,6 +168,8 @@ def _options(parser, name: str, trials: str | None) -> None:
 
 def run(args) -> int:
     output_folder(args.out)
+    if not args.agent.strip():
+        raise UsageError("--agent is empty: name the agent file (JSON) to read and extend")
     if Path(args.agent).resolve() == Path(args.out).resolve():
         raise UsageError(
             f"--agent {args.agent} and --out {args.out} name the same path: the agent file "
