@@ -10,6 +10,7 @@ import pytest
 
 import pps_drake
 from pps_drake.agent.knowledge import Knowledge, load_knowledge, save_knowledge
+from pps_drake.agent.methods import GRASP_METHODS
 from pps_drake.learning.features import SYNCHRONOUS, SYNCHRONOUS_COVER
 
 
@@ -394,16 +395,16 @@ def test_grasp_experiments_from_the_command_line(grasp_chain_graph, tmp_path):
     result = _experiment("grasp", *common, "--trials", "1", "--out", str(out))
     assert result.returncode == 0, result.stderr
     results = json.loads((out / "results.json").read_text())
-    names = [
-        f"{m}.{k}"
-        for m in ("baseline", "cosine", "cosine-jacobian", "cosine-servo", "closed-loop")
-        for k in ("reach", "grasp", "grasp_first")
-    ]
+    # ``all``: every method of the registry but those that need what was not yet learned.
+    ran = [m.name for m in GRASP_METHODS if m.needs is None]
+    assert "wrist" not in ran and {"cosine-jacobian-refined", "smooth"} <= set(ran)
+    names = [f"{m}.{k}" for m in ran for k in ("reach", "grasp", "grasp_first")]
     _check_schema(results, "grasp", names)
-    assert results["paper_experiment"] == 2 and results["trials"] == 5
+    assert results["paper_experiment"] == 2 and results["trials"] == len(ran)
     assert results["metrics"]["cosine-jacobian.grasp"]["paper"] == 0.45
     assert results["metrics"]["cosine-servo.grasp"]["paper"] is None  # ours: no paper number
     assert results["metrics"]["closed-loop.grasp"]["paper"] is None
+    assert results["metrics"]["smooth.grasp"]["paper"] is None
     records = [json.loads(line) for line in (out / "trials.jsonl").read_text().splitlines()[1:]]
     measures = results["measures"]
     assert measures["placements_with_candidate"]["n"] == 1
