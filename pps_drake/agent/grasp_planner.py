@@ -207,9 +207,9 @@ class GraspPlanner:
         axis = None if normal is None else self.target_axis(target, normal)
         offs = []
         for n in [int(e[0]) for e in edges] if axis is not None else []:
-            finger, depth = self.percepts.finger[n], without_depth_edges(self.percepts.depth[n])
-            opening = None
+            finger, opening = self.percepts.finger[n], None
             if np.all(np.isfinite(finger)):
+                depth = without_depth_edges(self.percepts.depth[n])
                 opening = opening_vector(self.percepts.gripper[n], depth, finger)
             angle = None if opening is None else cross_angle(scaled(opening, self.k), normal)
             offs.append(np.inf if angle is None else off_square(angle, axis[0]))
@@ -257,11 +257,10 @@ class GraspPlanner:
         it drives the fingers past the target into the table.) Ĵ, the ends' local
         Jacobian, at n_p or, where n_p ∉ N_J, at the nearest node of N_J in joint space
         (§V.D)."""
-        q, n_j = self.graph.q, self.n_j_tips
-        node = n_p if n_p in set(n_j.tolist()) else self._nearest(n_j, q[n_p])
+        q, models = self.graph.q, self.end_models
+        node = n_p if n_p in set(models.nodes.tolist()) else int(models.nearest(q[n_p])[0][0])
         v_pt = scaled(c_t, self.k) - self.ends[n_p]
-        J = self.end_models.jacobian(node)
-        return jacobian_target(q[n_p], v_pt, J, self.lower, self.upper), node
+        return jacobian_target(q[n_p], v_pt, models.jacobian(node), self.lower, self.upper), node
 
     @cached_property
     def ends(self) -> np.ndarray:
@@ -351,7 +350,7 @@ class GraspPlanner:
             gaps = np.linalg.norm((self.graph.q[nodes] - q)[:, keep], axis=1)
             node = int(nodes[np.argmin(gaps)])
         else:
-            node = self._nearest(self.n_j_tips, q)
+            node = int(self.tip_models.nearest(q)[0][0])
         gripper = gripper_segment(rgb)
         depth = without_depth_edges(depth)
         return node, gripper, depth, seen_finger_vector(gripper, depth, self.percepts.finger[node])
@@ -363,10 +362,6 @@ class GraspPlanner:
         vs, us = np.nonzero(mask)
         points = scaled(np.column_stack([us, vs, target.depth[vs, us]]), self.k)
         return target_axis(points, finger)
-
-    def _nearest(self, nodes: np.ndarray, q: np.ndarray) -> int:
-        """The node of ``nodes`` nearest q in joint space."""
-        return int(nodes[np.argmin(np.linalg.norm(self.graph.q[nodes] - q, axis=1))])
 
     def aim(self, target: TargetView, n_p: int, method: str) -> np.ndarray:
         """The point (u, v, d) of the target that ``method``'s final move brings the hand's

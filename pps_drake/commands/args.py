@@ -64,17 +64,17 @@ def add_command(commands, name: str, **kwargs) -> argparse.ArgumentParser:
     return commands.add_parser(name, formatter_class=HelpFormatter, parents=[verbosity()], **kwargs)
 
 
-def _named(path: str, flag: str, what: str) -> Path:
+def named_path(path: str, flag: str, what: str) -> Path:
     """``path`` as a Path, refused when empty (an unset shell variable), which would
-    otherwise mean the working folder."""
+    otherwise mean the working folder; ``what`` says what to name instead."""
     if not str(path).strip():
-        raise UsageError(f"{flag} is empty: name the {what} to write")
+        raise UsageError(f"{flag} is empty: name the {what}")
     return Path(path)
 
 
 def output_folder(path: str, flag: str = "--out") -> Path:
     """``path`` as a folder to write into: not a file, nor inside one."""
-    path = _named(path, flag, "folder")
+    path = named_path(path, flag, "folder to write")
     if path.exists() and not path.is_dir():
         raise UsageError(f"{flag} {path}: is a file; expected a folder to write into")
     _no_file_above(path, flag)
@@ -84,7 +84,7 @@ def output_folder(path: str, flag: str = "--out") -> Path:
 
 def output_file(path: str, flag: str, suffix: str | None = None) -> Path:
     """``path`` as a file to write: not a folder, nor inside a file; ``suffix`` its type."""
-    path = _named(path, flag, "file")
+    path = named_path(path, flag, "file to write")
     if path.is_dir():
         raise UsageError(f"{flag} {path}: is a folder; expected a file name")
     if suffix and path.suffix.lower() != suffix:

@@ -13,6 +13,7 @@ from pps_drake.commands.args import (
     UsageError,
     add_command,
     count,
+    named_path,
     non_negative,
     output_folder,
     worker_processes,
@@ -168,8 +169,7 @@ def _options(parser, name: str, trials: str | None) -> None:
 
 def run(args) -> int:
     output_folder(args.out)
-    if not args.agent.strip():
-        raise UsageError("--agent is empty: name the agent file (JSON) to read and extend")
+    named_path(args.agent, "--agent", "agent file (JSON) to read and extend")
     if Path(args.agent).resolve() == Path(args.out).resolve():
         raise UsageError(
             f"--agent {args.agent} and --out {args.out} name the same path: the agent file "
