@@ -64,6 +64,7 @@ def test_a_scenario_pickles_for_a_worker_process_with_its_objects_in_order():
         ("cameras: {camera0: {widht: 160}}", ["cameras.camera0.widht", "'width'"]),
         ("beam_samples: many", ["beam_samples", "'many'", "an integer"]),
         ("arm_control: {kp: [1, 2, x]}", ["arm_control.kp[2]", "a number"]),
+        ("arm_control: {finger_kp: -5.0}", ["arm_control.finger_kp", "a positive gain"]),
         ("initial_arm_position: [0.0, 1.0]", ["initial_arm_position", "7 joint angles"]),
         ("robot_model: package://pps_drake/baxter/missing.urdf", ["robot_model", "missing.urdf"]),
         ("objects: {teapot: {}}", ["objects.teapot.model", "teapot.sdf"]),
@@ -119,6 +120,9 @@ def test_a_key_given_twice_is_refused_by_name_and_line(tmp_path):
         ("{focal: !FocalLength {x: -100.0}}", "cameras.camera0.focal.x"),
         ("{z_near: 3.0, z_far: 1.0}", "cameras.camera0.z_near"),
         ("{clipping_near: 0.0}", "cameras.camera0.clipping_near"),
+        ("{width: 100000}", "cameras.camera0.width"),
+        ("{X_PB: {translation: [.nan, 0.95, 1.4]}}", "cameras.camera0.X_PB"),
+        ("{X_PB: {rotation: !Rpy {deg: [.nan, 0.0, 0.0]}}}", "cameras.camera0.X_PB"),
     ],
 )
 def test_a_camera_drake_cannot_render_is_refused_by_key(override, key):

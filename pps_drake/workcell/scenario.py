@@ -299,6 +299,10 @@ def ValidateScenario(scenario: Scenario, source: str = "scenario") -> None:
         gains = getattr(scenario.arm_control, key)
         if len(gains) != ARM_DOF or min(gains) <= 0:
             fail(f"arm_control.{key}", gains, f"{ARM_DOF} positive gains")
+    for key in ("finger_kp", "finger_kd"):
+        gain = getattr(scenario.arm_control, key)
+        if not gain > 0:
+            fail(f"arm_control.{key}", gain, "a positive gain")
     if not 0.0 <= scenario.initial_gripper_opening <= 1.0:
         fail("initial_gripper_opening", scenario.initial_gripper_opening, "a number in [0, 1]")
     if len(scenario.table_position) != 2:

@@ -16,6 +16,9 @@ from pydrake.systems.sensors import CameraConfig
 from pps_drake.workcell.models import model_bodies, object_model_problem, resolve_model_url
 
 
+MAX_IMAGE_SIDE = 4096  # pixels: a camera larger than this renders for minutes and fills memory
+
+
 class ScenarioError(ValueError):
     """A scenario that cannot be loaded or used; the message names file, key and value."""
 
@@ -112,8 +115,16 @@ def check_camera(camera: CameraConfig, key: str, fail) -> None:
     """The image size, focal length, clipping and depth ranges Drake's renderer needs, named
     by key before Drake refuses them without one."""
     for field_name in ("width", "height"):
-        if getattr(camera, field_name) < 2:  # Drake puts the optical centre inside the image
-            fail(f"{key}.{field_name}", getattr(camera, field_name), "at least 2 pixels")
+        size = getattr(camera, field_name)
+        if not 2 <= size <= MAX_IMAGE_SIDE:  # Drake puts the optical centre inside the image
+            fail(f"{key}.{field_name}", size, f"2 to {MAX_IMAGE_SIDE} pixels")
+    try:
+        X_PB = camera.X_PB.GetDeterministicValue().GetAsMatrix4()
+    except RuntimeError:  # a NaN in a !Rpy, or a distribution
+        X_PB = None
+    if X_PB is None or not all(math.isfinite(x) for x in X_PB.flat):
+        pose = f"translation {camera.X_PB.translation}, rotation {camera.X_PB.rotation.value}"
+        fail(f"{key}.X_PB", pose, "a fixed pose in finite numbers")
     focal = camera.focal
     if isinstance(focal, CameraConfig.FovDegrees):
         for axis in ("x", "y"):
