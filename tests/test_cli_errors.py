@@ -309,6 +309,15 @@ def test_a_finished_babble_is_not_cut_to_fewer_trials(tiny_graph, tmp_path):
     assert not (out / "results.json").exists()
 
 
+def test_a_rerun_at_another_seed_than_its_log_is_refused(tiny_graph, tmp_path):
+    out = tmp_path / "babble"
+    log = _babble_log(tiny_graph, out, seed=1, edges=2)
+    before = log.read_text()
+    result = _babble(tiny_graph, tmp_path / "agent.json", out, "--seed", 5, "--rerun", 0)
+    _fails(result, "--seed 5", "run at seed 1", "--seed 1")
+    assert log.read_text() == before and not (out / "rerun_0.json").exists()
+
+
 @pytest.mark.slow
 def test_a_torn_last_line_is_dropped_and_a_rerun_counts_once(tiny_graph, tmp_path):
     out, agent = tmp_path / "babble", tmp_path / "agent.json"

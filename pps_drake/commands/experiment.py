@@ -133,8 +133,9 @@ def _options(parser, name: str, trials: str | None) -> None:
     parser.add_argument(
         "--seed",
         type=non_negative,
-        default=0,
-        help="seed of the objects' placements and the agent's choices (default 0)",
+        default=None,
+        help="seed of the objects' placements and the agent's choices (default 0; with "
+        "--rerun, the log's own)",
     )
     parser.add_argument(
         "--scenario", default=None, help=f"built-in name or YAML file (default {scenario})"
@@ -188,7 +189,7 @@ def run(args) -> int:
         args.graph,
         args.agent,
         args.trials,
-        args.seed,
+        0 if args.seed is None and args.rerun is None else args.seed,
         Path(args.out),
         args.rerun,
         workers=workers,

@@ -75,10 +75,12 @@ def rerun(
     scenario: Scenario | None = None,
     knowledge: Knowledge | None = None,
     record_path: Path | None = None,
+    seed: int | None = None,
 ) -> tuple[Path, bool]:
     """Re-runs trial ``index`` (its objects those of ``scenario``, else of the graph's;
     ``knowledge``: the agent of a ``grasp`` log) and writes its record to ``record_path``
-    (default ``out/rerun_N.json``); returns (path of the new record, outcomes agree)."""
+    (default ``out/rerun_N.json``); returns (path of the new record, outcomes agree). A
+    ``seed`` given must be the log's: a re-run repeats a trial at the seed it ran at."""
     header, records = _log(out)
     if name not in RERUNNABLE:
         raise ExperimentError(
@@ -91,6 +93,12 @@ def rerun(
     if header.get("graph") != graph.digest():
         raise AgentFileError(
             f"{out}/trials.jsonl was run with another graph ({header.get('graph')})"
+        )
+    if seed is not None and seed != header.get("seed"):
+        raise ExperimentError(
+            f"--seed {seed}: {out}/trials.jsonl was run at seed {header.get('seed')}, and a "
+            "re-run repeats a logged trial at the seed it ran at; leave --seed out (or pass "
+            f"--seed {header.get('seed')})"
         )
     logged = logged_trial(out, name, records, index)
     seed = header["seed"]

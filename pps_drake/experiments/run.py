@@ -306,7 +306,7 @@ def _run_locked(
     if rerun is not None:
         from pps_drake.experiments.rerun import rerun as rerun_trial
 
-        path, agree = rerun_trial(name, graph, out, rerun, scenario, knowledge)
+        path, agree = rerun_trial(name, graph, out, rerun, scenario, knowledge, seed=seed)
         verdict = "agrees with" if agree else "differs from"
         return [f"{name}: trial {rerun} re-run into {path}; it {verdict} the logged trial"]
     # What made the folder, checked on resume (``TrialLog``): the workcell and the agent
