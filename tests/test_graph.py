@@ -177,11 +177,24 @@ def test_resume_with_other_settings_is_refused(tmp_path):
     partial = tmp_path / "g.h5.partial"
     from pps_drake.graph.checkpoint import Checkpoint
 
+    from dataclasses import asdict, replace
+
+    from pps_drake.graph.build import SWEPT_FORMAT
+    from pps_drake.workcell.scenario import DumpScenario
+
+    settings = BuildSettings(nodes=10, seed=1, swept="hull")
+    other = LoadScenario("reach", "cameras: {camera0: {width: 80}}")
+    began = {"settings": asdict(settings), "scenario": DumpScenario(other)}
     checkpoint = Checkpoint(partial)
-    checkpoint.set_meta("identity", json.dumps({"settings": {"seed": 1}, "scenario": ""}))
+    checkpoint.set_meta("identity", json.dumps(began | {"swept_format": SWEPT_FORMAT}))
     checkpoint.close()
-    with pytest.raises(BuildError, match="different settings"):
-        build_graph(scenario, BuildSettings(nodes=10, seed=2, swept="hull"), out, resume=True)
+    with pytest.raises(BuildError) as error:
+        build_graph(scenario, replace(settings, seed=2), out, resume=True)
+    message = str(error.value)
+    assert "'settings.seed' was 1, now 2" in message
+    assert "'scenario.cameras.camera0.width' was 80, now 160" in message
+    assert "objects" not in message and len(message) < 600  # the changes, not a dump
+    assert partial.exists() and not out.exists()  # nothing lost
 
 
 def test_learning_graph_has_9_nodes_40_edges_and_video_swept_masks(learning_graph_file):

@@ -105,11 +105,27 @@ def open_checkpoint(out: Path, resume: bool, identity: dict) -> Checkpoint:
         checkpoint.set_meta("identity", json.dumps(identity, sort_keys=True))
     else:
         previous = json.loads(stored)
-        for key in identity:
-            if previous.get(key) != identity[key]:
-                checkpoint.close()
-                raise BuildError(
-                    f"{partial} was started with a different {key} "
-                    f"({previous.get(key)!r} != {identity[key]!r}); resume with the same settings"
-                )
+        changed = [c for key in identity for c in _changes(previous.get(key), identity[key], key)]
+        if changed:
+            checkpoint.close()
+            raise BuildError(
+                f"{partial} was started with other settings: {'; '.join(changed[:5])}; resume "
+                "with the settings it was started with, or delete it to start over"
+            )
     return checkpoint
+
+
+def _changes(before, now, key: str, most: int = 5) -> list[str]:
+    """The dotted keys whose values differ between ``before`` and ``now`` (dicts, or a
+    scenario's YAML text, read as YAML), each with both values, ``most`` at most."""
+    if isinstance(before, str) and isinstance(now, str) and "\n" in before + now:
+        from pps_drake.workcell.scenario_checks import TagTolerantLoader
+        import yaml
+
+        before, now = (yaml.load(t, Loader=TagTolerantLoader) for t in (before, now))
+    if isinstance(before, dict) and isinstance(now, dict):
+        found = []
+        for k in sorted(set(before) | set(now), key=str):
+            found += _changes(before.get(k), now.get(k), f"{key}.{k}", most)
+        return found[:most]
+    return [] if before == now else [f"'{key}' was {before!r}, now {now!r}"]
