@@ -220,6 +220,14 @@ def test_pool_refuses_runs_of_different_settings_naming_both_files_and_the_key(t
     result = _cli("pool", a, _results(tmp_path / "b", 2, count=40), _results(tmp_path / "c", 3))
     assert result.returncode == 0, result.stderr
     assert "3 runs" in result.stdout and "100/150" in result.stdout
+    # One workcell named two ways (by name, by its YAML file) pools; its digest decides.
+    header = {"experiment": "reach-avoid", "seed": 4, "scenario": "cafe01"}
+    named = _results(tmp_path / "named", 4, header=header)
+    filed = _results(tmp_path / "filed", 5, header=header | {"seed": 5}, scenario="/x/reach.yaml")
+    result = _cli("pool", named, filed)
+    assert result.returncode == 0, result.stderr
+    other = _results(tmp_path / "other", 6, header=header | {"seed": 6, "scenario": "beef02"})
+    _all_fail([(["pool", named, other], [other.parent / "trials.jsonl", "workcell"])])
 
 
 @pytest.mark.slow

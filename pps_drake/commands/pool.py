@@ -41,7 +41,10 @@ def run(args) -> int:
             runs.append((path, json.loads(Path(path).read_text())))
         except (OSError, ValueError) as e:  # unreadable, not UTF-8, not JSON, vast numbers
             raise UsageError(f"{path}: {e}") from None
-    check_same_settings(runs, mixed_graphs=args.mixed_graphs)
+    same_workcell = check_same_settings(runs, mixed_graphs=args.mixed_graphs)
+    # A workcell its logs show to be the first run's is named as the first run names it.
+    named = runs[0][1].get("scenario") if isinstance(runs[0][1], dict) else None
+    runs = [(p, d | {"scenario": named} if p in same_workcell else d) for p, d in runs]
     try:
         pooled = pool_results(runs, mixed_graphs=args.mixed_graphs)
     except ValueError as e:
@@ -81,7 +84,7 @@ TRIAL_DESIGN = ("repeats", "replace", "offsets")
 VIEWS = ("ground_truth", "perceived", "agreement")
 
 
-def check_same_settings(runs: list[tuple[str, dict]], mixed_graphs: bool = False) -> None:
+def check_same_settings(runs: list[tuple[str, dict]], mixed_graphs: bool = False) -> set[str]:
     """Raises UsageError naming two of ``runs`` (results.json path, contents) and the key
     in which their settings differ, or a run whose counts cannot be (more of a metric's
     trials counted than it had): the experiment and its variant (``SAME``), the settings of
@@ -92,22 +95,32 @@ def check_same_settings(runs: list[tuple[str, dict]], mixed_graphs: bool = False
     record (the --graph file of the command that wrote them, or the summary a
     ``reproduce`` run's steps.json keeps); a run whose graph is in neither is pooled with
     a warning that its settings were not compared. ``pool_results`` then checks the rest
-    (graph kinds, a run given twice or a seed twice)."""
+    (graph kinds, a run given twice or a seed twice). Returns the runs whose workcell their
+    logs show to be the first run's, whatever --scenario called it."""
+    same_workcell: set[str] = set()
     for name, data in runs:
         if isinstance(data, dict) and isinstance(data.get("metrics"), dict):
             _check_counts(name, data)
     if len(runs) < 2:
-        return
+        return same_workcell
     first_name, first = runs[0]
     if not isinstance(first, dict):
-        return  # pool_results names it
+        return same_workcell  # pool_results names it
     first_metrics = first.get("metrics") if isinstance(first.get("metrics"), dict) else {}
     first_design = _trial_design(first_name)
     settings = {first_name: _graph_settings(first_name, first)}
     for name, data in runs[1:]:
         if not isinstance(data, dict) or not isinstance(data.get("metrics"), dict):
             continue  # pool_results names it
+        design = _trial_design(name)
+        digests = first_design is not None and design is not None
+        digests = digests and None not in (design.get("scenario"), first_design.get("scenario"))
         for key in SAME:
+            # One workcell named two ways ("grasp", a path to its YAML) is one: where both
+            # logs record its digest, that is compared below instead of the name.
+            if key == "scenario" and digests:
+                same_workcell.add(name)
+                continue
             if data.get(key) != first.get(key):
                 _differ(name, first_name, key, data.get(key), first.get(key))
         for metric in data["metrics"]:
@@ -126,7 +139,6 @@ def check_same_settings(runs: list[tuple[str, dict]], mixed_graphs: bool = False
                     f"{judged}: metric {metric!r} is judged as perceived too, but not in "
                     f"{other}: runs of different trial schemas; pool runs of one"
                 )
-        design = _trial_design(name)
         if first_design is not None and design is not None:
             for key in TRIAL_DESIGN:
                 if design.get(key) != first_design.get(key):
@@ -170,6 +182,7 @@ def check_same_settings(runs: list[tuple[str, dict]], mixed_graphs: bool = False
             "comparing them",
             ", ".join(unknown),
         )
+    return same_workcell
 
 
 def _seen(metric: dict) -> bool:
