@@ -350,6 +350,9 @@ def test_a_users_workcell_runs_the_papers_chain_in_place_of_the_built_in_one(tmp
     (folder / "bad.yaml").write_text("cameras: {camera0: {width: wide}}\n")
     with pytest.raises(ScenarioError, match="bad.yaml"):
         reproduce(tmp_path / "bad", ("grasp",), [3], TINY, scenario=folder / "bad.yaml")
+    with pytest.raises(ValueError, match=r"--scenario reach: key 'cameras' .* no depth camera"):
+        reproduce(tmp_path / "rgb", ("grasp",), [3], TINY, scenario="reach")
+    assert not (tmp_path / "rgb").exists()  # refused before anything was made
 
 
 def test_a_steps_wall_time_counts_the_attempts_before_it_was_killed(tmp_path, monkeypatch):

@@ -86,7 +86,13 @@ def reproduce(
                     f"built-in name ({', '.join(builtin_scenarios())})"
                 )
             name = str(Path(name).resolve())
-        LoadScenario(name)  # a bad file fails here, naming what is wrong
+        workcell = LoadScenario(name)  # a bad file fails here, naming what is wrong
+        if "grasp" in papers and not any(c.depth for c in workcell.cameras.values()):
+            raise ReproduceError(
+                f"--scenario {name}: key 'cameras' ({', '.join(sorted(workcell.cameras))}) has "
+                "no depth camera, and the grasp paper's agent plans from RGB-D percepts; give "
+                "a camera 'depth: true' (as the built-in 'grasp' scenario does)"
+            )
         settings["scenario"] = name
     steps = plan(papers, list(seeds), scale, workers, settings.get("scenario"))
 
