@@ -36,6 +36,15 @@ def _standard_json(text: str):
 
 
 # ----------------------------------------------------------------- class 4: agent files
+def test_an_agent_file_key_no_experiment_writes_is_refused_not_dropped(tmp_path):
+    agent = tmp_path / "agent.json"
+    agent.write_text(json.dumps(Knowledge().to_dict() | {"thresholdz": {"camera0": 0.5}}))
+    before = agent.read_text()
+    with pytest.raises(AgentFileError, match=r"agent.json: key 'thresholdz' is not a key"):
+        load_knowledge(agent)
+    assert agent.read_text() == before
+
+
 @pytest.mark.slow
 def test_agent_files_with_values_no_agent_learns_are_refused_and_left_as_they_were(
     tiny_graph,  # noqa: F811  (the fixtures of test_cli_errors)

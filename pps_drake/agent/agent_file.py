@@ -17,6 +17,20 @@ class AgentFileError(ValueError):
     """An agent file that is unreadable, foreign, or lacks what an experiment needs."""
 
 
+# The keys of an agent file (``Knowledge.to_dict``).
+KEYS = (
+    "format",
+    "format_version",
+    "thresholds",
+    "bump_table",
+    "p0",
+    "naive_bayes",
+    "cameras",
+    "history",
+    "grasp",
+)
+
+
 def validate(data, path: str | Path = "agent file") -> None:
     """Raises AgentFileError unless ``data`` is an agent file's contents as an experiment
     writes them: every learned value within what it can be, so that a bad value is named
@@ -43,6 +57,12 @@ def validate(data, path: str | Path = "agent file") -> None:
         raise AgentFileError(f"{path}: key 'format' is {data.get('format')!r}, expected {FORMAT!r}")
     if data.get("format_version") != FORMAT_VERSION:
         raise AgentFileError(f"{path}: key 'format_version' is {data.get('format_version')!r}")
+    unknown = sorted(set(data) - set(KEYS), key=str)
+    if unknown:
+        raise AgentFileError(
+            f"{path}: key {unknown[0]!r} is not a key of an agent file (they are "
+            f"{', '.join(KEYS)}); an experiment would drop it when it writes the agent back"
+        )
     check = _Checker(path)
     thresholds = _typed(data, "thresholds", dict, path, required=True)
     check.per_camera("thresholds", thresholds, check.iou)
