@@ -146,11 +146,21 @@ class _Interrupts:
 
 def _output_failed(error: OSError) -> int | None:
     """Exit code 1 for output that could not be written: into a closed pipe, quietly; into
-    a full disk, in one line. None for any other OSError (the caller raises it)."""
+    a full disk, in one line; 2 for a file name too long, in one line. None for any other
+    OSError (the caller raises it)."""
     if isinstance(error, BrokenPipeError):
         # The reader stopped reading (``| head``): nothing more to say, to anyone.
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
         return 1
+    if error.errno == errno.ENAMETOOLONG:  # a path no file system here can hold
+        name = str(error.filename or "a path")
+        print(
+            f"pps-drake: error: {name[:80]}... ({len(name)} characters): {error.strerror}; "
+            "use a shorter name (at most 255 bytes a folder or file)",
+            file=sys.stderr,
+            flush=True,
+        )
+        return 2
     if error.errno != errno.ENOSPC:
         return None
     try:

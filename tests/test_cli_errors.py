@@ -309,6 +309,11 @@ def test_a_finished_babble_is_not_cut_to_fewer_trials(tiny_graph, tmp_path):
     assert not (out / "results.json").exists()
 
 
+def test_a_file_name_no_file_system_holds_is_refused_in_one_line(tmp_path):
+    long = tmp_path / ("g" * 300 + ".h5")
+    _fails(_cli("graph-info", long), "File name too long", "(", "shorter name")
+
+
 def test_a_rerun_at_another_seed_than_its_log_is_refused(tiny_graph, tmp_path):
     out = tmp_path / "babble"
     log = _babble_log(tiny_graph, out, seed=1, edges=2)
