@@ -263,6 +263,11 @@ def test_the_agent_may_not_be_one_of_the_runs_own_files(tiny_graph, tmp_path):
         _fails(result, *words, f"--out {out}", "outside the run's folder")
     assert _files(out) == before and sorted(p.name for p in tmp_path.iterdir()) == outside
     assert (tmp_path / "to_log.json").is_symlink()
+    # Another run's files, named from a run of its own: its record, not an agent file.
+    other = tmp_path / "other"
+    result = _cli(*babble, "--agent", out / "agent_before.json", "--out", other)
+    _fails(result, out / "agent_before.json", f"of the run in {out}", "copy it")
+    assert _files(out) == before and not other.exists()
 
 
 @pytest.mark.slow  # command-line runs of 10-25 s

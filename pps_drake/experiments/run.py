@@ -162,13 +162,21 @@ def _run_writes(name: str) -> bool:
 
 def _check_agent_outside_run(agent_path: Path, out: Path) -> None:
     """Refuses an --agent that names one of the files the run writes in --out (its log, its
-    results, ...): the run would write over the one with the other."""
+    results, ...), or such a file of another run's folder (one holding a trials.jsonl): the
+    run would write over the one with the other."""
     agent = Path(os.path.realpath(agent_path))
     if agent.parent == Path(os.path.realpath(out)) and _run_writes(agent.name):
         raise ExperimentError(
             f"--agent {agent_path} is {agent.name} of --out {out}, a file the run writes "
             "there; name an agent file outside the run's folder (e.g. "
             f"{Path(out).parent / 'agent.json'})"
+        )
+    if agent.name in RUN_FILES and (agent.parent / "trials.jsonl").is_file():
+        raise ExperimentError(
+            f"--agent {agent_path} is {agent.name} of the run in {agent.parent}, that run's "
+            "record (agent_before.json: the agent it began with), which this run would write "
+            f"over; copy it to an agent file of your own (e.g. {Path(out).parent / 'agent.json'})"
+            " and name that"
         )
 
 
