@@ -36,6 +36,14 @@ def _standard_json(text: str):
 
 
 # ----------------------------------------------------------------- class 4: agent files
+def test_a_practice_source_listed_twice_is_refused(tmp_path):
+    agent = tmp_path / "agent.json"
+    practice = {"out": "practice", "graph": "g", "sources": [3, 7, 3]}
+    agent.write_text(json.dumps(Knowledge().to_dict() | {"grasp": {"practice": practice}}))
+    with pytest.raises(AgentFileError, match=r"'grasp.practice.sources\[2\]' = 3: expected a tri"):
+        load_knowledge(agent)
+
+
 def test_an_agent_file_key_no_experiment_writes_is_refused_not_dropped(tmp_path):
     agent = tmp_path / "agent.json"
     agent.write_text(json.dumps(Knowledge().to_dict() | {"thresholdz": {"camera0": 0.5}}))

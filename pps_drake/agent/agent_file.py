@@ -240,8 +240,12 @@ class _Checker:
             out = self.need(practice, "grasp.practice", "out", "the practice's --out folder")
             self.string("grasp.practice.out", out)
             sources = self.need(practice, "grasp.practice", "sources", "a list of trials")
+            seen: set[int] = set()
             for i, trial in enumerate(self.array("grasp.practice.sources", sources)):
                 self.count(f"grasp.practice.sources[{i}]", trial)
+                if trial in seen:  # a trial repeated would count its grasp twice
+                    self.fail(f"grasp.practice.sources[{i}]", trial, "a trial not listed before")
+                seen.add(trial)
         if grasp.get("approach") is not None:
             approach = self.object("grasp.approach", grasp["approach"])
             if "model" in approach:
