@@ -309,6 +309,21 @@ def test_a_finished_babble_is_not_cut_to_fewer_trials(tiny_graph, tmp_path):
     assert not (out / "results.json").exists()
 
 
+@pytest.mark.slow  # a graph built, about 20 s
+def test_a_graph_built_with_overrides_names_them_to_an_experiment(tmp_path):
+    graph = tmp_path / "set.h5"
+    built = _cli(
+        "build-graph", "--nodes", 3, "--k", 2, "--swept", "hull", "--seed", 1, "--workers", 1,
+        "--set", "beam_samples: 5", "--out", graph,
+    )  # fmt: skip
+    assert built.returncode == 0, built.stderr
+    result = _cli("experiment", "babble", "--graph", graph, "--agent", tmp_path / "a.json",
+                  "--out", tmp_path / "b")  # fmt: skip
+    _fails(result, "another scenario than 'reach'", "'beam_samples' is", "5 in the graph",
+           "--scenario")  # fmt: skip
+    assert not (tmp_path / "b").exists() and not (tmp_path / "a.json").exists()
+
+
 def test_a_file_name_no_file_system_holds_is_refused_in_one_line(tmp_path):
     long = tmp_path / ("g" * 300 + ".h5")
     _fails(_cli("graph-info", long), "File name too long", "(", "shorter name")

@@ -175,11 +175,10 @@ def test_resume_with_other_settings_is_refused(tmp_path):
     scenario = LoadScenario("reach")
     out = tmp_path / "g.h5"
     partial = tmp_path / "g.h5.partial"
-    from pps_drake.graph.checkpoint import Checkpoint
-
     from dataclasses import asdict, replace
 
     from pps_drake.graph.build import SWEPT_FORMAT
+    from pps_drake.graph.checkpoint import Checkpoint
     from pps_drake.workcell.scenario import DumpScenario
 
     settings = BuildSettings(nodes=10, seed=1, swept="hull")

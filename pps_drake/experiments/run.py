@@ -32,6 +32,7 @@ from pps_drake.workcell.scenario import (
     Scenario,
     with_objects,
 )
+from pps_drake.workcell.scenario_checks import changed_keys
 
 log = logging.getLogger(__name__)
 
@@ -44,9 +45,14 @@ def _check_scenario(scenario: Scenario, name: str, graph, graph_path) -> None:
     built = LoadScenarioText(graph.info.scenario_yaml, source=f"{graph_path} scenario")
     built.objects = {}
     if DumpScenario(wanted) != DumpScenario(built):
+        differ = "; ".join(
+            f"'{key}' is {here!r} here, {there!r} in the graph"
+            for key, here, there in changed_keys(DumpScenario(wanted), DumpScenario(built), "")
+        )
         raise AgentFileError(
-            f"{graph_path} was built for another scenario than {name!r}; "
-            "build the graph with this scenario or pass the graph's own"
+            f"{graph_path} was built for another scenario than {name!r} ({differ}); pass a "
+            "scenario YAML holding the graph's own settings as --scenario (a graph built "
+            "with --set has them in no built-in scenario), or build the graph in this one"
         )
 
 

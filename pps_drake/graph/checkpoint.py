@@ -12,6 +12,8 @@ from pathlib import Path
 
 import numpy as np
 
+from pps_drake.workcell.scenario_checks import changed_keys
+
 
 class BuildError(RuntimeError):
     """A build that cannot start or resume; the message says what to do."""
@@ -105,7 +107,11 @@ def open_checkpoint(out: Path, resume: bool, identity: dict) -> Checkpoint:
         checkpoint.set_meta("identity", json.dumps(identity, sort_keys=True))
     else:
         previous = json.loads(stored)
-        changed = [c for key in identity for c in _changes(previous.get(key), identity[key], key)]
+        changed = [
+            f"'{key}' was {before!r}, now {now!r}"
+            for k in identity
+            for key, before, now in changed_keys(previous.get(k), identity[k], k)
+        ]
         if changed:
             checkpoint.close()
             raise BuildError(
@@ -113,19 +119,3 @@ def open_checkpoint(out: Path, resume: bool, identity: dict) -> Checkpoint:
                 "with the settings it was started with, or delete it to start over"
             )
     return checkpoint
-
-
-def _changes(before, now, key: str, most: int = 5) -> list[str]:
-    """The dotted keys whose values differ between ``before`` and ``now`` (dicts, or a
-    scenario's YAML text, read as YAML), each with both values, ``most`` at most."""
-    if isinstance(before, str) and isinstance(now, str) and "\n" in before + now:
-        from pps_drake.workcell.scenario_checks import TagTolerantLoader
-        import yaml
-
-        before, now = (yaml.load(t, Loader=TagTolerantLoader) for t in (before, now))
-    if isinstance(before, dict) and isinstance(now, dict):
-        found = []
-        for k in sorted(set(before) | set(now), key=str):
-            found += _changes(before.get(k), now.get(k), f"{key}.{k}", most)
-        return found[:most]
-    return [] if before == now else [f"'{key}' was {before!r}, now {now!r}"]

@@ -15,7 +15,6 @@ from pydrake.systems.sensors import CameraConfig
 
 from pps_drake.workcell.models import model_bodies, object_model_problem, resolve_model_url
 
-
 MAX_IMAGE_SIDE = 4096  # pixels: a camera larger than this renders for minutes and fills memory
 
 
@@ -172,3 +171,17 @@ def check_model(url: str, key: str, source: str, one_body: bool = False) -> None
             f"{source}: key {key!r}: model {path} has {len(bodies)} links {list(bodies)}; "
             "an object is one rigid body, one link"
         )
+
+
+def changed_keys(before, now, key: str, most: int = 5) -> list[tuple[str, object, object]]:
+    """(dotted key, value before, value now) for each key whose value differs between
+    ``before`` and ``now`` (dicts, or a scenario's YAML text, read as YAML), ``most`` at
+    most."""
+    if isinstance(before, str) and isinstance(now, str) and "\n" in before + now:
+        before, now = (yaml.load(t, Loader=TagTolerantLoader) for t in (before, now))
+    if isinstance(before, dict) and isinstance(now, dict):
+        found = []
+        for k in sorted(set(before) | set(now), key=str):
+            found += changed_keys(before.get(k), now.get(k), f"{key}.{k}" if key else k, most)
+        return found[:most]
+    return [] if before == now else [(key, before, now)]
