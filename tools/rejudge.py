@@ -3,7 +3,8 @@
 Every edge record keeps the IOUs per camera at O'' and after the third move (``ious``,
 ``ious_after``), so the agent's Bump (eq. 8, ``learning.events.edge_bump``) can be judged
 again offline with a camera's threshold taken away, or with the pooled one in its place
-(``learning.events.camera_thresholds``), without simulating. Prints, per threshold set, the
+(``learning.events.camera_thresholds``), or with the thresholds the code installed now learns
+from the babble's IOUs ("learned again"), without simulating. Prints, per threshold set, the
 trials of Experiment 4 (full reach) and of a reach-avoid log (reach, avoid) whose judgement
 matches the ground truth. An analysis for people: it reads ground truth.
 
@@ -60,7 +61,18 @@ def main() -> None:
     values = [r["ious"][0][c] for r in babble for c in cameras if r["ious"][0][c] is not None]
     # The pooled threshold, as camera_thresholds gives a camera whose own values are empty.
     pooled = camera_thresholds({"pooled": np.array(values), "empty": np.array([])})[0]["empty"]
-    sets = {"all own": dict(own), "all pooled": {c: pooled for c in cameras}}
+    # The thresholds this code learns from the same IOUs (a change to the rule, judged on
+    # trials logged before it).
+    per_camera = {
+        c: np.array([r["ious"][0][c] for r in babble if r["ious"][0][c] is not None])
+        for c in cameras
+    }
+    learned = camera_thresholds(per_camera)[0]
+    sets = {
+        "all own": dict(own),
+        "learned again": learned,
+        "all pooled": {c: pooled for c in cameras},
+    }
     for n in range(1, len(cameras)):
         for kept in itertools.combinations(cameras, n):
             name = "+".join(kept)
@@ -71,7 +83,10 @@ def main() -> None:
     reach = records(args.reach) if args.reach else None
     reach_avoid = records(args.reach_avoid) if args.reach_avoid else None
     print(
-        f"pooled threshold {pooled:.3f}; own " + ", ".join(f"{c} {a:.3f}" for c, a in own.items())
+        f"pooled threshold {pooled:.3f}; own "
+        + ", ".join(f"{c} {a:.3f}" for c, a in own.items())
+        + "; learned again "
+        + ", ".join(f"{c} {a:.3f}" for c, a in learned.items())
     )
     for name, thresholds in sets.items():
         line = f"{name:36s}"
