@@ -13,6 +13,7 @@ the PPS agent never reads them.
 
 import copy
 import dataclasses
+import math
 import re
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -254,6 +255,10 @@ RESERVED_NAMES = ("baxter", "table", "room", "world", "WorldModelInstance", "Def
 NAME = re.compile(r"\w[\w.-]*")
 
 ROOM = ((-1.0, 3.5), (-1.5, 3.3))  # m: x and y within the room's walls and floor (data/room)
+ROOM_HEIGHT = 3.0  # m: the room's walls (data/room)
+# s: the longest plant step accepted; at 5 ms a tall block tipped onto an edge once spun up to
+# a non-finite state (the default is 4 ms, and a diverged trial runs again at 2 ms).
+MAX_TIME_STEP = 0.01
 
 
 def ValidateScenario(scenario: Scenario, source: str = "scenario") -> None:
@@ -319,12 +324,19 @@ def ValidateScenario(scenario: Scenario, source: str = "scenario") -> None:
         fail("graph.nodes", scenario.graph.nodes, "at least 2")
     if scenario.graph.k < 1:
         fail("graph.k", scenario.graph.k, "at least 1")
-    if not scenario.graph.sigma > 0:
-        fail("graph.sigma", scenario.graph.sigma, "a positive angle (rad)")
     if not scenario.graph.radius >= 0:
         fail("graph.radius", scenario.graph.radius, "0 (k nearest neighbours) or a radius > 0 rad")
-    if scenario.plant_config.time_step <= 0:
-        fail("plant_config.time_step", scenario.plant_config.time_step, "a discrete plant (> 0)")
+    if not 0 < scenario.plant_config.time_step <= MAX_TIME_STEP:
+        fail(
+            "plant_config.time_step",
+            scenario.plant_config.time_step,
+            f"a discrete plant's step, above 0 and at most {MAX_TIME_STEP} s",
+        )
+    for key in ("robot_base_height", "table_top_height"):
+        if not 0 < getattr(scenario, key) < ROOM_HEIGHT:
+            fail(key, getattr(scenario, key), f"a height in the room, 0 to {ROOM_HEIGHT} m")
+    if not 0 < scenario.graph.sigma <= math.pi:
+        fail("graph.sigma", scenario.graph.sigma, "a babbling step in (0, pi] rad")
     if not scenario.cameras:
         raise ScenarioError(
             f"{source}: key 'cameras' has no camera; the agent perceives through cameras: "
