@@ -134,8 +134,8 @@ def _options(parser, name: str, trials: str | None) -> None:
         "--seed",
         type=non_negative,
         default=None,
-        help="seed of the objects' placements and the agent's choices (default 0; with "
-        "--rerun, the log's own)",
+        help="seed of the objects' placements and the agent's choices (default 0); with "
+        "--rerun, the log's own",
     )
     parser.add_argument(
         "--scenario", default=None, help=f"built-in name or YAML file (default {scenario})"
