@@ -21,10 +21,27 @@ def write_atomically(path: Path, text: str) -> Path:
     if path.is_symlink():
         path = Path(os.path.realpath(path))
     path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(path.name + ".tmp")
-    tmp.write_text(text)
-    os.replace(tmp, path)
+    tmp = temporary_beside(path)
+    try:
+        tmp.write_text(text)
+        os.replace(tmp, path)
+    except BaseException:
+        with contextlib.suppress(OSError):
+            tmp.unlink()
+        raise
     return given
+
+
+def temporary_beside(path: Path) -> Path:
+    """A new, empty file beside ``path`` to write it through (``NAME.XXXXXXXX.tmp``, made
+    with the permissions a new file gets here): a name no other file has, so that a user's
+    own ``NAME.tmp`` is never written over."""
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f"{path.name}.", suffix=".tmp")
+    os.close(fd)
+    mask = os.umask(0)
+    os.umask(mask)
+    os.chmod(tmp, 0o666 & ~mask)  # mkstemp's 0600 would make the file the user's alone
+    return Path(tmp)
 
 
 def unwritable(path: Path, folder: bool = False) -> str | None:

@@ -7,10 +7,12 @@ every file the user had left as it was.
 Every command here fails before any simulation, or finishes from what is on disk."""
 
 import json
+import os
 import re
 import subprocess
 import sys
 
+import numpy as np
 import pytest
 from test_cli_errors import (  # noqa: F401  (tiny_graph, reach_agent: fixtures)
     _all_fail,
@@ -36,6 +38,40 @@ def _standard_json(text: str):
 
 
 # ----------------------------------------------------------------- class 4: agent files
+def test_an_atomic_write_leaves_a_users_own_tmp_file_alone(tmp_path):
+    """Files are written through a temporary file of a name no other file has; a user's
+    ``NAME.tmp`` beside them (a graph, an agent, a report) is not written over or removed."""
+    from pps_drake.files import write_atomically
+    from pps_drake.graph.pps_graph import GraphInfo, PpsGraph
+    from pps_drake.graph.store import load_graph, save_graph
+
+    mine = {name: tmp_path / f"{name}.tmp" for name in ("agent.json", "g.h5")}
+    for path in mine.values():
+        path.write_text("the user's own")
+    write_atomically(tmp_path / "agent.json", "{}")
+    graph = PpsGraph(
+        q=np.zeros((2, 7)), edges=np.array([[0, 1]]), cameras={},
+        info=GraphInfo(kind="learning", seed=0, scenario_yaml="{}", settings={}),
+    )  # fmt: skip
+    save_graph(graph, tmp_path / "g.h5")
+    assert load_graph(tmp_path / "g.h5").num_edges == 1
+    assert all(path.read_text() == "the user's own" for path in mine.values())
+    assert sorted(p.name for p in tmp_path.iterdir()) == [
+        "agent.json",
+        "agent.json.tmp",
+        "g.h5",
+        "g.h5.tmp",
+    ]
+    mode = os.stat(tmp_path / "agent.json").st_mode & 0o777
+    assert mode == 0o666 & ~_umask()  # as any new file here, not mkstemp's 0600
+
+
+def _umask() -> int:
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
+
+
 def test_a_practice_source_listed_twice_is_refused(tmp_path):
     agent = tmp_path / "agent.json"
     practice = {"out": "practice", "graph": "g", "sources": [3, 7, 3]}

@@ -266,16 +266,14 @@ def test_help_and_output_into_a_full_disk_say_so_in_one_line(tiny_graph, buffere
 def test_outputs_that_are_no_files_and_folders_where_files_go_are_refused(tiny_graph, tmp_path):  # noqa: F811
     """A FIFO named as an output would block the command for good (opened for writing, it
     waits for a reader); a device would be replaced by the atomic write. A folder where a
-    run writes results.json, or where the agent file is written first, would end the run,
-    its trials done, in a traceback. Refused before anything runs."""
+    run writes results.json would end the run, its trials done, in a traceback. Refused
+    before anything runs."""
     fifo = tmp_path / "agent.fifo"
     os.mkfifo(fifo)
     graph_fifo = tmp_path / "graph.h5"
     os.mkfifo(graph_fifo)
     run = tmp_path / "run"
     (run / "results.json").mkdir(parents=True)
-    agent = tmp_path / "agent.json"
-    (tmp_path / "agent.json.tmp").mkdir()
     empty = tmp_path / "empty.yaml"
     empty.write_text("# nothing yet\n")
     babble = ["experiment", "babble", "--graph", tiny_graph, "--trials", 1]
@@ -294,10 +292,6 @@ def test_outputs_that_are_no_files_and_folders_where_files_go_are_refused(tiny_g
             (
                 [*babble, "--agent", tmp_path / "new.json", "--out", run],
                 [f"--out {run}", "results.json is a folder", "move it away"],
-            ),
-            (
-                [*babble, "--agent", agent, "--out", tmp_path / "o3"],
-                [tmp_path / "agent.json.tmp", "is a folder", "move it away"],
             ),
             (["sim", "--scenario", empty, "--out", tmp_path / "o4"], [empty, "holds no keys"]),
         ]

@@ -9,7 +9,6 @@ contribution is recorded with the experiment, seed and graph that produced it.
 from __future__ import annotations
 
 import json
-import os
 from collections import Counter
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -176,13 +175,6 @@ def check_writable(path: str | Path) -> None:
     why = unwritable(path)
     if why:
         raise AgentFileError(f"{path}: the agent file {why}; --agent names one it can write")
-    tmp = Path(os.path.realpath(path) if path.is_symlink() else path)
-    tmp = tmp.with_name(tmp.name + ".tmp")  # where write_atomically writes it first
-    if tmp.is_dir():
-        raise AgentFileError(
-            f"{path}: {tmp}, where the agent file is written before it replaces it, is a "
-            "folder; move it away"
-        )
 
 
 class _RepeatedKey(ValueError):

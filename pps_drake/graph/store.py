@@ -32,6 +32,7 @@ import h5py
 import numpy as np
 import yaml
 
+from pps_drake.files import temporary_beside
 from pps_drake.graph.pps_graph import KINDS, CameraPercepts, GraphInfo, PpsGraph
 
 FORMAT = "pps_drake.graph"
@@ -65,40 +66,44 @@ def save_graph(graph: PpsGraph, path: str | Path) -> str:
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     digest = graph.digest()
-    tmp = path.with_name(path.name + ".tmp")
-    with h5py.File(tmp, "w", track_order=True) as f:
-        info = graph.info
-        f.attrs.update(
-            {
-                "format": FORMAT,
-                "format_version": FORMAT_VERSION,
-                "kind": info.kind,
-                "seed": info.seed,
-                "scenario_yaml": info.scenario_yaml,
-                "settings": json.dumps(info.settings, sort_keys=True),
-                "versions": json.dumps(info.versions, sort_keys=True),
-                "dropped_edges": info.dropped_edges,
-                "sampled": json.dumps(info.sampled, sort_keys=True),
-                "digest": digest,
-                "info_digest": info_digest(info),
-            }
-        )
-        _dataset(f, "q", graph.q)
-        _dataset(f, "edges", graph.edges)
-        cameras = f.create_group("cameras", track_order=True)
-        for name in sorted(graph.cameras):
-            percepts = graph.cameras[name]
-            group = cameras.create_group(name)
-            for key in _ARRAYS:
-                _dataset(group, key, getattr(percepts, key))
-            if percepts.depth is not None:
-                for key in _DEPTH_ARRAYS:
+    tmp = temporary_beside(path)
+    try:
+        with h5py.File(tmp, "w", track_order=True) as f:
+            info = graph.info
+            f.attrs.update(
+                {
+                    "format": FORMAT,
+                    "format_version": FORMAT_VERSION,
+                    "kind": info.kind,
+                    "seed": info.seed,
+                    "scenario_yaml": info.scenario_yaml,
+                    "settings": json.dumps(info.settings, sort_keys=True),
+                    "versions": json.dumps(info.versions, sort_keys=True),
+                    "dropped_edges": info.dropped_edges,
+                    "sampled": json.dumps(info.sampled, sort_keys=True),
+                    "digest": digest,
+                    "info_digest": info_digest(info),
+                }
+            )
+            _dataset(f, "q", graph.q)
+            _dataset(f, "edges", graph.edges)
+            cameras = f.create_group("cameras", track_order=True)
+            for name in sorted(graph.cameras):
+                percepts = graph.cameras[name]
+                group = cameras.create_group(name)
+                for key in _ARRAYS:
                     _dataset(group, key, getattr(percepts, key))
-            for key in _OPTIONAL_ARRAYS:
-                if getattr(percepts, key) is not None:
-                    _dataset(group, key, getattr(percepts, key))
-        f.attrs["complete"] = True
-    os.replace(tmp, path)
+                if percepts.depth is not None:
+                    for key in _DEPTH_ARRAYS:
+                        _dataset(group, key, getattr(percepts, key))
+                for key in _OPTIONAL_ARRAYS:
+                    if getattr(percepts, key) is not None:
+                        _dataset(group, key, getattr(percepts, key))
+            f.attrs["complete"] = True
+        os.replace(tmp, path)
+    except BaseException:
+        tmp.unlink(missing_ok=True)
+        raise
     return digest
 
 
