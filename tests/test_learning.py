@@ -9,10 +9,12 @@ import pytest
 from pps_drake.graph.percepts import MOMENTS, moment_codes
 from pps_drake.learning.bump_table import BumpTable
 from pps_drake.learning.events import (
+    CLIP_SIGMA,
     camera_thresholds,
     equal_z_threshold,
     is_bump,
     persistent_change,
+    sigma_clipped,
     two_clusters,
 )
 from pps_drake.learning.features import (
@@ -59,6 +61,20 @@ def test_equal_z_threshold_on_bimodal_data():
     assert a == pytest.approx((0.3 * 0.05 + 0.95 * 0.1) / 0.15)
 
 
+def test_a_small_push_among_still_objects_is_not_their_noise():
+    """2-means puts IOUs of small pushes (0.8, 0.85) in the common cluster of still objects
+    (0.99 and over), and the threshold falls half way to the knocked-over objects' near 0;
+    sigma-clipped, the common cluster is the still objects alone, and the threshold lies
+    just below them (camera0 at development seed 4, learning.events.CLIP_SIGMA)."""
+    still = np.r_[np.full(55, 1.0), np.full(4, 0.995)]
+    values = np.r_[still, [0.0, 0.0, 0.01, 0.05, 0.08], [0.8, 0.85]]
+    plain, _, common = equal_z_threshold(values)
+    assert plain < 0.6 and common.count == len(still) + 2
+    clipped, low, high = equal_z_threshold(values, CLIP_SIGMA)
+    assert 0.9 < clipped < 0.99 and high.count == len(still) and low.count == 7
+    assert sigma_clipped(np.array([0.0]), np.array([0.99, 1.0, 0.98]), 4.0)[1].size == 3
+
+
 def test_threshold_needs_two_clusters():
     with pytest.raises(ValueError, match="single cluster"):
         equal_z_threshold(np.full(10, 0.97))
@@ -82,9 +98,10 @@ def test_a_camera_that_saw_no_bump_takes_the_pooled_threshold():
     thresholds, fits, reasons = camera_thresholds(values)
     assert list(reasons) == ["camera0"] and "not bimodal" in reasons["camera0"]
     assert [fits[c]["source"] for c in sorted(fits)] == ["pooled", "own", "own"]
-    pooled, _, _ = equal_z_threshold(np.concatenate(list(values.values())))
+    pooled, _, _ = equal_z_threshold(np.concatenate(list(values.values())), CLIP_SIGMA)
     assert thresholds["camera0"] == pytest.approx(pooled)
-    assert thresholds["camera1"] == pytest.approx(equal_z_threshold(values["camera1"])[0])
+    own = equal_z_threshold(values["camera1"], CLIP_SIGMA)[0]
+    assert thresholds["camera1"] == pytest.approx(own)
     # A still object's IOU in camera0 stays unchanged; a moved one is now seen there.
     assert not is_bump({"camera0": 0.99}, thresholds) and is_bump({"camera0": 0.5}, thresholds)
     # Noise alone in every camera: nothing to learn, pooled or not, and the reasons say both.
@@ -95,7 +112,7 @@ def test_a_camera_that_saw_no_bump_takes_the_pooled_threshold():
     # One camera separates, the pooled values do not: it keeps its own, the other has none.
     mixed = {"camera0": noise["camera0"], "camera1": babble([0.86, 0.88, 0.9])}
     with pytest.raises(ValueError):
-        equal_z_threshold(np.concatenate(list(mixed.values())))
+        equal_z_threshold(np.concatenate(list(mixed.values())), CLIP_SIGMA)
     thresholds, fits, reasons = camera_thresholds(mixed)
     assert list(thresholds) == ["camera1"] and fits["camera1"]["source"] == "own"
     assert list(reasons) == ["camera0"]

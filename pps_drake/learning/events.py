@@ -20,6 +20,12 @@ SIGMA_FLOOR = 0.02
 # (2-means splits a single normal sample into halves with D ≈ 2.7);
 # below that the "rare cluster" is only the tail of noise around IOU ≈ 1.
 MIN_SEPARATION = 4.0
+# The reach cameras' common cluster is clipped at 4 of its standard deviations: a babble's
+# still objects give IOUs of 0.99 and over, while 2-means may put a push's 0.8 among them,
+# and the threshold then falls to half way (camera0 at development seed 4: the babble's
+# pushes at IOU 0.80 and 0.85 in the common cluster, a_c 0.51, and in Experiment 4 a 1.8 cm
+# push with a 16° turn, IOU 0.77, went unseen; clipped, a_c is 0.96).
+CLIP_SIGMA = 4.0
 
 
 @dataclass(frozen=True)
@@ -51,11 +57,16 @@ def fit_normal(values: np.ndarray) -> NormalFit:
     return NormalFit(float(values.mean()), max(float(values.std()), SIGMA_FLOOR), int(values.size))
 
 
-def equal_z_threshold(values: np.ndarray) -> tuple[float, NormalFit, NormalFit]:
+def equal_z_threshold(
+    values: np.ndarray, clip: float | None = None
+) -> tuple[float, NormalFit, NormalFit]:
     """The threshold a_c of Fig. 5: the IOU value with the same absolute z-score for the
     normal fit of the rare low cluster and of the common high cluster,
-    a = (μ_low σ_high + μ_high σ_low) / (σ_low + σ_high). Returns (a, low fit, high fit);
-    raises ValueError when the values do not form two separate clusters."""
+    a = (μ_low σ_high + μ_high σ_low) / (σ_low + σ_high). With ``clip``, once the values
+    are found to form two separate clusters, values more than ``clip`` standard deviations
+    below the common cluster's mean are moved to the rare one and the common cluster fitted
+    again, until none is (``sigma_clipped``). Returns (a, low fit, high fit); raises
+    ValueError when the values do not form two separate clusters."""
     low, high = two_clusters(values)
     if low.size == 0 or high.size == 0:
         raise ValueError("the IOU values form a single cluster; no threshold can be learned yet")
@@ -66,8 +77,26 @@ def equal_z_threshold(values: np.ndarray) -> tuple[float, NormalFit, NormalFit]:
             f"the IOU values are not bimodal (Ashman's D = {separation:.2f} <= {MIN_SEPARATION}); "
             "no threshold can be learned yet"
         )
+    if clip is not None:  # two modes, as 2-means found them; the common one's fit refined
+        low, high = sigma_clipped(low, high, clip)
+        lo, hi = fit_normal(low), fit_normal(high)
     a = (lo.mean * hi.std + hi.mean * lo.std) / (lo.std + hi.std)
     return float(a), lo, hi
+
+
+def sigma_clipped(low: np.ndarray, high: np.ndarray, clip: float) -> tuple[np.ndarray, np.ndarray]:
+    """(low, high) with the values of the common high cluster that lie more than ``clip``
+    standard deviations (``fit_normal``'s, floored) below its mean moved to the low one,
+    its fit repeated until none does: the common cluster is a still object's IOU, and a
+    push that left IOU 0.8 is not its noise."""
+    low, high = np.asarray(low, dtype=float), np.asarray(high, dtype=float)
+    while high.size:
+        fit = fit_normal(high)
+        out = high < fit.mean - clip * fit.std
+        if not out.any():
+            break
+        low, high = np.r_[low, high[out]], high[~out]
+    return low, high
 
 
 def persistent_change(iou_value: float | None, threshold: float) -> bool:
@@ -95,7 +124,8 @@ def edge_bump(
 def camera_thresholds(
     values: Mapping[str, np.ndarray],
 ) -> tuple[dict[str, float], dict[str, dict], dict[str, str]]:
-    """a_c for each camera by the equal-z rule of Fig. 5 on that camera's IOU values.
+    """a_c for each camera by the equal-z rule of Fig. 5 on that camera's IOU values, the
+    common cluster sigma-clipped (CLIP_SIGMA).
 
     A camera whose own values do not separate (a babble of a few dozen moves sees a Bump in
     it only a handful of times) takes the threshold fitted to every camera's values pooled:
@@ -112,7 +142,7 @@ def camera_thresholds(
     reasons: dict[str, str] = {}
     for camera in sorted(values):
         try:
-            a, low, high = equal_z_threshold(values[camera])
+            a, low, high = equal_z_threshold(values[camera], CLIP_SIGMA)
         except ValueError as e:
             reasons[camera] = str(e)
             continue
@@ -121,7 +151,7 @@ def camera_thresholds(
     if reasons:
         pooled = np.concatenate([np.asarray(values[c], dtype=float) for c in sorted(values)])
         try:
-            a, low, high = equal_z_threshold(pooled)
+            a, low, high = equal_z_threshold(pooled, CLIP_SIGMA)
         except ValueError as e:
             reasons = {camera: f"{why}; all cameras pooled: {e}" for camera, why in reasons.items()}
         else:
