@@ -273,6 +273,17 @@ def test_pool_refuses_runs_of_different_settings_naming_both_files_and_the_key(t
     result = _cli("pool", a, _results(tmp_path / "b", 2, count=40), _results(tmp_path / "c", 3))
     assert result.returncode == 0, result.stderr
     assert "3 runs" in result.stdout and "100/150" in result.stdout
+    # A seed that is no whole number, or that its log contradicts, is refused: the same
+    # trials would pool as two seeds.
+    texts = _results(tmp_path / "text", "1")
+    header = {"experiment": "reach-avoid", "seed": 1}
+    relabelled = _results(tmp_path / "relabelled", 7, header=header)
+    _all_fail(
+        [
+            (["pool", a, texts], [texts, "key 'seed' = \"1\"", "a whole number"]),
+            (["pool", a, relabelled], [relabelled, "key 'seed' = 7", "at seed 1", "edited"]),
+        ]
+    )
     # One workcell named two ways (by name, by its YAML file) pools; its digest decides.
     header = {"experiment": "reach-avoid", "seed": 4, "scenario": "cafe01"}
     named = _results(tmp_path / "named", 4, header=header)

@@ -101,6 +101,14 @@ def check_same_settings(runs: list[tuple[str, dict]], mixed_graphs: bool = False
     for name, data in runs:
         if isinstance(data, dict) and isinstance(data.get("metrics"), dict):
             _check_counts(name, data)
+            logged = (_trial_design(name) or {}).get("seed")
+            if logged is not None and logged != data.get("seed"):
+                raise UsageError(
+                    f"{name}: key 'seed' = {json.dumps(data.get('seed'))}, but its trial log "
+                    f"{Path(name).parent / 'trials.jsonl'} was run at seed {logged}: the "
+                    "results were edited, or belong to another log; pool results as their "
+                    "runs wrote them"
+                )
     if len(runs) < 2:
         return same_workcell
     first_name, first = runs[0]

@@ -151,7 +151,12 @@ def pool_results(runs: Sequence[tuple[str, dict]], mixed_graphs: bool = False) -
             if metric_name not in data["metrics"]:
                 raise ValueError(f"{name}: no metric {metric_name!r} (it is in {first_name})")
         seed = data.get("seed")
-        if seed is not None and seed in seeds:
+        if not isinstance(seed, int) or isinstance(seed, bool) or seed < 0:
+            raise ValueError(
+                f"{name}: key 'seed' = {json.dumps(seed)}: expected a whole number, 0 or more "
+                "(the seed the run was made at)"
+            )
+        if seed in seeds:
             other = seeds[seed]
             if _same_file(name, other):
                 raise ValueError(f"{name} is given twice; its trials count once")
