@@ -72,6 +72,19 @@ def _umask() -> int:
     return mask
 
 
+def test_an_agent_file_of_two_names_is_refused(tmp_path):
+    from pps_drake.agent.knowledge import check_writable
+
+    agent = tmp_path / "agent.json"
+    save_knowledge(Knowledge(), agent)
+    os.link(agent, tmp_path / "again.json")
+    for name in ("agent.json", "again.json"):
+        with pytest.raises(AgentFileError, match=r"has 2 names \(hard links\)"):
+            check_writable(tmp_path / name)
+    (tmp_path / "link.json").symlink_to(tmp_path / "other.json")
+    check_writable(tmp_path / "link.json")  # a symbolic link to no file yet: fine
+
+
 def test_a_practice_source_listed_twice_is_refused(tmp_path):
     agent = tmp_path / "agent.json"
     practice = {"out": "practice", "graph": "g", "sources": [3, 7, 3]}

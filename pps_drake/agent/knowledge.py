@@ -161,7 +161,8 @@ class Knowledge:
 
 def check_writable(path: str | Path) -> None:
     """Raises AgentFileError unless an agent file can be written at ``path``: checked before
-    an experiment runs, so that its learning is not lost at the end."""
+    an experiment runs, so that its learning is not lost at the end. A file of several
+    names (hard links) is refused: each name would take its own lock."""
     path = Path(path)
     if path.is_dir():
         raise AgentFileError(f"{path}: is a directory; --agent names the agent file (JSON)")
@@ -175,6 +176,12 @@ def check_writable(path: str | Path) -> None:
     why = unwritable(path)
     if why:
         raise AgentFileError(f"{path}: the agent file {why}; --agent names one it can write")
+    if path.is_file() and path.stat().st_nlink > 1:  # through a symbolic link too
+        raise AgentFileError(
+            f"{path}: the agent file has {path.stat().st_nlink} names (hard links); a run "
+            "locks and rewrites one name, so two runs through two names would each keep "
+            "their own agent; give it one name (copy it), or link it symbolically"
+        )
 
 
 class _RepeatedKey(ValueError):
