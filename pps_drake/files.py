@@ -145,7 +145,12 @@ def _acquire(lock: Path) -> int | str:
         if (mine.st_dev, mine.st_ino) != (now.st_dev, now.st_ino):
             os.close(fd)
             continue
+        held_before = os.read(fd, 64)
+        if held_before.strip() and not held_before.strip().isdigit():
+            os.close(fd)  # a file of the user's where the lock goes: not written, not removed
+            return f"{lock} is there and is no pps-drake lock (it holds other text); move it away"
         os.ftruncate(fd, 0)
+        os.lseek(fd, 0, os.SEEK_SET)
         os.write(fd, f"{os.getpid()}\n".encode())
         return fd
 

@@ -72,6 +72,22 @@ def _umask() -> int:
     return mask
 
 
+def test_a_users_file_where_a_lock_goes_is_neither_written_nor_removed(tmp_path):
+    from pps_drake.files import hold_lock
+
+    mine, stale = tmp_path / "agent.json.lock", tmp_path / "run" / ".lock"
+    mine.write_text("my notes\n")
+    with pytest.raises(RuntimeError, match=r"agent.json.lock is there and is no pps-drake lock"):
+        with hold_lock(mine, RuntimeError):
+            pass
+    assert mine.read_text() == "my notes\n"
+    stale.parent.mkdir()
+    stale.write_text("12345\n")  # a killed run's: taken, and removed after
+    with hold_lock(stale, RuntimeError):
+        assert stale.read_text() == f"{os.getpid()}\n"
+    assert not stale.exists()
+
+
 def test_an_agent_file_of_two_names_is_refused(tmp_path):
     from pps_drake.agent.knowledge import check_writable
 
