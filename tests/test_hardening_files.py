@@ -72,6 +72,25 @@ def _umask() -> int:
     return mask
 
 
+def test_an_agent_file_nested_past_any_agent_is_refused(tmp_path):
+    agent = tmp_path / "deep.json"
+    agent.write_text("[" * 200_000)
+    with pytest.raises(AgentFileError, match="deep.json: nested deeper than any agent file"):
+        load_knowledge(agent)
+
+
+def test_a_steps_file_that_is_a_folder_or_nested_past_reading_is_refused(tmp_path):
+    from pps_drake.reproduce.folder import ReproduceError, StepLog
+
+    (tmp_path / "a" / "steps.json").mkdir(parents=True)
+    with pytest.raises(ReproduceError, match="steps.json: is a folder"):
+        StepLog.open(tmp_path / "a" / "steps.json", {})
+    (tmp_path / "b").mkdir()
+    (tmp_path / "b" / "steps.json").write_text("[" * 100_000)
+    with pytest.raises(ReproduceError, match="not a readable steps file"):
+        StepLog.open(tmp_path / "b" / "steps.json", {})
+
+
 def test_a_users_file_where_a_lock_goes_is_neither_written_nor_removed(tmp_path):
     from pps_drake.files import hold_lock
 

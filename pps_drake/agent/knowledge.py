@@ -213,6 +213,10 @@ def load_knowledge(path: str | Path, missing_ok: bool = False) -> Knowledge:
         raise AgentFileError(f"{path}: {e}; keep one") from None
     except ValueError as e:  # not JSON, or a number Python will not read (over 4300 digits)
         raise AgentFileError(f"{path}: not JSON ({e})") from None
+    except RecursionError:
+        raise AgentFileError(
+            f"{path}: nested deeper than any agent file is (the JSON reader gave up)"
+        ) from None
     return Knowledge.from_dict(data, path)
 
 

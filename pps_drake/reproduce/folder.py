@@ -32,10 +32,15 @@ class StepLog:
 
     @classmethod
     def open(cls, path: Path, settings: dict) -> StepLog:
+        if path.is_dir():
+            raise ReproduceError(
+                f"{path}: is a folder, where reproduce keeps its steps file; move it away, or "
+                "give another --out"
+            )
         if path.exists():
             try:
                 data = json.loads(path.read_text())
-            except (json.JSONDecodeError, UnicodeDecodeError) as e:
+            except (json.JSONDecodeError, UnicodeDecodeError, RecursionError) as e:
                 raise ReproduceError(
                     f"{path}: not a readable steps file ({e}); it may have been cut off: "
                     "remove it to run every step again (their outputs in the folder stay)"
