@@ -21,15 +21,23 @@ def write_atomically(path: Path, text: str) -> Path:
     if path.is_symlink():
         path = Path(os.path.realpath(path))
     path.parent.mkdir(parents=True, exist_ok=True)
+    with replaced_atomically(path) as tmp:
+        tmp.write_text(text)
+    return given
+
+
+@contextlib.contextmanager
+def replaced_atomically(path: Path) -> Iterator[Path]:
+    """A new temporary file beside ``path`` (``temporary_beside``) for the ``with`` block to
+    write; on leaving it, renamed over ``path``, or removed if the block failed."""
     tmp = temporary_beside(path)
     try:
-        tmp.write_text(text)
+        yield tmp
         os.replace(tmp, path)
     except BaseException:
         with contextlib.suppress(OSError):
             tmp.unlink()
         raise
-    return given
 
 
 def temporary_beside(path: Path) -> Path:

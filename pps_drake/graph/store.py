@@ -25,14 +25,13 @@ from __future__ import annotations
 
 import hashlib
 import json
-import os
 from pathlib import Path
 
 import h5py
 import numpy as np
 import yaml
 
-from pps_drake.files import temporary_beside
+from pps_drake.files import replaced_atomically
 from pps_drake.graph.pps_graph import KINDS, CameraPercepts, GraphInfo, PpsGraph
 
 FORMAT = "pps_drake.graph"
@@ -66,8 +65,7 @@ def save_graph(graph: PpsGraph, path: str | Path) -> str:
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     digest = graph.digest()
-    tmp = temporary_beside(path)
-    try:
+    with replaced_atomically(path) as tmp:
         with h5py.File(tmp, "w", track_order=True) as f:
             info = graph.info
             f.attrs.update(
@@ -100,10 +98,6 @@ def save_graph(graph: PpsGraph, path: str | Path) -> str:
                     if getattr(percepts, key) is not None:
                         _dataset(group, key, getattr(percepts, key))
             f.attrs["complete"] = True
-        os.replace(tmp, path)
-    except BaseException:
-        tmp.unlink(missing_ok=True)
-        raise
     return digest
 
 
