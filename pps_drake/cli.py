@@ -10,6 +10,7 @@ import os
 import signal
 import sys
 import threading
+from pathlib import Path
 
 from pps_drake.commands import (
     build_graph,
@@ -104,6 +105,20 @@ _RESUME = {
     "build-graph": "; finished work is kept (add --resume to finish it)",
     "reproduce": "; finished steps are kept (rerun the same command to resume)",
 }
+# Where each command keeps its finished work, under its --out: none there, nothing was kept.
+_KEPT_IN = {"experiment": "trials.jsonl", "build-graph": ".partial", "reproduce": "steps.json"}
+
+
+def _resume_hint(command: str, out: str | None) -> str:
+    """What the interrupted ``command`` kept (``_RESUME``), or that it had finished nothing
+    yet when its --out holds no checkpoint (a Ctrl-C in its first seconds)."""
+    if command not in _RESUME:
+        return ""
+    kept = _KEPT_IN[command]
+    where = Path(f"{out}{kept}") if kept.startswith(".") else Path(str(out)) / kept
+    if out is not None and not where.exists():
+        return "; it had finished nothing yet (run the same command again to start)"
+    return _RESUME[command]
 
 
 class _Interrupts:
@@ -113,8 +128,9 @@ class _Interrupts:
     A second ends every worker process at once (SIGKILL) and the command with exit code
     130: nothing the first had kept is lost (checkpoints are committed per item)."""
 
-    def __init__(self, command: str) -> None:
+    def __init__(self, command: str, out: str | None = None) -> None:
         self.command = command
+        self.out = out
         self.interrupted = False
         self.previous = None
 
@@ -139,7 +155,8 @@ class _Interrupts:
                 child.kill()
             for child in children:
                 child.join(timeout=2)
-        line = f"pps-drake: interrupted again: stopped at once{_RESUME.get(self.command, '')}\n"
+        hint = _resume_hint(self.command, self.out)
+        line = f"pps-drake: interrupted again: stopped at once{hint}\n"
         os.write(2, line.encode())
         os._exit(130)
 
@@ -187,7 +204,7 @@ def main(argv: list[str] | None = None) -> int:
         return code
     capture(argv)
     configure_logging(getattr(args, "verbose", False), getattr(args, "quiet", False))
-    with _Interrupts(args.command) as interrupts:
+    with _Interrupts(args.command, getattr(args, "out", None)) as interrupts:
         try:
             code = args.run(args)
             sys.stdout.flush()  # a full disk or a closed pipe shows here, not at exit
@@ -203,7 +220,7 @@ def main(argv: list[str] | None = None) -> int:
             return 2
         except KeyboardInterrupt:
             interrupts.interrupted = True  # raised by another handler's Ctrl-C
-            log.error("pps-drake: interrupted%s", _RESUME.get(args.command, ""))
+            log.error("pps-drake: interrupted%s", _resume_hint(args.command, interrupts.out))
             return 130
 
 

@@ -4,6 +4,7 @@ runs from writing one folder or file at once."""
 from __future__ import annotations
 
 import contextlib
+import errno
 import fcntl
 import os
 import stat
@@ -90,9 +91,10 @@ def _special(path: Path) -> str | None:
 
 
 @contextlib.contextmanager
-def hold_lock(lock: Path, refusal: Callable[[str], Exception]) -> Iterator[Path]:
+def hold_lock(lock: Path, refusal: Callable[[str], Exception], wait: str) -> Iterator[Path]:
     """Holds the lock file ``lock`` (an exclusive ``fcntl.flock``) for the ``with`` block,
-    or raises ``refusal(why)`` at once when another process holds it (``why`` names it).
+    or raises ``refusal(why)`` at once when another process holds it (``why`` names it,
+    then says ``wait``, what to do) or the lock file cannot be made (``why`` says why).
     The operating system releases the lock when the process ends, however it ends, so a
     killed run leaves no stale lock. Folders made to hold the lock file, and the file,
     are removed again on release (a folder only if it is then empty), so a run refused
@@ -114,10 +116,16 @@ def hold_lock(lock: Path, refusal: Callable[[str], Exception]) -> Iterator[Path]
         fd = _acquire(lock)
     except OSError as e:
         _remove_empty(made)
-        raise refusal(f"cannot lock it: {e.strerror or e} ({lock})") from None
+        name = str(lock)
+        if len(name) > 80:  # a name too long to hold: its start and its length
+            name = f"{name[:80]}... ({len(name)} characters)"
+        why = f"cannot make its lock file {name}: {e.strerror or e}"
+        if e.errno == errno.ENAMETOOLONG:
+            why += "; use a shorter name"
+        raise refusal(why) from None
     if isinstance(fd, str):
         _remove_empty(made)
-        raise refusal(fd)
+        raise refusal(f"{fd}; {wait}" if fd.startswith(HELD) else fd)
     try:
         yield lock
     finally:
@@ -125,6 +133,9 @@ def hold_lock(lock: Path, refusal: Callable[[str], Exception]) -> Iterator[Path]
             os.unlink(lock)  # while still held: a process that meets it next makes a new one
         os.close(fd)
         _remove_empty(made)
+
+
+HELD = "another pps-drake run"  # how ``_acquire`` begins to say that the lock is held
 
 
 def _acquire(lock: Path) -> int | str:
@@ -138,7 +149,7 @@ def _acquire(lock: Path) -> int | str:
             holder = os.read(fd, 32).decode(errors="replace").strip()
             os.close(fd)
             process = f"process {holder}" if holder.isdigit() else "another process"
-            return f"another pps-drake run ({process}) is using it (lock {lock})"
+            return f"{HELD} ({process}) is using it (lock {lock})"
         except BaseException:
             os.close(fd)
             raise

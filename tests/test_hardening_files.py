@@ -97,12 +97,12 @@ def test_a_users_file_where_a_lock_goes_is_neither_written_nor_removed(tmp_path)
     mine, stale = tmp_path / "agent.json.lock", tmp_path / "run" / ".lock"
     mine.write_text("my notes\n")
     with pytest.raises(RuntimeError, match=r"agent.json.lock is there and is no pps-drake lock"):
-        with hold_lock(mine, RuntimeError):
+        with hold_lock(mine, RuntimeError, "wait"):
             pass
     assert mine.read_text() == "my notes\n"
     stale.parent.mkdir()
     stale.write_text("12345\n")  # a killed run's: taken, and removed after
-    with hold_lock(stale, RuntimeError):
+    with hold_lock(stale, RuntimeError, "wait"):
         assert stale.read_text() == f"{os.getpid()}\n"
     assert not stale.exists()
 
@@ -164,7 +164,7 @@ def test_agent_files_with_values_no_agent_learns_are_refused_and_left_as_they_we
         ),
         "negative_bumps.json": (
             json.dumps(data | {"bump_table": bumps | {"bumps": {"camera0": -1}}}),
-            ["'bump_table.bumps.camera0'", "= -1", "a whole number, 0 or more"],
+            ["'bump_table.bumps.camera0'", "= -1", "a whole number from 0 to"],
         ),
         "more_bumps_than_moves.json": (
             json.dumps(data | {"p0": bumps | {"bumps": {"camera0": 4}}}),

@@ -61,8 +61,8 @@ def test_a_reproduce_folder_and_a_graph_through_a_link_take_one_run_at_a_time(tm
     build = ["build-graph", "--nodes", 3, "--k", 2, "--swept", "hull", "--seed", 1]
     build += ["--workers", 1, "--out", link]
     with (
-        hold_lock(out / ".lock", RuntimeError),
-        hold_lock(tmp_path / "target.h5.lock", RuntimeError),
+        hold_lock(out / ".lock", RuntimeError, "wait"),
+        hold_lock(tmp_path / "target.h5.lock", RuntimeError, "wait"),
     ):
         _all_fail(
             [

@@ -11,6 +11,7 @@ import pytest
 
 from pps_drake.report.reproduction import write_report
 from pps_drake.reproduce import FULL, QUICK, STEPS_FILE, Scale, StepLog, plan, reproduce
+from pps_drake.run_plan import ReproduceError
 
 TINY_SETTINGS = dict(grasp_nodes=40, grasp_reach=2, grasp_wrist=1, grasp=1, literal=False)
 TINY = Scale("tiny", **TINY_SETTINGS)
@@ -140,6 +141,7 @@ class FakeSteps:
         self.digest, self.fail, self.ran = "a" * 40, False, []
         monkeypatch.setattr(engines, "timed_step", self.run)
         monkeypatch.setattr(folder, "graph_summary", self.summary)
+        monkeypatch.setattr(folder, "graph_digest", lambda path: self.summary(path)["digest"])
 
     def run(self, step, root):
         from pps_drake.reproduce import step_log
@@ -212,6 +214,21 @@ def test_a_run_kept_without_its_graphs_builds_one_again_only_for_a_step_that_rea
     fake.digest = "a" * 40  # the graph the results came from, restored
     (out / key).write_text(fake.digest)
     assert run_again() == first and fake.ran == [key, last]
+
+
+def test_a_graph_put_in_place_of_the_runs_own_is_refused_and_kept(tmp_path, monkeypatch):
+    """Another graph where steps.json records the run's (copied in with the step log, say)
+    would feed the run's later steps without a word: refused before anything is written."""
+    fake = FakeSteps(monkeypatch)
+    out, key = tmp_path / "run", "grasp/seed3/grasp.h5"
+    reproduce(out, ("grasp",), [3], TINY, workers=1, say=lambda _: None)
+    (out / key).write_text("c" * 40)  # a graph of another digest
+    before = {p: p.read_bytes() for p in out.rglob("*") if p.is_file()}
+    fake.ran.clear()
+    with pytest.raises(ReproduceError, match=f"{key} has digest c{{40}}, not the a{{40}}"):
+        reproduce(out, ("grasp",), [3], TINY, workers=1, say=lambda _: None)
+    assert fake.ran == []
+    assert {p: p.read_bytes() for p in out.rglob("*") if p.is_file()} == before
 
 
 @pytest.mark.slow

@@ -11,6 +11,7 @@ from pps_drake.learning.naive_bayes import MODEL_LIMIT, VAR_FLOOR
 
 FORMAT = "pps_drake.agent"
 FORMAT_VERSION = 1
+MAX_COUNT = 2**53  # the largest count a float holds exactly
 
 
 class AgentFileError(ValueError):
@@ -55,8 +56,11 @@ def validate(data, path: str | Path = "agent file") -> None:
         )
     if data.get("format") != FORMAT:
         raise AgentFileError(f"{path}: key 'format' is {data.get('format')!r}, expected {FORMAT!r}")
-    if data.get("format_version") != FORMAT_VERSION:
-        raise AgentFileError(f"{path}: key 'format_version' is {data.get('format_version')!r}")
+    version = data.get("format_version")
+    if isinstance(version, bool) or version != FORMAT_VERSION:
+        raise AgentFileError(
+            f"{path}: key 'format_version' is {version!r}, expected {FORMAT_VERSION}"
+        )
     unknown = sorted(set(data) - set(KEYS), key=str)
     if unknown:
         raise AgentFileError(
@@ -139,8 +143,10 @@ class _Checker:
         self.number(key, value, "a finite number above 0", lambda v: v > 0)
 
     def count(self, key, value) -> None:
-        if not isinstance(value, int) or isinstance(value, bool) or value < 0:
-            self.fail(key, value, "a whole number, 0 or more")
+        """A count of moves or Bumps: a whole number from 0 to MAX_COUNT, past which a
+        float, and so P(Bump | B), no longer holds it exactly."""
+        if not isinstance(value, int) or isinstance(value, bool) or not 0 <= value <= MAX_COUNT:
+            self.fail(key, value, f"a whole number from 0 to {MAX_COUNT}")
 
     def string(self, key, value) -> None:
         if not isinstance(value, str):

@@ -20,7 +20,7 @@ from pps_drake.agent.agent_file import (
     validate,
 )
 from pps_drake.files import unwritable, write_atomically
-from pps_drake.learning.bump_table import BumpTable
+from pps_drake.learning.bump_table import BumpTable, features_of
 from pps_drake.learning.naive_bayes import GaussianNaiveBayes
 
 # What an experiment may require of the agent file (``Knowledge.require``), and the
@@ -122,10 +122,23 @@ class Knowledge:
                     f"has {', '.join(cameras)}; this agent learned in another scenario: "
                     "use another --agent file for this one"
                 )
+        from pps_drake.learning.features import SYNCHRONOUS, SYNCHRONOUS_COVER  # loads OpenCV
+
+        beside = {SYNCHRONOUS, SYNCHRONOUS_COVER, *cameras}  # what a set B may name
+        for key, table in [("bump_table", self.bump_table), ("p0", self.p0)]:
+            for part, counts in (("moves", table.moves), ("bumps", table.bumps)) if table else ():
+                for name in sorted(counts):
+                    named = sorted(features_of(name) - beside)
+                    if named:
+                        raise AgentFileError(
+                            f"{path}: key '{key}.{part}.{name}' names {', '.join(named)}, not "
+                            f"a camera of {graph_path} ({', '.join(cameras)}); this agent "
+                            "learned in another scenario: use another --agent file for this one"
+                        )
         if self.naive_bayes is not None:
             # eq. 10's D features per camera: of 'cameras', or where the file names none, of
             # the graph's (which the agent then plans with)
-            from pps_drake.learning.features import D_FEATURES  # here: it loads OpenCV
+            from pps_drake.learning.features import D_FEATURES
 
             width = self.naive_bayes.mean.shape[-1]
             if width != D_FEATURES * len(self.cameras or cameras):

@@ -4,6 +4,7 @@
 from __future__ import annotations
 
 import argparse
+import errno
 import logging
 import math
 import os
@@ -34,7 +35,11 @@ class Parser(argparse.ArgumentParser):
     """argparse's parser, but ``--help`` and ``--version`` that cannot be written to stdout
     (a full disk, a closed pipe) raise the OSError, which argparse would ignore, exiting 0
     with nothing written; ``cli.main`` says it as it says any other output that failed.
-    Usage errors on stderr are written as argparse writes them."""
+    A usage error is one line, as the commands' own errors are, and a pointer to
+    ``--help`` (argparse would print the whole usage block first)."""
+
+    def error(self, message: str):
+        self.exit(2, f"{self.prog}: error: {message}\n({self.prog} --help lists its options)\n")
 
     def _print_message(self, message: str, file=None) -> None:
         if message and file is sys.stdout:
@@ -69,6 +74,14 @@ def named_path(path: str, flag: str, what: str) -> Path:
     otherwise mean the working folder; ``what`` says what to name instead."""
     if not str(path).strip():
         raise UsageError(f"{flag} is empty: name the {what}")
+    try:
+        Path(path).resolve()
+    except (RuntimeError, OSError) as e:  # Python 3.12 raises RuntimeError for a loop
+        if isinstance(e, OSError) and e.errno != errno.ELOOP:
+            raise
+        raise UsageError(
+            f"{flag} {path}: its symbolic links lead round in a loop; name the {what}"
+        ) from None
     return Path(path)
 
 

@@ -208,9 +208,8 @@ def _locks(out: Path, agent_path: Path | None) -> contextlib.ExitStack:
         stack.enter_context(
             hold_lock(
                 Path(out) / ".lock",
-                lambda why: ExperimentError(
-                    f"--out {out}: {why}; wait for that run to end, or use another --out"
-                ),
+                lambda why: ExperimentError(f"--out {out}: {why}"),
+                "wait for that run to end, or use another --out",
             )
         )
         if agent_path is not None:
@@ -218,10 +217,8 @@ def _locks(out: Path, agent_path: Path | None) -> contextlib.ExitStack:
             stack.enter_context(
                 hold_lock(
                     agent.with_name(agent.name + ".lock"),
-                    lambda why: ExperimentError(
-                        f"--agent {agent_path}: {why}; wait for that run to end, or use "
-                        "another --agent file"
-                    ),
+                    lambda why: ExperimentError(f"--agent {agent_path}: {why}"),
+                    "wait for that run to end, or use another --agent file",
                 )
             )
         return stack.pop_all()

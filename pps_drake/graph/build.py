@@ -85,11 +85,10 @@ def _one_build_per_file(build):
         out = Path(os.path.realpath(given)) if given.is_symlink() else given
 
         def refusal(why: str) -> BuildError:
-            return BuildError(
-                f"--out {given}: {why}; wait for that build to end, or choose another --out"
-            )
+            return BuildError(f"--out {given}: {why}")
 
-        with hold_lock(out.with_name(out.name + ".lock"), refusal):
+        wait = "wait for that build to end, or choose another --out"
+        with hold_lock(out.with_name(out.name + ".lock"), refusal, wait):
             return build(scenario, settings, out, *args, **kwargs)
 
     return locked

@@ -107,6 +107,17 @@ def _require(f: h5py.File, key: str, path: Path):
     return f.attrs[key]
 
 
+def _unreadable(error: OSError) -> str:
+    """Why HDF5 could not open a file, from its message: cut short (HDF5's "truncated
+    file": a copy or a build that did not finish), held by a writer, or not HDF5."""
+    text = str(error).lower()
+    if "truncated file" in text:
+        return "it is cut short (a copy or a build that did not finish): copy it again"
+    if "unable to lock" in text or "file locking" in text:
+        return "another process has it open for writing"
+    return "truncated or foreign"
+
+
 def load_graph(path: str | Path, verify: bool = True, need_edges: bool = True) -> PpsGraph:
     """Reads a graph file; raises GraphFileError naming the file and what is wrong: also a
     graph with no edges, which no experiment can move along, unless ``need_edges`` is false."""
@@ -114,15 +125,15 @@ def load_graph(path: str | Path, verify: bool = True, need_edges: bool = True) -
     if path.is_dir():
         raise GraphFileError(f"{path}: is a directory, not a graph file (.h5 from build-graph)")
     if not path.exists():
+        if path.is_symlink():
+            raise GraphFileError(f"{path}: a symbolic link to no file (or a loop of links)")
         raise GraphFileError(f"{path}: no such graph file")
     if not path.is_file():  # a device, a FIFO, a socket
         raise GraphFileError(f"{path}: is not a regular file, so not a graph file (.h5)")
     try:
         f = h5py.File(path, "r")
     except OSError as e:
-        locked = "lock" in str(e).lower()
-        why = "another process has it open for writing" if locked else "truncated or foreign"
-        raise GraphFileError(f"{path}: not a readable HDF5 file ({e}); {why}") from None
+        raise GraphFileError(f"{path}: not a readable HDF5 file ({e}); {_unreadable(e)}") from None
     with f:
         if f.attrs.get("format") != FORMAT:
             raise GraphFileError(
@@ -295,6 +306,11 @@ def graph_summary(path: str | Path) -> dict:
 
         summary["statistics"] = graph_statistics(load_graph(path, verify=False, need_edges=False))
     return summary
+
+
+def graph_digest(path: str | Path) -> str:
+    """A finished graph file's recorded digest, from its attributes alone."""
+    return _attributes(Path(path))["digest"]
 
 
 def _attributes(path: Path) -> dict:

@@ -97,11 +97,11 @@ def reproduce(
     steps = plan(papers, list(seeds), scale, workers, settings.get("scenario"))
 
     def refusal(why: str) -> ReproduceError:
-        return ReproduceError(f"--out {out}: {why}; wait for that run to end, or use another --out")
+        return ReproduceError(f"--out {out}: {why}")
 
     # One run per folder: a second would run the same steps beside the first (refused by
     # each step's own lock, and recorded as failed), and rewrite steps.json and the report.
-    with hold_lock(out / ".lock", refusal):
+    with hold_lock(out / ".lock", refusal, "wait for that run to end, or use another --out"):
         return _run_steps(out, steps, settings, scale, workers, say, engine)
 
 

@@ -10,7 +10,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from pps_drake.files import write_atomically
-from pps_drake.graph.store import GraphFileError, graph_summary
+from pps_drake.graph.store import GraphFileError, graph_digest, graph_summary
 from pps_drake.run_plan import ReproduceError, Step
 
 STEPS_FILE = "steps.json"
@@ -213,6 +213,29 @@ def unlearned_thresholds(out: Path, steps: dict) -> list[str]:
     return found
 
 
+def _graphs_as_recorded(out: Path, steps: list[Step], done: frozenset[str]) -> None:
+    """Raises ReproduceError when a graph that steps.json records built (with its digest)
+    is now another graph: one put in its place, perhaps with the step log copied beside it,
+    from which the run's later steps would read without a word."""
+    log = json.loads((out / STEPS_FILE).read_text(encoding="utf-8")).get("steps", {})
+    for step in steps:
+        path = out / step.key
+        recorded = (log.get(step.key) or {}).get("graph") if step.key in done else None
+        if step.args[0] != "build-graph" or not recorded or not path.is_file():
+            continue
+        try:
+            now = graph_digest(path)
+        except GraphFileError as e:
+            raise ReproduceError(f"--out {out}: {e}; nothing was written") from None
+        if now != recorded.get("digest"):
+            raise ReproduceError(
+                f"--out {out}: {step.key} has digest {now}, not the {recorded.get('digest')} "
+                f"its {STEPS_FILE} recorded when step {step.key} built it: it is another graph; "
+                "restore the run's graph (or remove it to build it again), or give another "
+                "--out; nothing was written"
+            )
+
+
 def check_adoptable(out: Path, steps: list[Step], done: frozenset[str] = frozenset()) -> None:
     """Raises ReproduceError unless ``out`` is a folder this run may take as its own: one
     with a steps.json (``StepLog.open`` checks its settings) whose steps' outputs and agent
@@ -250,6 +273,7 @@ def check_adoptable(out: Path, steps: list[Step], done: frozenset[str] = frozens
                 f"{STEPS_FILE} made (none is recorded done there, and logs/ has no log of "
                 "one); move it out of the folder, or give another --out; nothing was written"
             )
+        _graphs_as_recorded(out, steps, done)
         return
     logs = {step_log(step, out).stem for step in steps}  # its .log and .seconds, by step
 

@@ -191,7 +191,7 @@ def _load(source: str, *, data: str | None, filename: Path | None, defaults: Sce
     try:
         parsed = yaml.load(text, Loader=TagTolerantLoader)
     except yaml.YAMLError as e:
-        raise ScenarioError(f"{source}: not valid YAML: {e}") from None
+        raise ScenarioError(f"{source}: not valid YAML: {_yaml_problem(e)}") from None
     except RecursionError:
         raise ScenarioError(f"{source}: nested too deeply to be a scenario") from None
     if parsed is None:  # nothing but blanks and comments
@@ -211,7 +211,31 @@ def _load(source: str, *, data: str | None, filename: Path | None, defaults: Sce
             retain_map_defaults=True,
         )
     except (RuntimeError, TypeError, ValueError) as e:
-        raise ScenarioError(f"{source}: {e}") from None
+        raise ScenarioError(f"{source}: {_schema_problem(e)}") from None
+
+
+def _yaml_problem(error: yaml.YAMLError) -> str:
+    """A YAML parse error in one line: what is wrong and where (line and column, from 1)."""
+    mark = getattr(error, "problem_mark", None)
+    problem = getattr(error, "problem", None) or str(error).splitlines()[0]
+    context = getattr(error, "context", None)
+    where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark else ""
+    return f"{context + ': ' if context else ''}{problem}{where}"
+
+
+def _schema_problem(error: Exception) -> str:
+    """Drake's YAML reader's error in one line. A value of the wrong shape for a Drake
+    type (a rotation's ``deg`` of two numbers) reaches here as pybind11's list of the
+    constructor's overloads, which names neither the key nor the shape: said plainly."""
+    text = str(error)
+    if "incompatible function arguments" in text:
+        invoked = text.rsplit("Invoked with types:", 1)[-1].strip()
+        return (
+            "a value has the wrong shape for its Drake type (" + invoked + "), e.g. a "
+            "rotation's 'deg' needs 3 numbers and a translation 3; check the transforms' "
+            "values (X_PB, X_WB)"
+        )
+    return " ".join(text.split())
 
 
 def LoadScenario(name_or_path: str, overrides: str | None = None) -> Scenario:

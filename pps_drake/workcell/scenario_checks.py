@@ -51,14 +51,28 @@ TagTolerantLoader.add_implicit_resolver(
 )
 
 
-TagTolerantLoader.add_multi_constructor(
-    "!",
-    lambda loader, suffix, node: (
-        loader.construct_mapping(node)
-        if isinstance(node, yaml.MappingNode)
-        else loader.construct_object(node)
-    ),
-)
+def tagged(loader: yaml.SafeLoader, suffix: str, node: yaml.Node):
+    """A tagged node as plain data; a ``!Rpy`` whose ``deg`` is not three numbers is named
+    by its line here, where Drake's reader would say only that no overload takes it."""
+    if not isinstance(node, yaml.MappingNode):
+        return loader.construct_object(node)
+    value = loader.construct_mapping(node, deep=True)
+    deg = value.get("deg") if suffix == "Rpy" else None
+    if deg is not None and not (
+        isinstance(deg, list)
+        and len(deg) == 3
+        and all(isinstance(x, (int, float)) and not isinstance(x, bool) for x in deg)
+    ):
+        raise yaml.constructor.ConstructorError(
+            None,
+            None,
+            f"!Rpy deg is {deg!r}; expected 3 numbers (roll, pitch, yaw)",
+            node.start_mark,
+        )
+    return value
+
+
+TagTolerantLoader.add_multi_constructor("!", tagged)
 
 
 def schema_fields(schema) -> dict[str, object] | None:
