@@ -106,7 +106,7 @@ _RESUME = {
     "reproduce": "; finished steps are kept (rerun the same command to resume)",
 }
 # Where each command keeps its finished work, under its --out: none there, nothing was kept.
-_KEPT_IN = {"experiment": "trials.jsonl", "build-graph": ".partial", "reproduce": "steps.json"}
+_KEPT_IN = {"experiment": "trials.jsonl", "build-graph": ".partial", "reproduce": ""}
 
 
 def _resume_hint(command: str, out: str | None) -> str:
@@ -114,7 +114,7 @@ def _resume_hint(command: str, out: str | None) -> str:
     yet when its --out holds no checkpoint (a Ctrl-C in its first seconds)."""
     if command not in _RESUME:
         return ""
-    kept = _KEPT_IN[command]
+    kept = _KEPT_IN[command]  # a reproduce run keeps its running step's work in its folder
     where = Path(f"{out}{kept}") if kept.startswith(".") else Path(str(out)) / kept
     if out is not None and not where.exists():
         return "; it had finished nothing yet (run the same command again to start)"
@@ -214,6 +214,13 @@ def main(argv: list[str] | None = None) -> int:
                 raise
             return code
         except Exception as e:
+            if type(e).__name__ == "BrokenProcessPool":  # concurrent.futures's, not imported
+                log.error(
+                    "pps-drake: error: a worker process was killed (by a signal, or the "
+                    "system out of memory)%s",
+                    _resume_hint(args.command, interrupts.out),
+                )
+                return 1
             if not isinstance(e, _known_errors()):
                 raise
             log.error("pps-drake: error: %s", e)

@@ -3,7 +3,9 @@ symbolic links, a graph file cut short, a lock file whose name is too long, Drak
 YAML's errors, argparse's usage block and a Ctrl-C before anything was finished. Each is
 refused or said in one line that names the file, key or value; none runs a simulation."""
 
+import errno
 import json
+import re
 from pathlib import Path
 
 import h5py
@@ -96,8 +98,8 @@ def test_a_usage_error_is_one_line_and_a_pointer_to_help(capsys):
     assert e.value.code == 2
     lines = capsys.readouterr().err.strip().splitlines()
     assert lines == [
-        "pps-drake experiment grasp: error: the following arguments are required: --agent, --out",
-        "(pps-drake experiment grasp --help lists its options)",
+        "pps-drake experiment grasp: error: the following arguments are required: --agent, "
+        "--out (pps-drake experiment grasp --help lists its options)"
     ]
 
 
@@ -111,4 +113,117 @@ def test_an_interrupt_before_anything_finished_does_not_say_work_was_kept(tmp_pa
     run.mkdir()
     (run / "trials.jsonl").write_text("{}\n")
     assert "rerun the same command" in _resume_hint("experiment", str(run))
+    assert "finished nothing yet" in _resume_hint("reproduce", str(tmp_path / "repro"))
+    (tmp_path / "repro").mkdir()  # the running step's own work is kept there (a .partial)
+    assert "finished steps are kept" in _resume_hint("reproduce", str(tmp_path / "repro"))
     assert _resume_hint("graph-info", None) == ""
+
+
+# ------------------------------------------------------------ the eighth probe's findings
+def test_a_path_up_out_of_a_missing_folder_and_an_output_through_a_link_are_refused(tmp_path):
+    """``nosuch/../agent.json`` is missing when read and, once ``nosuch/`` is made, the
+    user's agent.json when written: a learned agent was replaced by a new one. An output
+    named through a link (``--plot p.png`` linked to a graph) would replace the file linked."""
+    from pps_drake.commands.args import output_file
+
+    (tmp_path / "agent.json").write_text("{}")
+    with pytest.raises(UsageError, match="goes up .* out of .*nosuch, which does not exist"):
+        named_path(str(tmp_path / "nosuch" / ".." / "agent.json"), "--agent", "agent file")
+    assert named_path(str(tmp_path / "agent.json"), "--agent", "agent file")
+    graph = tmp_path / "g.h5"
+    graph.write_bytes(b"a graph")
+    (tmp_path / "plot.png").symlink_to(graph)
+    (tmp_path / "hard.png").hardlink_to(graph)
+    for name in ("plot.png", "hard.png"):
+        with pytest.raises(UsageError, match="is a link to another file"):
+            output_file(str(tmp_path / name), "--plot", ".png")
+    assert graph.read_bytes() == b"a graph"
+    assert output_file(str(tmp_path / "plot.png"), "--out", links=True)  # build-graph's
+
+
+def test_an_edited_model_file_changes_the_workcells_digest(tmp_path):
+    """A log's header names its workcell by digest; a model file of the user's edited
+    between two runs into one folder must change it, or one log mixes two workcells."""
+    import shutil
+
+    from pps_drake.experiments.run import _scenario_digest
+    from pps_drake.workcell.models import models_dir
+
+    model = tmp_path / "box.sdf"
+    shutil.copy(models_dir() / "objects" / "red_block.sdf", model)
+    text = (Path(__file__).parents[1] / "pps_drake/scenarios/reach.yaml").read_text()
+    scenario_file = tmp_path / "my.yaml"
+    scenario_file.write_text(text)
+    override = f"objects: {{red_block: {{model: '{model}'}}}}"
+    before = _scenario_digest(LoadScenario(str(scenario_file), override))
+    assert _scenario_digest(LoadScenario(str(scenario_file), override)) == before
+    model.write_text(model.read_text().replace("<mass>0.15</mass>", "<mass>15</mass>"))
+    assert _scenario_digest(LoadScenario(str(scenario_file), override)) != before
+    assert _scenario_digest(LoadScenario("grasp")) == "93afb0b108908cd1"  # the package's own
+
+
+def test_a_graph_found_at_a_build_steps_output_must_be_the_steps():
+    from pps_drake.reproduce.engines import _built_otherwise
+    from pps_drake.run_plan import Step
+
+    args = ("build-graph", "--scenario", "reach", "--seed", "1", "--kind", "learning")
+    out = ("--out", "reach/seed1/learning.h5")
+    step = Step(key="reach/seed1/learning.h5", paper="reach", seed=1, args=(*args, *out))
+    assert _built_otherwise(step, {"kind": "learning", "seed": 1, "nodes": 9}) is None
+    why = _built_otherwise(step, {"kind": "sampled", "seed": 0, "nodes": 3})
+    assert "holds a sampled graph of seed 0, not the learning graph of seed 1" in why
+
+
+def test_agent_keys_an_experiment_would_drop_and_sets_named_otherwise_are_refused():
+    for change, words in (
+        (lambda d: d["bump_table"].update(junk=1), "'bump_table.junk' is not a key"),
+        (lambda d: d["naive_bayes"].update(junk=1), "'naive_bayes.junk' is not a key"),
+        (lambda d: d["bump_table"]["moves"].update({"camera1+camera0": 2}), "'camera0+camera1'"),
+        (lambda d: d["bump_table"]["moves"].update({"camera0+camera0": 2}), "named as 'camera0'"),
+    ):
+        with pytest.raises(AgentFileError, match=re.escape(words)):
+            validate(_agent(change))
+
+
+def test_pool_refuses_counts_and_rates_no_run_writes():
+    from pps_drake.experiments.results import _check_count
+
+    _check_count("a.json", "metrics.reach.ground_truth", {"count": 3, "n": 4, "rate": 0.75})
+    for part, words in (
+        ({"count": 3, "n": 4, "rate": 7}, "rate' = 7, not count / n = 0.75"),
+        ({"count": 3, "n": 2**70, "rate": 3 / 2**70}, "counts 3 of"),
+        ({"count": 5, "n": 4, "rate": 1.25}, "0 <= count <= n"),
+        ({"count": True, "n": 4, "rate": 0.25}, "whole numbers"),
+    ):
+        with pytest.raises(ValueError, match=re.escape(words)):
+            _check_count("a.json", "metrics.reach.ground_truth", part)
+
+
+def test_scenario_values_drake_would_refuse_late_or_never_are_refused_by_key():
+    for override, words in (
+        ("image_noise: {seed: -1}", "'image_noise.seed' has value -1"),
+        ("image_noise: {rgb_sigma: -3}", "'image_noise.rgb_sigma'"),
+        ("image_noise: {depth_dropout: 2}", "'image_noise.depth_dropout'"),
+        ("plant_config: {contact_model: bogus}", "'plant_config.contact_model'"),
+        ("plant_config: {discrete_contact_approximation: bogus}", "discrete_contact_approx"),
+        ("table_position: [50, 50]", "'table_position (x)' has value 50"),
+        ("cameras: {camera0: {name: " + "c" * 250 + "}}", "cameras.camera0.name"),
+    ):
+        with pytest.raises(ScenarioError, match=re.escape(words)):
+            LoadScenario("reach", override)
+
+
+def test_a_camera_name_too_long_for_its_files_is_refused(tmp_path):
+    text = (Path(__file__).parents[1] / "pps_drake/scenarios/reach.yaml").read_text()
+    long = tmp_path / "long.yaml"
+    long.write_text(text.replace("camera0", "c" * 250))
+    with pytest.raises(ScenarioError, match="a name of 250 bytes; at most 200"):
+        LoadScenario(str(long))
+
+
+def test_an_image_opencv_cannot_write_raises_naming_the_file(tmp_path):
+    from pps_drake.workcell.sim import _write_png
+
+    with pytest.raises(OSError) as e:
+        _write_png(tmp_path / ("c" * 260 + ".png"), np.zeros((4, 4, 3), np.uint8))
+    assert e.value.errno == errno.ENAMETOOLONG and e.value.filename.endswith(".png")

@@ -7,6 +7,8 @@ from __future__ import annotations
 import math
 from pathlib import Path
 
+from pps_drake.learning.bump_table import features_of
+from pps_drake.learning.bump_table import key as set_key
 from pps_drake.learning.naive_bayes import MODEL_LIMIT, VAR_FLOOR
 
 FORMAT = "pps_drake.agent"
@@ -166,13 +168,33 @@ class _Checker:
         for camera, value in self.object(key, values).items():
             check(f"{key}.{camera}", value)
 
+    def only(self, key: str, data: dict, keys: tuple[str, ...]) -> None:
+        """No key in the object at ``key`` but ``keys``: another would be dropped when the
+        agent is written back."""
+        unknown = sorted(set(data) - set(keys), key=str)
+        if unknown:
+            raise AgentFileError(
+                f"{self.path}: key '{key}.{unknown[0]}' is not a key of {key} (they are "
+                f"{', '.join(keys)}); an experiment would drop it when it writes the agent back"
+            )
+
+    def set_name(self, key: str, name: str) -> None:
+        """A feature set B's name as ``bump_table.key`` writes it: its features sorted,
+        each once, joined by '+' (``{}`` when empty); another spelling never matches a set."""
+        parts = name.split("+") if name != "{}" else []
+        if set_key(features_of(name)) != name or len(set(parts)) != len(parts):
+            self.fail(key, name, f"a set named as {set_key(features_of(name))!r} is")
+
     def bump_table(self, key, table: dict) -> None:
         """P(Bump | B) counts: moves and Bumps per set B, no more Bumps than moves."""
+        self.only(key, table, ("moves", "bumps"))
         moves = self.object(f"{key}.moves", table.get("moves", {}))
         bumps = self.object(f"{key}.bumps", table.get("bumps", {}))
         for name, n in moves.items():
+            self.set_name(f"{key}.moves.{name}", name)
             self.count(f"{key}.moves.{name}", n)
         for name, b in bumps.items():
+            self.set_name(f"{key}.bumps.{name}", name)
             self.count(f"{key}.bumps.{name}", b)
             n = moves.get(name, 0)
             if b > n:
@@ -186,6 +208,7 @@ class _Checker:
     def naive_bayes(self, key, model: dict, features: int | None = None) -> None:
         """eq. 11's model: per-class means and variances (2 rows of F, F the same in each
         and ``features`` where given), prior, temperature."""
+        self.only(key, model, ("mean", "var", "prior", "temperature"))
         width = features
         for part in ("mean", "var"):
             table = self.array(f"{key}.{part}", self.need(model, key, part, "2 lists of numbers"))

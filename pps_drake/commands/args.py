@@ -35,11 +35,11 @@ class Parser(argparse.ArgumentParser):
     """argparse's parser, but ``--help`` and ``--version`` that cannot be written to stdout
     (a full disk, a closed pipe) raise the OSError, which argparse would ignore, exiting 0
     with nothing written; ``cli.main`` says it as it says any other output that failed.
-    A usage error is one line, as the commands' own errors are, and a pointer to
+    A usage error is one line, as the commands' own errors are, ending in a pointer to
     ``--help`` (argparse would print the whole usage block first)."""
 
     def error(self, message: str):
-        self.exit(2, f"{self.prog}: error: {message}\n({self.prog} --help lists its options)\n")
+        self.exit(2, f"{self.prog}: error: {message} ({self.prog} --help lists its options)\n")
 
     def _print_message(self, message: str, file=None) -> None:
         if message and file is sys.stdout:
@@ -82,6 +82,16 @@ def named_path(path: str, flag: str, what: str) -> Path:
         raise UsageError(
             f"{flag} {path}: its symbolic links lead round in a loop; name the {what}"
         ) from None
+    parts = Path(path).parts
+    for i, part in enumerate(parts):
+        above = Path(*parts[:i]) if i else Path(".")
+        if part == ".." and not above.is_dir():
+            # Read, the path is missing (no such folder); written, the folder is made and
+            # '..' leads out of it to a file that may well exist: two files under one name.
+            raise UsageError(
+                f"{flag} {path}: goes up ('..') out of {above}, which does not exist; name the "
+                f"{what} without it"
+            )
     return Path(path)
 
 
@@ -95,13 +105,19 @@ def output_folder(path: str, flag: str = "--out") -> Path:
     return path
 
 
-def output_file(path: str, flag: str, suffix: str | None = None) -> Path:
-    """``path`` as a file to write: not a folder, nor inside a file; ``suffix`` its type."""
+def output_file(path: str, flag: str, suffix: str | None = None, links: bool = False) -> Path:
+    """``path`` as a file to write: not a folder, nor inside a file; ``suffix`` its type;
+    not a link to another file (symbolic or hard) unless ``links``."""
     path = named_path(path, flag, "file to write")
     if path.is_dir():
         raise UsageError(f"{flag} {path}: is a folder; expected a file name")
     if suffix and path.suffix.lower() != suffix:
         raise UsageError(f"{flag} {path}: expected a {suffix} file name")
+    if not links and (path.is_symlink() or (path.is_file() and path.stat().st_nlink > 1)):
+        raise UsageError(
+            f"{flag} {path}: is a link to another file, whose contents writing it would "
+            "replace; name a new file"
+        )
     _no_file_above(path, flag)
     _can_write(path, flag)
     return path

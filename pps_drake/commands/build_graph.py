@@ -3,9 +3,11 @@
 from __future__ import annotations
 
 import logging
+from pathlib import Path
 
 from pps_drake.commands.args import (
     WORKERS_HELP,
+    UsageError,
     add_command,
     count,
     non_negative,
@@ -93,10 +95,15 @@ def add(commands) -> None:
 
 
 def run(args) -> int:
-    from pps_drake.graph.build import build_graph, for_scenario
+    from pps_drake.graph.build import BuildError, build_graph, for_scenario
     from pps_drake.workcell.scenario import LoadScenario
 
-    output_file(args.out, "--out")
+    output_file(args.out, "--out", links=True)  # built where a link points (graph.build)
+    if args.k is not None and args.radius is not None and args.radius > 0:
+        raise UsageError(
+            f"--k {args.k} and --radius {args.radius:g}: a graph joins its nodes one way, its "
+            "k nearest neighbours or those within the radius; give one of them"
+        )
     scenario = LoadScenario(args.scenario, overrides=args.set)
     settings = for_scenario(
         scenario,
@@ -114,6 +121,13 @@ def run(args) -> int:
     report = build_graph(
         scenario, settings, args.out, resume=args.resume, jobs=worker_processes(args.workers)
     )
+    if report.edges == 0:  # no experiment can move along it (graph.store.load_graph)
+        Path(report.path).unlink()
+        raise BuildError(
+            f"--out {args.out}: the {report.nodes} nodes built have no edge between them, so "
+            "no experiment could move along the graph; it was not kept: build again with a "
+            "larger --radius (or --k) or more --nodes"
+        )
     log.info("wrote %s: %d nodes, %d directed edges", report.path, report.nodes, report.edges)
     if report.dropped_edges:
         log.info("dropped %d directed edges the collision checker rejected", report.dropped_edges)

@@ -117,4 +117,8 @@ def run_edges(world: TrialWorld, count: int | None = None) -> list[dict]:
         if status.done or (count is not None and len(edges) >= count):
             return edges
         if status == previous:
-            raise RuntimeError(f"the agent made no progress in {EDGE_TIMEOUT} s of simulated time")
+            raise ExperimentError(
+                f"the agent made no progress in {EDGE_TIMEOUT} s of simulated time: an edge "
+                "the arm did not finish (the graph's edges may be too long to travel: build "
+                "one with more nodes or a smaller --radius)"
+            )

@@ -102,7 +102,9 @@ def rerun(
         )
     logged = logged_trial(out, name, records, index)
     seed = header["seed"]
-    record_path = record_path or out / f"rerun_{index}.json"
+    if record_path is None:
+        record_path = out / f"rerun_{index}.json"
+        check_record_path(record_path, "--rerun", index)
     if name in ("grasp-reach", "grasp"):
         record, keys = _grasp_trial(name, graph, logged, seed, scenario, knowledge)
         return _write(record_path, index, logged, record, keys)
@@ -183,7 +185,7 @@ def check_record_path(path: Path, option: str, given) -> None:
     if not (isinstance(data, dict) and set(data) == set(RECORD_KEYS)):
         raise ExperimentError(
             f"{option} {given}: the re-run's record would replace {path}, which is not an "
-            f"earlier re-run's record; choose another {option}"
+            f"earlier re-run's record; move it away, or choose another {option}"
         )
 
 

@@ -225,7 +225,20 @@ def _locks(out: Path, agent_path: Path | None) -> contextlib.ExitStack:
 
 
 def _scenario_digest(scenario: Scenario) -> str:
-    return hashlib.sha256(DumpScenario(scenario).encode()).hexdigest()[:16]
+    """The workcell's identity in a log's header: its YAML and the bytes of every model
+    file of the user's it names (``file://``), so that a model edited between two runs into
+    one folder is told apart (the package's own models are its code)."""
+    from pps_drake.workcell.models import resolve_model_url
+
+    digest = hashlib.sha256(DumpScenario(scenario).encode())
+    urls = [scenario.robot_model, scenario.table_model, scenario.room_model]
+    urls += [placement.model for placement in scenario.objects.values()]
+    for url in sorted({u for u in urls if u.startswith("file://")}):
+        try:
+            digest.update(hashlib.sha256(resolve_model_url(url).read_bytes()).digest())
+        except OSError:
+            pass  # the workcell refuses a model it cannot read, naming it
+    return digest.hexdigest()[:16]
 
 
 def _agent_left(out: Path) -> str | None:

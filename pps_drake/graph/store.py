@@ -177,7 +177,7 @@ def load_graph(path: str | Path, verify: bool = True, need_edges: bool = True) -
     if need_edges and not graph.num_edges:
         raise GraphFileError(
             f"{path}: the graph has {graph.num_nodes} nodes and no edges, so nothing can move "
-            "along it; build it again with more nodes (build-graph --nodes)"
+            "along it; build it again with more nodes (build-graph --nodes) or a larger --radius"
         )
     if verify and graph.digest() != stored_digest:
         raise GraphFileError(

@@ -44,10 +44,12 @@ def run_step(step: Step, root: Path) -> tuple[str, str]:
             args.append("--resume")
         elif (root / step.key).exists():  # finished, but stopped before it was recorded
             try:
-                graph_summary(root / step.key)
-                return "done", ""
+                summary = graph_summary(root / step.key)
             except GraphFileError:
-                pass
+                summary = None
+            if summary is not None:
+                other = _built_otherwise(step, summary)
+                return ("failed", other) if other else ("done", "")
     log_path = step_log(step, root)
     log_path.parent.mkdir(parents=True, exist_ok=True)
     (root / step.key).parent.mkdir(parents=True, exist_ok=True)
@@ -65,6 +67,30 @@ def run_step(step: Step, root: Path) -> tuple[str, str]:
         return "done", ""
     tail = [line for line in log_path.read_text().splitlines() if line.strip()][-3:]
     return "failed", " / ".join(tail)[-400:]
+
+
+def _built_otherwise(step: Step, summary: dict) -> str | None:
+    """Why the graph found at a build step's output is not the one the step builds (its
+    kind, seed or nodes differ from the step's command), or None: a graph put there by
+    hand, or by another command, is not taken for the step's."""
+    args = list(step.args)
+
+    def given(flag: str, default):
+        return args[args.index(flag) + 1] if flag in args else default
+
+    wanted = {"kind": given("--kind", "sampled"), "seed": int(given("--seed", 0))}
+    if "--nodes" in args:
+        wanted["nodes"] = int(given("--nodes", 0))
+    found = {key: summary.get(key) for key in wanted}
+    if found == wanted:
+        return None
+    return (
+        f"{step.key} is there but holds a {found['kind']} graph of seed {found['seed']}"
+        + (f" and {found['nodes']} nodes" if "nodes" in wanted else "")
+        + f", not the {wanted['kind']} graph of seed {wanted['seed']}"
+        + (f" and {wanted['nodes']} nodes" if "nodes" in wanted else "")
+        + " that this step builds; move it out of the folder and run again"
+    )
 
 
 CLOCK_EVERY = 30.0  # s between saves of a running step's wall time

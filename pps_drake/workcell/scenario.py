@@ -277,6 +277,7 @@ RESERVED_NAMES = ("baxter", "table", "room", "world", "WorldModelInstance", "Def
 # (``camera0/rgb``) and Drake's scoped names (``red_block::red_block``): letters, digits,
 # ``_``, ``.`` and ``-``, not first.
 NAME = re.compile(r"\w[\w.-]*")
+MAX_NAME_BYTES = 200
 
 ROOM = ((-1.0, 3.5), (-1.5, 3.3))  # m: x and y within the room's walls and floor (data/room)
 ROOM_HEIGHT = 3.0  # m: the room's walls (data/room)
@@ -297,6 +298,12 @@ def ValidateScenario(scenario: Scenario, source: str = "scenario") -> None:
                 raise ScenarioError(
                     f"{source}: key '{kind}.{name}': {name!r} cannot name a file or a graph "
                     "entry; use letters, digits, '_', '.' and '-' (not first) only"
+                )
+            if len(name.encode()) > MAX_NAME_BYTES:
+                raise ScenarioError(
+                    f"{source}: key '{kind}.{name[:40]}...': a name of {len(name.encode())} "
+                    f"bytes; at most {MAX_NAME_BYTES}, for it begins file names "
+                    "(camera0_depth_view.png) that a folder holds in 255"
                 )
     for name in scenario.objects:
         if name in RESERVED_NAMES:
@@ -336,6 +343,26 @@ def ValidateScenario(scenario: Scenario, source: str = "scenario") -> None:
         fail("initial_gripper_opening", scenario.initial_gripper_opening, "a number in [0, 1]")
     if len(scenario.table_position) != 2:
         fail("table_position", scenario.table_position, "[x, y] in metres")
+    for axis, value, (low, high) in zip("xy", scenario.table_position, ROOM, strict=True):
+        if not low <= value <= high:
+            fail(f"table_position ({axis})", value, f"a place in the room, {low} to {high} m")
+    noise = scenario.image_noise
+    for key in ("rgb_sigma", "brightness_jitter", "depth_sigma"):
+        if not getattr(noise, key) >= 0:
+            fail(f"image_noise.{key}", getattr(noise, key), "a standard deviation, 0 or more")
+    if not 0 <= noise.depth_dropout <= 1:
+        fail("image_noise.depth_dropout", noise.depth_dropout, "a fraction of pixels, 0 to 1")
+    if not 0 <= noise.seed < 2**32:
+        fail("image_noise.seed", noise.seed, "a seed from 0 to 2**32 - 1")
+    plant = scenario.plant_config
+    for key, known in (
+        ("contact_model", ("point", "hydroelastic", "hydroelastic_with_fallback")),
+        ("discrete_contact_approximation", ("", "tamsi", "sap", "similar", "lagged")),
+    ):
+        if getattr(plant, key) not in known:
+            fail(
+                f"plant_config.{key}", getattr(plant, key), f"one of {', '.join(map(repr, known))}"
+            )
     if scenario.beam_samples < 2:
         fail("beam_samples", scenario.beam_samples, "at least 2")
     for name, camera in scenario.cameras.items():

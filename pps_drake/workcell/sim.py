@@ -6,6 +6,8 @@ gripper stays open, and the final camera images are written as PNG files.
 
 from __future__ import annotations
 
+import errno
+import os
 from pathlib import Path
 
 import cv2
@@ -61,17 +63,25 @@ def WriteCameraImages(diagram: Diagram, context, scenario: Scenario, out: Path) 
         if config.rgb:
             rgba = diagram.GetOutputPort(f"{name}.rgb_image").Eval(context).data
             path = out / f"{name}_color.png"
-            cv2.imwrite(str(path), cv2.cvtColor(np.asarray(rgba)[:, :, :3], cv2.COLOR_RGB2BGR))
+            _write_png(path, cv2.cvtColor(np.asarray(rgba)[:, :, :3], cv2.COLOR_RGB2BGR))
             written.append(path)
         if config.depth:
             depth = np.asarray(diagram.GetOutputPort(f"{name}.depth_image").Eval(context).data)
             depth = depth[:, :, 0]
             path = out / f"{name}_depth.png"
-            cv2.imwrite(str(path), depth_millimetres(depth))
+            _write_png(path, depth_millimetres(depth))
             view = out / f"{name}_depth_view.png"
-            cv2.imwrite(str(view), depth_view(depth))
+            _write_png(view, depth_view(depth))
             written += [path, view]
     return written
+
+
+def _write_png(path: Path, image: np.ndarray) -> None:
+    """``cv2.imwrite``, which says only False when it cannot write (a name too long, a
+    folder gone): raised as the OSError it met, naming the file."""
+    if not cv2.imwrite(str(path), image):
+        error = errno.ENAMETOOLONG if len(path.name.encode()) > 255 else errno.EIO
+        raise OSError(error, f"{os.strerror(error)} (OpenCV wrote no image)", str(path))
 
 
 TOO_FAR_MM = 65535  # Drake's ImageDepth16U: 0 too close, 65535 too far
