@@ -227,3 +227,41 @@ def test_an_image_opencv_cannot_write_raises_naming_the_file(tmp_path):
     with pytest.raises(OSError) as e:
         _write_png(tmp_path / ("c" * 260 + ".png"), np.zeros((4, 4, 3), np.uint8))
     assert e.value.errno == errno.ENAMETOOLONG and e.value.filename.endswith(".png")
+
+
+def _cli(*args):
+    import subprocess
+    import sys
+
+    command = [sys.executable, "-m", "pps_drake.cli", *map(str, args)]
+    return subprocess.run(command, capture_output=True, text=True, timeout=600)
+
+
+def test_build_graph_refuses_k_with_a_radius(tmp_path):
+    result = _cli(
+        "build-graph", "--nodes", 3, "--k", 2, "--radius", 0.5, "--out", tmp_path / "g.h5"
+    )
+    assert result.returncode == 2 and "Traceback" not in result.stderr
+    assert "--k 2 and --radius 0.5: a graph joins its nodes one way" in result.stderr
+    assert not list(tmp_path.iterdir())
+
+
+@pytest.mark.slow
+def test_a_graph_built_with_no_edges_is_not_kept(tmp_path):
+    out = tmp_path / "g.h5"
+    result = _cli(
+        "build-graph",
+        "--nodes",
+        3,
+        "--radius",
+        1e-9,
+        "--swept",
+        "hull",
+        "--workers",
+        1,
+        "--out",
+        out,
+    )
+    assert result.returncode == 2 and "Traceback" not in result.stderr, result.stderr
+    assert "have no edge between them" in result.stderr and "larger --radius" in result.stderr
+    assert not out.exists()
