@@ -265,3 +265,10 @@ def test_a_graph_built_with_no_edges_is_not_kept(tmp_path):
     assert result.returncode == 2 and "Traceback" not in result.stderr, result.stderr
     assert "have no edge between them" in result.stderr and "larger --radius" in result.stderr
     assert not out.exists()
+
+
+def test_a_vast_value_is_shown_cut_short():
+    """A YAML alias expanded a thousandfold was shown whole: a line of 322 KB."""
+    with pytest.raises(ScenarioError) as e:
+        LoadScenario("reach", "table_position: " + str(list(range(5000))))
+    assert len(str(e.value)) < 400 and "characters)" in str(e.value)

@@ -31,6 +31,7 @@ from pps_drake.workcell.scenario_checks import (
     check_camera,
     check_model,
     check_node,
+    shown,
 )
 
 SCENARIO_DIR = Path(__file__).parents[1] / "scenarios"  # pps_drake/scenarios
@@ -290,7 +291,7 @@ def ValidateScenario(scenario: Scenario, source: str = "scenario") -> None:
     """Checks values the YAML schema cannot: sizes, ranges and that model files exist."""
 
     def fail(key: str, value, expected: str):
-        raise ScenarioError(f"{source}: key {key!r} has value {value!r}; expected {expected}")
+        raise ScenarioError(f"{source}: key {key!r} has value {shown(value)}; expected {expected}")
 
     for kind, names in (("objects", scenario.objects), ("cameras", scenario.cameras)):
         for name in names:

@@ -83,11 +83,18 @@ def schema_fields(schema) -> dict[str, object] | None:
     return None
 
 
+def shown(value, most: int = 200) -> str:
+    """A value as a message shows it: its repr, cut to ``most`` characters (a YAML alias
+    expanded a thousandfold is a value too)."""
+    text = repr(value)
+    return text if len(text) <= most else f"{text[:most]}... ({len(text)} characters)"
+
+
 def check_node(node, schema, key: str, source: str) -> None:
     """Checks keys and primitive types of parsed YAML against the schema, naming the key."""
 
     def fail(expected: str):
-        raise ScenarioError(f"{source}: key {key!r} has value {node!r}; expected {expected}")
+        raise ScenarioError(f"{source}: key {key!r} has value {shown(node)}; expected {expected}")
 
     fields = schema_fields(schema)
     origin = typing.get_origin(schema)
