@@ -186,17 +186,20 @@ def test_agent_keys_an_experiment_would_drop_and_sets_named_otherwise_are_refuse
 
 
 def test_pool_refuses_counts_and_rates_no_run_writes():
-    from pps_drake.experiments.results import _check_count
+    from pps_drake.commands.pool import _check_counts
 
-    _check_count("a.json", "metrics.reach.ground_truth", {"count": 3, "n": 4, "rate": 0.75})
+    def results(part):
+        return {"metrics": {"reach": {"ground_truth": part, "perceived": None}}}
+
+    _check_counts("a.json", results({"count": 3, "n": 4, "rate": 0.75}))
     for part, words in (
-        ({"count": 3, "n": 4, "rate": 7}, "rate' = 7, not count / n = 0.75"),
+        ({"count": 3, "n": 4, "rate": 7}, "reach.ground_truth.rate = 7, not count / n = 0.75"),
         ({"count": 3, "n": 2**70, "rate": 3 / 2**70}, "counts 3 of"),
-        ({"count": 5, "n": 4, "rate": 1.25}, "0 <= count <= n"),
-        ({"count": True, "n": 4, "rate": 0.25}, "whole numbers"),
+        ({"count": 5, "n": 4, "rate": 1.25}, "counts 5 of 4"),
+        ({"count": True, "n": 4, "rate": 0.25}, "counts True of 4"),
     ):
-        with pytest.raises(ValueError, match=re.escape(words)):
-            _check_count("a.json", "metrics.reach.ground_truth", part)
+        with pytest.raises(UsageError, match=re.escape(words)):
+            _check_counts("a.json", results(part))
 
 
 def test_scenario_values_drake_would_refuse_late_or_never_are_refused_by_key():

@@ -217,10 +217,18 @@ def _check_counts(name: str, data: dict) -> None:
             count = part.get("count") if isinstance(part, dict) else None
             n = part.get("n") if isinstance(part, dict) else None
             whole = all(isinstance(v, int) and not isinstance(v, bool) for v in (count, n))
-            if not whole or not 0 <= count <= n:
+            if not whole or not 0 <= count <= n <= 2**53:
                 raise UsageError(
                     f"{name}: metrics.{metric}.{view} counts {count!r} of {n!r}: expected a "
                     "whole count from 0 to its trials; the file is damaged"
+                )
+            rate, expected = part.get("rate"), count / n if n else None
+            if rate != expected and not (
+                isinstance(rate, float) and expected is not None and abs(rate - expected) < 1e-9
+            ):  # an edited rate of 7 would pool as 700 %
+                raise UsageError(
+                    f"{name}: metrics.{metric}.{view}.rate = {rate!r}, not count / n = "
+                    f"{expected!r}; the file is damaged"
                 )
 
 

@@ -125,27 +125,6 @@ def judged_by_cluster(
 POOL_KEYS = ("experiment", "paper_experiment", "scenario")
 
 
-def _check_count(name: str, key: str, part: dict) -> None:
-    """Raises ValueError unless a metric's ``count`` of ``n`` is what a run writes: whole
-    numbers, 0 <= count <= n <= 2**53, and its ``rate`` count / n (an edited file's rate of
-    7 would pool as 700 %)."""
-    count, n, rate = part["count"], part["n"], part.get("rate")
-    whole = all(isinstance(v, int) and not isinstance(v, bool) for v in (count, n))
-    if not (whole and 0 <= count <= n <= 2**53):
-        raise ValueError(
-            f"{name}: key '{key}' counts {count!r} of {n!r}; expected whole numbers, "
-            "0 <= count <= n, as a run writes them"
-        )
-    expected = count / n if n else None
-    if rate != expected and not (
-        isinstance(rate, float) and expected is not None and abs(rate - expected) < 1e-9
-    ):
-        raise ValueError(
-            f"{name}: key '{key}.rate' = {rate!r}, not count / n = {expected!r}; the file "
-            "was edited: pool the run's own results.json"
-        )
-
-
 def pool_results(runs: Sequence[tuple[str, dict]], mixed_graphs: bool = False) -> dict:
     """Several runs of one experiment (one per seed, say) as one sample: per metric, the
     counts and trials summed, the pooled rate with its 95% Wilson interval, every run's
@@ -202,8 +181,6 @@ def pool_results(runs: Sequence[tuple[str, dict]], mixed_graphs: bool = False) -
             if any(p is None for p in parts):
                 pooled[view] = None
                 continue
-            for (name, _), part in zip(runs, parts, strict=True):
-                _check_count(name, f"metrics.{metric_name}.{view}", part)
             count, n = sum(p["count"] for p in parts), sum(p["n"] for p in parts)
             pooled[view] = _rate(count, n) | {"ci95": wilson_interval(count, n)}
             if all("by_cluster" in p for p in parts):  # clusters of different seeds differ

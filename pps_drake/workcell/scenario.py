@@ -31,7 +31,10 @@ from pps_drake.workcell.scenario_checks import (
     check_camera,
     check_model,
     check_node,
+    check_noise_and_contact,
+    schema_problem,
     shown,
+    yaml_problem,
 )
 
 SCENARIO_DIR = Path(__file__).parents[1] / "scenarios"  # pps_drake/scenarios
@@ -192,7 +195,7 @@ def _load(source: str, *, data: str | None, filename: Path | None, defaults: Sce
     try:
         parsed = yaml.load(text, Loader=TagTolerantLoader)
     except yaml.YAMLError as e:
-        raise ScenarioError(f"{source}: not valid YAML: {_yaml_problem(e)}") from None
+        raise ScenarioError(f"{source}: not valid YAML: {yaml_problem(e)}") from None
     except RecursionError:
         raise ScenarioError(f"{source}: nested too deeply to be a scenario") from None
     if parsed is None:  # nothing but blanks and comments
@@ -212,31 +215,7 @@ def _load(source: str, *, data: str | None, filename: Path | None, defaults: Sce
             retain_map_defaults=True,
         )
     except (RuntimeError, TypeError, ValueError) as e:
-        raise ScenarioError(f"{source}: {_schema_problem(e)}") from None
-
-
-def _yaml_problem(error: yaml.YAMLError) -> str:
-    """A YAML parse error in one line: what is wrong and where (line and column, from 1)."""
-    mark = getattr(error, "problem_mark", None)
-    problem = getattr(error, "problem", None) or str(error).splitlines()[0]
-    context = getattr(error, "context", None)
-    where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark else ""
-    return f"{context + ': ' if context else ''}{problem}{where}"
-
-
-def _schema_problem(error: Exception) -> str:
-    """Drake's YAML reader's error in one line. A value of the wrong shape for a Drake
-    type (a rotation's ``deg`` of two numbers) reaches here as pybind11's list of the
-    constructor's overloads, which names neither the key nor the shape: said plainly."""
-    text = str(error)
-    if "incompatible function arguments" in text:
-        invoked = text.rsplit("Invoked with types:", 1)[-1].strip()
-        return (
-            "a value has the wrong shape for its Drake type (" + invoked + "), e.g. a "
-            "rotation's 'deg' needs 3 numbers and a translation 3; check the transforms' "
-            "values (X_PB, X_WB)"
-        )
-    return " ".join(text.split())
+        raise ScenarioError(f"{source}: {schema_problem(e)}") from None
 
 
 def LoadScenario(name_or_path: str, overrides: str | None = None) -> Scenario:
@@ -347,23 +326,7 @@ def ValidateScenario(scenario: Scenario, source: str = "scenario") -> None:
     for axis, value, (low, high) in zip("xy", scenario.table_position, ROOM, strict=True):
         if not low <= value <= high:
             fail(f"table_position ({axis})", value, f"a place in the room, {low} to {high} m")
-    noise = scenario.image_noise
-    for key in ("rgb_sigma", "brightness_jitter", "depth_sigma"):
-        if not getattr(noise, key) >= 0:
-            fail(f"image_noise.{key}", getattr(noise, key), "a standard deviation, 0 or more")
-    if not 0 <= noise.depth_dropout <= 1:
-        fail("image_noise.depth_dropout", noise.depth_dropout, "a fraction of pixels, 0 to 1")
-    if not 0 <= noise.seed < 2**32:
-        fail("image_noise.seed", noise.seed, "a seed from 0 to 2**32 - 1")
-    plant = scenario.plant_config
-    for key, known in (
-        ("contact_model", ("point", "hydroelastic", "hydroelastic_with_fallback")),
-        ("discrete_contact_approximation", ("", "tamsi", "sap", "similar", "lagged")),
-    ):
-        if getattr(plant, key) not in known:
-            fail(
-                f"plant_config.{key}", getattr(plant, key), f"one of {', '.join(map(repr, known))}"
-            )
+    check_noise_and_contact(scenario.image_noise, scenario.plant_config, fail)
     if scenario.beam_samples < 2:
         fail("beam_samples", scenario.beam_samples, "at least 2")
     for name, camera in scenario.cameras.items():

@@ -206,3 +206,51 @@ def changed_keys(before, now, key: str, most: int = 5) -> list[tuple[str, object
             found += changed_keys(before.get(k), now.get(k), f"{key}.{k}" if key else k, most)
         return found[:most]
     return [] if before == now else [(key, before, now)]
+
+
+CONTACT_MODELS = ("point", "hydroelastic", "hydroelastic_with_fallback")  # Drake's names
+CONTACT_APPROXIMATIONS = ("", "tamsi", "sap", "similar", "lagged")
+
+
+def check_noise_and_contact(noise, plant, fail) -> None:
+    """The image noise's spreads, share and seed, and the plant's contact model, named by
+    key before numpy or Drake refuses them without one (``fail(key, value, expected)``)."""
+    for key in ("rgb_sigma", "brightness_jitter", "depth_sigma"):
+        if not getattr(noise, key) >= 0:
+            fail(f"image_noise.{key}", getattr(noise, key), "a standard deviation, 0 or more")
+    if not 0 <= noise.depth_dropout <= 1:
+        fail("image_noise.depth_dropout", noise.depth_dropout, "a fraction of pixels, 0 to 1")
+    if not 0 <= noise.seed < 2**32:
+        fail("image_noise.seed", noise.seed, "a seed from 0 to 2**32 - 1")
+    for key, known in (
+        ("contact_model", CONTACT_MODELS),
+        ("discrete_contact_approximation", CONTACT_APPROXIMATIONS),
+    ):
+        if getattr(plant, key) not in known:
+            fail(
+                f"plant_config.{key}", getattr(plant, key), f"one of {', '.join(map(repr, known))}"
+            )
+
+
+def yaml_problem(error: yaml.YAMLError) -> str:
+    """A YAML parse error in one line: what is wrong and where (line and column, from 1)."""
+    mark = getattr(error, "problem_mark", None)
+    problem = getattr(error, "problem", None) or str(error).splitlines()[0]
+    context = getattr(error, "context", None)
+    where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark else ""
+    return f"{context + ': ' if context else ''}{problem}{where}"
+
+
+def schema_problem(error: Exception) -> str:
+    """Drake's YAML reader's error in one line. A value of the wrong shape for a Drake
+    type (a rotation's ``deg`` of two numbers) reaches here as pybind11's list of the
+    constructor's overloads, which names neither the key nor the shape: said plainly."""
+    text = str(error)
+    if "incompatible function arguments" in text:
+        invoked = text.rsplit("Invoked with types:", 1)[-1].strip()
+        return (
+            "a value has the wrong shape for its Drake type (" + invoked + "), e.g. a "
+            "rotation's 'deg' needs 3 numbers and a translation 3; check the transforms' "
+            "values (X_PB, X_WB)"
+        )
+    return " ".join(text.split())
