@@ -109,3 +109,44 @@ def test_the_experimenter_draws_marks_in_view_and_apart_from_the_block():
         assert mark is fixed and np.hypot(block.x - mark.x, block.y - mark.y) >= MARK_APART
     assert in_view(setting, ObjectPlacement(0.8, 0.45))  # the table's middle
     assert not in_view(setting, ObjectPlacement(1.6, 1.2))  # behind the camera
+
+
+def test_a_mark_near_the_tables_edge_is_told_flat_by_the_table_round_it():
+    """Rendered far out on the table, within 10 cm of its far edge, the mark is a few dozen
+    pixels. The table is fitted round it within ``MARK_RING``, and the mark then rises
+    under FLAT_RISE. With ``surface_fit``'s own 24-pixel ring, the fit reaches past the
+    table's edge and the same mark seemed to rise 2-10 cm. The block beside it rises as
+    high either way."""
+    from pps_drake.agent.perception import segment
+    from pps_drake.agent.place import MARK_RING
+    from pps_drake.perception.masks import surface_fit, without_depth_edges
+    from pps_drake.planning.place import FLAT_RISE, rise
+    from pps_drake.workcell.workcell import MakeWorkcell
+
+    def render(objects):
+        scenario = LoadScenario("grasp")
+        workcell = MakeWorkcell(dataclasses.replace(scenario, objects=objects))
+        context = workcell.CreateDefaultContext()
+        rgb = workcell.GetOutputPort("camera0.rgb_image").Eval(context).data[..., :3]
+        depth = workcell.GetOutputPort("camera0.depth_image").Eval(context).data[..., 0]
+        return np.array(rgb), without_depth_edges(np.array(depth))
+
+    empty, _ = render({})
+    objects = {
+        "red_block": ObjectPlacement(0.78, 0.61, 0.3),
+        "blue_mark": ObjectPlacement(0.9, 0.1),
+    }
+    rgb, depth = render(objects)
+    found = segment(rgb, empty, None)
+    blue = [m for m in found if rgb[m].mean(axis=0)[2] > 2 * rgb[m].mean(axis=0)[0]]
+    red = [m for m in found if rgb[m].mean(axis=0)[0] > 2 * rgb[m].mean(axis=0)[2]]
+    assert len(blue) == 1 and len(red) == 1 and blue[0].sum() < 80
+    mark, block = blue[0], red[0]
+    around = np.where(block, np.nan, depth)
+    assert rise(mark, depth, surface_fit(mark, around, outer=MARK_RING)) < FLAT_RISE
+    assert rise(mark, depth, surface_fit(mark, around)) > FLAT_RISE  # the 24-pixel ring
+    for outer in (MARK_RING, 24):
+        assert (
+            rise(block, depth, surface_fit(block, np.where(mark, np.nan, depth), outer=outer))
+            > 0.05
+        )

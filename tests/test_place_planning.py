@@ -73,3 +73,12 @@ def test_the_level_nodes_point_their_fingers_within_the_tilt_of_the_fingers_held
     fingers = np.vstack([fingers, [np.nan] * 3, [0.0, -10.0, 0.0]])  # unseen; pointing back
     assert p.level_nodes(fingers, np.array([0.0, 3.0, 0.0]), 30.0).tolist() == [0, 1]
     assert p.level_nodes(fingers, np.array([0.0, 3.0, 0.0]), 45.0).tolist() == [0, 1, 2]
+
+
+def test_a_firm_grip_holds_the_fingers_half_apart_or_more():
+    """Fingers opened fully and closed by the reflex across the red block's 4.3 cm side stop
+    near 0.6 open; on its edge or corner they close on to 0.1-0.4, on nothing to 0. From a
+    half opening, half of that."""
+    assert p.firm_grip(0.62, 1.0) and p.firm_grip(0.5, 1.0) and p.firm_grip(0.9, 1.0)
+    assert not p.firm_grip(0.3, 1.0) and not p.firm_grip(0.0, 1.0)
+    assert p.firm_grip(0.3, 0.5) and not p.firm_grip(0.2, 0.5)

@@ -46,6 +46,7 @@ from pps_drake.planning.place import (
     base_point,
     carry_goal,
     carry_node,
+    firm_grip,
     height,
     level_nodes,
     mark_share,
@@ -60,6 +61,9 @@ LOWER_PX = 3.0  # scaled pixels: the lowering's steps aim at most this far
 BELOW = 0.5  # finger vectors under the place that the lowering aims at, until the block touches
 TOUCH_RISE = 0.005  # m: the held block's top this near the height it stood at, at the first
 # look: it stands on the table again
+MARK_RING = 16  # pixels: the table is fitted round a mark within this of it (``surface_fit``'s
+# 24 reaches past the table's far and side edges round a mark within about 10 cm of them,
+# where a flat mark then seems to rise 2-10 cm and is not told flat)
 
 
 @dataclass(frozen=True)
@@ -110,6 +114,17 @@ class Placing(Grasping):
             return super()._grasp_step(step, memory, context, t)
         _, rgb, depth = self._camera_view(context)
         return self._place_step(step, memory, rgb, depth)
+
+    def _look_retreat(self, memory: Memory, context: Context, rgb, stored, t: float) -> bool:
+        """A place trial also feels its grasp: a hand the reflex holds closed on something
+        across its faces (``planning.place.firm_grip``) holds the block, though, lifted one
+        finger vector, it barely moved in the image (``grasp.Grasping._look_retreat``)."""
+        busy = super()._look_retreat(memory, context, rgb, stored, t)
+        record = memory.grasp
+        if memory.task.mode == "place" and not record["perceived_grasp"]:
+            firm = firm_grip(record["opening_measured"], memory.opening)
+            record["perceived_grasp"] = record["felt_grasp"] = bool(record["reflex_held"] and firm)
+        return busy
 
     def _objects(self, memory: Memory, rgb, stored, depth, first: bool) -> list[np.ndarray]:
         """In a place trial, every change from the node's ``stored`` image, largest first,
@@ -195,13 +210,13 @@ class Placing(Grasping):
         self, memory: Memory, found: list[np.ndarray], depth, robot: np.ndarray
     ) -> list[np.ndarray]:
         """The first look's objects (``found``, largest first) less the mark, the largest
-        flat one (rising less than FLAT_RISE above the surface fitted round it, away from
-        the other objects and the arm's stored ``robot`` mask), which the look keeps as
-        ``memory.mark``."""
+        flat one (rising less than FLAT_RISE above the surface fitted round it within
+        MARK_RING, away from the other objects and the arm's stored ``robot`` mask), which
+        the look keeps as ``memory.mark``."""
         flat = []
         for k, mask in enumerate(found):
             around = np.where(np.any([robot, *found[:k], *found[k + 1 :]], axis=0), np.nan, depth)
-            surface = surface_fit(mask, around)
+            surface = surface_fit(mask, around, outer=MARK_RING)
             height = None if surface is None else rise(mask, depth, surface)
             flat.append(height is not None and height < FLAT_RISE)
         marks = [m for m, f in zip(found, flat, strict=True) if f]
@@ -272,7 +287,7 @@ class Placing(Grasping):
         base = None if top is None else base_point(top, up, surface, planner.k)
         if base is None:
             return "the block's base not seen"
-        table = surface_fit(mark.mask, mark.depth)
+        table = surface_fit(mark.mask, mark.depth, outer=MARK_RING)
         if table is None:
             return "no table seen round the mark"
         at_mark = surface_normal(table, mark.centre[:2], planner.k)  # up, at the mark

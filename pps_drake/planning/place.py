@@ -16,6 +16,8 @@ from pps_drake.planning.grasp import halfway_down, scaled
 FLAT_RISE = 0.015  # m: an object whose pixels rise less above its surface (RISE_SHARE) is flat
 RISE_SHARE = 0.9  # the share of an object's pixels below its rise (its highest are noise)
 PLACE_SHARE = 0.75  # of the mark's seen radius: a block whose base lies within it is placed
+FIRM = 0.5  # of the commanded opening: fingers the reflex holds this far apart or more hold
+# something across its faces (less: by an edge or a corner, or nothing)
 
 
 def rise(
@@ -113,3 +115,13 @@ def on_mark(point_uv: np.ndarray, mark: np.ndarray, share: float = PLACE_SHARE) 
     """Whether a block's base seen at ``point_uv`` (u, v) stands on the mark: within
     ``share`` of the mark's seen extent from its centre (``mark_share``)."""
     return mark_share(point_uv, mark) <= share
+
+
+def firm_grip(opening_measured: float, opening: float) -> bool:
+    """Whether fingers the reflex holds closed, opened to ``opening`` before it closed them
+    and now ``opening_measured`` open (the gripper's own sense, fractions of fully open),
+    stand FIRM of the way apart or more: held apart across something's faces. Closed on
+    nothing they meet (0); on an edge or a corner of a block they close on past its width.
+    Over 167 ground-truth grasps of the place trials at development seeds 2-11, none held at
+    under half open placed its block, and 33 of the 35 placed were held at 0.5-0.7."""
+    return opening_measured >= FIRM * opening
