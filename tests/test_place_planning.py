@@ -77,8 +77,8 @@ def test_the_level_nodes_point_their_fingers_within_the_tilt_of_the_fingers_held
 
 def test_a_firm_grip_holds_the_fingers_half_apart_or_more():
     """Fingers opened fully and closed by the reflex across the red block's 4.3 cm side stop
-    near 0.6 open; on its edge or corner they close on to 0.1-0.4, on nothing to 0. From a
-    half opening, half of that."""
+    near 0.6 open; on its edge or corner they close on to 0.1-0.4, on nothing mostly to near
+    0. From a half opening, half of that."""
     assert p.firm_grip(0.62, 1.0) and p.firm_grip(0.5, 1.0) and p.firm_grip(0.9, 1.0)
     assert not p.firm_grip(0.3, 1.0) and not p.firm_grip(0.0, 1.0)
     assert p.firm_grip(0.3, 0.5) and not p.firm_grip(0.2, 0.5)

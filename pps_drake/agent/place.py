@@ -116,14 +116,16 @@ class Placing(Grasping):
         return self._place_step(step, memory, rgb, depth)
 
     def _look_retreat(self, memory: Memory, context: Context, rgb, stored, t: float) -> bool:
-        """A place trial also feels its grasp: a hand the reflex holds closed on something
-        across its faces (``planning.place.firm_grip``) holds the block, though, lifted one
-        finger vector, it barely moved in the image (``grasp.Grasping._look_retreat``)."""
+        """A place trial also feels its grasp: a hand the reflex holds, closed (``hand_closed``:
+        a reflex that fired as the hand left may not have closed it yet) on something across
+        its faces (``planning.place.firm_grip``), holds the block, though, lifted one finger
+        vector, it barely moved in the image (``grasp.Grasping._look_retreat``)."""
         busy = super()._look_retreat(memory, context, rgb, stored, t)
         record = memory.grasp
         if memory.task.mode == "place" and not record["perceived_grasp"]:
+            closed = record["reflex_held"] and record["hand_closed"]
             firm = firm_grip(record["opening_measured"], memory.opening)
-            record["perceived_grasp"] = record["felt_grasp"] = bool(record["reflex_held"] and firm)
+            record["perceived_grasp"] = record["felt_grasp"] = bool(closed and firm)
         return busy
 
     def _objects(self, memory: Memory, rgb, stored, depth, first: bool) -> list[np.ndarray]:

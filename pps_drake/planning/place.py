@@ -120,8 +120,10 @@ def on_mark(point_uv: np.ndarray, mark: np.ndarray, share: float = PLACE_SHARE) 
 def firm_grip(opening_measured: float, opening: float) -> bool:
     """Whether fingers the reflex holds closed, opened to ``opening`` before it closed them
     and now ``opening_measured`` open (the gripper's own sense, fractions of fully open),
-    stand FIRM of the way apart or more: held apart across something's faces. Closed on
-    nothing they meet (0); on an edge or a corner of a block they close on past its width.
-    Over 167 ground-truth grasps of the place trials at development seeds 2-11, none held at
-    under half open placed its block, and 33 of the 35 placed were held at 0.5-0.7."""
+    stand FIRM of the way apart or more: held apart across something's faces. On an edge or
+    a corner of a block they close on past its width; on nothing, mostly to near 0. FIRM is
+    fitted to the place trials' logs at development seeds 2-11 (judged by ground truth): of
+    167 grasps, none held under half open placed its block, and 33 of the 35 placed were
+    held at 0.5-0.7; it assumes an object at least half the hand's span. The caller checks
+    that the hand closed at all (``agent.place``)."""
     return opening_measured >= FIRM * opening
