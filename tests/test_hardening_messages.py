@@ -275,3 +275,11 @@ def test_a_vast_value_is_shown_cut_short():
     with pytest.raises(ScenarioError) as e:
         LoadScenario("reach", "table_position: " + str(list(range(5000))))
     assert len(str(e.value)) < 400 and "characters)" in str(e.value)
+
+
+def test_an_arm_start_past_the_robots_joint_limits_is_refused():
+    """100 rad a joint was accepted; the limits are the robot model's own (its URDF)."""
+    with pytest.raises(ScenarioError, match=r"'initial_arm_position \(left_e1\)' has value 3"):
+        LoadScenario("reach", "initial_arm_position: [-0.1, -0.95, 0.13, 3.0, -0.03, 1.25, 0.0]")
+    with pytest.raises(ScenarioError, match=r"-1.70168 to 1.70168 rad \(baxter.urdf\)"):
+        LoadScenario("grasp", "initial_arm_position: [100, 0, 0, 1, 0, 1, 0]")

@@ -24,10 +24,11 @@ from pydrake.multibody.plant import MultibodyPlantConfig
 from pydrake.systems.sensors import CameraConfig
 from pydrake.visualization import VisualizationConfig
 
-from pps_drake.workcell.models import as_url
+from pps_drake.workcell.models import as_url, resolve_model_url
 from pps_drake.workcell.scenario_checks import (
     ScenarioError,
     TagTolerantLoader,
+    check_arm_position,
     check_camera,
     check_model,
     check_node,
@@ -311,6 +312,7 @@ def ValidateScenario(scenario: Scenario, source: str = "scenario") -> None:
             )
     if len(scenario.initial_arm_position) != ARM_DOF:
         fail("initial_arm_position", scenario.initial_arm_position, f"{ARM_DOF} joint angles")
+    check_arm_position(scenario.initial_arm_position, resolve_model_url(scenario.robot_model), fail)
     for key in ("kp", "kd"):
         gains = getattr(scenario.arm_control, key)
         if len(gains) != ARM_DOF or min(gains) <= 0:

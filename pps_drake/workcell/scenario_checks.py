@@ -6,9 +6,12 @@ failure a ``ScenarioError`` naming the source and the key."""
 # No "from __future__ import annotations": schema_fields reads real field types.
 
 import dataclasses
+import functools
 import math
 import re
 import typing
+from pathlib import Path
+from xml.etree import ElementTree
 
 import yaml
 from pydrake.systems.sensors import CameraConfig
@@ -254,3 +257,38 @@ def schema_problem(error: Exception) -> str:
             "values (X_PB, X_WB)"
         )
     return " ".join(text.split())
+
+
+ARM_JOINTS = tuple(f"left_{j}" for j in ("s0", "s1", "e0", "e1", "w0", "w1", "w2"))
+
+
+@functools.cache
+def joint_limits(urdf: Path) -> dict[str, tuple[float, float]]:
+    """The revolute joints' limits (rad) a URDF file gives, by joint name; none for a file
+    that is not URDF (Drake names what it cannot load)."""
+    try:
+        root = ElementTree.parse(urdf).getroot()
+    except (OSError, ElementTree.ParseError):
+        return {}
+    limits = {}
+    for joint in root.iter("joint"):
+        limit = joint.find("limit")
+        if limit is not None and "lower" in limit.attrib and "upper" in limit.attrib:
+            limits[joint.get("name")] = (float(limit.get("lower")), float(limit.get("upper")))
+    return limits
+
+
+def check_arm_position(q: list[float], urdf: Path, fail) -> None:
+    """Each joint of the arm's start within the robot model's limits (a start past them is
+    one no node of a graph can hold, and Drake's controllers pull the arm through the table
+    to reach it)."""
+    limits = joint_limits(urdf)
+    for name, value in zip(ARM_JOINTS, q, strict=False):
+        if name in limits:
+            low, high = limits[name]
+            if not low - 1e-9 <= value <= high + 1e-9:
+                fail(
+                    f"initial_arm_position ({name})",
+                    value,
+                    f"{low:g} to {high:g} rad ({urdf.name})",
+                )

@@ -61,9 +61,9 @@ from pps_drake.workcell.break_beam import BreakBeam
 from pps_drake.workcell.image_noise import ImageNoise
 from pps_drake.workcell.palmar_reflex import PalmarReflex
 from pps_drake.workcell.scenario import ARM_DOF, Scenario, default_object_model
+from pps_drake.workcell.scenario_checks import ARM_JOINTS
 
 ROBOT = "baxter"
-ARM_JOINTS = tuple(f"left_{j}" for j in ("s0", "s1", "e0", "e1", "w0", "w1", "w2"))
 FINGER_JOINTS = ("l_gripper_l_finger_joint", "l_gripper_r_finger_joint")
 FINGER_TRAVEL = 0.020833  # m per finger, from the Baxter URDF
 GRIPPER_BODIES = (
