@@ -11,6 +11,7 @@ import stat
 import tempfile
 from collections.abc import Callable, Iterator
 from pathlib import Path
+from typing import NamedTuple
 
 
 def write_atomically(path: Path, text: str) -> Path:
@@ -123,9 +124,9 @@ def hold_lock(lock: Path, refusal: Callable[[str], Exception], wait: str) -> Ite
         if e.errno == errno.ENAMETOOLONG:
             why += "; use a shorter name"
         raise refusal(why) from None
-    if isinstance(fd, str):
+    if isinstance(fd, Refused):
         _remove_empty(made)
-        raise refusal(f"{fd}; {wait}" if fd.startswith(HELD) else fd)
+        raise refusal(f"{fd.why}; {wait}" if fd.held else fd.why)
     try:
         yield lock
     finally:
@@ -135,12 +136,16 @@ def hold_lock(lock: Path, refusal: Callable[[str], Exception], wait: str) -> Ite
         _remove_empty(made)
 
 
-HELD = "another pps-drake run"  # how ``_acquire`` begins to say that the lock is held
+class Refused(NamedTuple):
+    """Why ``_acquire`` did not take a lock: ``held`` by another run, or not a lock at all."""
+
+    why: str
+    held: bool
 
 
-def _acquire(lock: Path) -> int | str:
+def _acquire(lock: Path) -> int | Refused:
     """The open, locked descriptor of ``lock`` (the holder's process id written in it), or
-    why it is held."""
+    why it was not taken."""
     while True:
         fd = os.open(lock, os.O_RDWR | os.O_CREAT | os.O_CLOEXEC, 0o644)
         try:
@@ -149,7 +154,7 @@ def _acquire(lock: Path) -> int | str:
             holder = os.read(fd, 32).decode(errors="replace").strip()
             os.close(fd)
             process = f"process {holder}" if holder.isdigit() else "another process"
-            return f"{HELD} ({process}) is using it (lock {lock})"
+            return Refused(f"another pps-drake run ({process}) is using it (lock {lock})", True)
         except BaseException:
             os.close(fd)
             raise
@@ -167,7 +172,8 @@ def _acquire(lock: Path) -> int | str:
         held_before = os.read(fd, 64)
         if held_before.strip() and not held_before.strip().isdigit():
             os.close(fd)  # a file of the user's where the lock goes: not written, not removed
-            return f"{lock} is there and is no pps-drake lock (it holds other text); move it away"
+            why = f"{lock} is there and is no pps-drake lock (it holds other text); move it away"
+            return Refused(why, False)
         os.ftruncate(fd, 0)
         os.lseek(fd, 0, os.SEEK_SET)
         os.write(fd, f"{os.getpid()}\n".encode())

@@ -13,7 +13,7 @@ from pps_drake.learning.naive_bayes import MODEL_LIMIT, VAR_FLOOR
 
 FORMAT = "pps_drake.agent"
 FORMAT_VERSION = 1
-MAX_COUNT = 2**53  # the largest count a float holds exactly
+MAX_COUNT = 2**53  # the largest count a float holds exactly (agent files, pooled results)
 
 
 class AgentFileError(ValueError):

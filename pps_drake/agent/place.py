@@ -62,8 +62,8 @@ BELOW = 0.5  # finger vectors under the place that the lowering aims at, until t
 TOUCH_RISE = 0.005  # m: the held block's top this near the height it stood at, at the first
 # look: it stands on the table again
 MARK_RING = 16  # pixels: the table is fitted round a mark within this of it (``surface_fit``'s
-# 24 reaches past the table's far and side edges round a mark within about 10 cm of them,
-# where a flat mark then seems to rise 2-10 cm and is not told flat)
+# 24 reaches past the table's edge round a mark far out on it, a few dozen pixels across, where
+# a flat mark then seems to rise 2-10 cm and is not told flat; chosen on those marks)
 
 
 @dataclass(frozen=True)

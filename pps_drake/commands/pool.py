@@ -7,6 +7,7 @@ import json
 import logging
 from pathlib import Path
 
+from pps_drake.agent.agent_file import MAX_COUNT
 from pps_drake.commands.args import UsageError, add_command
 
 log = logging.getLogger(__name__)
@@ -217,7 +218,7 @@ def _check_counts(name: str, data: dict) -> None:
             count = part.get("count") if isinstance(part, dict) else None
             n = part.get("n") if isinstance(part, dict) else None
             whole = all(isinstance(v, int) and not isinstance(v, bool) for v in (count, n))
-            if not whole or not 0 <= count <= n <= 2**53:
+            if not whole or not 0 <= count <= n <= MAX_COUNT:
                 raise UsageError(
                     f"{name}: metrics.{metric}.{view} counts {count!r} of {n!r}: expected a "
                     "whole count from 0 to its trials; the file is damaged"
